@@ -1,0 +1,59 @@
+# stitchmesh: `make` builds the default scene, `make test` runs the tests.
+# Stage rules for every scene are generated from pipeline.toml into build/rules.mk.
+
+.DELETE_ON_ERROR:
+.SUFFIXES:
+
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+BIN := $(VENV)/bin
+INSTALLED := $(VENV)/.installed
+CONFIG ?= pipeline.toml
+BUILD ?= build
+SCENE ?=
+
+.PHONY: all scene scenes test bench clean distclean venv help FORCE
+
+all: scene
+
+$(INSTALLED): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	@touch $@
+
+venv: $(INSTALLED)
+
+# Rules are needed only for building scenes, not for test/clean/help.
+RULE_GOALS := $(filter-out test bench clean distclean venv help,$(or $(MAKECMDGOALS),all))
+ifneq ($(RULE_GOALS),)
+$(BUILD)/rules.mk: $(CONFIG) $(INSTALLED) stitchmesh/plan.py stitchmesh/config.py
+	@mkdir -p $(BUILD)
+	$(PY) -m stitchmesh.plan rules --config $(CONFIG) --build $(BUILD) --bin $(BIN) > $@.tmp
+	@mv $@.tmp $@
+include $(BUILD)/rules.mk
+endif
+
+scene: $(INSTALLED)
+	@$(MAKE) --no-print-directory scene-$(or $(SCENE),$(DEFAULT_SCENE))
+
+scenes: $(addprefix scene-,$(ALL_SCENES))
+
+test: $(INSTALLED)
+	$(PY) -m pytest -q tests
+
+bench: $(INSTALLED)
+	$(PY) bench/run.py
+
+clean:
+	rm -rf $(BUILD)
+
+distclean: clean
+	rm -rf $(VENV)
+
+help:
+	@echo "make                 build the default scene (creates .venv when missing)"
+	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe)"
+	@echo "make test            run the test suite; make bench   run the benchmarks"
+	@echo "make clean           remove build/;     make distclean also removes .venv"

@@ -1,0 +1,304 @@
+"""Read and write schema v1 stage files (HDF5). The contract is formats/SCHEMA.md.
+
+Readers check structure (attributes, datasets, dtypes, shapes: metadata only), then semantics,
+and refuse another major version. Writers validate first and write atomically.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+from dataclasses import dataclass, field
+
+import h5py
+import numpy as np
+
+from stitchmesh import __version__
+from stitchmesh.errors import SchemaError
+from stitchmesh.formats import validate
+from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.mesh import KnitMesh, YarnSet
+from stitchmesh.formats.schema import (INPUT_MESH_GROUP, KIND_LABELLED, KIND_STITCH, KIND_YARN,
+                                       KINDS, MESH_GROUP, SCHEMA_MAJOR, SCHEMA_NAME,
+                                       SCHEMA_VERSION, YARN_GROUP)
+
+# name: (dtype kind(s), trailing shape, length key)
+MESH_DATASETS = {
+    "vertices": ("f", (3,), "V"),
+    "face_offsets": ("iu", (), "F+1"),
+    "face_vertices": ("iu", (), "C"),
+    "edges": ("iu", (2,), "E"),
+    "edge_faces": ("i", (2,), "E"),
+    "face_edges": ("iu", (), "C"),
+    "edge_label": ("iu", (), "E"),
+    "edge_flags": ("iu", (), "E"),
+    "face_row": ("iu", (), "F"),
+    "face_bottom_count": ("iu", (), "F"),
+}
+STITCH_DATASETS = {
+    "face_stitch_type": ("iu", (), "F"),
+    "stitch_type_names": ("O", (), None),
+    "face_parent": ("iu", (), "F"),
+    "vertex_parent_face": ("iu", (), "V"),
+    "vertex_parent_offsets": ("iu", (), "V+1"),
+    "vertex_parent_weights": ("f", (), None),
+}
+OPTIONAL_DATASETS = {
+    "edge_cable_shift": ("i", (), "E"),
+    "edge_cable_order": ("iu", (), "E"),
+}
+YARN_DATASETS = {
+    "control_points": ("f", (3,), "P"),
+    "yarn_offsets": ("iu", (), "Y+1"),
+    "yarn_closed": ("biu", (), "Y"),
+    "radius": ("f", (), "P"),
+    "point_face": ("i", (), "P"),
+    "point_loop": ("iu", (), "P"),
+}
+DTYPES = {
+    "vertices": np.float64, "face_offsets": np.int64, "face_vertices": np.int64,
+    "edges": np.int64, "edge_faces": np.int64, "face_edges": np.int64, "edge_label": np.int8,
+    "edge_flags": np.uint8, "face_row": np.int32, "face_bottom_count": np.int32,
+    "face_stitch_type": np.int16, "face_parent": np.int64, "vertex_parent_face": np.int64,
+    "vertex_parent_offsets": np.int64, "vertex_parent_weights": np.float64,
+    "edge_cable_shift": np.int8, "edge_cable_order": np.int8,
+    "control_points": np.float64, "yarn_offsets": np.int64, "yarn_closed": np.uint8,
+    "radius": np.float64, "point_face": np.int64, "point_loop": np.int64,
+}
+ROOT_ATTRIBUTES = ("schema", "schema_version", "kind", "stage", "stage_parameters", "input",
+                   "created", "software", "units")
+
+
+@dataclass
+class StageFile:
+    """A whole stage file: root attributes, the mesh, and what the kind adds."""
+
+    kind: str
+    mesh: KnitMesh
+    attrs: dict = field(default_factory=dict)
+    input_mesh: KnitMesh | None = None
+    yarns: YarnSet | None = None
+
+    @property
+    def stage_parameters(self) -> dict:
+        return json.loads(self.attrs.get("stage_parameters", "{}"))
+
+
+def _decode(value):
+    if isinstance(value, bytes):
+        return value.decode("utf-8")
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _check_group_structure(grp: h5py.Group, spec: dict, path: str, sizes: dict,
+                           required: bool = True) -> None:
+    for name, (kinds, trailing, length) in spec.items():
+        where = f"{grp.name}/{name}"
+        if name not in grp:
+            if required:
+                raise SchemaError("required dataset is missing", path=path, element=where,
+                                  fix=validate.REWRITE)
+            continue
+        ds = grp[name]
+        if not isinstance(ds, h5py.Dataset):
+            raise SchemaError("expected a dataset, found a group", path=path, element=where,
+                              fix=validate.REWRITE)
+        if ds.dtype.kind not in kinds and not (kinds == "O" and h5py.check_string_dtype(ds.dtype)):
+            raise SchemaError(f"dtype {ds.dtype} is not allowed here (kind {kinds!r})", path=path,
+                              element=where, fix=validate.REWRITE)
+        if ds.shape[1:] != trailing or len(ds.shape) != 1 + len(trailing):
+            raise SchemaError(f"shape {ds.shape} should be (n{''.join(', ' + str(t) for t in trailing)})",
+                              path=path, element=where, fix=validate.REWRITE)
+        if length is None:
+            continue
+        base, plus = (length[:-2], 1) if length.endswith("+1") else (length, 0)
+        n = ds.shape[0] - plus
+        if base in sizes and sizes[base] != n:
+            raise SchemaError(f"length {ds.shape[0]} disagrees with other datasets "
+                              f"({base} = {sizes[base]})", path=path, element=where,
+                              fix=validate.REWRITE)
+        sizes[base] = n
+
+
+def _read_array(grp: h5py.Group, name: str, path: str) -> np.ndarray:
+    try:
+        return np.asarray(grp[name][()], dtype=DTYPES[name])
+    except (OSError, ValueError, KeyError) as exc:
+        raise SchemaError(f"cannot read the dataset ({exc}); the file is truncated or corrupt",
+                          path=path, element=f"{grp.name}/{name}",
+                          fix="rerun the stage that wrote it") from None
+
+
+def _read_mesh(grp: h5py.Group, path: str, stitch: bool) -> KnitMesh:
+    sizes: dict = {}
+    _check_group_structure(grp, MESH_DATASETS, path, sizes)
+    if stitch:
+        _check_group_structure(grp, STITCH_DATASETS, path, sizes)
+    _check_group_structure(grp, OPTIONAL_DATASETS, path, sizes, required=False)
+    values = {name: _read_array(grp, name, path) for name in MESH_DATASETS}
+    if stitch:
+        for name in STITCH_DATASETS:
+            if name == "stitch_type_names":
+                values[name] = [_decode(s) for s in grp[name][()]]
+            else:
+                values[name] = _read_array(grp, name, path)
+    for name in OPTIONAL_DATASETS:
+        if name in grp:
+            values[name] = _read_array(grp, name, path)
+    return KnitMesh(**values)
+
+
+def _read_yarns(grp: h5py.Group, path: str) -> YarnSet:
+    _check_group_structure(grp, YARN_DATASETS, path, {})
+    values = {name: _read_array(grp, name, path) for name in YARN_DATASETS}
+    values["yarn_closed"] = values["yarn_closed"].astype(bool)
+    return YarnSet(**values)
+
+
+def parse_version(text: str, path: str) -> tuple[int, int, int]:
+    try:
+        major, minor, patch = (int(x) for x in str(text).split("."))
+    except ValueError:
+        raise SchemaError(f"schema_version {text!r} is not MAJOR.MINOR.PATCH", path=path,
+                          element="/ attribute schema_version", fix=validate.REWRITE) from None
+    return major, minor, patch
+
+
+def read_stage_file(path: str, expect: tuple[str, ...] | None = None) -> StageFile:
+    """Read and validate a stage file; ``expect`` lists the kinds the caller accepts."""
+    if not os.path.exists(path):
+        raise SchemaError("file not found", path=path,
+                          fix="build it first (make) or check the path")
+    try:
+        fh = h5py.File(path, "r")
+    except OSError as exc:
+        raise SchemaError(f"not a readable HDF5 file, truncated or corrupt ({exc})", path=path,
+                          fix="rerun the stage that wrote it; a finished stage never leaves a "
+                              "partial file, so this one was cut short or damaged") from None
+    with fh:
+        attrs = {k: _decode(v) for k, v in fh.attrs.items()}
+        if attrs.get("schema") != SCHEMA_NAME:
+            raise SchemaError(f"not a stitchmesh file (root attribute schema is "
+                              f"{attrs.get('schema')!r})", path=path, element="/ attribute schema",
+                              fix="pass a file written by a stitchmesh stage")
+        major, minor, _ = parse_version(attrs.get("schema_version", ""), path)
+        if major != SCHEMA_MAJOR:
+            raise SchemaError(f"schema version {attrs['schema_version']} has major version "
+                              f"{major}; this stitchmesh ({__version__}) reads {SCHEMA_MAJOR}.x only",
+                              path=path, element="/ attribute schema_version",
+                              fix=f"use a stitchmesh release that reads schema {major}.x, or "
+                                  f"rebuild the file with this one")
+        for key in ROOT_ATTRIBUTES:
+            if key not in attrs:
+                raise SchemaError("required root attribute is missing", path=path,
+                                  element=f"/ attribute {key}", fix=validate.REWRITE)
+        kind = attrs["kind"]
+        if kind not in KINDS:
+            raise SchemaError(f"unknown kind {kind!r} (known: {', '.join(KINDS)})", path=path,
+                              element="/ attribute kind", fix=validate.REWRITE)
+        if expect and kind not in expect:
+            raise SchemaError(f"this is a {kind} file; expected {' or '.join(expect)}", path=path,
+                              element="/ attribute kind",
+                              fix="pass the output of the stage that comes before this one")
+        if MESH_GROUP not in fh:
+            raise SchemaError("required group is missing", path=path, element=f"/{MESH_GROUP}",
+                              fix=validate.REWRITE)
+        stitch = kind in (KIND_STITCH, KIND_YARN)
+        mesh = _read_mesh(fh[MESH_GROUP], path, stitch)
+        input_mesh = None
+        if stitch:
+            if INPUT_MESH_GROUP not in fh:
+                raise SchemaError("required group is missing", path=path,
+                                  element=f"/{INPUT_MESH_GROUP}", fix=validate.REWRITE)
+            input_mesh = _read_mesh(fh[INPUT_MESH_GROUP], path, stitch=False)
+        yarns = None
+        if kind == KIND_YARN:
+            if YARN_GROUP not in fh:
+                raise SchemaError("required group is missing", path=path,
+                                  element=f"/{YARN_GROUP}", fix=validate.REWRITE)
+            yarns = _read_yarns(fh[YARN_GROUP], path)
+    result = StageFile(kind, mesh, attrs, input_mesh, yarns)
+    validate_stage_file(result, path)
+    return result
+
+
+def validate_stage_file(sf: StageFile, path: str | None = None) -> None:
+    """Semantic checks of every group the kind requires."""
+    validate.check_mesh(sf.mesh, path, MESH_GROUP)
+    if sf.kind in (KIND_STITCH, KIND_YARN):
+        validate.check_mesh(sf.input_mesh, path, INPUT_MESH_GROUP)
+        validate.check_stitch_fields(sf.mesh, path, MESH_GROUP, sf.input_mesh.n_faces,
+                                     sf.input_mesh.face_sizes())
+    if sf.kind == KIND_YARN:
+        validate.check_yarns(sf.yarns, path, sf.mesh.n_faces)
+
+
+def _write_array(grp: h5py.Group, name: str, value) -> None:
+    if name == "stitch_type_names":
+        grp.create_dataset(name, data=np.array(value, dtype=object),
+                           dtype=h5py.string_dtype("utf-8"))
+        return
+    arr = np.ascontiguousarray(value, dtype=DTYPES[name])
+    if arr.size >= 4096:
+        grp.create_dataset(name, data=arr, compression="gzip", compression_opts=4, shuffle=True)
+    else:
+        grp.create_dataset(name, data=arr)
+
+
+def _write_mesh(grp: h5py.Group, mesh: KnitMesh) -> None:
+    for name, value in mesh.array_items():
+        _write_array(grp, name, value)
+
+
+def provenance(stage: str, parameters: dict, source: str, units: str, scene: str = "",
+               source_sha256: str = "") -> dict:
+    """Root attributes for a file written by ``stage``."""
+    return {
+        "stage": stage,
+        "stage_parameters": json.dumps(parameters, sort_keys=True),
+        "input": source,
+        "input_sha256": source_sha256,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "software": f"stitchmesh {__version__}",
+        "units": units,
+        "scene": scene,
+    }
+
+
+def write_stage_file(path: str, sf: StageFile) -> None:
+    """Validate, then write atomically (HDF5 1.8-compatible layout, gzip + shuffle)."""
+    validate_stage_file(sf, path)
+    attrs = dict(sf.attrs)
+    attrs.update({"schema": SCHEMA_NAME, "schema_version": SCHEMA_VERSION, "kind": sf.kind})
+    for key in ROOT_ATTRIBUTES:
+        if key not in attrs:
+            raise ValueError(f"stage file attribute {key!r} not set")
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w", libver=("earliest", "v110")) as fh:
+            for key, value in attrs.items():
+                fh.attrs[key] = value
+            _write_mesh(fh.create_group(MESH_GROUP), sf.mesh)
+            if sf.input_mesh is not None:
+                _write_mesh(fh.create_group(INPUT_MESH_GROUP), sf.input_mesh)
+            if sf.yarns is not None:
+                g = fh.create_group(YARN_GROUP)
+                g.attrs["curve"] = "catmull-rom-uniform"
+                for name in YARN_DATASETS:
+                    _write_array(g, name, getattr(sf.yarns, name))
+
+
+def file_sha256(path: str) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+__all__ = ["StageFile", "read_stage_file", "write_stage_file", "provenance", "file_sha256",
+           "KIND_LABELLED", "KIND_STITCH", "KIND_YARN"]

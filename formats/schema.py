@@ -1,0 +1,33 @@
+"""Names, codes and the version of schema v1 (see formats/SCHEMA.md)."""
+
+SCHEMA_NAME = "stitchmesh"
+SCHEMA_VERSION = "1.0.0"
+SCHEMA_MAJOR = 1
+
+KIND_LABELLED = "labelled-mesh"
+KIND_STITCH = "stitch-mesh"
+KIND_YARN = "yarn-model"
+KINDS = (KIND_LABELLED, KIND_STITCH, KIND_YARN)
+
+# edge_label codes
+EDGE_UNLABELLED = 0
+EDGE_WALE = 1
+EDGE_COURSE = 2
+EDGE_LABEL_NAMES = {EDGE_UNLABELLED: "unlabelled", EDGE_WALE: "wale", EDGE_COURSE: "course"}
+
+# edge_flags bits
+FLAG_MISMATCH = 1  # course edge that is the top (or the bottom) of both its faces (paper 4.4)
+FLAG_SEAM = 2      # wale edge marked to carry the increases and decreases of its face (5.2)
+FLAG_CABLE = 4     # course edge marked as a cable edge (4.5); shift/order in edge_cable_*
+
+# side of each face slot in the canonical face order [bottom.., right wale, top.., left wale]
+SIDE_BOTTOM = 0
+SIDE_RIGHT_WALE = 1
+SIDE_TOP = 2
+SIDE_LEFT_WALE = 3
+SIDE_NAMES = {SIDE_BOTTOM: "bottom", SIDE_RIGHT_WALE: "right wale", SIDE_TOP: "top",
+              SIDE_LEFT_WALE: "left wale"}
+
+MESH_GROUP = "mesh"
+INPUT_MESH_GROUP = "input_mesh"
+YARN_GROUP = "yarns"

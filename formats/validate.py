@@ -1,0 +1,196 @@
+"""Semantic checks of schema v1 meshes and yarns. Each failure names the element and the fix.
+
+Structure (datasets present, dtypes, shapes) is checked in hdf5.py before any array is read;
+these checks run on arrays already in memory, by readers and by writers alike.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stitchmesh.errors import SchemaError
+from stitchmesh.formats.mesh import KnitMesh, YarnSet
+from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH, SIDE_LEFT_WALE,
+                                       SIDE_RIGHT_WALE)
+from stitchmesh.numerics.topology import corner_faces, next_corner
+
+REWRITE = "rewrite the file with the stage that made it (or fix the program that wrote it)"
+
+
+def _fail(message: str, path: str | None, element: str, fix: str = REWRITE) -> None:
+    raise SchemaError(message, path=path, element=element, fix=fix)
+
+
+def check_polygons(m: KnitMesh, path: str | None, group: str) -> None:
+    """Offsets, corner ranges, edges, face_edges and edge_faces agree with each other."""
+    o = m.face_offsets
+    if len(o) == 0 or o[0] != 0:
+        _fail("face_offsets must start at 0", path, f"/{group}/face_offsets")
+    sizes = np.diff(o)
+    if (sizes < 3).any():
+        f = int(np.flatnonzero(sizes < 3)[0])
+        _fail(f"face has {sizes[f]} corners (needs at least 3)", path, f"/{group} face {f}")
+    if o[-1] != len(m.face_vertices) or len(m.face_edges) != len(m.face_vertices):
+        _fail(f"face_offsets ends at {o[-1]} but there are {len(m.face_vertices)} face_vertices "
+              f"and {len(m.face_edges)} face_edges", path, f"/{group}/face_offsets")
+    nv, ne = m.n_vertices, m.n_edges
+    for name, arr, hi in (("face_vertices", m.face_vertices, nv), ("edges", m.edges, nv),
+                          ("face_edges", m.face_edges, ne)):
+        bad = np.flatnonzero((arr < 0) | (arr >= hi)) if arr.size else np.zeros(0, int)
+        if bad.size:
+            _fail(f"index {arr.ravel()[bad[0]]} out of range [0, {hi})", path,
+                  f"/{group}/{name}[{bad[0]}]")
+    if ne and (m.edges[:, 0] >= m.edges[:, 1]).any():
+        e = int(np.flatnonzero(m.edges[:, 0] >= m.edges[:, 1])[0])
+        _fail("edge vertices must be sorted (v0 < v1)", path, f"/{group} edge {e}")
+    key = m.edges[:, 0] * np.int64(max(nv, 1)) + m.edges[:, 1]
+    if ne > 1 and (np.diff(key) <= 0).any():
+        e = int(np.flatnonzero(np.diff(key) <= 0)[0]) + 1
+        _fail("edges must be unique and sorted lexicographically", path, f"/{group} edge {e}")
+    nxt = next_corner(o)
+    a, b = m.face_vertices, m.face_vertices[nxt]
+    ev = m.edges[m.face_edges]
+    wrong = np.flatnonzero((np.minimum(a, b) != ev[:, 0]) | (np.maximum(a, b) != ev[:, 1]))
+    if wrong.size:
+        f = int(corner_faces(o)[wrong[0]])
+        _fail(f"face slot {wrong[0] - o[f]} names edge {m.face_edges[wrong[0]]} which does not "
+              f"join its corners", path, f"/{group} face {f}")
+    count = np.bincount(m.face_edges, minlength=ne)
+    if (count == 0).any() or (count > 2).any():
+        e = int(np.flatnonzero((count == 0) | (count > 2))[0])
+        _fail(f"edge is used by {count[e]} face slots (must be 1 or 2)", path, f"/{group} edge {e}")
+    faces_of = corner_faces(o)
+    ef = m.edge_faces
+    expect_second = count == 2
+    if ((ef[:, 1] >= 0) != expect_second).any() or (ef[:, 0] < 0).any():
+        e = int(np.flatnonzero(((ef[:, 1] >= 0) != expect_second) | (ef[:, 0] < 0))[0])
+        _fail("edge_faces disagrees with face_edges", path, f"/{group} edge {e}")
+    member = np.zeros(ne, dtype=np.int64)
+    np.add.at(member, m.face_edges, (faces_of == ef[m.face_edges, 0]) | (faces_of == ef[m.face_edges, 1]))
+    if (member != count).any():
+        e = int(np.flatnonzero(member != count)[0])
+        _fail("edge_faces names a face that does not use the edge", path, f"/{group} edge {e}")
+    forward = (a < b).astype(np.int64)
+    fwd = np.bincount(m.face_edges, weights=forward, minlength=ne)
+    bad = np.flatnonzero(expect_second & (fwd != 1))
+    if bad.size:
+        e = int(bad[0])
+        _fail("the two faces of the edge traverse it in the same direction (inconsistent "
+              "orientation)", path, f"/{group} edge {e} (vertices {m.edges[e, 0]}-{m.edges[e, 1]})")
+
+
+def check_labels(m: KnitMesh, path: str | None, group: str) -> None:
+    """Two wale edges per face in the canonical slots, rows, and mismatch flags."""
+    f_count = m.n_faces
+    if len(m.edge_label) != m.n_edges or len(m.edge_flags) != m.n_edges:
+        _fail("edge_label and edge_flags need one entry per edge", path, f"/{group}/edge_label")
+    if len(m.face_row) != f_count or len(m.face_bottom_count) != f_count:
+        _fail("face_row and face_bottom_count need one entry per face", path, f"/{group}/face_row")
+    bad = np.flatnonzero((m.edge_label != EDGE_WALE) & (m.edge_label != EDGE_COURSE))
+    if bad.size:
+        _fail(f"edge label {m.edge_label[bad[0]]} is neither wale (1) nor course (2)", path,
+              f"/{group} edge {bad[0]}")
+    sizes = m.face_sizes()
+    b = m.face_bottom_count
+    bad = np.flatnonzero((b < 0) | (b > sizes - 2))
+    if bad.size:
+        _fail(f"face_bottom_count {b[bad[0]]} does not fit a face of {sizes[bad[0]]} edges", path,
+              f"/{group} face {bad[0]}")
+    sides = m.slot_sides()
+    is_wale_slot = (sides == SIDE_RIGHT_WALE) | (sides == SIDE_LEFT_WALE)
+    wale = m.edge_label[m.face_edges] == EDGE_WALE
+    wrong = np.flatnonzero(is_wale_slot != wale)
+    if wrong.size:
+        f = int(m.slot_faces()[wrong[0]])
+        n_wale = int(wale[m.face_offsets[f]:m.face_offsets[f + 1]].sum())
+        _fail(f"face has {n_wale} wale edges, or they are not in the canonical slots "
+              f"(slot {b[f]} and the last slot); every face needs exactly two", path,
+              f"/{group} face {f}")
+    rows = m.face_row
+    if f_count and (rows.min() < 0 or len(np.unique(rows)) != rows.max() + 1):
+        _fail("face_row must number the rows 0..R-1 without gaps", path, f"/{group}/face_row")
+    ef = m.edge_faces
+    inner_wale = np.flatnonzero((m.edge_label == EDGE_WALE) & (ef[:, 1] >= 0))
+    split = inner_wale[rows[ef[inner_wale, 0]] != rows[ef[inner_wale, 1]]]
+    if split.size:
+        e = int(split[0])
+        _fail(f"wale edge joins faces of rows {rows[ef[e, 0]]} and {rows[ef[e, 1]]}", path,
+              f"/{group} edge {e}", fix="a row is the set of faces joined by wale edges: renumber")
+    mismatch = np.zeros(m.n_edges, dtype=bool)
+    mismatch[m.mismatched_edges()] = True
+    flagged = (m.edge_flags & FLAG_MISMATCH) != 0
+    wrong = np.flatnonzero(mismatch != flagged)
+    if wrong.size:
+        e = int(wrong[0])
+        _fail("edge_flags mismatch bit disagrees with the faces' bottom and top sides", path,
+              f"/{group} edge {e}")
+
+
+def check_stitch_fields(m: KnitMesh, path: str | None, group: str, n_input_faces: int,
+                        input_sizes: np.ndarray) -> None:
+    """Stitch types, parent faces and mean value coordinates of a stitch mesh."""
+    names = m.stitch_type_names or []
+    st = m.face_stitch_type
+    if st is None or len(st) != m.n_faces:
+        _fail("face_stitch_type needs one entry per face", path, f"/{group}/face_stitch_type")
+    bad = np.flatnonzero((st < 0) | (st >= len(names)))
+    if bad.size:
+        _fail(f"stitch type code {st[bad[0]]} has no name in stitch_type_names", path,
+              f"/{group} face {bad[0]}")
+    for name, arr, size in (("face_parent", m.face_parent, m.n_faces),
+                            ("vertex_parent_face", m.vertex_parent_face, m.n_vertices)):
+        if arr is None or len(arr) != size:
+            _fail(f"{name} needs {size} entries", path, f"/{group}/{name}")
+        bad = np.flatnonzero((arr < 0) | (arr >= n_input_faces))
+        if bad.size:
+            _fail(f"parent face {arr[bad[0]]} is not a face of /input_mesh", path,
+                  f"/{group}/{name}[{bad[0]}]")
+    off, w = m.vertex_parent_offsets, m.vertex_parent_weights
+    expect = np.concatenate([[0], np.cumsum(input_sizes[m.vertex_parent_face])])
+    if off is None or w is None or len(off) != m.n_vertices + 1 or (off != expect).any():
+        _fail("vertex_parent_offsets must give each vertex one weight per corner of its parent "
+              "face", path, f"/{group}/vertex_parent_offsets")
+    if len(w) != off[-1]:
+        _fail("vertex_parent_weights length disagrees with vertex_parent_offsets", path,
+              f"/{group}/vertex_parent_weights")
+    sums = np.add.reduceat(w, off[:-1]) if len(w) else np.zeros(0)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-9)
+    if bad.size:
+        _fail(f"mean value coordinates of the vertex sum to {sums[bad[0]]:.12g}, not 1", path,
+              f"/{group} vertex {bad[0]}")
+
+
+def check_yarns(y: YarnSet, path: str | None, n_stitch_faces: int) -> None:
+    """Offsets, closed flags, radii and face references of the yarn curves."""
+    off = y.yarn_offsets
+    n = len(y.control_points)
+    if len(off) == 0 or off[0] != 0 or off[-1] != n or (np.diff(off) < 2).any():
+        _fail("yarn_offsets must rise from 0 to the number of control points, at least 2 per "
+              "yarn", path, "/yarns/yarn_offsets")
+    if len(y.yarn_closed) != y.n_yarns:
+        _fail("yarn_closed needs one entry per yarn", path, "/yarns/yarn_closed")
+    for name, arr in (("radius", y.radius), ("point_face", y.point_face),
+                      ("point_loop", y.point_loop)):
+        if len(arr) != n:
+            _fail(f"{name} needs one entry per control point", path, f"/yarns/{name}")
+    if (y.radius <= 0).any() or not np.isfinite(y.radius).all():
+        _fail("yarn radius must be positive and finite", path, "/yarns/radius")
+    bad = np.flatnonzero((y.point_face < -1) | (y.point_face >= n_stitch_faces))
+    if bad.size:
+        _fail(f"control point names stitch face {y.point_face[bad[0]]}", path,
+              f"/yarns/point_face[{bad[0]}]")
+
+
+def check_finite(m: KnitMesh, path: str | None, group: str) -> None:
+    if m.vertices.ndim != 2 or m.vertices.shape[1] != 3:
+        _fail("vertices must be (V, 3)", path, f"/{group}/vertices")
+    bad = np.flatnonzero(~np.isfinite(m.vertices).all(axis=1))
+    if bad.size:
+        _fail("vertex position is NaN or infinite", path, f"/{group} vertex {bad[0]}")
+
+
+def check_mesh(m: KnitMesh, path: str | None = None, group: str = "mesh") -> None:
+    """All semantic checks of a labelled mesh (stitch fields are checked by the file reader)."""
+    check_finite(m, path, group)
+    check_polygons(m, path, group)
+    check_labels(m, path, group)

@@ -1,0 +1,120 @@
+"""VTK views of stage files for ParaView 5.11 and newer (XML .vtu, format version 0.1/1.0,
+binary + zlib). Polygon faces with cell data, and edges as line cells with their labels."""
+
+from __future__ import annotations
+
+import numpy as np
+import vtk
+from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
+
+from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.mesh import KnitMesh
+from stitchmesh.formats.schema import EDGE_LABEL_NAMES, FLAG_CABLE, FLAG_MISMATCH, FLAG_SEAM
+
+FACE_ARRAYS = ("face_id", "row", "bottom_count", "top_count", "wale_direction", "input_face")
+STITCH_FACE_ARRAYS = ("stitch_type",)
+EDGE_ARRAYS = ("edge_id", "label", "border", "mismatch", "seam", "cable")
+
+
+def _add_array(data: vtk.vtkDataSetAttributes | vtk.vtkFieldData, name: str, values) -> None:
+    arr = np.ascontiguousarray(values)
+    if arr.dtype == np.bool_:
+        arr = arr.astype(np.uint8)
+    v = numpy_to_vtk(arr, deep=True)
+    v.SetName(name)
+    data.AddArray(v)
+
+
+def _add_strings(fd: vtk.vtkFieldData, name: str, strings: list[str]) -> None:
+    s = vtk.vtkStringArray()
+    s.SetName(name)
+    for text in strings:
+        s.InsertNextValue(text)
+    fd.AddArray(s)
+
+
+def cell_grid(points: np.ndarray, offsets: np.ndarray, connectivity: np.ndarray,
+              cell_type: int, cell_data: dict | None = None, point_data: dict | None = None,
+              field_strings: dict | None = None) -> vtk.vtkUnstructuredGrid:
+    """An unstructured grid of one cell type (VTK_POLYGON, VTK_LINE or VTK_POLY_LINE).
+
+    points: (V, 3) float64; offsets: (N+1,) int64; connectivity: (offsets[-1],) int64.
+    """
+    grid = vtk.vtkUnstructuredGrid()
+    pts = vtk.vtkPoints()
+    pts.SetData(numpy_to_vtk(np.ascontiguousarray(points, dtype=np.float64), deep=True))
+    grid.SetPoints(pts)
+    cells = vtk.vtkCellArray()
+    cells.SetData(numpy_to_vtkIdTypeArray(np.ascontiguousarray(offsets, dtype=np.int64), deep=True),
+                  numpy_to_vtkIdTypeArray(np.ascontiguousarray(connectivity, dtype=np.int64), deep=True))
+    types = np.full(len(offsets) - 1, cell_type, dtype=np.uint8)
+    grid.SetCells(numpy_to_vtk(types, deep=True, array_type=vtk.VTK_UNSIGNED_CHAR), cells)
+    for name, values in (cell_data or {}).items():
+        _add_array(grid.GetCellData(), name, values)
+    for name, values in (point_data or {}).items():
+        _add_array(grid.GetPointData(), name, values)
+    for name, strings in (field_strings or {}).items():
+        _add_strings(grid.GetFieldData(), name, strings)
+    return grid
+
+
+def faces_grid(mesh: KnitMesh) -> vtk.vtkUnstructuredGrid:
+    """Faces as polygon cells with the cell arrays listed in SCHEMA.md (section VTK files)."""
+    sizes = mesh.face_sizes()
+    cell_data = {
+        "face_id": np.arange(mesh.n_faces, dtype=np.int64),
+        "row": mesh.face_row.astype(np.int32),
+        "bottom_count": mesh.face_bottom_count.astype(np.int32),
+        "top_count": (sizes - 2 - mesh.face_bottom_count).astype(np.int32),
+        "wale_direction": mesh.wale_direction(),
+        "input_face": (mesh.face_parent if mesh.face_parent is not None
+                       else np.arange(mesh.n_faces)).astype(np.int64),
+    }
+    strings = {}
+    if mesh.is_stitch_mesh:
+        cell_data["stitch_type"] = mesh.face_stitch_type.astype(np.int32)
+        strings["stitch_type_names"] = list(mesh.stitch_type_names)
+    return cell_grid(mesh.vertices, mesh.face_offsets, mesh.face_vertices, vtk.VTK_POLYGON,
+                     cell_data, field_strings=strings)
+
+
+def edges_grid(mesh: KnitMesh) -> vtk.vtkUnstructuredGrid:
+    """Edges as line cells: label (1 wale, 2 course) and flag arrays for colouring."""
+    n = mesh.n_edges
+    flags = mesh.edge_flags
+    cell_data = {
+        "edge_id": np.arange(n, dtype=np.int64),
+        "label": mesh.edge_label.astype(np.int8),
+        "border": (mesh.edge_faces[:, 1] < 0).astype(np.uint8),
+        "mismatch": ((flags & FLAG_MISMATCH) != 0).astype(np.uint8),
+        "seam": ((flags & FLAG_SEAM) != 0).astype(np.uint8),
+        "cable": ((flags & FLAG_CABLE) != 0).astype(np.uint8),
+    }
+    names = [EDGE_LABEL_NAMES[k] for k in sorted(EDGE_LABEL_NAMES)]
+    offsets = np.arange(0, 2 * n + 1, 2, dtype=np.int64)
+    return cell_grid(mesh.vertices, offsets, mesh.edges.ravel(), vtk.VTK_LINE, cell_data,
+                     field_strings={"label_names": names})
+
+
+def marked_faces_grid(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
+                      marked: np.ndarray, reason: np.ndarray | None = None) -> vtk.vtkUnstructuredGrid:
+    """Polygon cells with ``offending`` (1 on the faces at fault) for a stage's failure report."""
+    n_faces = len(offsets) - 1
+    flag = np.zeros(n_faces, dtype=np.uint8)
+    flag[np.asarray(marked, dtype=np.int64)] = 1
+    cell_data = {"face_id": np.arange(n_faces, dtype=np.int64), "offending": flag}
+    if reason is not None:
+        cell_data["reason"] = np.asarray(reason, dtype=np.int32)
+    return cell_grid(vertices, offsets, corners, vtk.VTK_POLYGON, cell_data)
+
+
+def write_vtu(path: str, grid: vtk.vtkUnstructuredGrid) -> None:
+    """Write an unstructured grid atomically as binary, zlib-compressed XML (.vtu)."""
+    with atomic_path(path) as tmp:
+        writer = vtk.vtkXMLUnstructuredGridWriter()
+        writer.SetFileName(tmp)
+        writer.SetInputData(grid)
+        writer.SetDataModeToBinary()
+        writer.SetCompressorTypeToZLib()
+        if writer.Write() != 1:
+            raise OSError(f"VTK could not write {path}")

@@ -1,0 +1,5 @@
+import sys
+
+from stitchmesh.stages.label.cli import main
+
+sys.exit(main())

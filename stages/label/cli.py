@@ -1,0 +1,110 @@
+"""stitchmesh-label: label an input polygon mesh into knitting rows (paper section 5.1).
+
+Reads a scene's input mesh (any polygon mesh meshio reads, or a built-in generator) and the
+[label] parameters from pipeline.toml, and writes a labelled-mesh HDF5 file (formats/SCHEMA.md).
+Where the mesh cannot be separated into rows it exits 2, names the faces and the reason, and
+writes <output>-error.vtu marking them (cell array "offending") for ParaView; no .h5 is left.
+
+examples:
+  stitchmesh-label --config pipeline.toml --scene tube --output build/tube/label.h5
+  stitchmesh-label garment.obj -o garment-label.h5 --set 'seeds=[{point=[0,0,0]}]' --vtk
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+
+from stitchmesh import cli
+from stitchmesh.config import LABEL_DEFAULTS, UNITS, load_pipeline, parse_set_option
+from stitchmesh.errors import ConfigError, LabelError
+from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, file_sha256, provenance, write_stage_file
+from stitchmesh.formats.vtk import marked_faces_grid, write_vtu
+from stitchmesh.sources import generate, read_mesh_file
+from stitchmesh.stages.label.kernel import label_mesh
+
+PROG = "stitchmesh-label"
+
+
+def _resolve(args):
+    """(input spec, params, units, scene name, output path, config path)."""
+    overrides = parse_set_option(args.set, "label")
+    config = args.config or ("pipeline.toml" if args.input is None else None)
+    if config:
+        pipe = load_pipeline(config)
+        scene = pipe.scene(args.scene)
+        params = pipe.stage_parameters(scene, "label", overrides)
+        spec = args.input or scene.input
+        output = args.output or os.path.join(pipe.build_dir, scene.name, "label.h5")
+        base = os.path.dirname(os.path.abspath(config))
+        return spec, params, scene.units, scene.name, output, config, base
+    if not args.output:
+        raise ConfigError("--output is required when no --config is given", element="command line",
+                          fix="add -o OUT.h5")
+    if args.units not in UNITS:
+        raise ConfigError(f"unknown units {args.units!r}", element="--units",
+                          fix=f"use one of {', '.join(UNITS)}")
+    params = dict(LABEL_DEFAULTS)
+    params.update(overrides)
+    return args.input, params, args.units, "", args.output, None, os.getcwd()
+
+
+def _body(args) -> int:
+    log = cli.setup_logging(PROG, args.quiet, args.verbose)
+    spec, params, units, scene, output, config, base = _resolve(args)
+    try:
+        return _label(args, log, spec, params, units, scene, output, config, base)
+    except Exception:
+        # a failed run leaves no output file behind, not even an older one
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(output)
+        raise
+
+
+def _label(args, log, spec, params, units, scene, output, config, base) -> int:
+    error_vtu = cli.sibling(output, "-error.vtu")
+    if isinstance(spec, dict):
+        mesh = generate(spec["generator"], {k: v for k, v in spec.items() if k != "generator"})
+        digest = ""
+    else:
+        mesh = read_mesh_file(spec)
+        digest = file_sha256(spec)
+    log.info("input %s: %d vertices, %d faces", mesh.source, len(mesh.vertices), len(mesh.offsets) - 1)
+    labels_path = (os.path.normpath(os.path.join(base, params["labels_file"]))
+                   if params["labels_file"] else None)
+    try:
+        result = label_mesh(mesh.vertices, mesh.offsets, mesh.corners, params,
+                            labels_path=labels_path, path=mesh.source, config_path=config)
+    except LabelError as err:
+        prepared = getattr(err, "prepared", None)
+        if prepared is not None and err.faces:
+            write_vtu(error_vtu, marked_faces_grid(prepared.vertices, prepared.offsets,
+                                                   prepared.corners, err.faces))
+            err.fix = (err.fix or "") + f"; offending faces marked in {error_vtu}"
+        raise
+    for note in result.notes:
+        (log.warning if note.startswith("WARNING") else log.info)(note)
+    attrs = provenance("label", params, mesh.source, units, scene, digest)
+    write_stage_file(output, StageFile(KIND_LABELLED, result.mesh, attrs))
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(error_vtu)
+    log.info("wrote %s", output)
+    if args.vtk:
+        from stitchmesh.export import export_file
+
+        for path in export_file(output):
+            log.info("wrote %s", path)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = cli.make_parser(PROG, __doc__)
+    cli.add_stage_arguments(parser, "label", "input mesh file (default: the scene's input)")
+    parser.add_argument("--units", default="m", help="units of a mesh given without --config")
+    args = parser.parse_args(argv)
+    return cli.run(PROG, lambda: _body(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,265 @@
+"""Rows, wale directions and the automatic flips that avoid mismatched wale directions (4.4).
+
+Each face's two wale edges split its course edges into two chains; choosing which chain is the
+bottom fixes the face's wale direction. Along a row (faces joined by wale edges) the choice must
+agree, so a row has one free bit; rows are flipped as whole rows. A course edge between two rows
+is matched when it is the top of one face and the bottom of the other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+
+from stitchmesh.errors import LabelError
+from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE
+from stitchmesh.numerics.topology import EdgeTopology, corner_faces
+
+# reasons recorded in the failure .vtu (cell array "reason")
+REASON_WALE_COUNT = 1
+REASON_BOTH_SIDES = 2
+REASON_ROW_TWIST = 3
+REASON_UNREACHED = 4
+REASON_UNLABELLED = 5
+
+
+@dataclass
+class Direction:
+    """left_slot: (F,) int64 global slot of each face's left wale edge; face_row: (F,) int32;
+    bottom_count: (F,) int32; auto_flipped / user_flipped: row ids that were flipped."""
+
+    left_slot: np.ndarray
+    face_row: np.ndarray
+    bottom_count: np.ndarray
+    auto_flipped: list[int]
+    user_flipped: list[int]
+    mismatch_before_auto: int
+
+
+def _fail(message: str, faces, reason: int, fix: str) -> None:
+    faces = np.asarray(faces, dtype=np.int64)
+    shown = ", ".join(str(f) for f in faces[:20]) + (" ..." if len(faces) > 20 else "")
+    err = LabelError(f"{message}: {len(faces)} face(s): {shown}", faces=faces.tolist(), fix=fix,
+                     element=f"face {faces[0]}" if len(faces) else None)
+    err.reason = reason
+    raise err
+
+
+def wale_slots(offsets: np.ndarray, topo: EdgeTopology, edge_label: np.ndarray) -> np.ndarray:
+    """(F, 2) int64 global slots of the two wale edges of each face, in slot order."""
+    slot_face = corner_faces(offsets)
+    is_wale = edge_label[topo.face_edges] == EDGE_WALE
+    count = np.bincount(slot_face[is_wale], minlength=len(offsets) - 1)
+    bad = np.flatnonzero(count != 2)
+    if bad.size:
+        _fail("faces do not have exactly two wale edges (found "
+              + ", ".join(f"{count[f]} on face {f}" for f in bad[:5]) + ")", bad,
+              REASON_WALE_COUNT,
+              "remodel the mesh there so that each face lies in one row, or give other seeds "
+              "(see the -error.vtu file in ParaView: colour by 'offending')")
+    return np.flatnonzero(is_wale).reshape(-1, 2)
+
+
+def _chains(offsets: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(C,) int8 chain of each slot: 0 between the first and second wale slot, 1 after the
+    second (cyclically), -1 on wale slots."""
+    slot_face = corner_faces(offsets)
+    idx = np.arange(int(offsets[-1]))
+    w0 = w[slot_face, 0]
+    w1 = w[slot_face, 1]
+    chain = np.where((idx > w0) & (idx < w1), 0, 1).astype(np.int8)
+    chain[w.ravel()] = -1
+    return chain
+
+
+def orient_rows(offsets: np.ndarray, topo: EdgeTopology, edge_label: np.ndarray,
+                bottom_hint: np.ndarray, face_level: np.ndarray | None, auto_flip: bool,
+                flip_rows: list[int]) -> Direction:
+    """Rows, per-face left wale slots and row flips.
+
+    bottom_hint: (C,) bool slots known to be bottom edges (the front that reached the face, or
+    the seed edges); face_level: (F,) labelling order used to number rows (None: row-graph
+    order from hinted rows).
+    """
+    n_faces = len(offsets) - 1
+    slot_face = corner_faces(offsets)
+    w = wale_slots(offsets, topo, edge_label)
+    chain = _chains(offsets, w)
+    ef = topo.edge_faces
+    # rows: faces joined by interior wale edges
+    inner_wale = np.flatnonzero((edge_label == EDGE_WALE) & (ef[:, 1] >= 0))
+    fa, fb = ef[inner_wale, 0], ef[inner_wale, 1]
+    g = sp.coo_matrix((np.ones(len(fa)), (fa, fb)), shape=(n_faces, n_faces))
+    n_rows, row_of = connected_components(g, directed=False)
+    # position of each interior wale edge in faces a and b (0: first wale slot, 1: second)
+    pos = np.zeros((len(topo.edges), 2), dtype=np.int8)
+    for k in (0, 1):
+        e = topo.face_edges[w[:, k]]
+        faces = np.arange(n_faces)
+        col = (ef[e, 1] == faces).astype(np.int64)
+        pos[e, col] = k
+    # x_f = 0: bottom is chain 0 (left wale is the first wale slot); constraint x_a ^ x_b = 1^pa^pb
+    parity = (1 ^ pos[inner_wale, 0] ^ pos[inner_wale, 1]).astype(np.int8)
+    rel = np.full(n_faces, -1, dtype=np.int8)
+    adjacency: list[list[tuple[int, int]]] = [[] for _ in range(n_faces)]
+    for a, b, p in zip(fa.tolist(), fb.tolist(), parity.tolist()):
+        adjacency[a].append((b, p))
+        adjacency[b].append((a, p))
+    for root in range(n_faces):
+        if rel[root] >= 0:
+            continue
+        rel[root] = 0
+        stack = [root]
+        while stack:
+            f = stack.pop()
+            for h, p in adjacency[f]:
+                want = rel[f] ^ p
+                if rel[h] < 0:
+                    rel[h] = want
+                    stack.append(h)
+                elif rel[h] != want:
+                    _fail("a row cannot be given one wale direction (its faces twist like a "
+                          "Moebius band)", np.flatnonzero(row_of == row_of[f]), REASON_ROW_TWIST,
+                          "remodel the row so that its faces meet wale edge to wale edge "
+                          "consistently")
+    # preferred x per face from the hints
+    hint_chain = chain[bottom_hint & (chain >= 0)]
+    hint_face = slot_face[bottom_hint & (chain >= 0)]
+    has0 = np.bincount(hint_face[hint_chain == 0], minlength=n_faces) > 0
+    has1 = np.bincount(hint_face[hint_chain == 1], minlength=n_faces) > 0
+    both = np.flatnonzero(has0 & has1)
+    if both.size:
+        _fail("faces touch the row below on both sides of their wale edges", both,
+              REASON_BOTH_SIDES, "remodel the mesh there or seed from another border")
+    pref = np.where(has0, 0, np.where(has1, 1, -1))
+    hinted = pref >= 0
+    votes1 = np.bincount(row_of[hinted], weights=(pref[hinted] ^ rel[hinted]) == 1, minlength=n_rows)
+    votes = np.bincount(row_of[hinted], minlength=n_rows)
+    state = np.where(votes > 0, (2 * votes1 > votes).astype(np.int8), -1).astype(np.int8)
+    # course edges between faces: matched iff s_R ^ s_S == q
+    inner_course = np.flatnonzero((edge_label == EDGE_COURSE) & (ef[:, 1] >= 0))
+    slot_of_edge = np.full((len(topo.edges), 2), -1, dtype=np.int64)
+    order = np.argsort(topo.face_edges, kind="stable")
+    counts = np.bincount(topo.face_edges, minlength=len(topo.edges))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    slot_of_edge[:, 0] = order[starts]
+    two = counts == 2
+    slot_of_edge[two, 1] = order[starts[two] + 1]
+    sa, sb = slot_of_edge[inner_course, 0], slot_of_edge[inner_course, 1]
+    ra, rb = row_of[slot_face[sa]], row_of[slot_face[sb]]
+    q = (1 ^ chain[sa] ^ rel[slot_face[sa]] ^ chain[sb] ^ rel[slot_face[sb]]).astype(np.int8)
+    between = ra != rb
+
+    def cost(s: np.ndarray) -> int:
+        same = int(np.count_nonzero(~between & (q != 0)))
+        return same + int(np.count_nonzero(between & ((s[ra] ^ s[rb]) != q)))
+
+    # aggregate row pairs: weight of "want parity 1" minus "want parity 0"
+    pr, ps, pq = ra[between], rb[between], q[between]
+    lo, hi = np.minimum(pr, ps), np.maximum(pr, ps)
+    key = lo * n_rows + hi
+    uk, inv = np.unique(key, return_inverse=True)
+    signed = np.bincount(inv, weights=np.where(pq == 1, 1.0, -1.0), minlength=len(uk))
+    u_lo, u_hi = uk // n_rows, uk % n_rows
+    weight = np.abs(signed) + 1e-3  # keep zero-balance pairs in the tree
+    tree = minimum_spanning_tree(sp.coo_matrix((-weight, (u_lo, u_hi)), shape=(n_rows, n_rows)))
+    tree = tree + tree.T
+    want = {(int(a), int(b)): int(s > 0) for a, b, s in zip(u_lo, u_hi, signed)}
+    # rows that no hint reached take their bit from the tree (file-given labels)
+    first_level = (np.full(n_rows, np.iinfo(np.int64).max) if face_level is None else
+                   np.array([face_level[row_of == r].min() for r in range(n_rows)]))
+    n_comp, comp_of_row = connected_components(tree, directed=False)
+
+    def propagate(s: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+        s = s.copy()
+        for c in range(n_comp):
+            rows = np.flatnonzero(comp_of_row == c)
+            anchors = rows[fixed[rows]]
+            root = int(anchors[0]) if anchors.size else int(rows[0])
+            if s[root] < 0:
+                s[root] = 0
+            visit, pred = breadth_first_order(tree, root, directed=False, return_predecessors=True)
+            for r in visit[1:]:
+                if fixed[r]:
+                    continue
+                p = pred[r]
+                s[r] = s[p] ^ want[(min(p, r), max(p, r))]
+        return s
+
+    initial = propagate(state, state >= 0)
+    mismatch_initial = cost(initial)
+    final = initial
+    auto_flipped: list[int] = []
+    if auto_flip and mismatch_initial > 0:
+        # anchor one row per component (the earliest labelled), let every other row move
+        anchor = np.zeros(n_rows, dtype=bool)
+        for c in range(n_comp):
+            rows = np.flatnonzero(comp_of_row == c)
+            anchor[rows[np.argmin(first_level[rows])]] = True
+        candidate = propagate(np.where(anchor, initial, -1).astype(np.int8), anchor)
+        candidate = _greedy_flips(candidate, ra[between], rb[between], q[between], anchor)
+        if cost(candidate) < mismatch_initial:
+            auto_flipped = np.flatnonzero(candidate != initial).tolist()
+            final = candidate
+    # number rows: by labelling level, or breadth-first over the row graph from hinted rows
+    if face_level is None:
+        fixed_first = votes > 0
+        level = np.full(n_rows, -1, dtype=np.int64)
+        adj = sp.coo_matrix((np.ones(len(u_lo)), (u_lo, u_hi)), shape=(n_rows, n_rows)).tocsr()
+        adj = adj + adj.T
+        frontier = np.flatnonzero(fixed_first) if fixed_first.any() else np.array([0])
+        level[frontier] = 0
+        d = 0
+        while frontier.size:
+            nxt = np.unique(adj[frontier].indices)
+            nxt = nxt[level[nxt] < 0]
+            d += 1
+            level[nxt] = d
+            frontier = nxt
+        level[level < 0] = d + 1
+        first_level = level
+    first_face = np.array([np.flatnonzero(row_of == r)[0] for r in range(n_rows)])
+    rank = np.lexsort((first_face, first_level))
+    new_id = np.empty(n_rows, dtype=np.int64)
+    new_id[rank] = np.arange(n_rows)
+    auto_flipped = sorted(int(new_id[r]) for r in auto_flipped)
+    user = sorted(set(flip_rows))
+    bad = [r for r in user if r >= n_rows]
+    if bad:
+        from stitchmesh.errors import ConfigError
+
+        raise ConfigError(f"flip_rows names row {bad[0]} but the mesh has {n_rows} rows",
+                          element="key label.flip_rows", fix=f"use row ids 0..{n_rows - 1}")
+    final = final.copy()
+    old_of_new = rank
+    for r in user:
+        final[old_of_new[r]] ^= 1
+    x = (rel ^ final[row_of]).astype(np.int64)
+    faces = np.arange(n_faces)
+    left_slot = w[faces, x]
+    local_left = left_slot - offsets[:-1]
+    sizes = np.diff(offsets)
+    right_local = w[faces, 1 - x] - offsets[:-1]
+    bottom_count = ((right_local - local_left - 1) % sizes).astype(np.int32)
+    return Direction(left_slot, new_id[row_of].astype(np.int32), bottom_count, auto_flipped, user,
+                     mismatch_initial)
+
+
+def _greedy_flips(s: np.ndarray, ra: np.ndarray, rb: np.ndarray, q: np.ndarray,
+                  anchor: np.ndarray, max_rounds: int = 100) -> np.ndarray:
+    """Flip single rows while that lowers the number of mismatched course edges."""
+    s = s.copy()
+    n = len(s)
+    for _ in range(max_rounds):
+        bad = (s[ra] ^ s[rb]) != q
+        gain = (np.bincount(ra, weights=np.where(bad, 1, -1), minlength=n)
+                + np.bincount(rb, weights=np.where(bad, 1, -1), minlength=n))
+        gain[anchor] = 0
+        best = int(np.argmax(gain))
+        if gain[best] <= 0:
+            break
+        s[best] ^= 1
+    return s

@@ -1,0 +1,157 @@
+"""The label kernel: arrays in, a labelled KnitMesh and a report out (no file I/O here)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stitchmesh.errors import LabelError, MeshError
+from stitchmesh.formats.mesh import KnitMesh
+from stitchmesh.formats.schema import FLAG_MISMATCH
+from stitchmesh.numerics.quads import pair_triangles
+from stitchmesh.numerics.topology import (EdgeTopology, build_edges, check_faces, corner_faces,
+                                          non_manifold_vertices, orient_consistently)
+from stitchmesh.stages.label import direction
+from stitchmesh.stages.label.rows import grow_rows
+from stitchmesh.stages.label.seeds import resolve_seeds
+
+
+@dataclass
+class Prepared:
+    """The input mesh after checks, orientation and triangle pairing."""
+
+    vertices: np.ndarray
+    offsets: np.ndarray
+    corners: np.ndarray
+    topo: EdgeTopology
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class LabelResult:
+    mesh: KnitMesh
+    notes: list[str]
+    mismatched_edges: np.ndarray
+    auto_flipped_rows: list[int]
+
+
+def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, *,
+            pair: bool, path: str | None = None) -> Prepared:
+    """Check faces and manifoldness, orient consistently, optionally pair triangles into quads."""
+    n_v = len(vertices)
+    if not np.isfinite(vertices).all():
+        v = int(np.flatnonzero(~np.isfinite(vertices).all(axis=1))[0])
+        raise MeshError("vertex position is NaN or infinite", path=path, element=f"vertex {v}",
+                        fix="repair the vertex coordinates")
+    check_faces(offsets, corners, n_v, path=path)
+    notes = []
+    corners, n_flipped = orient_consistently(offsets, corners, n_v, path=path)
+    if n_flipped:
+        notes.append(f"flipped {n_flipped} face(s) to give the mesh one consistent front side")
+    topo = build_edges(offsets, corners, n_v, path=path)
+    pinched = non_manifold_vertices(offsets, corners, topo, n_v)
+    if pinched.size:
+        raise MeshError(f"non-manifold vertex: its faces form more than one fan "
+                        f"({pinched.size} such vertices: {pinched[:10].tolist()})", path=path,
+                        element=f"vertex {pinched[0]}",
+                        fix="split the vertex so that each copy has a single fan of faces")
+    if pair:
+        n_tri = int(np.count_nonzero(np.diff(offsets) == 3))
+        offsets, corners, n_pairs = pair_triangles(vertices, offsets, corners, topo)
+        if n_pairs:
+            topo = build_edges(offsets, corners, n_v, path=path)
+            notes.append(f"paired {2 * n_pairs} of {n_tri} triangles into {n_pairs} quads")
+    return Prepared(vertices, offsets, corners, topo, notes)
+
+
+def _canonical(offsets: np.ndarray, corners: np.ndarray, face_edges: np.ndarray,
+               left_slot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotate every face so that its first slot follows its left wale edge."""
+    slot_face = corner_faces(offsets)
+    sizes = np.diff(offsets)
+    start = left_slot + 1 - offsets[:-1]
+    local = np.arange(len(corners)) - offsets[slot_face]
+    new_pos = offsets[slot_face] + (local - start[slot_face]) % sizes[slot_face]
+    out_c = np.empty_like(corners)
+    out_e = np.empty_like(face_edges)
+    out_c[new_pos] = corners
+    out_e[new_pos] = face_edges
+    return out_c, out_e
+
+
+def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = None,
+                   config_path: str | None = None) -> LabelResult:
+    """Label a prepared mesh from the label parameters (see config.LABEL_DEFAULTS).
+
+    labels: (E,) int8 edge labels given from a file (then seeds only fix the wale direction).
+    """
+    seeds, notes = resolve_seeds(params["seeds"], p.vertices, p.offsets, p.corners, p.topo,
+                                 float(params["corner_angle"]), config_path)
+    notes = p.notes + notes
+    n_faces = len(p.offsets) - 1
+    slot_edge_is_seed = np.zeros(len(p.topo.edges), dtype=bool)
+    slot_edge_is_seed[seeds] = True
+    if labels is None:
+        edge_label, level, slot_bottom = grow_rows(p.offsets, p.corners, p.topo,
+                                                   len(p.vertices), seeds)
+        missed = np.flatnonzero(level < 0)
+        if missed.size:
+            err = LabelError(
+                f"{missed.size} face(s) are not reached from any seed: "
+                + ", ".join(str(f) for f in missed[:20]) + (" ..." if missed.size > 20 else ""),
+                faces=missed.tolist(), element=f"face {missed[0]}",
+                fix="add a seed on every separate piece, or remodel where a row ends without top "
+                    "edges (see the -error.vtu file)")
+            err.reason = direction.REASON_UNREACHED
+            raise err
+        hint = slot_bottom
+    else:
+        edge_label, level = labels, None
+        hint = slot_edge_is_seed[p.topo.face_edges]
+    d = direction.orient_rows(p.offsets, p.topo, edge_label, hint, level,
+                              bool(params["auto_flip"]), list(params["flip_rows"]))
+    corners, face_edges = _canonical(p.offsets, p.corners, p.topo.face_edges, d.left_slot)
+    mesh = KnitMesh(
+        vertices=np.asarray(p.vertices, dtype=np.float64),
+        face_offsets=p.offsets.astype(np.int64),
+        face_vertices=corners,
+        edges=p.topo.edges,
+        edge_faces=p.topo.edge_faces,
+        face_edges=face_edges,
+        edge_label=edge_label.astype(np.int8),
+        edge_flags=np.zeros(len(p.topo.edges), dtype=np.uint8),
+        face_row=d.face_row,
+        face_bottom_count=d.bottom_count,
+    )
+    mismatched = mesh.mismatched_edges()
+    mesh.edge_flags[mismatched] |= FLAG_MISMATCH
+    notes.append(f"{mesh.n_rows()} rows, {mesh.n_wale()} wale and {mesh.n_course()} course edges")
+    if d.auto_flipped:
+        notes.append(f"flipped rows {d.auto_flipped} automatically: mismatched course edges "
+                     f"{d.mismatch_before_auto} -> {len(mismatched)}")
+    if d.user_flipped:
+        notes.append(f"flipped rows {d.user_flipped} as flip_rows asks")
+    if len(mismatched):
+        shown = ", ".join(f"{mesh.edges[e, 0]}-{mesh.edges[e, 1]}" for e in mismatched[:10])
+        notes.append(f"WARNING {len(mismatched)} course edge(s) keep mismatched wale directions "
+                     f"(flagged in edge_flags; paper 4.4): {shown}")
+    return LabelResult(mesh, notes, mismatched, d.auto_flipped)
+
+
+def label_mesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params: dict, *,
+               labels_path: str | None = None, path: str | None = None,
+               config_path: str | None = None) -> LabelResult:
+    """Prepare and label. Faces keep the input order (triangle pairs merge into the lower id)."""
+    from stitchmesh.stages.label.labels_file import read_labels_file
+
+    pair = bool(params["pair_triangles"]) and not labels_path
+    p = prepare(vertices, offsets, corners, pair=pair, path=path)
+    try:
+        labels = read_labels_file(labels_path, p.topo, len(vertices)) if labels_path else None
+        return label_prepared(p, params, labels=labels, config_path=config_path)
+    except LabelError as err:
+        err.prepared = p
+        if err.path is None:
+            err.path = path
+        raise

@@ -1,0 +1,70 @@
+"""Shared command-line plumbing: arguments, logging to stderr, progress bars, error exits."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from collections.abc import Callable, Iterable
+
+from stitchmesh import __version__
+from stitchmesh.errors import StitchMeshError
+
+
+def make_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=description,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("-q", "--quiet", action="store_true", help="log warnings and errors only")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debugging detail")
+    return parser
+
+
+def add_stage_arguments(parser: argparse.ArgumentParser, stage: str, input_help: str) -> None:
+    parser.add_argument("input", nargs="?", help=input_help)
+    parser.add_argument("-o", "--output", help=f"output HDF5 file (default: <build>/<scene>/{stage}.h5)")
+    parser.add_argument("--config", default=None,
+                        help="pipeline.toml to read the scene and [%s] parameters from" % stage)
+    parser.add_argument("--scene", help="scene in the config (default: its default_scene)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help=f"override a [{stage}] parameter (TOML value), repeatable")
+    parser.add_argument("--vtk", action="store_true",
+                        help="also write the .vtu views beside the output (as stitchmesh-export)")
+
+
+def setup_logging(prog: str, quiet: bool = False, verbose: bool = False) -> logging.Logger:
+    logger = logging.getLogger("stitchmesh")
+    logger.handlers.clear()
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"{prog}: %(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
+    logger.propagate = False
+    return logger
+
+
+def progress(iterable: Iterable, total: int | None = None, desc: str = "") -> Iterable:
+    """A tqdm progress bar on stderr when it is a terminal, the plain iterable otherwise."""
+    if not sys.stderr.isatty():
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, file=sys.stderr, leave=False)
+
+
+def run(prog: str, body: Callable[[], int]) -> int:
+    """Run a tool's body; input errors become one message on stderr and exit code 2."""
+    try:
+        return body() or 0
+    except StitchMeshError as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+def sibling(path: str, suffix: str) -> str:
+    """``build/x/label.h5`` -> ``build/x/label<suffix>``."""
+    return os.path.splitext(path)[0] + suffix

@@ -1,0 +1,331 @@
+"""pipeline.toml: scenes and stage parameters, validated on load.
+
+Every problem (unknown key, wrong type, impossible value) raises ConfigError naming the key by
+its dotted path, e.g. ``scenes.tube.label.seeds[0].lowest``.
+
+Stage parameters resolve as: the stage's defaults, then the top-level ``[<stage>]`` table, then
+the scene's ``[scenes.<name>.<stage>]`` table, then ``--set`` overrides on the command line.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+
+from stitchmesh.errors import ConfigError
+
+STAGE_ORDER = ("label", "tessellate", "pattern", "mesh-relax", "yarn-gen", "yarn-relax")
+AVAILABLE_STAGES = ("label",)
+OUTPUTS = ("vtk",)
+UNITS = ("m", "cm", "mm", "in", "unitless")
+
+LABEL_DEFAULTS: dict = {
+    "seeds": [{"lowest": "y"}],
+    "corner_angle": 50.0,
+    "pair_triangles": True,
+    "auto_flip": True,
+    "flip_rows": [],
+    "labels_file": "",
+}
+STAGE_DEFAULTS = {"label": LABEL_DEFAULTS}
+SEED_KEYS = {"lowest", "point", "vertices", "extent", "per_piece"}
+AXES = ("x", "y", "z", "-x", "-y", "-z")
+SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs"}
+
+
+@dataclass
+class Scene:
+    """A resolved scene. input: a path (absolute) or {"generator": name, ...parameters}."""
+
+    name: str
+    input: str | dict
+    units: str
+    stitch_size: tuple[float, float]
+    stages: list[str]
+    outputs: list[str]
+    description: str = ""
+    stage_overrides: dict = field(default_factory=dict)
+
+
+@dataclass
+class Pipeline:
+    path: str
+    default_scene: str
+    build_dir: str
+    scenes: dict[str, Scene]
+    stage_tables: dict[str, dict]
+
+    def scene(self, name: str | None) -> Scene:
+        name = name or self.default_scene
+        if name not in self.scenes:
+            raise ConfigError(f"no scene named {name!r} (scenes: {', '.join(self.scenes)})",
+                              path=self.path, element=f"scenes.{name}",
+                              fix="pick one of the scenes in pipeline.toml or add it")
+        return self.scenes[name]
+
+    def stage_parameters(self, scene: Scene, stage: str, overrides: dict | None = None) -> dict:
+        params = copy.deepcopy(STAGE_DEFAULTS[stage])
+        for source, table in ((f"{stage}", self.stage_tables.get(stage, {})),
+                              (f"scenes.{scene.name}.{stage}", scene.stage_overrides.get(stage, {})),
+                              ("--set", overrides or {})):
+            params.update(check_stage_table(stage, table, source, self.path))
+        return params
+
+
+def _type_name(value) -> str:
+    return type(value).__name__
+
+
+def _expect(value, types, key: str, path: str, what: str):
+    if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
+        raise ConfigError(f"expected {what}, got a boolean", path=path, element=f"key {key}",
+                          fix=f"write {what}")
+    if not isinstance(value, types):
+        raise ConfigError(f"expected {what}, got {_type_name(value)} {value!r}", path=path,
+                          element=f"key {key}", fix=f"write {what}")
+    return value
+
+
+def _unknown(table: dict, allowed, prefix: str, path: str) -> None:
+    for key in table:
+        if key not in allowed:
+            import difflib
+
+            near = difflib.get_close_matches(key, list(allowed), n=3)
+            hint = f"did you mean {', '.join(near)}?" if near else f"allowed: {', '.join(sorted(allowed))}"
+            raise ConfigError("unknown key", path=path, element=f"key {prefix}{key}",
+                              fix=f"remove it or correct the spelling ({hint})")
+
+
+def check_seed(seed, key: str, path: str) -> dict:
+    _expect(seed, dict, key, path, "a table such as { lowest = \"y\" }")
+    _unknown(seed, SEED_KEYS, key + ".", path)
+    kinds = [k for k in ("lowest", "point", "vertices") if k in seed]
+    if len(kinds) != 1:
+        raise ConfigError("a seed needs exactly one of lowest, point or vertices", path=path,
+                          element=f"key {key}", fix="write e.g. { lowest = \"y\" }")
+    if "lowest" in seed and seed["lowest"] not in AXES:
+        raise ConfigError(f"lowest must be one of {', '.join(AXES)}", path=path,
+                          element=f"key {key}.lowest", fix="write lowest = \"y\"")
+    if "point" in seed:
+        p = _expect(seed["point"], list, f"{key}.point", path, "a list of three numbers")
+        if len(p) != 3 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                  and math.isfinite(x) for x in p):
+            raise ConfigError("point must be three finite numbers", path=path,
+                              element=f"key {key}.point", fix="write point = [x, y, z]")
+    if "vertices" in seed:
+        vs = _expect(seed["vertices"], list, f"{key}.vertices", path, "a list of vertex ids")
+        if len(vs) < 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in vs):
+            raise ConfigError("vertices must list at least two non-negative vertex ids", path=path,
+                              element=f"key {key}.vertices", fix="write vertices = [0, 1, 2]")
+    if "extent" in seed and seed["extent"] not in ("side", "loop"):
+        raise ConfigError("extent must be \"side\" or \"loop\"", path=path,
+                          element=f"key {key}.extent", fix="write extent = \"side\"")
+    if "per_piece" in seed:
+        _expect(seed["per_piece"], bool, f"{key}.per_piece", path, "true or false")
+    return seed
+
+
+def check_stage_table(stage: str, table: dict, prefix: str, path: str) -> dict:
+    """Type- and range-check one stage table; returns it unchanged."""
+    defaults = STAGE_DEFAULTS[stage]
+    _expect(table, dict, prefix, path, "a table")
+    _unknown(table, defaults, prefix + "." if prefix else "", path)
+    key = (prefix + ".") if prefix else ""
+    if stage == "label":
+        if "seeds" in table:
+            seeds = _expect(table["seeds"], list, key + "seeds", path, "a list of seed tables")
+            if not seeds:
+                raise ConfigError("at least one seed is needed", path=path,
+                                  element=f"key {key}seeds", fix="write seeds = [{ lowest = \"y\" }]")
+            for i, s in enumerate(seeds):
+                check_seed(s, f"{key}seeds[{i}]", path)
+        if "corner_angle" in table:
+            a = _expect(table["corner_angle"], (int, float), key + "corner_angle", path,
+                        "a number of degrees")
+            if not 0 < a < 180:
+                raise ConfigError(f"corner_angle {a} must lie strictly between 0 and 180 degrees",
+                                  path=path, element=f"key {key}corner_angle",
+                                  fix="write e.g. corner_angle = 50")
+        for name in ("pair_triangles", "auto_flip"):
+            if name in table:
+                _expect(table[name], bool, key + name, path, "true or false")
+        if "flip_rows" in table:
+            rows = _expect(table["flip_rows"], list, key + "flip_rows", path, "a list of row ids")
+            if not all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for r in rows):
+                raise ConfigError("flip_rows must list non-negative row ids", path=path,
+                                  element=f"key {key}flip_rows", fix="write flip_rows = [3, 4]")
+        if "labels_file" in table:
+            _expect(table["labels_file"], str, key + "labels_file", path, "a file path")
+    return table
+
+
+def _check_input(value, key: str, path: str, base: str):
+    from stitchmesh.sources import generator_parameters  # numpy-free import chain below
+    from stitchmesh.numerics.generators import GENERATORS
+
+    if isinstance(value, str):
+        if not value:
+            raise ConfigError("input path is empty", path=path, element=f"key {key}",
+                              fix="name a mesh file or a generator table")
+        return os.path.normpath(os.path.join(base, value))
+    _expect(value, dict, key, path, "a mesh path or a table { generator = \"tube\", ... }")
+    if "generator" not in value:
+        raise ConfigError("an input table needs a generator name", path=path,
+                          element=f"key {key}.generator",
+                          fix=f"write generator = one of {', '.join(GENERATORS)}")
+    name = value["generator"]
+    if name not in GENERATORS:
+        raise ConfigError(f"unknown generator {name!r}", path=path, element=f"key {key}.generator",
+                          fix=f"use one of {', '.join(GENERATORS)}")
+    defaults = generator_parameters(name)
+    params = {k: v for k, v in value.items() if k != "generator"}
+    _unknown(params, defaults, key + ".", path)
+    for k, v in params.items():
+        default = defaults[k]
+        if isinstance(default, int):
+            _expect(v, int, f"{key}.{k}", path, "an integer")
+            if v < (3 if k == "segments" else 1):
+                raise ConfigError(f"{k} = {v} is too small (minimum {3 if k == 'segments' else 1})",
+                                  path=path, element=f"key {key}.{k}", fix="use a larger count")
+        else:
+            _expect(v, (int, float), f"{key}.{k}", path, "a number")
+            if not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"{k} = {v} must be a positive length", path=path,
+                                  element=f"key {key}.{k}", fix="use a positive number")
+    return {"generator": name, **params}
+
+
+def _check_scene(name: str, table, path: str, base: str) -> Scene:
+    key = f"scenes.{name}"
+    _expect(table, dict, key, path, "a table")
+    allowed = SCENE_KEYS | set(STAGE_ORDER)
+    _unknown(table, allowed, key + ".", path)
+    if "input" not in table:
+        raise ConfigError("a scene needs an input", path=path, element=f"key {key}.input",
+                          fix="write input = \"mesh.obj\" or input = { generator = \"tube\" }")
+    inp = _check_input(table["input"], f"{key}.input", path, base)
+    units = table.get("units", "m")
+    if units not in UNITS:
+        raise ConfigError(f"unknown units {units!r}", path=path, element=f"key {key}.units",
+                          fix=f"use one of {', '.join(UNITS)}")
+    size = table.get("stitch_size", None)
+    if size is None:
+        raise ConfigError("a scene needs a stitch_size (course width, wale height)", path=path,
+                          element=f"key {key}.stitch_size", fix="write stitch_size = [0.006, 0.005]")
+    if isinstance(size, (int, float)) and not isinstance(size, bool):
+        size = [size, size]
+    _expect(size, list, f"{key}.stitch_size", path, "a number or [course width, wale height]")
+    if len(size) != 2 or not all(isinstance(s, (int, float)) and not isinstance(s, bool) and
+                                 math.isfinite(s) and s > 0 for s in size):
+        raise ConfigError(f"stitch_size {size!r} must be two positive numbers", path=path,
+                          element=f"key {key}.stitch_size", fix="write stitch_size = [0.006, 0.005]")
+    stages = table.get("stages", list(AVAILABLE_STAGES))
+    _expect(stages, list, f"{key}.stages", path, "a list of stage names")
+    for i, s in enumerate(stages):
+        if s not in STAGE_ORDER:
+            raise ConfigError(f"unknown stage {s!r}", path=path, element=f"key {key}.stages[{i}]",
+                              fix=f"stages are {', '.join(STAGE_ORDER)}")
+        if s not in AVAILABLE_STAGES:
+            raise ConfigError(f"stage {s!r} is not available in this version", path=path,
+                              element=f"key {key}.stages[{i}]",
+                              fix=f"available stages: {', '.join(AVAILABLE_STAGES)}")
+    order = [STAGE_ORDER.index(s) for s in stages]
+    if order != sorted(set(order)) or not stages or stages[0] != "label":
+        raise ConfigError("stages must start with label and follow the pipeline order "
+                          f"({' -> '.join(STAGE_ORDER)}) without repeats", path=path,
+                          element=f"key {key}.stages", fix="reorder the list")
+    outputs = table.get("outputs", list(OUTPUTS))
+    _expect(outputs, list, f"{key}.outputs", path, "a list of outputs")
+    for i, o in enumerate(outputs):
+        if o not in OUTPUTS:
+            raise ConfigError(f"unknown output {o!r}", path=path, element=f"key {key}.outputs[{i}]",
+                              fix=f"outputs are {', '.join(OUTPUTS)}")
+    overrides = {}
+    for stage in STAGE_ORDER:
+        if stage in table:
+            if stage not in AVAILABLE_STAGES:
+                raise ConfigError(f"stage {stage!r} is not available in this version", path=path,
+                                  element=f"key {key}.{stage}", fix="remove the table")
+            overrides[stage] = check_stage_table(stage, table[stage], f"{key}.{stage}", path)
+    desc = table.get("description", "")
+    _expect(desc, str, f"{key}.description", path, "a string")
+    return Scene(name, inp, units, (float(size[0]), float(size[1])), list(stages), list(outputs),
+                 desc, overrides)
+
+
+def parse_pipeline(text: str, path: str) -> Pipeline:
+    """Parse and validate pipeline.toml text; ``path`` is used for messages and relative paths."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML: {exc}", path=path,
+                          fix="correct the syntax at the line and column given") from None
+    allowed = {"pipeline", "scenes"} | set(STAGE_ORDER)
+    _unknown(data, allowed, "", path)
+    head = data.get("pipeline", {})
+    _expect(head, dict, "pipeline", path, "a table")
+    _unknown(head, {"default_scene", "build_dir"}, "pipeline.", path)
+    scenes_table = data.get("scenes", {})
+    _expect(scenes_table, dict, "scenes", path, "a table of scenes")
+    if not scenes_table:
+        raise ConfigError("no scenes defined", path=path, element="key scenes",
+                          fix="add a [scenes.<name>] table")
+    base = os.path.dirname(os.path.abspath(path))
+    scenes = {}
+    for name, table in scenes_table.items():
+        if not name.replace("-", "").replace("_", "").isalnum():
+            raise ConfigError("scene names may hold letters, digits, - and _ only", path=path,
+                              element=f"key scenes.{name}", fix="rename the scene")
+        scenes[name] = _check_scene(name, table, path, base)
+    stage_tables = {}
+    for stage in STAGE_ORDER:
+        if stage in data:
+            if stage not in AVAILABLE_STAGES:
+                raise ConfigError(f"stage {stage!r} is not available in this version", path=path,
+                                  element=f"key {stage}", fix="remove the table")
+            stage_tables[stage] = check_stage_table(stage, data[stage], stage, path)
+    default = head.get("default_scene", next(iter(scenes)))
+    _expect(default, str, "pipeline.default_scene", path, "a scene name")
+    if default not in scenes:
+        raise ConfigError(f"default_scene {default!r} is not a scene", path=path,
+                          element="key pipeline.default_scene",
+                          fix=f"use one of {', '.join(scenes)}")
+    build_dir = head.get("build_dir", "build")
+    _expect(build_dir, str, "pipeline.build_dir", path, "a folder path")
+    return Pipeline(path, default, build_dir, scenes, stage_tables)
+
+
+def load_pipeline(path: str) -> Pipeline:
+    if not os.path.isfile(path):
+        raise ConfigError("configuration file not found", path=path,
+                          fix="run from the project root or pass --config")
+    with open(path, "rb") as fh:
+        return parse_pipeline(fh.read().decode("utf-8"), path)
+
+
+def parse_set_option(items: list[str], stage: str) -> dict:
+    """``--set key=value`` overrides (TOML values) for one stage's parameters."""
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r} needs KEY=VALUE", element="command line",
+                              fix="write e.g. --set auto_flip=false")
+        key, value = item.split("=", 1)
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = value
+    check_stage_table(stage, out, "--set", "command line")
+    return out
+
+
+def stamp_text(pipeline: Pipeline, scene: Scene, stage: str) -> str:
+    """What the stage's output depends on in pipeline.toml, as canonical JSON (stamp files)."""
+    payload = {"stage": stage, "parameters": pipeline.stage_parameters(scene, stage),
+               "input": scene.input, "units": scene.units, "stitch_size": scene.stitch_size}
+    return json.dumps(payload, sort_keys=True, indent=1) + "\n"

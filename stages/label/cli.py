@@ -16,11 +16,12 @@ import contextlib
 import os
 import sys
 
+import numpy as np
+
 from stitchmesh import cli
 from stitchmesh.config import LABEL_DEFAULTS, UNITS, load_pipeline, parse_set_option
 from stitchmesh.errors import ConfigError, LabelError
 from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, file_sha256, provenance, write_stage_file
-from stitchmesh.formats.vtk import marked_faces_grid, write_vtu
 from stitchmesh.sources import generate, read_mesh_file
 from stitchmesh.stages.label.kernel import label_mesh
 
@@ -79,8 +80,15 @@ def _label(args, log, spec, params, units, scene, output, config, base) -> int:
     except LabelError as err:
         prepared = getattr(err, "prepared", None)
         if prepared is not None and err.faces:
+            from stitchmesh.formats.vtk import marked_faces_grid, write_vtu
+
+            reason = getattr(err, "reason", None)
+            if reason is not None and np.ndim(reason) == 0:
+                codes = np.zeros(len(prepared.offsets) - 1, dtype=np.int32)
+                codes[err.faces] = reason
+                reason = codes
             write_vtu(error_vtu, marked_faces_grid(prepared.vertices, prepared.offsets,
-                                                   prepared.corners, err.faces))
+                                                   prepared.corners, err.faces, reason))
             err.fix = (err.fix or "") + f"; offending faces marked in {error_vtu}"
         raise
     for note in result.notes:

@@ -24,6 +24,7 @@ REASON_BOTH_SIDES = 2
 REASON_ROW_TWIST = 3
 REASON_UNREACHED = 4
 REASON_UNLABELLED = 5
+REASON_ROW_ENDS = 6
 
 
 @dataclass
@@ -44,7 +45,7 @@ def _fail(message: str, faces, reason: int, fix: str) -> None:
     shown = ", ".join(str(f) for f in faces[:20]) + (" ..." if len(faces) > 20 else "")
     err = LabelError(f"{message}: {len(faces)} face(s): {shown}", faces=faces.tolist(), fix=fix,
                      element=f"face {faces[0]}" if len(faces) else None)
-    err.reason = reason
+    err.reason = reason  # code for every listed face
     raise err
 
 

@@ -11,6 +11,7 @@ from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import FLAG_MISMATCH
 from stitchmesh.numerics.quads import pair_triangles
 from stitchmesh.numerics.topology import (EdgeTopology, build_edges, check_faces, corner_faces,
+                                          face_components,
                                           non_manifold_vertices, orient_consistently)
 from stitchmesh.stages.label import direction
 from stitchmesh.stages.label.rows import grow_rows
@@ -80,6 +81,53 @@ def _canonical(offsets: np.ndarray, corners: np.ndarray, face_edges: np.ndarray,
     return out_c, out_e
 
 
+def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
+                     slot_bottom: np.ndarray, missed: np.ndarray) -> LabelError:
+    """Explain why rows did not reach every face: a piece without a seed, or rows that end."""
+    n_faces = len(p.offsets) - 1
+    comp = face_components(p.topo, n_faces)
+    reached_comp = np.unique(comp[level >= 0])
+    orphan = missed[~np.isin(comp[missed], reached_comp)]
+    reason = np.zeros(n_faces, dtype=np.int32)
+    if orphan.size:
+        reason[orphan] = direction.REASON_UNREACHED
+        err = LabelError(f"{orphan.size} face(s) lie on {len(np.unique(comp[orphan]))} separate "
+                         f"piece(s) that no seed reaches: " + _listing(orphan),
+                         faces=orphan.tolist(), element=f"face {orphan[0]}",
+                         fix="add a seed on every piece (or set per_piece = true on a lowest "
+                             "seed)")
+        err.reason = reason
+        return err
+    slot_face = corner_faces(p.offsets)
+    course = edge_label[p.topo.face_edges] == 2
+    tops = np.bincount(slot_face[course & ~slot_bottom], minlength=n_faces)
+    ef = p.topo.edge_faces
+    inner = ef[:, 1] >= 0
+    a, b = ef[inner, 0], ef[inner, 1]
+    edge_of_missed = (level[a] < 0) != (level[b] < 0)
+    stop = np.unique(np.where(level[a] >= 0, a, b)[edge_of_missed])
+    dead_end = stop[tops[stop] == 0]
+    reason[missed] = direction.REASON_UNREACHED
+    reason[dead_end] = direction.REASON_ROW_ENDS
+    faces = np.concatenate([dead_end, missed])
+    sizes = np.diff(p.offsets)
+    n_tri = int(np.count_nonzero(sizes[dead_end] == 3))
+    err = LabelError(
+        f"the rows stop before {missed.size} face(s) ({_listing(missed)}): "
+        f"{dead_end.size} labelled face(s) next to them have no top course edge ({n_tri} of them "
+        f"triangles whose two other edges both touch the row below): {_listing(dead_end)}",
+        faces=faces.tolist(), element=f"face {faces[0]}",
+        fix="remodel the mesh there with quads in rows (unpaired triangles end rows), or seed "
+            "from another border; the faces are marked in the -error.vtu file (cell array "
+            "'reason': 4 not reached, 6 row ends)")
+    err.reason = reason
+    return err
+
+
+def _listing(faces: np.ndarray, limit: int = 12) -> str:
+    return ", ".join(str(f) for f in faces[:limit]) + (" ..." if len(faces) > limit else "")
+
+
 def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = None,
                    config_path: str | None = None) -> LabelResult:
     """Label a prepared mesh from the label parameters (see config.LABEL_DEFAULTS).
@@ -97,14 +145,7 @@ def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = Non
                                                    len(p.vertices), seeds)
         missed = np.flatnonzero(level < 0)
         if missed.size:
-            err = LabelError(
-                f"{missed.size} face(s) are not reached from any seed: "
-                + ", ".join(str(f) for f in missed[:20]) + (" ..." if missed.size > 20 else ""),
-                faces=missed.tolist(), element=f"face {missed[0]}",
-                fix="add a seed on every separate piece, or remodel where a row ends without top "
-                    "edges (see the -error.vtu file)")
-            err.reason = direction.REASON_UNREACHED
-            raise err
+            raise _unreached_error(p, edge_label, level, slot_bottom, missed)
         hint = slot_bottom
     else:
         edge_label, level = labels, None

@@ -1,0 +1,61 @@
+"""Shared fixtures: built-in meshes, labelled meshes, the shared data folder, the tools."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from stitchmesh.config import LABEL_DEFAULTS
+from stitchmesh.numerics import generators
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SHARED_DATA = os.path.normpath(os.path.join(ROOT, "..", "shared", "data"))
+BIN = os.path.dirname(sys.executable)
+
+GENERATED = {
+    "sheet": lambda: generators.sheet(2.0, 1.5, columns=6, rows=5),
+    "tube": lambda: generators.tube(0.5, 2.0, segments=12, rings=6),
+    "tapered_tube": lambda: generators.tapered_tube(0.6, 0.3, 2.0, segments=12, rings=6),
+    "hat": lambda: generators.hat(0.8, segments=12, rings=5),
+}
+
+
+def label_params(**overrides) -> dict:
+    params = {k: (list(v) if isinstance(v, list) else v) for k, v in LABEL_DEFAULTS.items()}
+    params.update(overrides)
+    return params
+
+
+@pytest.fixture(params=sorted(GENERATED))
+def generated(request):
+    return request.param, GENERATED[request.param]()
+
+
+def shared_file(*parts: str) -> str:
+    path = os.path.join(SHARED_DATA, *parts)
+    if not os.path.exists(path):
+        pytest.skip(f"{path} is absent (../shared/data is not laid out on this machine)")
+    return path
+
+
+def tool(name: str) -> str:
+    path = os.path.join(BIN, name)
+    return path if os.path.exists(path) else shutil.which(name)
+
+
+def run_tool(name: str, *args: str, cwd: str | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([tool(name), *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def write_obj(path: str, vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray) -> str:
+    with open(path, "w") as fh:
+        for v in vertices:
+            fh.write("v %.17g %.17g %.17g\n" % tuple(v))
+        for f in range(len(offsets) - 1):
+            fh.write("f " + " ".join(str(c + 1) for c in corners[offsets[f]:offsets[f + 1]]) + "\n")
+    return path

@@ -112,6 +112,15 @@ def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
     faces = np.concatenate([dead_end, missed])
     sizes = np.diff(p.offsets)
     n_tri = int(np.count_nonzero(sizes[dead_end] == 3))
+    if dead_end.size == 0:
+        err = LabelError(
+            f"the rows stop before {missed.size} face(s) ({_listing(missed)}), which meet the "
+            f"labelled rows only across wale edges or corners: the seed does not span the "
+            f"whole border they grow from", faces=missed.tolist(), element=f"face {missed[0]}",
+            fix="seed the whole border (extent = \"loop\"), or add seeds; the faces are "
+                "marked in the -error.vtu file (cell array 'reason' = 4)")
+        err.reason = reason
+        return err
     err = LabelError(
         f"the rows stop before {missed.size} face(s) ({_listing(missed)}): "
         f"{dead_end.size} labelled face(s) next to them have no top course edge ({n_tri} of them "

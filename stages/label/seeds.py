@@ -14,7 +14,7 @@ def border_pieces(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray
                   topo: EdgeTopology, extent: str, corner_angle: float
                   ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Border loops ("loop") or their sides ("side": runs between corners where the border turns
-    by more than ``corner_angle`` degrees). Each item is (vertices (k+1,) or (k,), edges (k,))."""
+    by more than ``corner_angle`` degrees and more than 1.5 times its median turn). Each item is (vertices (k+1,) or (k,), edges (k,))."""
     pieces = []
     for vs, es in boundary_loops(offsets, corners, topo):
         if extent == "loop":
@@ -26,7 +26,9 @@ def border_pieces(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray
         cos = np.einsum("ij,ij->i", incoming, outgoing) / np.maximum(
             np.linalg.norm(incoming, axis=1) * np.linalg.norm(outgoing, axis=1), 1e-300)
         turn = np.degrees(np.arccos(np.clip(cos, -1, 1)))
-        corner_at = np.flatnonzero(turn > corner_angle)
+        # a corner turns sharper than corner_angle and than the loop does elsewhere: a regular
+        # polygon (a coarse tube's rim, which turns 360/n degrees everywhere) has no corners
+        corner_at = np.flatnonzero((turn > corner_angle) & (turn > 1.5 * np.median(turn) + 1.0))
         if corner_at.size == 0:
             pieces.append((vs, es))
             continue

@@ -1,0 +1,71 @@
+"""pipeline.toml validation: every error names its key; stamps change only with parameters."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from stitchmesh.config import load_pipeline, parse_pipeline, parse_set_option, stamp_text
+from stitchmesh.errors import ConfigError
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BASE = """
+[scenes.a]
+input = { generator = "tube", radius = 1.0 }
+stitch_size = [0.1, 0.08]
+"""
+
+
+def test_project_pipeline_is_valid():
+    pipe = load_pipeline(os.path.join(ROOT, "pipeline.toml"))
+    assert pipe.default_scene in pipe.scenes
+    for scene in pipe.scenes.values():
+        assert scene.stages[0] == "label"
+        pipe.stage_parameters(scene, "label")
+
+
+@pytest.mark.parametrize("text, key", [
+    (BASE + "colour = 1\n", "scenes.a.colour"),
+    (BASE + "[label]\nauto_flip = 1\n", "auto_flip"),
+    (BASE + "[label]\ncorner_angle = 200\n", "corner_angle"),
+    (BASE + "[label]\nseeds = [{ lowest = \"w\" }]\n", "label.seeds[0].lowest"),
+    (BASE + "[label]\nseeds = [{ lowest = \"y\", point = [0, 0, 0] }]\n", "label.seeds[0]"),
+    (BASE + "[label]\nflip_rows = [-1]\n", "flip_rows"),
+    (BASE.replace("[0.1, 0.08]", "[0.0, 0.08]"), "scenes.a.stitch_size"),
+    (BASE.replace("radius = 1.0", "radius = -1.0"), "scenes.a.input.radius"),
+    (BASE.replace("radius = 1.0", "radius = 1.0, segmnts = 3"), "scenes.a.input.segmnts"),
+    (BASE.replace("\"tube\"", "\"torus\""), "scenes.a.input.generator"),
+    (BASE + "stages = [\"tessellate\"]\n", "scenes.a.stages[0]"),
+    (BASE + "units = \"furlong\"\n", "scenes.a.units"),
+    ("[pipeline]\ndefault_scene = \"b\"\n" + BASE, "pipeline.default_scene"),
+    ("[pipelin]\n" + BASE, "pipelin"),
+])
+def test_bad_config_names_the_key(text, key):
+    with pytest.raises(ConfigError) as info:
+        parse_pipeline(text, "pipeline.toml")
+    assert key in str(info.value)
+    assert info.value.fix
+
+
+def test_toml_syntax_error_gives_line_and_column():
+    with pytest.raises(ConfigError, match="line 2"):
+        parse_pipeline("[scenes.a]\ninput = = 3\n", "pipeline.toml")
+
+
+def test_parameters_resolve_in_order_and_stamps_track_them():
+    text = BASE + "[label]\nauto_flip = false\ncorner_angle = 30\n[scenes.a.label]\ncorner_angle = 40\n"
+    pipe = parse_pipeline(text, "pipeline.toml")
+    scene = pipe.scene("a")
+    params = pipe.stage_parameters(scene, "label", parse_set_option(["flip_rows=[1]"], "label"))
+    assert params["auto_flip"] is False and params["corner_angle"] == 40 and params["flip_rows"] == [1]
+    stamp = stamp_text(pipe, scene, "label")
+    same = parse_pipeline(text + "\n# a comment\n", "pipeline.toml")
+    assert stamp_text(same, same.scene("a"), "label") == stamp
+    changed = parse_pipeline(text.replace("corner_angle = 40", "corner_angle = 41"), "pipeline.toml")
+    assert stamp_text(changed, changed.scene("a"), "label") != stamp
+
+
+def test_set_option_is_validated():
+    with pytest.raises(ConfigError, match="auto_flp"):
+        parse_set_option(["auto_flp=true"], "label")

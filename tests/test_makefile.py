@@ -1,0 +1,76 @@
+"""The Makefile pipeline: builds a scene, reruns a stage only when its input or parameters
+change, builds all scenes under -j, and leaves nothing behind when a stage fails."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+CONFIG = """
+[pipeline]
+default_scene = "one"
+
+[scenes.one]
+input = { generator = "sheet", columns = 3, rows = 2 }
+stitch_size = 0.1
+
+[scenes.two]
+input = { generator = "tube", segments = 6, rings = 2 }
+stitch_size = 0.1
+outputs = []
+
+[scenes.bad]
+input = { generator = "sheet", columns = 3, rows = 3 }
+stitch_size = 0.1
+[scenes.bad.label]
+seeds = [{ lowest = "y", extent = "loop" }]
+"""
+
+pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
+
+
+def make(tmp_path, *goals: str) -> subprocess.CompletedProcess:
+    venv = os.path.join(ROOT, ".venv")
+    if not os.path.isdir(venv):
+        pytest.skip("needs the project's .venv (run make once)")
+    return subprocess.run(["make", "-C", ROOT, f"CONFIG={tmp_path / 'pipeline.toml'}",
+                           f"BUILD={tmp_path / 'build'}", *goals],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_scene_builds_and_reruns_only_on_change(tmp_path):
+    (tmp_path / "pipeline.toml").write_text(CONFIG)
+    res = make(tmp_path, "scene")
+    assert res.returncode == 0, res.stderr + res.stdout
+    out = tmp_path / "build" / "one"
+    for name in ("label.h5", "label.vtu", "label-edges.vtu"):
+        assert (out / name).exists(), name
+    mtime = (out / "label.h5").stat().st_mtime_ns
+    again = make(tmp_path, "scene")
+    assert "stitchmesh-label" not in again.stdout
+    assert (out / "label.h5").stat().st_mtime_ns == mtime
+    # an edit elsewhere in pipeline.toml does not rebuild scene one ...
+    (tmp_path / "pipeline.toml").write_text(CONFIG.replace("segments = 6", "segments = 7"))
+    res = make(tmp_path, "scene")
+    assert res.returncode == 0 and "stitchmesh-label" not in res.stdout
+    # ... a change of its own parameters does
+    (tmp_path / "pipeline.toml").write_text(CONFIG.replace("rows = 2 }", "rows = 3 }", 1))
+    res = make(tmp_path, "scene")
+    assert res.returncode == 0 and "stitchmesh-label" in res.stdout
+
+
+def test_named_scene_outputs_and_failure(tmp_path):
+    (tmp_path / "pipeline.toml").write_text(CONFIG)
+    res = make(tmp_path, "-j2", "scene-one", "scene-two")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "build" / "two" / "label.h5").exists()
+    assert not (tmp_path / "build" / "two" / "label.vtu").exists()  # the scene asks for no VTK
+    bad = make(tmp_path, "SCENE=bad")
+    assert bad.returncode != 0 and "exactly two wale edges" in bad.stderr
+    assert not (tmp_path / "build" / "bad" / "label.h5").exists()
+    assert (tmp_path / "build" / "bad" / "label-error.vtu").exists()

@@ -24,7 +24,7 @@ def _corner_angle_error(p: np.ndarray) -> np.ndarray:
 
 
 def pair_triangles(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
-                   topo: EdgeTopology, max_angle_error: float = 45.0
+                   topo: EdgeTopology, max_angle_error: float = 30.0
                    ) -> tuple[np.ndarray, np.ndarray, int]:
     """Merge pairs of adjacent triangles into convex quads whose corner angles stay within
     ``max_angle_error`` degrees of 90, best first. Other faces are kept unchanged and in order;

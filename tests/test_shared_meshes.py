@@ -54,6 +54,6 @@ def test_pants_are_refused_with_the_faces_that_end_rows(seed):
     err = info.value
     assert "no top course edge" in str(err) and "triangles" in str(err)
     reason = err.reason
-    n_faces = len(err.prepared.offsets) - 1  # after pairing 96 of the 188 triangles
-    assert n_faces == 140 and reason.shape == (n_faces,)
+    n_faces = len(err.prepared.offsets) - 1  # after pairing 56 of the 188 triangles
+    assert n_faces == 160 and reason.shape == (n_faces,)
     assert (reason[err.faces] > 0).all() and (np.asarray(err.faces) < n_faces).all()

@@ -1,0 +1,28 @@
+"""Run by pvpython: open each file with ParaView's own reader and print its arrays as JSON."""
+
+import json
+import sys
+
+from paraview import servermanager
+from paraview.simple import OpenDataFile
+
+out = {}
+for path in sys.argv[1:]:
+    reader = OpenDataFile(path)
+    if reader is None:
+        out[path] = None
+        continue
+    reader.UpdatePipeline()
+    data = servermanager.Fetch(reader)
+    cells = data.GetCellData()
+    fields = data.GetFieldData()
+    out[path] = {
+        "reader": reader.GetXMLName(),
+        "cells": data.GetNumberOfCells(),
+        "points": data.GetNumberOfPoints(),
+        "cell_arrays": {cells.GetArrayName(i): cells.GetArray(i).GetNumberOfComponents()
+                        for i in range(cells.GetNumberOfArrays())},
+        "field_arrays": [fields.GetAbstractArray(i).GetName() for i in range(fields.GetNumberOfArrays())],
+        "cell_types": sorted({data.GetCellType(i) for i in range(data.GetNumberOfCells())}),
+    }
+print("JSON" + json.dumps(out))

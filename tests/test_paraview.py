@@ -1,0 +1,46 @@
+"""ParaView (pvpython, 5.11 or newer) opens every VTK file the pipeline writes and finds the
+arrays that formats/SCHEMA.md documents."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import run_tool
+from stitchmesh.formats.vtk import EDGE_ARRAYS, FACE_ARRAYS
+
+PVPYTHON = shutil.which("pvpython")
+SCRIPT = os.path.join(os.path.dirname(__file__), "scripts", "pv_arrays.py")
+pytestmark = pytest.mark.skipif(PVPYTHON is None, reason="pvpython is not installed "
+                                "(apt-get install paraview); ParaView loading is not checked")
+
+VTK_POLYGON, VTK_LINE = 7, 3
+
+
+def test_paraview_reads_label_outputs(tmp_path):
+    cfg = tmp_path / "pipeline.toml"
+    cfg.write_text('[scenes.s]\ninput = { generator = "hat", segments = 8, rings = 3 }\n'
+                   'stitch_size = 0.1\n[scenes.bad]\ninput = { generator = "sheet", columns = 3, rows = 3 }\n'
+                   'stitch_size = 0.1\n[scenes.bad.label]\nseeds = [{ lowest = "y", extent = "loop" }]\n')
+    out = tmp_path / "label.h5"
+    assert run_tool("stitchmesh-label", "--config", str(cfg), "--scene", "s", "-o", str(out),
+                    "--vtk").returncode == 0
+    bad = tmp_path / "bad.h5"
+    assert run_tool("stitchmesh-label", "--config", str(cfg), "--scene", "bad", "-o", str(bad)).returncode == 2
+    files = [str(tmp_path / n) for n in ("label.vtu", "label-edges.vtu", "bad-error.vtu")]
+    res = subprocess.run([PVPYTHON, "--force-offscreen-rendering", SCRIPT, *files],
+                         capture_output=True, text=True, timeout=300)
+    line = next((ln for ln in res.stdout.splitlines() if ln.startswith("JSON")), None)
+    assert line, res.stdout + res.stderr
+    found = json.loads(line[4:])
+    faces, edges, error = (found[f] for f in files)
+    assert faces["reader"] == "XMLUnstructuredGridReader"
+    assert faces["cells"] == 24 and faces["cell_types"] == [VTK_POLYGON]
+    assert set(FACE_ARRAYS) <= set(faces["cell_arrays"]) and faces["cell_arrays"]["wale_direction"] == 3
+    assert edges["cell_types"] == [VTK_LINE] and set(EDGE_ARRAYS) <= set(edges["cell_arrays"])
+    assert "label_names" in edges["field_arrays"]
+    assert {"offending", "reason", "face_id"} <= set(error["cell_arrays"])

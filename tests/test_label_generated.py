@@ -136,3 +136,19 @@ def test_every_reported_row_count_matches_face_rows(generated):
     name, mesh = generated
     res = label_mesh(*mesh, label_params(seeds=[{"lowest": "y", "extent": "side"}]))
     assert f"{res.mesh.n_rows()} rows" in " ".join(res.notes)
+
+
+def test_single_row_sheet_matches_the_schema_example():
+    """The worked example in formats/SCHEMA.md, and a one-row sheet whose rim is uneven."""
+    m = label_mesh(*generators.sheet(1.0, 1.0, columns=2, rows=1), label_params()).mesh
+    assert m.face_vertices.tolist() == [0, 1, 4, 3, 1, 2, 5, 4]
+    assert m.face_edges.tolist() == [0, 3, 5, 1, 2, 4, 6, 3]
+    assert m.edge_label.tolist() == [2, 1, 2, 1, 1, 2, 2]
+    assert m.face_bottom_count.tolist() == [1, 1] and m.face_row.tolist() == [0, 0]
+
+
+def test_coarse_tube_rim_is_one_smooth_side():
+    # a hexagonal rim turns 60 degrees at every vertex, more than corner_angle, yet is one side
+    m = label_mesh(*generators.tube(segments=6, rings=2), label_params()).mesh
+    assert_valid_labels(m)
+    assert m.n_rows() == 2

@@ -8,13 +8,15 @@ from stitchmesh.errors import ConfigError, LabelError
 from stitchmesh.numerics.topology import EdgeTopology, boundary_loops, face_components
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+EVEN_TURN_DEGREES = 10.0
 
 
 def border_pieces(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
                   topo: EdgeTopology, extent: str, corner_angle: float
                   ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Border loops ("loop") or their sides ("side": runs between corners where the border turns
-    by more than ``corner_angle`` degrees and more than 1.5 times its median turn). Each item is (vertices (k+1,) or (k,), edges (k,))."""
+    by more than ``corner_angle`` degrees; a loop whose turns all lie within EVEN_TURN_DEGREES
+    of each other, like a tube's rim, is a single side). Each item is (vertices (k+1,) or (k,), edges (k,))."""
     pieces = []
     for vs, es in boundary_loops(offsets, corners, topo):
         if extent == "loop":
@@ -26,9 +28,10 @@ def border_pieces(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray
         cos = np.einsum("ij,ij->i", incoming, outgoing) / np.maximum(
             np.linalg.norm(incoming, axis=1) * np.linalg.norm(outgoing, axis=1), 1e-300)
         turn = np.degrees(np.arccos(np.clip(cos, -1, 1)))
-        # a corner turns sharper than corner_angle and than the loop does elsewhere: a regular
-        # polygon (a coarse tube's rim, which turns 360/n degrees everywhere) has no corners
-        corner_at = np.flatnonzero((turn > corner_angle) & (turn > 1.5 * np.median(turn) + 1.0))
+        # a loop that turns evenly (a coarse tube's rim turns 360/n degrees at every vertex) is
+        # one smooth side, however coarse; otherwise corners turn sharper than corner_angle
+        even = turn.max() - turn.min() <= EVEN_TURN_DEGREES
+        corner_at = np.zeros(0, dtype=np.int64) if even else np.flatnonzero(turn > corner_angle)
         if corner_at.size == 0:
             pieces.append((vs, es))
             continue

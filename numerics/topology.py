@@ -129,6 +129,52 @@ def misoriented_edges(offsets: np.ndarray, corners: np.ndarray, topo: EdgeTopolo
     return np.flatnonzero(interior & (n_forward != 1))
 
 
+def edge_slots(topo: EdgeTopology) -> np.ndarray:
+    """(E, 2) int64 the slot (half-edge) of each edge in edge_faces[:, 0] and [:, 1] (-1: none)."""
+    n_edges = len(topo.edges)
+    order = np.argsort(topo.face_edges, kind="stable")
+    counts = np.bincount(topo.face_edges, minlength=n_edges)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    slots = np.full((n_edges, 2), -1, dtype=np.int64)
+    slots[:, 0] = order[starts]
+    two = counts == 2
+    slots[two, 1] = order[starts[two] + 1]
+    return slots
+
+
+class ParityConflict(Exception):
+    """Raised by solve_parity; ``node`` is where the constraints contradict each other."""
+
+    def __init__(self, node: int) -> None:
+        super().__init__(f"parity constraints contradict each other at node {node}")
+        self.node = node
+
+
+def solve_parity(n: int, a: np.ndarray, b: np.ndarray, parity: np.ndarray) -> np.ndarray:
+    """(n,) int8 bits x with x[a] ^ x[b] == parity for every pair, the first node of each
+    connected group set to 0. Raises ParityConflict where no such bits exist (an odd cycle)."""
+    adjacency: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for x, y, p in zip(a.tolist(), b.tolist(), parity.tolist()):
+        adjacency[x].append((y, p))
+        adjacency[y].append((x, p))
+    state = np.full(n, -1, dtype=np.int8)
+    for root in range(n):
+        if state[root] >= 0:
+            continue
+        state[root] = 0
+        stack = [root]
+        while stack:
+            f = stack.pop()
+            for g, p in adjacency[f]:
+                want = state[f] ^ p
+                if state[g] < 0:
+                    state[g] = want
+                    stack.append(g)
+                elif state[g] != want:
+                    raise ParityConflict(g)
+    return state
+
+
 def flip_faces(offsets: np.ndarray, corners: np.ndarray, flip: np.ndarray) -> np.ndarray:
     """Corners with the faces where flip (F,) bool is True reversed (keeping the first corner)."""
     out = corners.copy()
@@ -150,42 +196,18 @@ def orient_consistently(offsets: np.ndarray, corners: np.ndarray, n_vertices: in
         return corners, 0
     nxt = next_corner(offsets)
     forward = corners < corners[nxt]
-    n_faces = len(offsets) - 1
-    # forward direction of each edge within each of its two faces
-    slot_of = np.full((len(topo.edges), 2), -1, dtype=np.int64)
-    order = np.argsort(topo.face_edges, kind="stable")
-    counts = np.bincount(topo.face_edges, minlength=len(topo.edges))
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    slot_of[:, 0] = order[starts]
-    two = counts == 2
-    slot_of[two, 1] = order[starts[two] + 1]
-    interior = np.flatnonzero(two)
-    f0 = topo.edge_faces[interior, 0]
-    f1 = topo.edge_faces[interior, 1]
+    slot_of = edge_slots(topo)
+    interior = np.flatnonzero(slot_of[:, 1] >= 0)
     # faces must differ in flip state iff they traverse the shared edge the same way
     parity = (forward[slot_of[interior, 0]] == forward[slot_of[interior, 1]]).astype(np.int8)
-    adj: list[list[tuple[int, int]]] = [[] for _ in range(n_faces)]
-    for x, y, p in zip(f0.tolist(), f1.tolist(), parity.tolist()):
-        adj[x].append((y, p))
-        adj[y].append((x, p))
-    state = np.full(n_faces, -1, dtype=np.int8)
-    for root in range(n_faces):
-        if state[root] >= 0:
-            continue
-        state[root] = 0
-        stack = [root]
-        while stack:
-            f = stack.pop()
-            for g, p in adj[f]:
-                want = state[f] ^ p
-                if state[g] < 0:
-                    state[g] = want
-                    stack.append(g)
-                elif state[g] != want:
-                    raise MeshError("the mesh is not orientable (a Moebius-like band): its faces "
-                                    "cannot be given one consistent front side", path=path,
-                                    element=f"face {g}",
-                                    fix="cut the band open or remodel it as an orientable surface")
+    try:
+        state = solve_parity(len(offsets) - 1, topo.edge_faces[interior, 0],
+                             topo.edge_faces[interior, 1], parity)
+    except ParityConflict as conflict:
+        raise MeshError("the mesh is not orientable (a Moebius-like band): its faces cannot be "
+                        "given one consistent front side", path=path,
+                        element=f"face {conflict.node}",
+                        fix="cut the band open or remodel it as an orientable surface") from None
     flip = state == 1
     return flip_faces(offsets, corners, flip), int(flip.sum())
 
@@ -195,22 +217,15 @@ def non_manifold_vertices(offsets: np.ndarray, corners: np.ndarray, topo: EdgeTo
     """Vertices whose incident faces form more than one fan (a bow-tie or pinched vertex)."""
     nxt = next_corner(offsets)
     n_corners = len(corners)
-    order = np.argsort(topo.face_edges, kind="stable")
-    counts = np.bincount(topo.face_edges, minlength=len(topo.edges))
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    two = np.flatnonzero(counts == 2)
-    h1 = order[starts[two]]
-    h2 = order[starts[two] + 1]
-    rows, cols = [], []
-    for h_a, h_b in ((h1, h2),):
-        a0, a1 = h_a, nxt[h_a]  # corners at the two ends of half-edge a
-        # the corner of face b at the vertex corners[a0]
-        b_at_a0 = np.where(corners[h_b] == corners[a0], h_b, nxt[h_b])
-        b_at_a1 = np.where(corners[h_b] == corners[a1], h_b, nxt[h_b])
-        rows += [a0, a1]
-        cols += [b_at_a0, b_at_a1]
-    r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
-    c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
+    slots = edge_slots(topo)
+    inner = slots[:, 1] >= 0
+    h_a, h_b = slots[inner, 0], slots[inner, 1]
+    # join the corners of both faces at each end of every interior edge
+    a0, a1 = h_a, nxt[h_a]
+    b_at_a0 = np.where(corners[h_b] == corners[a0], h_b, nxt[h_b])
+    b_at_a1 = np.where(corners[h_b] == corners[a1], h_b, nxt[h_b])
+    r = np.concatenate([a0, a1])
+    c = np.concatenate([b_at_a0, b_at_a1])
     graph = sp.coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n_corners, n_corners))
     _, comp = connected_components(graph, directed=False)
     pairs = np.unique(corners * np.int64(n_corners) + comp)

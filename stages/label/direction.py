@@ -16,7 +16,8 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, mini
 
 from stitchmesh.errors import LabelError
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE
-from stitchmesh.numerics.topology import EdgeTopology, corner_faces
+from stitchmesh.numerics.topology import (EdgeTopology, ParityConflict, corner_faces, edge_slots,
+                                          solve_parity)
 
 # reasons recorded in the failure .vtu (cell array "reason")
 REASON_WALE_COUNT = 1
@@ -104,28 +105,12 @@ def orient_rows(offsets: np.ndarray, topo: EdgeTopology, edge_label: np.ndarray,
         pos[e, col] = k
     # x_f = 0: bottom is chain 0 (left wale is the first wale slot); constraint x_a ^ x_b = 1^pa^pb
     parity = (1 ^ pos[inner_wale, 0] ^ pos[inner_wale, 1]).astype(np.int8)
-    rel = np.full(n_faces, -1, dtype=np.int8)
-    adjacency: list[list[tuple[int, int]]] = [[] for _ in range(n_faces)]
-    for a, b, p in zip(fa.tolist(), fb.tolist(), parity.tolist()):
-        adjacency[a].append((b, p))
-        adjacency[b].append((a, p))
-    for root in range(n_faces):
-        if rel[root] >= 0:
-            continue
-        rel[root] = 0
-        stack = [root]
-        while stack:
-            f = stack.pop()
-            for h, p in adjacency[f]:
-                want = rel[f] ^ p
-                if rel[h] < 0:
-                    rel[h] = want
-                    stack.append(h)
-                elif rel[h] != want:
-                    _fail("a row cannot be given one wale direction (its faces twist like a "
-                          "Moebius band)", np.flatnonzero(row_of == row_of[f]), REASON_ROW_TWIST,
-                          "remodel the row so that its faces meet wale edge to wale edge "
-                          "consistently")
+    try:
+        rel = solve_parity(n_faces, fa, fb, parity)
+    except ParityConflict as conflict:
+        _fail("a row cannot be given one wale direction (its faces twist like a Moebius band)",
+              np.flatnonzero(row_of == row_of[conflict.node]), REASON_ROW_TWIST,
+              "remodel the row so that its faces meet wale edge to wale edge consistently")
     # preferred x per face from the hints
     hint_chain = chain[bottom_hint & (chain >= 0)]
     hint_face = slot_face[bottom_hint & (chain >= 0)]
@@ -142,13 +127,7 @@ def orient_rows(offsets: np.ndarray, topo: EdgeTopology, edge_label: np.ndarray,
     state = np.where(votes > 0, (2 * votes1 > votes).astype(np.int8), -1).astype(np.int8)
     # course edges between faces: matched iff s_R ^ s_S == q
     inner_course = np.flatnonzero((edge_label == EDGE_COURSE) & (ef[:, 1] >= 0))
-    slot_of_edge = np.full((len(topo.edges), 2), -1, dtype=np.int64)
-    order = np.argsort(topo.face_edges, kind="stable")
-    counts = np.bincount(topo.face_edges, minlength=len(topo.edges))
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    slot_of_edge[:, 0] = order[starts]
-    two = counts == 2
-    slot_of_edge[two, 1] = order[starts[two] + 1]
+    slot_of_edge = edge_slots(topo)
     sa, sb = slot_of_edge[inner_course, 0], slot_of_edge[inner_course, 1]
     ra, rb = row_of[slot_face[sa]], row_of[slot_face[sb]]
     q = (1 ^ chain[sa] ^ rel[slot_face[sa]] ^ chain[sb] ^ rel[slot_face[sb]]).astype(np.int8)

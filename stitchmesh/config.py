@@ -165,7 +165,7 @@ def check_stage_table(stage: str, table: dict, prefix: str, path: str) -> dict:
 
 
 def _check_input(value, key: str, path: str, base: str):
-    from stitchmesh.sources import generator_parameters  # numpy-free import chain below
+    from stitchmesh.sources import generator_parameters
     from stitchmesh.numerics.generators import GENERATORS
 
     if isinstance(value, str):

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-from stitchmesh.errors import LabelError
+from stitchmesh.errors import ConfigError, LabelError
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE
 from stitchmesh.numerics.topology import (EdgeTopology, ParityConflict, corner_faces, edge_slots,
                                           solve_parity)
@@ -209,8 +209,6 @@ def orient_rows(offsets: np.ndarray, topo: EdgeTopology, edge_label: np.ndarray,
     user = sorted(set(flip_rows))
     bad = [r for r in user if r >= n_rows]
     if bad:
-        from stitchmesh.errors import ConfigError
-
         raise ConfigError(f"flip_rows names row {bad[0]} but the mesh has {n_rows} rows",
                           element="key label.flip_rows", fix=f"use row ids 0..{n_rows - 1}")
     final = final.copy()

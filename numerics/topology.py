@@ -185,13 +185,16 @@ def flip_faces(offsets: np.ndarray, corners: np.ndarray, flip: np.ndarray) -> np
 
 
 def orient_consistently(offsets: np.ndarray, corners: np.ndarray, n_vertices: int, *,
-                        path: str | None = None) -> tuple[np.ndarray, int]:
+                        path: str | None = None, topo: EdgeTopology | None = None
+                        ) -> tuple[np.ndarray, int]:
     """Flip faces so that every interior edge is traversed once in each direction.
 
-    The first face of each connected piece keeps its orientation. Returns (corners, n_flipped);
+    The first face of each connected piece keeps its orientation; ``topo`` (the edges of these
+    corners) saves rebuilding them. Returns (corners, n_flipped);
     raises MeshError if a piece is non-orientable (a Moebius-like strip).
     """
-    topo = build_edges(offsets, corners, n_vertices, path=path)
+    if topo is None:
+        topo = build_edges(offsets, corners, n_vertices, path=path)
     if misoriented_edges(offsets, corners, topo).size == 0:
         return corners, 0
     nxt = next_corner(offsets)

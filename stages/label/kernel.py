@@ -47,10 +47,11 @@ def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, *,
                         fix="repair the vertex coordinates")
     check_faces(offsets, corners, n_v, path=path)
     notes = []
-    corners, n_flipped = orient_consistently(offsets, corners, n_v, path=path)
+    topo = build_edges(offsets, corners, n_v, path=path)
+    corners, n_flipped = orient_consistently(offsets, corners, n_v, path=path, topo=topo)
     if n_flipped:
         notes.append(f"flipped {n_flipped} face(s) to give the mesh one consistent front side")
-    topo = build_edges(offsets, corners, n_v, path=path)
+        topo = build_edges(offsets, corners, n_v, path=path)
     pinched = non_manifold_vertices(offsets, corners, topo, n_v)
     if pinched.size:
         raise MeshError(f"non-manifold vertex: its faces form more than one fan "

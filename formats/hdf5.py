@@ -47,6 +47,8 @@ STITCH_DATASETS = {
 OPTIONAL_DATASETS = {
     "edge_cable_shift": ("i", (), "E"),
     "edge_cable_order": ("iu", (), "E"),
+    "edge_parent_edge": ("i", (), "E"),
+    "edge_tessellation": ("iu", (), "E"),
 }
 YARN_DATASETS = {
     "control_points": ("f", (3,), "P"),
@@ -63,6 +65,7 @@ DTYPES = {
     "face_stitch_type": np.int16, "face_parent": np.int64, "vertex_parent_face": np.int64,
     "vertex_parent_offsets": np.int64, "vertex_parent_weights": np.float64,
     "edge_cable_shift": np.int8, "edge_cable_order": np.int8,
+    "edge_parent_edge": np.int64, "edge_tessellation": np.int32,
     "control_points": np.float64, "yarn_offsets": np.int64, "yarn_closed": np.uint8,
     "radius": np.float64, "point_face": np.int64, "point_loop": np.int64,
 }
@@ -232,6 +235,7 @@ def validate_stage_file(sf: StageFile, path: str | None = None) -> None:
         validate.check_mesh(sf.input_mesh, path, INPUT_MESH_GROUP)
         validate.check_stitch_fields(sf.mesh, path, MESH_GROUP, sf.input_mesh.n_faces,
                                      sf.input_mesh.face_sizes())
+        validate.check_tessellation_fields(sf.mesh, sf.input_mesh, path)
     if sf.kind == KIND_YARN:
         validate.check_yarns(sf.yarns, path, sf.mesh.n_faces)
 

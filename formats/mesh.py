@@ -7,8 +7,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, SIDE_BOTTOM, SIDE_LEFT_WALE,
-                                       SIDE_RIGHT_WALE, SIDE_TOP)
+from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, SHAPE_NAMES, SIDE_BOTTOM,
+                                       SIDE_LEFT_WALE, SIDE_RIGHT_WALE, SIDE_TOP)
 from stitchmesh.numerics.topology import corner_faces, face_sizes, next_corner
 
 
@@ -26,6 +26,9 @@ class KnitMesh:
     Stitch meshes also carry face_stitch_type (F,) int16 indexing stitch_type_names, face_parent
     (F,) int64 input face, vertex_parent_face (V,) int64 and the vertex's mean value coordinates
     over that input face's corners in vertex_parent_offsets (V+1,) / vertex_parent_weights (W,).
+    Optional: edge_cable_shift / edge_cable_order (E,) int8; edge_parent_edge (E,) int64 the input
+    edge a stitch edge lies on (-1 inside an input face); edge_tessellation (E,) int32 stitch
+    edges per edge of a labelled input mesh.
     """
 
     vertices: np.ndarray
@@ -46,6 +49,8 @@ class KnitMesh:
     vertex_parent_weights: np.ndarray | None = None
     edge_cable_shift: np.ndarray | None = None
     edge_cable_order: np.ndarray | None = None
+    edge_parent_edge: np.ndarray | None = None
+    edge_tessellation: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -113,6 +118,17 @@ class KnitMesh:
         d = centre[SIDE_TOP] - centre[SIDE_BOTTOM]
         n = np.linalg.norm(d, axis=1, keepdims=True)
         return np.divide(d, n, out=np.zeros_like(d), where=n > 0)
+
+    def face_shape(self) -> np.ndarray:
+        """(F,) int32 codes into SHAPE_NAMES: 1-1, 1-2, 1-3, 2-1, 3-1 (bottom-top course edges),
+        row end (no bottom or no top edge), other."""
+        b, t = self.face_bottom_count, self.face_top_count()
+        code = np.full(self.n_faces, SHAPE_NAMES.index("other"), dtype=np.int32)
+        for k, name in enumerate(SHAPE_NAMES[:5]):
+            nb, nt = (int(x) for x in name.split("-"))
+            code[(b == nb) & (t == nt)] = k
+        code[(b == 0) | (t == 0)] = SHAPE_NAMES.index("row end")
+        return code
 
     def mismatched_edges(self) -> np.ndarray:
         """Interior course edges that are the top of both faces or the bottom of both (4.4)."""

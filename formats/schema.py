@@ -1,7 +1,7 @@
 """Names, codes and the version of schema v1 (see formats/SCHEMA.md)."""
 
 SCHEMA_NAME = "stitchmesh"
-SCHEMA_VERSION = "1.0.0"
+SCHEMA_VERSION = "1.1.0"
 SCHEMA_MAJOR = 1
 
 KIND_LABELLED = "labelled-mesh"
@@ -31,3 +31,6 @@ SIDE_NAMES = {SIDE_BOTTOM: "bottom", SIDE_RIGHT_WALE: "right wale", SIDE_TOP: "t
 MESH_GROUP = "mesh"
 INPUT_MESH_GROUP = "input_mesh"
 YARN_GROUP = "yarns"
+
+# face shape codes of the VTK views (cell array "shape"): bottom-top course edge counts
+SHAPE_NAMES = ("1-1", "1-2", "1-3", "2-1", "3-1", "row end", "other")

@@ -160,6 +160,30 @@ def check_stitch_fields(m: KnitMesh, path: str | None, group: str, n_input_faces
               f"/{group} vertex {bad[0]}")
 
 
+def check_tessellation_fields(m: KnitMesh, input_mesh: KnitMesh, path: str | None) -> None:
+    """Optional datasets of schema 1.1: edge_parent_edge and the input's edge_tessellation."""
+    if m.edge_parent_edge is not None:
+        pe = m.edge_parent_edge
+        bad = np.flatnonzero((pe < -1) | (pe >= input_mesh.n_edges))
+        if bad.size:
+            _fail(f"parent edge {pe[bad[0]]} is not an edge of /input_mesh", path,
+                  f"/mesh/edge_parent_edge[{bad[0]}]")
+    n = input_mesh.edge_tessellation
+    if n is not None:
+        bad = np.flatnonzero(n < 1)
+        if bad.size:
+            _fail(f"tessellation value {n[bad[0]]} must be at least 1", path,
+                  f"/input_mesh/edge_tessellation[{bad[0]}]")
+        if m.edge_parent_edge is not None:
+            cut = np.bincount(m.edge_parent_edge[m.edge_parent_edge >= 0],
+                              minlength=input_mesh.n_edges)
+            bad = np.flatnonzero(cut != n)
+            if bad.size:
+                _fail(f"input edge {bad[0]} has tessellation value {n[bad[0]]} but "
+                      f"{cut[bad[0]]} stitch edges lie on it", path,
+                      f"/input_mesh/edge_tessellation[{bad[0]}]")
+
+
 def check_yarns(y: YarnSet, path: str | None, n_stitch_faces: int) -> None:
     """Offsets, closed flags, radii and face references of the yarn curves."""
     off = y.yarn_offsets

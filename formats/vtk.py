@@ -9,9 +9,11 @@ from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
 
 from stitchmesh.formats.atomic import atomic_path
 from stitchmesh.formats.mesh import KnitMesh
-from stitchmesh.formats.schema import EDGE_LABEL_NAMES, FLAG_CABLE, FLAG_MISMATCH, FLAG_SEAM
+from stitchmesh.formats.schema import (EDGE_LABEL_NAMES, FLAG_CABLE, FLAG_MISMATCH, FLAG_SEAM,
+                                       SHAPE_NAMES)
 
-FACE_ARRAYS = ("face_id", "row", "bottom_count", "top_count", "wale_direction", "input_face")
+FACE_ARRAYS = ("face_id", "row", "bottom_count", "top_count", "shape", "wale_direction",
+               "input_face")
 STITCH_FACE_ARRAYS = ("stitch_type",)
 EDGE_ARRAYS = ("edge_id", "label", "border", "mismatch", "seam", "cable")
 
@@ -66,11 +68,12 @@ def faces_grid(mesh: KnitMesh) -> vtk.vtkUnstructuredGrid:
         "row": mesh.face_row.astype(np.int32),
         "bottom_count": mesh.face_bottom_count.astype(np.int32),
         "top_count": (sizes - 2 - mesh.face_bottom_count).astype(np.int32),
+        "shape": mesh.face_shape(),
         "wale_direction": mesh.wale_direction(),
         "input_face": (mesh.face_parent if mesh.face_parent is not None
                        else np.arange(mesh.n_faces)).astype(np.int64),
     }
-    strings = {}
+    strings = {"shape_names": list(SHAPE_NAMES)}
     if mesh.is_stitch_mesh:
         cell_data["stitch_type"] = mesh.face_stitch_type.astype(np.int32)
         strings["stitch_type_names"] = list(mesh.stitch_type_names)

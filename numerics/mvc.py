@@ -1,4 +1,4 @@
-"""Mean value coordinates (Floater 2003) of points with respect to a polygon.
+"""Mean value coordinates (Floater 2003) of points with respect to polygons.
 
 Evaluated in the numerically stable form of Hormann and Floater (2006): with s_i = v_i - x,
 r_i = |s_i|, A_i = det(s_i, s_{i+1}) / 2 and D_i = s_i . s_{i+1},
@@ -12,6 +12,15 @@ from __future__ import annotations
 import numpy as np
 
 
+class DegeneratePolygonError(ValueError):
+    """A polygon without area or with a zero-length first edge; index: which one in a batch."""
+
+    def __init__(self, index: int, what: str) -> None:
+        super().__init__(f"degenerate polygon {index}: {what}")
+        self.index = index
+        self.what = what
+
+
 def mean_value_coordinates(polygon: np.ndarray, points: np.ndarray, eps: float = 1e-12) -> np.ndarray:
     """(m, n) float64 weights, rows summing to 1, such that weights @ polygon == points.
 
@@ -20,17 +29,31 @@ def mean_value_coordinates(polygon: np.ndarray, points: np.ndarray, eps: float =
     """
     poly = np.asarray(polygon, dtype=np.float64)
     pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-    n = len(poly)
-    scale = max(float(np.ptp(poly, axis=0).max()), 1e-300)
-    s = poly[None, :, :] - pts[:, None, :]              # (m, n, 2)
+    return mean_value_coordinates_batched(np.broadcast_to(poly, (len(pts), *poly.shape)), pts, eps)
+
+
+def mean_value_coordinates_batched(polygons: np.ndarray, points: np.ndarray,
+                                   eps: float = 1e-12) -> np.ndarray:
+    """(m, n) float64 weights of each point over its own polygon (one polygon per point).
+
+    polygons: (m, n, 2) float64, all with n vertices; points: (m, 2) float64.
+    """
+    poly = np.asarray(polygons, dtype=np.float64)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    m, n = poly.shape[:2]
+    if m == 0:
+        return np.zeros((0, n))
+    scale = np.maximum(np.ptp(poly, axis=1).max(axis=1), 1e-300)[:, None]   # (m, 1)
+    s = poly - pts[:, None, :]                            # (m, n, 2)
     s_next = np.roll(s, -1, axis=1)
-    r = np.linalg.norm(s, axis=2)                        # (m, n)
+    r = np.sqrt(np.einsum("mni,mni->mn", s, s))           # (m, n)
     r_next = np.roll(r, -1, axis=1)
     area2 = s[..., 0] * s_next[..., 1] - s[..., 1] * s_next[..., 0]   # 2 A_i
     dot = np.einsum("mni,mni->mn", s, s_next)
-    w = np.zeros((len(pts), n))
+    w = np.zeros((m, n))
     at_vertex = r < eps * scale
-    on_edge = (np.abs(area2) <= eps * scale * (r + r_next)) & (dot < 0) & ~at_vertex & ~np.roll(at_vertex, -1, axis=1)
+    on_edge = ((np.abs(area2) <= eps * scale * (r + r_next)) & (dot < 0) & ~at_vertex
+               & ~np.roll(at_vertex, -1, axis=1))
     special = at_vertex.any(axis=1) | on_edge.any(axis=1)
     general = ~special
     if general.any():
@@ -53,18 +76,29 @@ def mean_value_coordinates(polygon: np.ndarray, points: np.ndarray, eps: float =
 def polygon_plane_coordinates(polygon: np.ndarray) -> np.ndarray:
     """(n, 2) float64 coordinates of a 3-D polygon (n, 3) in its best-fit plane (Newell normal),
     keeping its orientation: counter-clockwise seen from the side its normal points to."""
-    p = np.asarray(polygon, dtype=np.float64)
-    q = np.roll(p, -1, axis=0)
-    normal = np.array([np.sum((p[:, 1] - q[:, 1]) * (p[:, 2] + q[:, 2])),
-                       np.sum((p[:, 2] - q[:, 2]) * (p[:, 0] + q[:, 0])),
-                       np.sum((p[:, 0] - q[:, 0]) * (p[:, 1] + q[:, 1]))])
-    norm = np.linalg.norm(normal)
-    if norm == 0:
-        raise ValueError("degenerate polygon: it has no area")
-    normal /= norm
-    u = p[1] - p[0]
-    u -= normal * np.dot(u, normal)
-    u /= np.linalg.norm(u)
+    return polygon_plane_coordinates_batched(np.asarray(polygon, dtype=np.float64)[None])[0]
+
+
+def polygon_plane_coordinates_batched(polygons: np.ndarray) -> np.ndarray:
+    """(f, n, 2) float64 plane coordinates of f 3-D polygons (f, n, 3), as
+    polygon_plane_coordinates does for one. Raises DegeneratePolygonError naming the first
+    polygon with no area."""
+    p = np.asarray(polygons, dtype=np.float64)
+    q = np.roll(p, -1, axis=1)
+    normal = np.stack([np.sum((p[..., 1] - q[..., 1]) * (p[..., 2] + q[..., 2]), axis=1),
+                       np.sum((p[..., 2] - q[..., 2]) * (p[..., 0] + q[..., 0]), axis=1),
+                       np.sum((p[..., 0] - q[..., 0]) * (p[..., 1] + q[..., 1]), axis=1)], axis=1)
+    norm = np.linalg.norm(normal, axis=1)
+    if (norm == 0).any():
+        raise DegeneratePolygonError(int(np.flatnonzero(norm == 0)[0]), "it has no area")
+    normal /= norm[:, None]
+    u = p[:, 1] - p[:, 0]
+    u -= normal * np.einsum("fi,fi->f", u, normal)[:, None]
+    u_norm = np.linalg.norm(u, axis=1)
+    if (u_norm == 0).any():
+        raise DegeneratePolygonError(int(np.flatnonzero(u_norm == 0)[0]),
+                                     "its first edge has no length")
+    u /= u_norm[:, None]
     v = np.cross(normal, u)
-    c = p - p.mean(axis=0)
-    return np.stack([c @ u, c @ v], axis=1)
+    c = p - p.mean(axis=1, keepdims=True)
+    return np.stack([np.einsum("fni,fi->fn", c, u), np.einsum("fni,fi->fn", c, v)], axis=2)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from stitchmesh.errors import ConfigError
 
 STAGE_ORDER = ("label", "tessellate", "pattern", "mesh-relax", "yarn-gen", "yarn-relax")
-AVAILABLE_STAGES = ("label",)
+AVAILABLE_STAGES = ("label", "tessellate")
 OUTPUTS = ("vtk",)
 UNITS = ("m", "cm", "mm", "in", "unitless")
 
@@ -31,7 +31,12 @@ LABEL_DEFAULTS: dict = {
     "flip_rows": [],
     "labels_file": "",
 }
-STAGE_DEFAULTS = {"label": LABEL_DEFAULTS}
+TESSELLATE_DEFAULTS: dict = {
+    "overrides": [],
+    "seams": [],
+    "max_faces": 5_000_000,
+}
+STAGE_DEFAULTS = {"label": LABEL_DEFAULTS, "tessellate": TESSELLATE_DEFAULTS}
 SEED_KEYS = {"lowest", "point", "vertices", "extent", "per_piece"}
 AXES = ("x", "y", "z", "-x", "-y", "-z")
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs"}
@@ -161,7 +166,51 @@ def check_stage_table(stage: str, table: dict, prefix: str, path: str) -> dict:
                                   element=f"key {key}flip_rows", fix="write flip_rows = [3, 4]")
         if "labels_file" in table:
             _expect(table["labels_file"], str, key + "labels_file", path, "a file path")
+    if stage == "tessellate":
+        for name, needs_n in (("overrides", True), ("seams", False)):
+            if name in table:
+                items = _expect(table[name], list, key + name, path, "a list of edge tables")
+                for i, item in enumerate(items):
+                    check_edge_item(item, f"{key}{name}[{i}]", path, needs_n)
+        if "max_faces" in table:
+            n = _expect(table["max_faces"], int, key + "max_faces", path, "a whole number")
+            if n < 1:
+                raise ConfigError(f"max_faces = {n} must be at least 1", path=path,
+                                  element=f"key {key}max_faces", fix="write max_faces = 5000000")
     return table
+
+
+def _is_index(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def check_edge_item(item, key: str, path: str, needs_n: bool) -> dict:
+    """{edge = id} or {vertices = [a, b]}, with n = count when ``needs_n``."""
+    example = "{ edge = 12, n = 4 }" if needs_n else "{ edge = 12 }"
+    _expect(item, dict, key, path, f"a table such as {example}")
+    _unknown(item, {"edge", "vertices", "n"} if needs_n else {"edge", "vertices"}, key + ".", path)
+    if ("edge" in item) == ("vertices" in item):
+        raise ConfigError("name the edge by exactly one of edge (its id) or vertices (its two "
+                          "end vertex ids)", path=path, element=f"key {key}",
+                          fix=f"write e.g. {example}")
+    if "edge" in item and not _is_index(item["edge"]):
+        raise ConfigError("edge must be a non-negative edge id", path=path,
+                          element=f"key {key}.edge", fix=f"write e.g. {example}")
+    if "vertices" in item:
+        vs = item["vertices"]
+        if not (isinstance(vs, list) and len(vs) == 2 and all(_is_index(v) for v in vs)
+                and vs[0] != vs[1]):
+            raise ConfigError("vertices must be two different vertex ids", path=path,
+                              element=f"key {key}.vertices", fix="write vertices = [3, 7]")
+    if needs_n:
+        if "n" not in item:
+            raise ConfigError("an override needs n, the number of stitch edges", path=path,
+                              element=f"key {key}.n", fix=f"write e.g. {example}")
+        if not (isinstance(item["n"], int) and not isinstance(item["n"], bool)
+                and 1 <= item["n"] <= 100_000):
+            raise ConfigError(f"n = {item['n']!r} must be a whole number from 1 to 100000",
+                              path=path, element=f"key {key}.n", fix="write e.g. n = 4")
+    return item
 
 
 def _check_input(value, key: str, path: str, base: str):

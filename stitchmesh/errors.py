@@ -46,3 +46,11 @@ class LabelError(StitchMeshError):
     def __init__(self, message: str, *, faces=(), **kwargs) -> None:
         super().__init__(message, **kwargs)
         self.faces = list(faces)
+
+
+class TessellateError(StitchMeshError):
+    """A labelled mesh cannot be tessellated with the requested stitch size and values."""
+
+    def __init__(self, message: str, *, faces=(), **kwargs) -> None:
+        super().__init__(message, **kwargs)
+        self.faces = list(faces)

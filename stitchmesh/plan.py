@@ -43,13 +43,17 @@ def rules(config: str, build: str, bin_dir: str) -> str:
             stamp = f"{out}/{stage}.params"
             write_if_changed(stamp, stamp_text(pipe, scene, stage))
             h5 = f"{out}/{stage}.h5"
-            deps = " ".join(x for x in (stamp, previous) if x)
+            deps = " ".join(x for x in (previous, stamp) if x)
+            # stages after label read the previous stage's file, named explicitly
+            source = f"{previous} " if stage != "label" else ""
             lines += [f"{h5}: {deps} $(INSTALLED)",
-                      f"\t{bin_dir}/stitchmesh-{stage} --config {config} --scene {scene.name} "
-                      f"--output $@", ""]
+                      f"\t{bin_dir}/stitchmesh-{stage} {source}--config {config} "
+                      f"--scene {scene.name} --output $@", ""]
             targets.append(h5)
             if "vtk" in scene.outputs:
                 vtus = f"{out}/{stage}.vtu {out}/{stage}-edges.vtu"
+                if stage != "label":      # stitch-mesh files also carry their input mesh
+                    vtus += f" {out}/{stage}-input.vtu"
                 lines += [f"{vtus} &: {h5}", f"\t{bin_dir}/stitchmesh-export $<", ""]
                 targets += vtus.split()
             previous = h5

@@ -1,0 +1,5 @@
+import sys
+
+from stitchmesh.stages.tessellate.cli import main
+
+sys.exit(main())

@@ -1,0 +1,103 @@
+"""stitchmesh-render: PNG pictures of stage files, rendered off screen (no display needed).
+
+Faces are coloured by a cell array of the file's VTK view: ``shape`` (default: bottom-top
+course-edge counts, so increases and decreases stand out), ``stitch_type``, ``row`` or
+``input_face``; edges are drawn thin. Several views (front, side, top) can be rendered side by
+side. This is for looking at results and for reports; ParaView is the tool for inspecting them.
+
+examples:
+  stitchmesh-render build/taper/tessellate.h5 -o taper.png
+  stitchmesh-render build/hat/tessellate.h5 -o hat.png --color stitch_type --views front,top
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+from stitchmesh import cli
+from stitchmesh.errors import ConfigError
+from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.hdf5 import read_stage_file
+from stitchmesh.formats.schema import SHAPE_NAMES
+from stitchmesh.formats.vtk import faces_grid
+
+PROG = "stitchmesh-render"
+COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", "top_count")
+VIEWS = {"front": (0, 0, 1), "back": (0, 0, -1), "side": (1, 0, 0), "top": (0, 1, 0),
+         "bottom": (0, -1, 0), "iso": (1, 0.6, 1)}
+# one colour per face shape: plain stitches pale, increases warm, decreases cool, row ends dark
+SHAPE_COLOURS = ("#e8e4da", "#e4572e", "#a81c07", "#2e86ab", "#173f5f", "#444444", "#f3a712")
+
+
+def render(path: str, output: str, colour: str = "shape", views: list[str] | None = None,
+           size: int = 900) -> str:
+    """Render ``path`` to ``output`` (PNG), one panel per view; returns ``output``."""
+    import pyvista as pv
+
+    views = views or ["iso"]
+    sf = read_stage_file(path)
+    grid = pv.wrap(faces_grid(sf.mesh))
+    if colour not in grid.cell_data:
+        raise ConfigError(f"the file has no face array {colour!r}", path=path,
+                          element="--color", fix=f"use one of {', '.join(grid.cell_data.keys())}")
+    pl = pv.Plotter(off_screen=True, shape=(1, len(views)), window_size=(size * len(views), size),
+                    border=False)
+    values = np.asarray(grid.cell_data[colour])
+    for i, view in enumerate(views):
+        pl.subplot(0, i)
+        if colour == "shape":
+            from matplotlib.colors import ListedColormap
+
+            present = [k for k in range(len(SHAPE_NAMES)) if (values == k).any()]
+            annotations = {k: SHAPE_NAMES[k] for k in present}
+            pl.add_mesh(grid, scalars=colour, cmap=ListedColormap(SHAPE_COLOURS),
+                        clim=(-0.5, len(SHAPE_NAMES) - 0.5), show_edges=True,
+                        edge_color="#555555", line_width=0.5, annotations=annotations,
+                        scalar_bar_args={"title": "face shape (bottom-top)", "n_labels": 0},
+                        show_scalar_bar=i == len(views) - 1)
+        else:
+            pl.add_mesh(grid, scalars=colour, cmap="tab20" if colour == "stitch_type" else "viridis",
+                        show_edges=True, edge_color="#555555", line_width=0.5,
+                        show_scalar_bar=i == len(views) - 1)
+        pl.add_text(f"{os.path.basename(path)}  {view}", font_size=10)
+        direction = np.array(VIEWS[view], dtype=float)
+        centre = np.array(grid.center)
+        up = (0, 0, 1) if view in ("top", "bottom") else (0, 1, 0)
+        pl.camera_position = [tuple(centre + direction * grid.length * 1.6), tuple(centre), up]
+        pl.reset_camera()
+    with atomic_path(output) as tmp:
+        pl.screenshot(tmp + ".png")
+        os.replace(tmp + ".png", tmp)
+    pl.close()
+    return output
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = cli.make_parser(PROG, __doc__)
+    parser.add_argument("file", help="stage file (.h5)")
+    parser.add_argument("-o", "--output", help="PNG to write (default: FILE.png)")
+    parser.add_argument("--color", default="shape", choices=COLOURS, help="face array to colour by")
+    parser.add_argument("--views", default="iso",
+                        help=f"comma-separated views from {', '.join(VIEWS)} (default: iso)")
+    parser.add_argument("--size", type=int, default=900, help="pixels per panel (default 900)")
+    args = parser.parse_args(argv)
+    log = cli.setup_logging(PROG, args.quiet, args.verbose)
+
+    def body() -> int:
+        views = [v.strip() for v in args.views.split(",") if v.strip()]
+        for v in views:
+            if v not in VIEWS:
+                raise ConfigError(f"unknown view {v!r}", element="--views",
+                                  fix=f"use views from {', '.join(VIEWS)}")
+        out = args.output or os.path.splitext(args.file)[0] + ".png"
+        log.info("wrote %s", render(args.file, out, args.color, views, args.size))
+        return 0
+
+    return cli.run(PROG, body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

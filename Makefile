@@ -13,7 +13,7 @@ CONFIG ?= pipeline.toml
 BUILD ?= build
 SCENE ?=
 
-.PHONY: all scene scenes test bench clean distclean venv help FORCE
+.PHONY: all scene scenes pictures test bench clean distclean venv help FORCE
 
 all: scene
 
@@ -40,6 +40,14 @@ scene: $(INSTALLED)
 
 scenes: $(addprefix scene-,$(ALL_SCENES))
 
+# PNG pictures (rendered off screen) of stitch meshes coloured by face shape
+PICTURE_SCENES ?= tube taper hat
+pictures: $(foreach s,$(PICTURE_SCENES),$(BUILD)/pictures/$(s)-tessellate.png)
+
+$(BUILD)/pictures/%-tessellate.png: $(BUILD)/%/tessellate.h5
+	@mkdir -p $(@D)
+	$(BIN)/stitchmesh-render $< -o $@ --views iso,side,top
+
 test: $(INSTALLED)
 	$(PY) -m pytest -q tests
 
@@ -55,5 +63,6 @@ distclean: clean
 help:
 	@echo "make                 build the default scene (creates .venv when missing)"
 	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe)"
+	@echo "make pictures        PNGs of the tube, taper and hat stitch meshes by face shape"
 	@echo "make test            run the test suite; make bench   run the benchmarks"
 	@echo "make clean           remove build/;     make distclean also removes .venv"

@@ -1,8 +1,13 @@
 """make bench: timings of the stages that exist, on built-in meshes of growing size.
 
-Prints, per mesh size, the seconds of each part of the label stage and of file output, and the
+label: per mesh size, the seconds of each part of the label stage and of file output, and the
 ratio of the whole label kernel to a floor measured in the same run: building the edge topology
 once (one sort of all half-edges), which any labeller has to do.
+
+tessellate: garment-sized stitch meshes (the paper's sweater has 21,568 faces, its dress 65,732)
+made from built-in inputs: faces, vertices, seconds of the kernel and of the whole stage with
+file input and output, against the same topology floor on the stitch mesh. Targets: a
+sweater-sized mesh (>= 20,000 faces) under 2 s, a dress-sized one (>= 65,000) under 6 s.
 """
 
 from __future__ import annotations
@@ -14,13 +19,27 @@ import time
 
 import numpy as np
 
-from stitchmesh.config import LABEL_DEFAULTS
+from stitchmesh.config import LABEL_DEFAULTS, TESSELLATE_DEFAULTS
 from stitchmesh.formats import StageFile, read_stage_file, write_stage_file
-from stitchmesh.formats.hdf5 import KIND_LABELLED, provenance
+from stitchmesh.formats.hdf5 import KIND_LABELLED, KIND_STITCH, provenance
 from stitchmesh.formats.vtk import edges_grid, faces_grid, write_vtu
 from stitchmesh.numerics import generators
 from stitchmesh.numerics.topology import build_edges
-from stitchmesh.stages.label.kernel import label_prepared, prepare
+from stitchmesh.stages.label.kernel import label_mesh, label_prepared, prepare
+from stitchmesh.stages.tessellate.kernel import tessellate
+
+# name: (generator, parameters, label seeds, stitch size (course width, wale height), target s)
+GARMENTS = {
+    "sweater body": ("tapered_tube", dict(radius_bottom=0.2, radius_top=0.18, height=0.6,
+                                          segments=32, rings=12), [{"lowest": "y"}],
+                     (0.006, 0.005), 2.0),
+    "hat": ("hat", dict(radius=0.3, segments=48, rings=16),
+            [{"lowest": "y", "extent": "loop"}], (0.005, 0.004), None),
+    "dress": ("tapered_tube", dict(radius_bottom=0.42, radius_top=0.16, height=1.1, segments=48,
+                                   rings=24), [{"lowest": "y"}], (0.006, 0.005), 6.0),
+    "fine input (1 stitch/face)": ("tube", dict(radius=0.3, height=1.0, segments=250, rings=200),
+                                   [{"lowest": "y"}], (0.0075, 0.005), None),
+}
 
 
 def best_of(fn, repeats: int = 3):
@@ -48,6 +67,29 @@ def bench_label(segments: int, rings: int, folder: str) -> dict:
             "h5_MB": os.path.getsize(path) / 1e6}
 
 
+def bench_tessellate(name: str, folder: str) -> dict:
+    gen, kw, seeds, size, target = GARMENTS[name]
+    v, o, c = generators.GENERATORS[gen](**kw)
+    params = dict(LABEL_DEFAULTS, seeds=seeds)
+    lm = label_mesh(v, o, c, params).mesh
+    label_path = os.path.join(folder, "label.h5")
+    write_stage_file(label_path, StageFile(KIND_LABELLED, lm, provenance("label", {}, "bench", "m")))
+    t_kernel, res = best_of(lambda: tessellate(lm, size, dict(TESSELLATE_DEFAULTS)))
+    sm = res.mesh
+    out = os.path.join(folder, "tessellate.h5")
+
+    def stage():
+        sf = read_stage_file(label_path)
+        r = tessellate(sf.mesh, size, dict(TESSELLATE_DEFAULTS))
+        write_stage_file(out, StageFile(KIND_STITCH, r.mesh, provenance("tessellate", {}, "b", "m"),
+                                        r.input_mesh))
+
+    t_stage, _ = best_of(stage)
+    floor, _ = best_of(lambda: build_edges(sm.face_offsets, sm.face_vertices, sm.n_vertices))
+    return {"name": name, "input": lm.n_faces, "faces": sm.n_faces, "vertices": sm.n_vertices,
+            "kernel": t_kernel, "stage": t_stage, "floor": floor, "target": target}
+
+
 def main() -> int:
     sizes = [(32, 32), (100, 100), (200, 250), (300, 330)]
     print("label stage on open tubes (seconds, best of 3; floor = edge topology build)")
@@ -61,6 +103,22 @@ def main() -> int:
             print(f"{r['faces']:>8} {r['rows']:>5} {r['floor']:>7.3f} {r['prepare']:>8.3f} "
                   f"{r['label']:>7.3f} {ratio:>11.1f} {r['write_h5']:>8.3f} {r['read_h5']:>8.3f} "
                   f"{r['vtk']:>7.3f} {r['h5_MB']:>6.2f}")
+            sys.stdout.flush()
+    print()
+    print("tessellate stage on garment-sized inputs (seconds, best of 3; stage = read label.h5 + "
+          "kernel + validate + write; floor = edge topology build of the stitch mesh)")
+    print(f"{'mesh':<28} {'input':>6} {'faces':>8} {'vertices':>8} {'kernel':>7} {'stage':>7} "
+          f"{'floor':>6} {'kern/floor':>10}  target")
+    with tempfile.TemporaryDirectory() as folder:
+        for name in GARMENTS:
+            r = bench_tessellate(name, folder)
+            verdict = ""
+            if r["target"] is not None:
+                ok = r["stage"] < r["target"]
+                verdict = f"stage < {r['target']:.0f} s: {'yes' if ok else 'NO'}"
+            print(f"{r['name']:<28} {r['input']:>6} {r['faces']:>8} {r['vertices']:>8} "
+                  f"{r['kernel']:>7.3f} {r['stage']:>7.3f} {r['floor']:>6.3f} "
+                  f"{r['kernel'] / r['floor']:>10.1f}  {verdict}")
             sys.stdout.flush()
     return 0
 

@@ -36,7 +36,9 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
            size: int = 900) -> str:
     """Render ``path`` to ``output`` (PNG), one panel per view; returns ``output``."""
     import pyvista as pv
+    import vtk
 
+    vtk.vtkObject.GlobalWarningDisplayOff()   # "bad X server connection": off-screen is intended
     views = views or ["iso"]
     sf = read_stage_file(path)
     grid = pv.wrap(faces_grid(sf.mesh))

@@ -11,6 +11,7 @@ import subprocess
 import pytest
 
 from conftest import run_tool
+from stitchmesh.formats import read_stage_file
 from stitchmesh.formats.vtk import EDGE_ARRAYS, FACE_ARRAYS
 
 PVPYTHON = shutil.which("pvpython")
@@ -44,3 +45,32 @@ def test_paraview_reads_label_outputs(tmp_path):
     assert edges["cell_types"] == [VTK_LINE] and set(EDGE_ARRAYS) <= set(edges["cell_arrays"])
     assert "label_names" in edges["field_arrays"]
     assert {"offending", "reason", "face_id"} <= set(error["cell_arrays"])
+
+
+def test_paraview_reads_tessellate_outputs(tmp_path):
+    cfg = tmp_path / "pipeline.toml"
+    cfg.write_text('[scenes.s]\ninput = { generator = "hat", segments = 8, rings = 3 }\n'
+                   'stitch_size = 0.1\n')
+    label = tmp_path / "label.h5"
+    assert run_tool("stitchmesh-label", "--config", str(cfg), "-o", str(label)).returncode == 0
+    out = tmp_path / "tessellate.h5"
+    assert run_tool("stitchmesh-tessellate", str(label), "--config", str(cfg), "-o", str(out),
+                    "--vtk").returncode == 0
+    bad = tmp_path / "bad.h5"
+    assert run_tool("stitchmesh-tessellate", str(label), "--config", str(cfg), "-o", str(bad),
+                    "--set", "overrides=[{vertices=[8, 9], n=40}]").returncode == 2
+    files = [str(tmp_path / n) for n in ("tessellate.vtu", "tessellate-edges.vtu",
+                                         "tessellate-input.vtu", "bad-error.vtu")]
+    res = subprocess.run([PVPYTHON, "--force-offscreen-rendering", SCRIPT, *files],
+                         capture_output=True, text=True, timeout=300)
+    line = next((ln for ln in res.stdout.splitlines() if ln.startswith("JSON")), None)
+    assert line, res.stdout + res.stderr
+    found = json.loads(line[4:])
+    faces, edges, inputs, error = (found[f] for f in files)
+    sf = read_stage_file(str(out))
+    assert faces["cells"] == sf.mesh.n_faces and faces["cell_types"] == [VTK_POLYGON]
+    assert set(FACE_ARRAYS) | {"stitch_type"} <= set(faces["cell_arrays"])
+    assert {"stitch_type_names", "shape_names"} <= set(faces["field_arrays"])
+    assert edges["cells"] == sf.mesh.n_edges and set(EDGE_ARRAYS) <= set(edges["cell_arrays"])
+    assert inputs["cells"] == sf.input_mesh.n_faces
+    assert "offending" in error["cell_arrays"]

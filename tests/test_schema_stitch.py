@@ -96,3 +96,26 @@ def test_stitch_file_without_input_mesh_is_refused(tmp_path):
         del fh["input_mesh"]
     with pytest.raises(SchemaError, match="/input_mesh"):
         read_stage_file(path)
+
+
+def test_tessellate_fields_round_trip_and_are_checked(tmp_path):
+    from stitchmesh.config import TESSELLATE_DEFAULTS
+    from stitchmesh.stages.tessellate.kernel import tessellate
+
+    lm = label_mesh(*GENERATED["tube"](), label_params()).mesh
+    res = tessellate(lm, (0.1, 0.1), dict(TESSELLATE_DEFAULTS))
+    path = str(tmp_path / "t.h5")
+    sf = StageFile(KIND_STITCH, res.mesh, provenance("tessellate", {}, "test", "m"), res.input_mesh)
+    write_stage_file(path, sf)
+    back = read_stage_file(path)
+    for name, value in res.mesh.array_items():
+        got = getattr(back.mesh, name)
+        assert np.array_equal(np.asarray(got), np.asarray(value)), name
+    assert np.array_equal(back.input_mesh.edge_tessellation, res.input_mesh.edge_tessellation)
+    assert back.input_mesh.edge_tessellation.dtype == np.int32
+    with h5py.File(path, "r+") as fh:
+        n = fh["input_mesh/edge_tessellation"][()]
+        n[3] += 1
+        fh["input_mesh/edge_tessellation"][...] = n
+    with pytest.raises(SchemaError, match="input edge 3 has tessellation value"):
+        read_stage_file(path)

@@ -57,3 +57,22 @@ def test_pants_are_refused_with_the_faces_that_end_rows(seed):
     n_faces = len(err.prepared.offsets) - 1  # after pairing 56 of the 188 triangles
     assert n_faces == 160 and reason.shape == (n_faces,)
     assert (reason[err.faces] > 0).all() and (np.asarray(err.faces) < n_faces).all()
+
+
+@pytest.mark.parametrize("name, seeds, stitch, faces", [
+    ("sleevem", [{"lowest": "y"}], (0.08, 0.07), 16 * 3 * 4),
+    ("cylinderm", [{"lowest": "y"}], (0.0025, 0.002), None),
+    ("cylinder", [{"lowest": "z"}], (0.0025, 0.002), None),
+])
+def test_shared_mesh_tessellates_with_every_invariant(name, seeds, stitch, faces):
+    from stitch_checks import assert_valid_stitch_mesh, row_stitch_counts
+    from stitchmesh.config import TESSELLATE_DEFAULTS
+    from stitchmesh.stages.tessellate.kernel import tessellate
+
+    lm = label_mesh(*load(name), label_params(seeds=seeds)).mesh
+    res = tessellate(lm, stitch, dict(TESSELLATE_DEFAULTS))
+    assert_valid_stitch_mesh(res.mesh, res.input_mesh)
+    bottom, top = row_stitch_counts(res.mesh)
+    assert np.array_equal(top[:-1], bottom[1:])
+    if faces is not None:
+        assert res.mesh.n_faces == faces

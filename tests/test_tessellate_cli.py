@@ -120,3 +120,22 @@ def test_too_steep_a_change_marks_the_faces(tmp_path):
     res = run_tool("stitchmesh-tessellate", label, "--config", cfg, "-o", out)
     _refused(res, out, "more than 3 stitches to one", "t-error.vtu")
     assert (tmp_path / "t-error.vtu").exists()
+
+
+def test_render_writes_a_picture_coloured_by_face_shape(tmp_path):
+    import matplotlib.image
+
+    extra = "[scenes.swatch.tessellate]\noverrides = [{ vertices = [16, 17], n = 12 }]\n"
+    cfg, label = labelled(tmp_path, extra=extra)
+    out = tmp_path / "t.h5"
+    assert run_tool("stitchmesh-tessellate", label, "--config", cfg, "-o", str(out)).returncode == 0
+    png = tmp_path / "t.png"
+    res = run_tool("stitchmesh-render", str(out), "-o", str(png), "--views", "front,top",
+                   "--size", "300")
+    assert res.returncode == 0, res.stderr
+    img = matplotlib.image.imread(str(png))
+    assert img.shape[:2] == (300, 600)
+    colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 20          # shaded faces in several shape colours, not a blank frame
+    res = run_tool("stitchmesh-render", str(out), "--views", "sideways")
+    assert res.returncode == 2 and "unknown view" in res.stderr

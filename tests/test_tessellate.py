@@ -250,3 +250,19 @@ def test_face_limit_is_checked_before_any_large_allocation():
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert peak < 20e6
+
+
+def test_rows_whose_wale_edges_disagree_take_the_mean_and_are_reported():
+    v, o, c = GENERATED["sheet"]()                 # 2.0 x 1.5, rows 0.3 high
+    v = v.copy()
+    top = np.isclose(v[:, 1], 1.5)
+    v[top, 1] += 0.4 * v[top, 0]                    # the last row grows from 0.3 to 1.1 high
+    lm = label_mesh(v, o, c, label_params()).mesh
+    res = tessellate(lm, (0.1, 0.1), params())
+    note = next(n for n in res.notes if "ask for different" in n)
+    last = lm.n_rows() - 1
+    assert f"row {last}: 3..11 -> 7" in note
+    n = res.input_mesh.edge_tessellation
+    wale = (lm.edge_label == EDGE_WALE) & (lm.face_row[lm.edge_faces[:, 0]] == last)
+    assert (n[wale] == 7).all()
+    assert_valid_stitch_mesh(res.mesh, res.input_mesh)

@@ -28,7 +28,7 @@ class KnitMesh:
     over that input face's corners in vertex_parent_offsets (V+1,) / vertex_parent_weights (W,).
     Optional: edge_cable_shift / edge_cable_order (E,) int8; edge_parent_edge (E,) int64 the input
     edge a stitch edge lies on (-1 inside an input face); edge_tessellation (E,) int32 stitch
-    edges per edge of a labelled input mesh.
+    edges per edge of a labelled input mesh; stitch_type_colours (T, 3) uint8 display colours.
     """
 
     vertices: np.ndarray
@@ -51,6 +51,7 @@ class KnitMesh:
     edge_cable_order: np.ndarray | None = None
     edge_parent_edge: np.ndarray | None = None
     edge_tessellation: np.ndarray | None = None
+    stitch_type_colours: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:

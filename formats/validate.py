@@ -153,6 +153,9 @@ def check_stitch_fields(m: KnitMesh, path: str | None, group: str, n_input_faces
     if len(w) != off[-1]:
         _fail("vertex_parent_weights length disagrees with vertex_parent_offsets", path,
               f"/{group}/vertex_parent_weights")
+    if m.stitch_type_colours is not None and m.stitch_type_colours.shape != (len(names), 3):
+        _fail("stitch_type_colours needs one RGB row per stitch type name", path,
+              f"/{group}/stitch_type_colours")
     sums = np.add.reduceat(w, off[:-1]) if len(w) else np.zeros(0)
     bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-9)
     if bad.size:
@@ -170,9 +173,9 @@ def check_tessellation_fields(m: KnitMesh, input_mesh: KnitMesh, path: str | Non
                   f"/mesh/edge_parent_edge[{bad[0]}]")
     n = input_mesh.edge_tessellation
     if n is not None:
-        bad = np.flatnonzero(n < 1)
+        bad = np.flatnonzero(n < 0)
         if bad.size:
-            _fail(f"tessellation value {n[bad[0]]} must be at least 1", path,
+            _fail(f"tessellation value {n[bad[0]]} must not be negative", path,
                   f"/input_mesh/edge_tessellation[{bad[0]}]")
         if m.edge_parent_edge is not None:
             cut = np.bincount(m.edge_parent_edge[m.edge_parent_edge >= 0],

@@ -76,6 +76,8 @@ def faces_grid(mesh: KnitMesh) -> vtk.vtkUnstructuredGrid:
     strings = {"shape_names": list(SHAPE_NAMES)}
     if mesh.is_stitch_mesh:
         cell_data["stitch_type"] = mesh.face_stitch_type.astype(np.int32)
+        if mesh.stitch_type_colours is not None:
+            cell_data["stitch_colour"] = mesh.stitch_type_colours[mesh.face_stitch_type]
         strings["stitch_type_names"] = list(mesh.stitch_type_names)
     return cell_grid(mesh.vertices, mesh.face_offsets, mesh.face_vertices, vtk.VTK_POLYGON,
                      cell_data, field_strings=strings)

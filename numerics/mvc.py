@@ -79,11 +79,15 @@ def polygon_plane_coordinates(polygon: np.ndarray) -> np.ndarray:
     return polygon_plane_coordinates_batched(np.asarray(polygon, dtype=np.float64)[None])[0]
 
 
-def polygon_plane_coordinates_batched(polygons: np.ndarray) -> np.ndarray:
-    """(f, n, 2) float64 plane coordinates of f 3-D polygons (f, n, 3), as
-    polygon_plane_coordinates does for one. Raises DegeneratePolygonError naming the first
-    polygon with no area."""
-    p = np.asarray(polygons, dtype=np.float64)
+def polygon_plane_frame(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre (3,), u (3,), v (3,)): the frame polygon_plane_coordinates uses for one 3-D
+    polygon (n, 3); a point x has plane coordinates ((x - centre) . u, (x - centre) . v)."""
+    centre, u, v = polygon_plane_frames_batched(np.asarray(polygon, dtype=np.float64)[None])
+    return centre[0], u[0], v[0]
+
+
+def polygon_plane_frames_batched(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre (f, 3), u (f, 3), v (f, 3)) plane frames of f polygons (f, n, 3)."""
     q = np.roll(p, -1, axis=1)
     normal = np.stack([np.sum((p[..., 1] - q[..., 1]) * (p[..., 2] + q[..., 2]), axis=1),
                        np.sum((p[..., 2] - q[..., 2]) * (p[..., 0] + q[..., 0]), axis=1),
@@ -100,5 +104,14 @@ def polygon_plane_coordinates_batched(polygons: np.ndarray) -> np.ndarray:
                                      "its first edge has no length")
     u /= u_norm[:, None]
     v = np.cross(normal, u)
-    c = p - p.mean(axis=1, keepdims=True)
+    return p.mean(axis=1), u, v
+
+
+def polygon_plane_coordinates_batched(polygons: np.ndarray) -> np.ndarray:
+    """(f, n, 2) float64 plane coordinates of f 3-D polygons (f, n, 3), as
+    polygon_plane_coordinates does for one. Raises DegeneratePolygonError naming the first
+    polygon with no area."""
+    p = np.asarray(polygons, dtype=np.float64)
+    centre, u, v = polygon_plane_frames_batched(p)
+    c = p - centre[:, None, :]
     return np.stack([np.einsum("fni,fi->fn", c, u), np.einsum("fni,fi->fn", c, v)], axis=2)

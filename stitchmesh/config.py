@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from stitchmesh.errors import ConfigError
 
 STAGE_ORDER = ("label", "tessellate", "pattern", "mesh-relax", "yarn-gen", "yarn-relax")
-AVAILABLE_STAGES = ("label", "tessellate")
+AVAILABLE_STAGES = ("label", "tessellate", "pattern")
 OUTPUTS = ("vtk",)
 UNITS = ("m", "cm", "mm", "in", "unitless")
 
@@ -36,7 +36,30 @@ TESSELLATE_DEFAULTS: dict = {
     "seams": [],
     "max_faces": 5_000_000,
 }
-STAGE_DEFAULTS = {"label": LABEL_DEFAULTS, "tessellate": TESSELLATE_DEFAULTS}
+PATTERN_DEFAULTS: dict = {
+    "edits": [],
+    "tags": {},
+    "stitch_types": [],
+    "pattern_dirs": [],
+}
+STAGE_DEFAULTS = {"label": LABEL_DEFAULTS, "tessellate": TESSELLATE_DEFAULTS,
+                  "pattern": PATTERN_DEFAULTS}
+REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag"}
+EDGE_KEYS = {"edge", "vertices"}
+# allowed keys of each edit of [pattern] edits, besides "op"
+EDIT_KEYS = {
+    "pattern": {"pattern", "tiling"} | REGION_KEYS,
+    "alternate": {"types", "over", "period"} | REGION_KEYS,
+    "set_type": {"faces", "type"},
+    "set_cable": {"edges", "shifts", "orders"},
+    "split_course": EDGE_KEYS | {"types"},
+    "collapse_course": EDGE_KEYS | {"types"},
+    "add_wale": {"face", "bottom", "top", "types"},
+    "remove_wale": EDGE_KEYS | {"type"},
+    "shift_wale": EDGE_KEYS | {"end", "by", "types"},
+}
+EDIT_REQUIRED = {"pattern": {"pattern"}, "alternate": {"types"}, "set_type": {"faces", "type"},
+                 "set_cable": {"edges", "shifts", "orders"}, "add_wale": {"face", "bottom", "top"}}
 SEED_KEYS = {"lowest", "point", "vertices", "extent", "per_piece"}
 AXES = ("x", "y", "z", "-x", "-y", "-z")
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs"}
@@ -177,7 +200,111 @@ def check_stage_table(stage: str, table: dict, prefix: str, path: str) -> dict:
             if n < 1:
                 raise ConfigError(f"max_faces = {n} must be at least 1", path=path,
                                   element=f"key {key}max_faces", fix="write max_faces = 5000000")
+    if stage == "pattern":
+        if "edits" in table:
+            edits = _expect(table["edits"], list, key + "edits", path, "a list of edit tables")
+            for i, edit in enumerate(edits):
+                check_edit(edit, f"{key}edits[{i}]", path)
+        if "tags" in table:
+            tags = _expect(table["tags"], dict, key + "tags", path, "a table of named selections")
+            for name, sel in tags.items():
+                _expect(sel, dict, f"{key}tags.{name}", path, "a table { input_faces = [...] }")
+                _unknown(sel, {"input_faces", "input_rows"}, f"{key}tags.{name}.", path)
+                _check_region(sel, f"{key}tags.{name}", path)
+        for name in ("stitch_types", "pattern_dirs"):
+            if name in table:
+                items = _expect(table[name], list, key + name, path, "a list of folders")
+                if not all(isinstance(x, str) and x for x in items):
+                    raise ConfigError(f"{name} must list folder paths", path=path,
+                                      element=f"key {key}{name}", fix=f"write {name} = [\"mine\"]")
     return table
+
+
+def _index_list(value, key: str, path: str, what: str) -> list:
+    if not (isinstance(value, list) and value and all(_is_index(v) for v in value)):
+        raise ConfigError(f"{what} must be a non-empty list of non-negative ids", path=path,
+                          element=f"key {key}", fix="write e.g. [3, 4, 5]")
+    return value
+
+
+def _range(value, key: str, path: str) -> None:
+    if not (isinstance(value, list) and len(value) == 2 and all(_is_index(v) for v in value)
+            and value[0] < value[1]):
+        raise ConfigError("a range is [start, stop) with 0 <= start < stop", path=path,
+                          element=f"key {key}", fix="write e.g. rows = [0, 12]")
+
+
+def _check_region(edit: dict, key: str, path: str) -> None:
+    for name in ("rows", "columns", "input_rows"):
+        if name in edit:
+            _range(edit[name], f"{key}.{name}", path)
+    if "input_faces" in edit:
+        _index_list(edit["input_faces"], f"{key}.input_faces", path, "input_faces")
+    if "tag" in edit:
+        _expect(edit["tag"], str, f"{key}.tag", path, "a tag name")
+
+
+def check_edit(edit, key: str, path: str) -> dict:
+    """One table of [pattern] edits: a known op with its keys, of the right types."""
+    _expect(edit, dict, key, path, "a table such as { op = \"pattern\", pattern = \"rib-2x2\" }")
+    op = edit.get("op")
+    if op not in EDIT_KEYS:
+        import difflib
+
+        near = difflib.get_close_matches(str(op), list(EDIT_KEYS), n=2)
+        raise ConfigError(f"unknown edit op {op!r}", path=path, element=f"key {key}.op",
+                          fix=f"use one of {', '.join(EDIT_KEYS)}"
+                              + (f" (did you mean {' or '.join(near)}?)" if near else ""))
+    _unknown({k: v for k, v in edit.items() if k != "op"}, EDIT_KEYS[op], key + ".", path)
+    for name in EDIT_REQUIRED.get(op, ()):
+        if name not in edit:
+            raise ConfigError(f"edit {op!r} needs {name}", path=path, element=f"key {key}.{name}",
+                              fix=f"add {name} = ...")
+    if EDIT_KEYS[op] & EDGE_KEYS:
+        check_edge_item({k: edit[k] for k in EDGE_KEYS if k in edit}, key, path, needs_n=False)
+    _check_region(edit, key, path)
+    for name in ("pattern", "type", "tiling", "over", "end"):
+        if name in edit:
+            _expect(edit[name], str, f"{key}.{name}", path, "a string")
+    if edit.get("tiling", "full") not in ("full", "partial"):
+        raise ConfigError("tiling must be \"full\" or \"partial\"", path=path,
+                          element=f"key {key}.tiling", fix="write tiling = \"partial\"")
+    if edit.get("over", "rows") not in ("rows", "columns"):
+        raise ConfigError("over must be \"rows\" or \"columns\"", path=path,
+                          element=f"key {key}.over", fix="write over = \"columns\"")
+    if edit.get("end", "top") not in ("top", "bottom"):
+        raise ConfigError("end must be \"top\" or \"bottom\"", path=path,
+                          element=f"key {key}.end", fix="write end = \"top\"")
+    if edit.get("by", 1) not in (1, -1):
+        raise ConfigError("by must be 1 or -1", path=path, element=f"key {key}.by", fix="write by = 1")
+    if "period" in edit and not (_is_index(edit["period"]) and edit["period"] >= 1):
+        raise ConfigError("period must be a whole number >= 1", path=path,
+                          element=f"key {key}.period", fix="write period = 2")
+    for name in ("types",):
+        if name in edit and not (isinstance(edit[name], list) and edit[name]
+                                 and all(isinstance(t, str) for t in edit[name])):
+            raise ConfigError("types must be a list of stitch-type names", path=path,
+                              element=f"key {key}.{name}", fix="write types = [\"k\", \"p\"]")
+    if "faces" in edit:
+        _index_list(edit["faces"], f"{key}.faces", path, "faces")
+    for name in ("face", "bottom", "top"):
+        if name in edit and not _is_index(edit[name]):
+            raise ConfigError(f"{name} must be a non-negative whole number", path=path,
+                              element=f"key {key}.{name}", fix=f"write {name} = 1")
+    if op == "set_cable":
+        edges = edit["edges"]
+        if not (isinstance(edges, list) and edges and all(
+                _is_index(e) or (isinstance(e, list) and len(e) == 2 and all(_is_index(v) for v in e))
+                for e in edges)):
+            raise ConfigError("edges must list edge ids or [v0, v1] vertex pairs", path=path,
+                              element=f"key {key}.edges", fix="write edges = [120, 121]")
+        if not all(isinstance(s, int) and not isinstance(s, bool) for s in edit["shifts"]):
+            raise ConfigError("shifts must be whole numbers", path=path,
+                              element=f"key {key}.shifts", fix="write shifts = [2, 2, -2, -2]")
+        if not all(o in ("f", "b", 1, -1) for o in edit["orders"]):
+            raise ConfigError("orders are \"f\" (in front) or \"b\" (behind)", path=path,
+                              element=f"key {key}.orders", fix="write orders = [\"f\", \"f\", \"b\", \"b\"]")
+    return edit
 
 
 def _is_index(value) -> bool:
@@ -188,7 +315,7 @@ def check_edge_item(item, key: str, path: str, needs_n: bool) -> dict:
     """{edge = id} or {vertices = [a, b]}, with n = count when ``needs_n``."""
     example = "{ edge = 12, n = 4 }" if needs_n else "{ edge = 12 }"
     _expect(item, dict, key, path, f"a table such as {example}")
-    _unknown(item, {"edge", "vertices", "n"} if needs_n else {"edge", "vertices"}, key + ".", path)
+    _unknown(item, {"edge", "vertices", "n"} if needs_n else EDGE_KEYS, key + ".", path)
     if ("edge" in item) == ("vertices" in item):
         raise ConfigError("name the edge by exactly one of edge (its id) or vertices (its two "
                           "end vertex ids)", path=path, element=f"key {key}",

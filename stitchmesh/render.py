@@ -60,6 +60,15 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
                         edge_color="#555555", line_width=0.5, annotations=annotations,
                         scalar_bar_args={"title": "face shape (bottom-top)", "n_labels": 0},
                         show_scalar_bar=i == len(views) - 1)
+        elif colour == "stitch_type" and "stitch_colour" in grid.cell_data:
+            names = list(sf.mesh.stitch_type_names)
+            rgb = sf.mesh.stitch_type_colours
+            pl.add_mesh(grid, scalars="stitch_colour", rgb=True, show_edges=True,
+                        edge_color="#555555", line_width=0.5)
+            if i == len(views) - 1:
+                used = np.unique(values)
+                pl.add_legend([[names[k], "#%02x%02x%02x" % tuple(rgb[k])] for k in used],
+                              bcolor="#9a9a9a", face="rectangle", size=(0.18, 0.04 * len(used)))
         else:
             pl.add_mesh(grid, scalars=colour, cmap="tab20" if colour == "stitch_type" else "viridis",
                         show_edges=True, edge_color="#555555", line_width=0.5,

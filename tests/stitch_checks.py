@@ -11,8 +11,10 @@ from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH, SI
 from stitchmesh.numerics.topology import build_edges, non_manifold_vertices
 
 
-def assert_valid_stitch_mesh(sm: KnitMesh, lm: KnitMesh) -> None:
-    """Every invariant the tessellate issue lists, checked directly on the arrays."""
+def assert_valid_stitch_mesh(sm: KnitMesh, lm: KnitMesh, catalog=None) -> None:
+    """Every invariant the tessellate issue lists, checked directly on the arrays; with a
+    stitch-type catalog, also that every face's type fits its bottom and top counts (pattern)
+    instead of tessellate's default types."""
     validate_stage_file(StageFile(KIND_STITCH, sm, {}, lm))
     # manifold and consistently oriented: each interior edge used once in each direction
     topo = build_edges(sm.face_offsets, sm.face_vertices, sm.n_vertices)
@@ -52,6 +54,8 @@ def assert_valid_stitch_mesh(sm: KnitMesh, lm: KnitMesh) -> None:
     parent = sm.edge_parent_edge
     on = parent >= 0
     assert np.array_equal(np.bincount(parent[on], minlength=lm.n_edges), n)
+    if catalog is None:
+        assert (n >= 1).all()
     assert np.array_equal(sm.edge_label[on], lm.edge_label[parent[on]])
     stitch_pairs = np.sort(np.where(ef[on] >= 0, sm.face_parent[np.maximum(ef[on], 0)], -1), axis=1)
     input_pairs = np.sort(lm.edge_faces[parent[on]], axis=1)
@@ -80,6 +84,11 @@ def assert_valid_stitch_mesh(sm: KnitMesh, lm: KnitMesh) -> None:
     # stitch types agree with the faces' shapes
     names = np.array(sm.stitch_type_names)[sm.face_stitch_type]
     b, t = sm.face_bottom_count, sm.face_top_count()
+    if catalog is not None:
+        for f in range(sm.n_faces):
+            st = catalog.find(str(names[f]))
+            assert st is not None and st.fits(int(b[f]), int(t[f])), (f, names[f], b[f], t[f])
+        return
     plain = (b == 1) & (t == 1)
     assert set(names[plain]) <= {"k", "cast-on", "bind-off"}
     assert set(names[(b == 1) & (t == 2)]) <= {"yk", "ky"}

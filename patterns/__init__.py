@@ -1,0 +1,1 @@
+"""Data package: the built-in pattern library (*.pattern files). See README.md."""

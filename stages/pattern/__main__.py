@@ -1,0 +1,5 @@
+import sys
+
+from stitchmesh.stages.pattern.cli import main
+
+sys.exit(main())

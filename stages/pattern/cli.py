@@ -1,0 +1,144 @@
+"""stitchmesh-pattern: stitch types, text patterns, cables and edits (paper 4.2, 4.5, 5.3).
+
+Reads a stitch-mesh file (from tessellate, or an earlier pattern run) and runs the ordered edit
+list of [pattern] edits in pipeline.toml: tiled patterns from the library (patterns/) over
+regions, alternating types, and the low-level edits (set_type, set_cable, split_course,
+collapse_course, add_wale, remove_wale, shift_wale). Writes the edited stitch mesh; every face's
+stitch type fits its counts and every tessellate invariant holds, or it exits 2 naming the edit
+and the invariant, and writes nothing.
+
+examples:
+  stitchmesh-pattern build/tube/tessellate.h5 --config pipeline.toml --scene tube -o pattern.h5
+  stitchmesh-pattern stitches.h5 -o ribbed.h5 --set 'edits=[{op="pattern", pattern="rib-2x2"}]'
+  stitchmesh-pattern --list-stitches          # the catalog, with shapes and colours
+  stitchmesh-pattern --check my.pattern       # parse and validate a pattern file
+  stitchmesh-pattern pattern.h5 --extract 1:7 # the text of stitch rows 1..6
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+
+from stitchmesh import cli
+from stitchmesh.catalog import load_catalog
+from stitchmesh.config import PATTERN_DEFAULTS, load_pipeline, parse_set_option
+from stitchmesh.errors import ConfigError
+from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
+                                     read_stage_file, write_stage_file)
+from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
+from stitchmesh.stages.pattern.library import PatternLibrary
+from stitchmesh.stages.pattern.textformat import format_pattern
+
+PROG = "stitchmesh-pattern"
+
+
+def _resolve(args):
+    overrides = parse_set_option(args.set, "pattern")
+    config = args.config or ("pipeline.toml" if args.input is None else None)
+    if config:
+        pipe = load_pipeline(config)
+        scene = pipe.scene(args.scene)
+        params = pipe.stage_parameters(scene, "pattern", overrides)
+        source = args.input or os.path.join(pipe.build_dir, scene.name, "tessellate.h5")
+        output = args.output or os.path.join(pipe.build_dir, scene.name, "pattern.h5")
+        return source, params, scene.name, output, config, os.path.dirname(os.path.abspath(config))
+    if not args.output:
+        raise ConfigError("--output is required when no --config is given", element="command line",
+                          fix="add -o OUT.h5")
+    params = dict(PATTERN_DEFAULTS)
+    params.update(overrides)
+    return args.input, params, "", args.output, None, os.getcwd()
+
+
+def _catalog(params, base):
+    return load_catalog([os.path.join(base, f) for f in params.get("stitch_types", [])])
+
+
+def _listings(args) -> int | None:
+    base = os.getcwd()
+    params = dict(PATTERN_DEFAULTS)
+    if args.list_stitches:
+        for st in sorted(_catalog(params, base).types.values(), key=lambda s: (s.shapes, s.name)):
+            shapes = ", ".join(f"{b}-{t}" for b, t in st.shapes) or "cable face"
+            print(f"{st.name:<10} {shapes:<22} {st.colour}  {st.description}")
+        print("twisted variants: a _1 or _-1 after an action letter, e.g. k_1, y_-1, k_1y")
+        return 0
+    if args.list_patterns:
+        lib = PatternLibrary(_catalog(params, base))
+        for name, path in lib.names().items():
+            p = lib.load_file(path)
+            kind = "changes stitch counts" if p.changes_topology else "stitch types"
+            print(f"{name:<22} {p.width:>3} x {p.height:<3} {p.tiling:<8} {kind}"
+                  f"{', cables' if p.has_cables else ''}  {p.description}")
+        return 0
+    if args.check:
+        lib = PatternLibrary(_catalog(params, base))
+        for path in args.check:
+            p = lib.load_file(path)
+            print(f"{path}: {p.width} stitches x {p.height} rows, ok")
+        return 0
+    return None
+
+
+def _body(args) -> int:
+    log = cli.setup_logging(PROG, args.quiet, args.verbose)
+    listed = _listings(args)
+    if listed is not None:
+        return listed
+    if args.extract:
+        start, stop = (int(x) for x in args.extract.split(":"))
+        sf = read_stage_file(args.input, expect=(KIND_STITCH,))
+        sys.stdout.write(format_pattern(region_pattern(sf.mesh, (start, stop))))
+        return 0
+    source, params, scene, output, config, base = _resolve(args)
+    try:
+        _pattern(args, log, source, params, scene, output, config, base)
+    except Exception:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(output)
+        raise
+    return 0
+
+
+def _pattern(args, log, source, params, scene, output, config, base) -> None:
+    t0 = time.perf_counter()
+    catalog = _catalog(params, base)
+    library = PatternLibrary(catalog, params.get("pattern_dirs", []), base)
+    sf = read_stage_file(source, expect=(KIND_STITCH,))
+    log.info("input %s: %d stitch faces in %d rows", source, sf.mesh.n_faces, sf.mesh.n_rows())
+    # patterns named in the edit list are parsed before any work
+    for i, edit in enumerate(params["edits"]):
+        if edit["op"] == "pattern":
+            library(edit["pattern"], f"pattern.edits[{i}]")
+    result = run_edits(sf.mesh, sf.input_mesh, params["edits"], catalog, library,
+                       params.get("tags", {}), path=config or source, log=log.info)
+    for note in result.notes:
+        log.info(note)
+    attrs = provenance("pattern", params, source, sf.attrs.get("units", "unitless"), scene,
+                       file_sha256(source))
+    write_stage_file(output, StageFile(KIND_STITCH, result.mesh, attrs, result.input_mesh))
+    log.info("wrote %s (%d faces) in %.2f s", output, result.mesh.n_faces, time.perf_counter() - t0)
+    if args.vtk:
+        from stitchmesh.export import export_file
+
+        for path in export_file(output):
+            log.info("wrote %s", path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = cli.make_parser(PROG, __doc__)
+    cli.add_stage_arguments(parser, "pattern", "stitch-mesh file (default: <build>/<scene>/tessellate.h5)")
+    parser.add_argument("--list-stitches", action="store_true", help="print the stitch-type catalog")
+    parser.add_argument("--list-patterns", action="store_true", help="print the pattern library")
+    parser.add_argument("--check", nargs="+", metavar="FILE", help="parse and validate pattern files")
+    parser.add_argument("--extract", metavar="START:STOP",
+                        help="print stitch rows START..STOP-1 of the input as pattern text")
+    args = parser.parse_args(argv)
+    return cli.run(PROG, lambda: _body(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

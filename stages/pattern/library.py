@@ -1,0 +1,58 @@
+"""Finding patterns by name: the built-in library (patterns/, installed as the data package
+``stitchmesh.patterns``), folders in $STITCHMESH_PATTERNS, then the stage's ``pattern_dirs``;
+later folders win. A name with a slash or ending in ``.pattern`` is a file path (relative to
+pipeline.toml)."""
+
+from __future__ import annotations
+
+import difflib
+import os
+from importlib import resources
+
+from stitchmesh.catalog import Catalog
+from stitchmesh.errors import ConfigError
+from stitchmesh.stages.pattern.textformat import Pattern, parse_pattern
+
+ENV_VAR = "STITCHMESH_PATTERNS"
+SUFFIX = ".pattern"
+
+
+class PatternLibrary:
+    def __init__(self, catalog: Catalog, extra_folders=(), base: str = ".") -> None:
+        env = [p for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
+        self.folders = [str(resources.files("stitchmesh.patterns")), *env,
+                        *(os.path.join(base, f) for f in extra_folders)]
+        self.catalog, self.base = catalog, base
+        self._cache: dict[str, Pattern] = {}
+
+    def names(self) -> dict[str, str]:
+        """name -> file of every pattern in the library folders."""
+        out = {}
+        for folder in self.folders:
+            if not os.path.isdir(folder):
+                raise ConfigError("pattern folder not found", path=folder,
+                                  fix=f"create it or remove it from pattern_dirs / {ENV_VAR}")
+            for entry in sorted(os.listdir(folder)):
+                if entry.endswith(SUFFIX):
+                    out[entry[:-len(SUFFIX)]] = os.path.join(folder, entry)
+        return out
+
+    def load_file(self, path: str) -> Pattern:
+        if path not in self._cache:
+            if not os.path.isfile(path):
+                raise ConfigError("pattern file not found", path=path,
+                                  fix="check the path (relative to pipeline.toml)")
+            with open(path, encoding="utf-8") as fh:
+                name = os.path.basename(path)[:-len(SUFFIX)] if path.endswith(SUFFIX) else path
+                self._cache[path] = parse_pattern(fh.read(), self.catalog, path, name)
+        return self._cache[path]
+
+    def __call__(self, name: str, key: str = "pattern") -> Pattern:
+        if "/" in name or name.endswith(SUFFIX):
+            return self.load_file(os.path.normpath(os.path.join(self.base, name)))
+        known = self.names()
+        if name not in known:
+            near = difflib.get_close_matches(name, list(known), n=3, cutoff=0.4)
+            raise ConfigError(f"no pattern named {name!r}", element=f"key {key}.pattern",
+                              fix=f"nearest: {', '.join(near) or 'none'}; all: {', '.join(known)}")
+        return self.load_file(known[name])

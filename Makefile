@@ -40,9 +40,16 @@ scene: $(INSTALLED)
 
 scenes: $(addprefix scene-,$(ALL_SCENES))
 
-# PNG pictures (rendered off screen) of stitch meshes coloured by face shape
+# PNG pictures (rendered off screen): stitch meshes coloured by face shape, patterned ones by
+# stitch type
 PICTURE_SCENES ?= tube taper hat
-pictures: $(foreach s,$(PICTURE_SCENES),$(BUILD)/pictures/$(s)-tessellate.png)
+PATTERN_PICTURE_SCENES ?= tube sheet hat
+pictures: $(foreach s,$(PICTURE_SCENES),$(BUILD)/pictures/$(s)-tessellate.png) \
+          $(foreach s,$(PATTERN_PICTURE_SCENES),$(BUILD)/pictures/$(s)-pattern.png)
+
+$(BUILD)/pictures/%-pattern.png: $(BUILD)/%/pattern.h5
+	@mkdir -p $(@D)
+	$(BIN)/stitchmesh-render $< -o $@ --color stitch_type --views iso,front
 
 $(BUILD)/pictures/%-tessellate.png: $(BUILD)/%/tessellate.h5
 	@mkdir -p $(@D)
@@ -63,6 +70,6 @@ distclean: clean
 help:
 	@echo "make                 build the default scene (creates .venv when missing)"
 	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe)"
-	@echo "make pictures        PNGs of the tube, taper and hat stitch meshes by face shape"
+	@echo "make pictures        PNGs of stitch meshes by face shape and patterns by stitch type"
 	@echo "make test            run the test suite; make bench   run the benchmarks"
 	@echo "make clean           remove build/;     make distclean also removes .venv"

@@ -21,7 +21,7 @@ from stitchmesh import cli
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.atomic import atomic_path
 from stitchmesh.formats.hdf5 import read_stage_file
-from stitchmesh.formats.schema import SHAPE_NAMES
+from stitchmesh.formats.schema import FLAG_CABLE, SHAPE_NAMES
 from stitchmesh.formats.vtk import faces_grid
 
 PROG = "stitchmesh-render"
@@ -73,6 +73,10 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
             pl.add_mesh(grid, scalars=colour, cmap="tab20" if colour == "stitch_type" else "viridis",
                         show_edges=True, edge_color="#555555", line_width=0.5,
                         show_scalar_bar=i == len(views) - 1)
+        cable = np.flatnonzero(sf.mesh.edge_flags & FLAG_CABLE)
+        if cable.size:   # cable edges (paper 4.5) drawn over the faces
+            lines = np.column_stack([np.full(cable.size, 2), sf.mesh.edges[cable]]).ravel()
+            pl.add_mesh(pv.PolyData(sf.mesh.vertices, lines=lines), color="#ff006e", line_width=4)
         pl.add_text(f"{os.path.basename(path)}  {view}", font_size=10)
         direction = np.array(VIEWS[view], dtype=float)
         centre = np.array(grid.center)

@@ -71,6 +71,7 @@ def test_paraview_reads_tessellate_outputs(tmp_path):
     assert faces["cells"] == sf.mesh.n_faces and faces["cell_types"] == [VTK_POLYGON]
     assert set(FACE_ARRAYS) | {"stitch_type"} <= set(faces["cell_arrays"])
     assert {"stitch_type_names", "shape_names"} <= set(faces["field_arrays"])
+    assert faces["cell_arrays"]["stitch_colour"] == 3
     assert edges["cells"] == sf.mesh.n_edges and set(EDGE_ARRAYS) <= set(edges["cell_arrays"])
     assert inputs["cells"] == sf.input_mesh.n_faces
     assert "offending" in error["cell_arrays"]

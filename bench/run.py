@@ -90,6 +90,26 @@ def bench_tessellate(name: str, folder: str) -> dict:
             "kernel": t_kernel, "stage": t_stage, "floor": floor, "target": target}
 
 
+def bench_pattern() -> list[tuple[str, int, int, float]]:
+    """The pattern stage's kernel on the sweater body: a type-only and a topology pattern."""
+    from stitchmesh.catalog import load_catalog
+    from stitchmesh.stages.pattern.kernel import run_edits
+    from stitchmesh.stages.pattern.library import PatternLibrary
+
+    gen, kw, seeds, size, _ = GARMENTS["sweater body"]
+    v, o, c = generators.GENERATORS[gen](**kw)
+    lm = label_mesh(v, o, c, dict(LABEL_DEFAULTS, seeds=seeds)).mesh
+    res = tessellate(lm, size, dict(TESSELLATE_DEFAULTS))
+    cat = load_catalog()
+    lib = PatternLibrary(cat)
+    out = []
+    for name in ("rib-2x2", "flame-ribbing", "braid-cable"):
+        edits = [{"op": "pattern", "pattern": name, "tiling": "partial"}]
+        t, r = best_of(lambda: run_edits(res.mesh, res.input_mesh, edits, cat, lib), 2)
+        out.append((name, res.mesh.n_faces, r.mesh.n_faces, t))
+    return out
+
+
 def main() -> int:
     sizes = [(32, 32), (100, 100), (200, 250), (300, 330)]
     print("label stage on open tubes (seconds, best of 3; floor = edge topology build)")
@@ -120,6 +140,12 @@ def main() -> int:
                   f"{r['kernel']:>7.3f} {r['stage']:>7.3f} {r['floor']:>6.3f} "
                   f"{r['kernel'] / r['floor']:>10.1f}  {verdict}")
             sys.stdout.flush()
+    print()
+    print("pattern stage kernel on the sweater body (seconds, best of 2; includes the rebuild and "
+          "every invariant check)")
+    print(f"{'pattern':<16} {'faces in':>8} {'faces out':>9} {'seconds':>8}")
+    for name, f_in, f_out, t in bench_pattern():
+        print(f"{name:<16} {f_in:>8} {f_out:>9} {t:>8.2f}")
     return 0
 
 

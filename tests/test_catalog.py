@@ -85,3 +85,26 @@ def test_bad_catalog_files_are_refused(tmp_path, text, words):
     with pytest.raises(ConfigError) as err:
         load_catalog([str(tmp_path)])
     assert words in str(err.value) and "bad.toml" in str(err.value)
+
+
+# hand-knitting stitches of the Knotty table and the stitch-mesh types that model them
+KNOTTY_EQUIVALENTS = {
+    "k": "k", "p": "p", "ktbl": "k_1", "ptbl": "p_1", "k2tog": "d12k", "ssk": "d21k",
+    "p2tog": "d12p", "ssp": "d21p", "k3tog": "d123k", "sssk": "d321k", "cdd": "d213k",
+    "p3tog": "d123p", "kyk": "kyk", "pyp": "pyp",
+}
+
+
+def test_counts_agree_with_the_knotty_stitch_table():
+    """Stitches consumed and produced (an independent table, ../shared/data) equal our bottom
+    and top course-edge counts."""
+    import xml.etree.ElementTree as ET
+
+    from conftest import shared_file
+
+    root = ET.parse(shared_file("knotty-stitch-table", "knotty-stitch.xml")).getroot()
+    table = {s.findtext("rs-symbol"): (int(s.findtext("stitches-in")), int(s.findtext("stitches-out")))
+             for s in root.iter("stitch")}
+    cat = load_catalog()
+    for knotty, ours in KNOTTY_EQUIVALENTS.items():
+        assert cat.get(ours).shapes == (table[knotty],), (knotty, ours, table[knotty])

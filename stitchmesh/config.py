@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from stitchmesh.errors import ConfigError
 
 STAGE_ORDER = ("label", "tessellate", "pattern", "mesh-relax", "yarn-gen", "yarn-relax")
-AVAILABLE_STAGES = ("label", "tessellate", "pattern")
+AVAILABLE_STAGES = ("label", "tessellate", "pattern", "mesh-relax")
 OUTPUTS = ("vtk",)
 UNITS = ("m", "cm", "mm", "in", "unitless")
 
@@ -42,8 +42,24 @@ PATTERN_DEFAULTS: dict = {
     "stitch_types": [],
     "pattern_dirs": [],
 }
+MESH_RELAX_DEFAULTS: dict = {
+    "levels": 3,
+    "alpha": 0.9,
+    "aspect": 1.0,
+    "rest_lengths": [],
+    "kappa_stretch": 2.0,
+    "kappa_shear": 0.2,
+    "kappa_wale": 2.0,
+    "step": 1.0,
+    "cg_tolerance": 1e-2,
+    "cg_max_iterations": 100,
+    "tolerance": 1e-3,
+    "max_steps": 300,
+    "constrained": True,
+    "history": True,
+}
 STAGE_DEFAULTS = {"label": LABEL_DEFAULTS, "tessellate": TESSELLATE_DEFAULTS,
-                  "pattern": PATTERN_DEFAULTS}
+                  "pattern": PATTERN_DEFAULTS, "mesh-relax": MESH_RELAX_DEFAULTS}
 REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag"}
 EDGE_KEYS = {"edge", "vertices"}
 # allowed keys of each edit of [pattern] edits, besides "op"
@@ -200,6 +216,8 @@ def check_stage_table(stage: str, table: dict, prefix: str, path: str) -> dict:
             if n < 1:
                 raise ConfigError(f"max_faces = {n} must be at least 1", path=path,
                                   element=f"key {key}max_faces", fix="write max_faces = 5000000")
+    if stage == "mesh-relax":
+        _check_relax(table, key, path)
     if stage == "pattern":
         if "edits" in table:
             edits = _expect(table["edits"], list, key + "edits", path, "a list of edit tables")
@@ -218,6 +236,42 @@ def check_stage_table(stage: str, table: dict, prefix: str, path: str) -> dict:
                     raise ConfigError(f"{name} must list folder paths", path=path,
                                       element=f"key {key}{name}", fix=f"write {name} = [\"mine\"]")
     return table
+
+
+# name: (lowest allowed, lowest is exclusive, highest or None)
+RELAX_RANGES = {"alpha": (0.0, True, 1.0), "aspect": (0.0, True, None),
+                "kappa_stretch": (0.0, True, None), "kappa_shear": (0.0, False, None),
+                "kappa_wale": (0.0, False, None), "step": (0.0, True, None),
+                "cg_tolerance": (0.0, True, 1.0), "tolerance": (0.0, True, None)}
+
+
+def _check_relax(table: dict, key: str, path: str) -> None:
+    for name, (lo, open_lo, hi) in RELAX_RANGES.items():
+        if name in table:
+            v = _expect(table[name], (int, float), key + name, path, "a number")
+            if not math.isfinite(v) or (v <= lo if open_lo else v < lo) or (hi is not None and v > hi):
+                bound = f"{'>' if open_lo else '>='} {lo}" + (f" and <= {hi}" if hi is not None else "")
+                raise ConfigError(f"{name} = {v} must be {bound}", path=path,
+                                  element=f"key {key}{name}", fix=f"write e.g. {name} = "
+                                  f"{MESH_RELAX_DEFAULTS[name]}")
+    for name, lo, hi in (("levels", 1, 6), ("cg_max_iterations", 1, 100000),
+                         ("max_steps", 1, 1000000)):
+        if name in table:
+            v = _expect(table[name], int, key + name, path, "a whole number")
+            if not lo <= v <= hi:
+                raise ConfigError(f"{name} = {v} must lie in {lo}..{hi}", path=path,
+                                  element=f"key {key}{name}", fix=f"write {name} = "
+                                  f"{MESH_RELAX_DEFAULTS[name]}")
+    for name in ("constrained", "history"):
+        if name in table:
+            _expect(table[name], bool, key + name, path, "true or false")
+    if "rest_lengths" in table:
+        r = _expect(table["rest_lengths"], list, key + "rest_lengths", path,
+                    "[] or [course, wale] in scene units")
+        if r and not (len(r) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                          and math.isfinite(x) and x > 0 for x in r)):
+            raise ConfigError("rest_lengths must be [] or two positive lengths", path=path,
+                              element=f"key {key}rest_lengths", fix="write rest_lengths = []")
 
 
 def _index_list(value, key: str, path: str, what: str) -> list:

@@ -1,0 +1,1 @@
+"""mesh-relax: relax the stitch mesh on the subdivision surface (paper 6.1)."""

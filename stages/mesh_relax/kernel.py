@@ -1,0 +1,227 @@
+"""The mesh-relax kernel (paper 6.1): arrays in, relaxed positions and a history out.
+
+1. Catmull-Clark subdivide the input mesh (``levels``) and triangulate it; map every stitch
+   vertex onto that surface through its input face and mean value coordinates.
+2. Rest lengths from N r_wale r_course = alpha A and r_wale = a r_course (A: area of the
+   subdivided surface, N: stitch faces), unless given.
+3. Backward Euler steps of dx/dt = f(x): (I - h df/dx) dx = h f, solved by the modified
+   conjugate gradient method of Baraff and Witkin with a per-vertex filter that removes the
+   normal component (border vertices keep only the border's tangent); the vertices then move on
+   the triangle surface (border vertices along its border) in the direction of dx.
+4. Stop when the largest motion in a step falls below ``tolerance`` stitch sizes (converged),
+   or after ``max_steps`` (not converged); either way the result says which.
+
+Lengths inside are measured in course rest lengths ("stitch sizes"), the time step ``step`` too.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stitchmesh.errors import StitchMeshError
+from stitchmesh.formats.mesh import KnitMesh
+from stitchmesh.numerics.mcg import CGResult
+from stitchmesh.numerics.mvc import mean_value_coordinates_batched, polygon_plane_coordinates_batched
+from stitchmesh.numerics.subdivision import locate, subdivide, surface_area, vertex_normals
+from stitchmesh.numerics.surface_walk import TriangleSurface, border_edges
+from stitchmesh.stages.mesh_relax.elements import build_elements
+from stitchmesh.stages.mesh_relax.forces import ForceModel
+from stitchmesh.stages.mesh_relax.solver import _filter, solve
+
+HISTORY_FIELDS = ("wall_time", "step", "residual", "energy", "max_motion", "cg_iterations",
+                  "cg_residual")
+
+
+class RelaxError(StitchMeshError):
+    """The relaxation cannot run or went wrong (non-finite values)."""
+
+
+@dataclass
+class RelaxResult:
+    """positions: (V, 3) relaxed, scene units; rest: (course, wale) rest lengths, scene units;
+    history: per step arrays (HISTORY_FIELDS); converged / stop_reason: why it stopped;
+    parent_face, parent_offsets, parent_weights: the vertices' new places on the input mesh;
+    face_metrics: name -> (F,) stretch and compression ratios to rest."""
+
+    positions: np.ndarray
+    rest: tuple[float, float]
+    history: dict
+    converged: bool
+    stop_reason: str
+    parent_face: np.ndarray
+    parent_offsets: np.ndarray
+    parent_weights: np.ndarray
+    face_metrics: dict = field(default_factory=dict)
+    setup_seconds: float = 0.0
+
+
+def rest_lengths(area: float, n_faces: int, alpha: float, aspect: float) -> tuple[float, float]:
+    """(r_course, r_wale) with n r_wale r_course = alpha A and r_wale = aspect r_course."""
+    rc = math.sqrt(alpha * area / (n_faces * aspect))
+    return rc, aspect * rc
+
+
+def _surface_places(S, tri: np.ndarray, bary: np.ndarray, im: KnitMesh):
+    """(input face, MVC offsets, MVC weights) of points on the subdivided surface."""
+    m = S.m
+    cell, upper = np.divmod(tri, 2)
+    q, rest = np.divmod(cell, m * m)
+    i, j = np.divmod(rest, m)
+    s = np.where(upper == 1, bary[:, 1], 1 - bary[:, 0])
+    t = np.where(upper == 1, 1 - bary[:, 0], bary[:, 2])
+    u, v = (i + s) / m, (j + t) / m
+    face = S.quad_face[q]
+    k = S.quad_corner[q]
+    sizes = np.diff(im.face_offsets)
+    offsets = np.concatenate([[0], np.cumsum(sizes[face])]).astype(np.int64)
+    weights = np.zeros(int(offsets[-1]))
+    for n in np.unique(sizes[face]):
+        sel = np.flatnonzero(sizes[face] == n)
+        idx = im.face_offsets[face[sel]][:, None] + np.arange(n)[None, :]
+        uv = polygon_plane_coordinates_batched(im.vertices[im.face_vertices[idx]])
+        kk = k[sel]
+        rows = np.arange(len(sel))
+        a = uv[rows, kk]
+        q10 = 0.5 * (a + uv[rows, (kk + 1) % n])
+        q01 = 0.5 * (a + uv[rows, (kk - 1) % n])
+        c = uv.mean(axis=1)
+        uu, vv = u[sel, None], v[sel, None]
+        p = (1 - uu) * (1 - vv) * a + uu * (1 - vv) * q10 + uu * vv * c + (1 - uu) * vv * q01
+        w = mean_value_coordinates_batched(uv, p)
+        weights[offsets[sel][:, None] + np.arange(n)[None, :]] = w
+    return face.astype(np.int64), offsets, weights
+
+
+def face_metrics(m: KnitMesh, X: np.ndarray, rc: float, rw: float, n_subquads: np.ndarray) -> dict:
+    """Per face: area / rest area and mean course and wale edge lengths / rest lengths."""
+    faces = m.slot_faces()
+    nxt = np.arange(len(m.face_vertices)) + 1
+    nxt[m.face_offsets[1:] - 1] = m.face_offsets[:-1]
+    centre = np.stack([np.bincount(faces, weights=X[m.face_vertices, k], minlength=m.n_faces)
+                       for k in range(3)], axis=1) / m.face_sizes()[:, None]
+    a = X[m.face_vertices] - centre[faces]
+    b = X[m.face_vertices[nxt]] - centre[faces]
+    tri_area = 0.5 * np.linalg.norm(np.cross(a, b), axis=1)
+    area = np.bincount(faces, weights=tri_area, minlength=m.n_faces)
+    rest_area = np.where(n_subquads > 0, n_subquads * rc * rw, 0.5 * rc * rw)
+    length = np.linalg.norm(X[m.edges[:, 1]] - X[m.edges[:, 0]], axis=1)
+    slot_len = length[m.face_edges]
+    wale = m.edge_label[m.face_edges] == 1
+    out = {"stretch_area": area / rest_area}
+    for name, sel, r in (("stretch_course", ~wale, rc), ("stretch_wale", wale, rw)):
+        total = np.bincount(faces[sel], weights=slot_len[sel], minlength=m.n_faces)
+        count = np.bincount(faces[sel], minlength=m.n_faces)
+        out[name] = np.divide(total, count * r, out=np.ones(m.n_faces), where=count > 0)
+    return out
+
+
+def _filtered(v: np.ndarray, mode: np.ndarray, normal: np.ndarray, tangent: np.ndarray) -> np.ndarray:
+    out = np.empty_like(v)
+    _filter(np.ascontiguousarray(v), mode, normal, tangent, out)
+    return out
+
+
+def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> RelaxResult:
+    """Relax a stitch mesh on the subdivision surface of its input mesh (see module docstring).
+
+    params: resolved [mesh-relax] parameters; on_step(step, record): called after every step.
+    """
+    log = log or (lambda msg: None)
+    t_setup = time.perf_counter()
+    levels = int(params["levels"])
+    S = subdivide(im.vertices, im.face_offsets, im.face_vertices, levels)
+    area = surface_area(S.vertices, S.triangles)
+    if params.get("rest_lengths"):
+        rc, rw = (float(x) for x in params["rest_lengths"])
+    else:
+        rc, rw = rest_lengths(area, sm.n_faces, float(params["alpha"]), float(params["aspect"]))
+    scale = rc
+    surf = TriangleSurface(S.vertices / scale, S.triangles,
+                           vertex_normals(S.vertices, S.triangles), border_edges(S.triangles))
+    tri, bary = locate(S, im.face_offsets, im.face_vertices, im.vertices, sm.vertex_parent_face,
+                       sm.vertex_parent_offsets, sm.vertex_parent_weights)
+    X = np.einsum("pk,pkd->pd", bary, surf.vertices[surf.triangles[tri]])
+    constrained = bool(params["constrained"])
+    el = build_elements(sm)
+    rest = np.where(el.kind == 0, 1.0, np.where(el.kind == 1, rw / rc, math.hypot(1.0, rw / rc)))
+    model = ForceModel(len(X), el.springs, rest, params["kappa_stretch"], el.struts, rw / rc,
+                       params["kappa_wale"], el.shear, params["kappa_shear"])
+    on_border = np.zeros(len(X), dtype=bool)
+    on_border[sm.edges[sm.edge_faces[:, 1] < 0].ravel()] = True
+    border_v = np.flatnonzero(on_border) if constrained and len(surf.border) else np.zeros(0, np.int64)
+    inner_v = np.flatnonzero(~np.isin(np.arange(len(X)), border_v))
+    border_edge = surf.nearest_border_edge(X[border_v]) if border_v.size else np.zeros(0, np.int64)
+    if border_v.size:
+        X[border_v], _ = surf.project_border(X[border_v], border_edge)
+        _, bary[border_v] = surf.project(X[border_v], tri_b := tri[border_v].copy())
+        tri[border_v] = tri_b
+    h = float(params["step"])
+    mode = np.full(len(X), 1 if constrained else 0, dtype=np.int8)
+    mode[border_v] = 2
+    normal = np.zeros_like(X)
+    tangent = np.zeros_like(X)
+    history = {k: [] for k in HISTORY_FIELDS}
+    setup = time.perf_counter() - t_setup
+    log(f"surface: Catmull-Clark level {levels}, {len(S.triangles)} triangles, area {area:.6g}; "
+        f"rest lengths course {rc:.6g}, wale {rw:.6g} (setup {setup:.2f} s)")
+    converged, reason = False, ""
+    t0 = time.perf_counter()
+    for step in range(1, int(params["max_steps"]) + 1):
+        model.start_step(X)
+        F, energy = model.forces(X)
+        if constrained:
+            normal = surf.face_normals(tri)
+            if border_v.size:
+                tangent[border_v] = surf.border_tangent(border_edge)
+        residual = float(np.sqrt(np.mean(np.sum(_filtered(F, mode, normal, tangent) ** 2, axis=1))))
+        x, iterations, rel = solve(model, h * F, h, model.diagonal(h), mode, normal, tangent,
+                                   float(params["cg_tolerance"]), int(params["cg_max_iterations"]))
+        cg = CGResult(x, int(iterations), float(rel), rel <= float(params["cg_tolerance"]))
+        target = X + cg.x
+        if not np.isfinite(target).all():
+            raise RelaxError(f"the relaxation produced non-finite positions at step {step} "
+                             f"(residual {residual:.3g}, CG {cg.iterations} iterations)",
+                             element=f"step {step}",
+                             fix="lower step, or check the stitch mesh for collapsed faces")
+        if constrained:
+            new = np.empty_like(X)
+            new[inner_v], bary[inner_v] = surf.project(target[inner_v], tri_i := tri[inner_v].copy())
+            tri[inner_v] = tri_i
+            if border_v.size:
+                new[border_v], _ = surf.project_border(target[border_v], border_edge)
+                _, bary[border_v] = surf.project(new[border_v], tri_b := tri[border_v].copy())
+                tri[border_v] = tri_b
+        else:
+            new = target
+        motion = float(np.sqrt(np.max(np.sum((new - X) ** 2, axis=1))))
+        X = new
+        record = {"wall_time": time.perf_counter() - t0, "step": step, "residual": residual,
+                  "energy": float(energy), "max_motion": motion, "cg_iterations": cg.iterations,
+                  "cg_residual": cg.relative_residual}
+        for k, val in record.items():
+            history[k].append(val)
+        if on_step:
+            on_step(step, record)
+        if motion < float(params["tolerance"]):
+            converged = True
+            reason = (f"converged: the largest motion in step {step} was {motion:.3g} stitch "
+                      f"sizes, below the tolerance {params['tolerance']}")
+            break
+    if not converged:
+        reason = (f"not converged: stopped at the step cap max_steps = {params['max_steps']} "
+                  f"with a largest motion of {history['max_motion'][-1]:.3g} stitch sizes "
+                  f"(tolerance {params['tolerance']})")
+    log(reason)
+    if constrained:
+        pf, po, pw = _surface_places(S, tri, bary, im)
+    else:
+        pf, po, pw = sm.vertex_parent_face, sm.vertex_parent_offsets, sm.vertex_parent_weights
+    n_sub = np.bincount(el.subquad_face, minlength=sm.n_faces)
+    positions = X * scale
+    metrics = face_metrics(sm, positions, rc, rw, n_sub)
+    return RelaxResult(positions, (rc, rw), {k: np.asarray(v) for k, v in history.items()},
+                       converged, reason, pf, po, pw, metrics, setup)

@@ -146,6 +146,12 @@ def main() -> int:
     print(f"{'pattern':<16} {'faces in':>8} {'faces out':>9} {'seconds':>8}")
     for name, f_in, f_out, t in bench_pattern():
         print(f"{name:<16} {f_in:>8} {f_out:>9} {t:>8.2f}")
+    print()
+    sys.stdout.flush()
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import relax_bench
+
+    relax_bench.report(os.path.join("build", "bench"))
     return 0
 
 

@@ -50,6 +50,9 @@ OPTIONAL_DATASETS = {
     "edge_parent_edge": ("i", (), "E"),
     "edge_tessellation": ("iu", (), "E"),
     "stitch_type_colours": ("u", (3,), None),
+    "face_stretch_area": ("f", (), "F"),
+    "face_stretch_course": ("f", (), "F"),
+    "face_stretch_wale": ("f", (), "F"),
 }
 YARN_DATASETS = {
     "control_points": ("f", (3,), "P"),
@@ -67,7 +70,8 @@ DTYPES = {
     "vertex_parent_offsets": np.int64, "vertex_parent_weights": np.float64,
     "edge_cable_shift": np.int8, "edge_cable_order": np.int8,
     "edge_parent_edge": np.int64, "edge_tessellation": np.int32,
-    "stitch_type_colours": np.uint8,
+    "stitch_type_colours": np.uint8, "face_stretch_area": np.float64,
+    "face_stretch_course": np.float64, "face_stretch_wale": np.float64,
     "control_points": np.float64, "yarn_offsets": np.int64, "yarn_closed": np.uint8,
     "radius": np.float64, "point_face": np.int64, "point_loop": np.int64,
 }

@@ -28,7 +28,8 @@ class KnitMesh:
     over that input face's corners in vertex_parent_offsets (V+1,) / vertex_parent_weights (W,).
     Optional: edge_cable_shift / edge_cable_order (E,) int8; edge_parent_edge (E,) int64 the input
     edge a stitch edge lies on (-1 inside an input face); edge_tessellation (E,) int32 stitch
-    edges per edge of a labelled input mesh; stitch_type_colours (T, 3) uint8 display colours.
+    edges per edge of a labelled input mesh; stitch_type_colours (T, 3) uint8 display colours;
+    face_stretch_area / _course / _wale (F,) float64 ratios to rest (written by mesh-relax).
     """
 
     vertices: np.ndarray
@@ -52,6 +53,9 @@ class KnitMesh:
     edge_parent_edge: np.ndarray | None = None
     edge_tessellation: np.ndarray | None = None
     stitch_type_colours: np.ndarray | None = None
+    face_stretch_area: np.ndarray | None = None
+    face_stretch_course: np.ndarray | None = None
+    face_stretch_wale: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:

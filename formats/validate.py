@@ -153,6 +153,11 @@ def check_stitch_fields(m: KnitMesh, path: str | None, group: str, n_input_faces
     if len(w) != off[-1]:
         _fail("vertex_parent_weights length disagrees with vertex_parent_offsets", path,
               f"/{group}/vertex_parent_weights")
+    for name in ("face_stretch_area", "face_stretch_course", "face_stretch_wale"):
+        value = getattr(m, name)
+        if value is not None and (len(value) != m.n_faces or not np.isfinite(value).all()
+                                  or (value < 0).any()):
+            _fail(f"{name} needs one finite, non-negative ratio per face", path, f"/{group}/{name}")
     if m.stitch_type_colours is not None and m.stitch_type_colours.shape != (len(names), 3):
         _fail("stitch_type_colours needs one RGB row per stitch type name", path,
               f"/{group}/stitch_type_colours")

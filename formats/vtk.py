@@ -76,6 +76,10 @@ def faces_grid(mesh: KnitMesh) -> vtk.vtkUnstructuredGrid:
     strings = {"shape_names": list(SHAPE_NAMES)}
     if mesh.is_stitch_mesh:
         cell_data["stitch_type"] = mesh.face_stitch_type.astype(np.int32)
+        for name in ("face_stretch_area", "face_stretch_course", "face_stretch_wale"):
+            value = getattr(mesh, name)
+            if value is not None:
+                cell_data[name[len("face_"):]] = value
         if mesh.stitch_type_colours is not None:
             cell_data["stitch_colour"] = mesh.stitch_type_colours[mesh.face_stitch_type]
         strings["stitch_type_names"] = list(mesh.stitch_type_names)

@@ -50,11 +50,12 @@ MESH_RELAX_DEFAULTS: dict = {
     "kappa_stretch": 2.0,
     "kappa_shear": 0.2,
     "kappa_wale": 2.0,
-    "step": 1.0,
-    "cg_tolerance": 1e-2,
+    "step": 10.0,
+    "cg_tolerance": 0.5,
     "cg_max_iterations": 100,
     "tolerance": 1e-3,
     "max_steps": 300,
+    "stop_on": "shape",
     "constrained": True,
     "history": True,
 }
@@ -265,6 +266,9 @@ def _check_relax(table: dict, key: str, path: str) -> None:
     for name in ("constrained", "history"):
         if name in table:
             _expect(table[name], bool, key + name, path, "true or false")
+    if "stop_on" in table and table["stop_on"] not in ("shape", "motion"):
+        raise ConfigError("stop_on must be \"shape\" or \"motion\"", path=path,
+                          element=f"key {key}stop_on", fix="write stop_on = \"shape\"")
     if "rest_lengths" in table:
         r = _expect(table["rest_lengths"], list, key + "rest_lengths", path,
                     "[] or [course, wale] in scene units")

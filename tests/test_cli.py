@@ -46,7 +46,7 @@ def test_label_from_config_writes_h5_and_vtk(tmp_path):
     assert "generator:sheet" in sf.attrs["input"]
     assert (tmp_path / "out" / "label.vtu").exists() and (tmp_path / "out" / "label-edges.vtu").exists()
     info = run_tool("stitchmesh-info", str(out))
-    assert info.returncode == 0 and "rows: 3" in info.stdout and "schema_version: 1.2.0" in info.stdout
+    assert info.returncode == 0 and "rows: 3" in info.stdout and "schema_version: 1.3.0" in info.stdout
 
 
 def test_label_a_mesh_file_with_flags(tmp_path):

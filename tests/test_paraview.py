@@ -75,3 +75,21 @@ def test_paraview_reads_tessellate_outputs(tmp_path):
     assert edges["cells"] == sf.mesh.n_edges and set(EDGE_ARRAYS) <= set(edges["cell_arrays"])
     assert inputs["cells"] == sf.input_mesh.n_faces
     assert "offending" in error["cell_arrays"]
+
+
+def test_paraview_reads_mesh_relax_outputs(tmp_path):
+    cfg = tmp_path / "pipeline.toml"
+    cfg.write_text('[scenes.s]\ninput = { generator = "hat", segments = 8, rings = 3 }\n'
+                   'stitch_size = 0.1\nstages = ["label", "tessellate", "mesh-relax"]\n')
+    label, tess, out = tmp_path / "label.h5", tmp_path / "tessellate.h5", tmp_path / "relaxed.h5"
+    assert run_tool("stitchmesh-label", "--config", str(cfg), "-o", str(label)).returncode == 0
+    assert run_tool("stitchmesh-tessellate", str(label), "--config", str(cfg), "-o", str(tess)).returncode == 0
+    assert run_tool("stitchmesh-mesh-relax", str(tess), "--config", str(cfg), "-o", str(out),
+                    "--vtk").returncode == 0
+    files = [str(tmp_path / "relaxed.vtu")]
+    res = subprocess.run([PVPYTHON, "--force-offscreen-rendering", SCRIPT, *files],
+                         capture_output=True, text=True, timeout=300)
+    line = next((ln for ln in res.stdout.splitlines() if ln.startswith("JSON")), None)
+    assert line, res.stdout + res.stderr
+    faces = json.loads(line[4:])[files[0]]
+    assert {"stretch_area", "stretch_course", "stretch_wale"} <= set(faces["cell_arrays"])

@@ -8,8 +8,13 @@
    conjugate gradient method of Baraff and Witkin with a per-vertex filter that removes the
    normal component (border vertices keep only the border's tangent); the vertices then move on
    the triangle surface (border vertices along its border) in the direction of dx.
-4. Stop when the largest motion in a step falls below ``tolerance`` stitch sizes (converged),
-   or after ``max_steps`` (not converged); either way the result says which.
+4. Stop when the largest motion in a step falls below ``tolerance`` stitch sizes (times the
+   step when it is below 1) (converged), or after ``max_steps`` (not converged); either way the
+   result says which, with a hint when the residual grew or the step is too small. The motion
+   measured is, by default (``stop_on = "shape"``), the largest change of an edge length: on a
+   surface with a symmetry (a tube, a cone) the whole mesh may keep turning slowly about the axis
+   at no cost in energy, and that turning is not relaxation; ``stop_on = "motion"`` takes the
+   largest vertex motion instead.
 
 Lengths inside are measured in course rest lengths ("stitch sizes"), the time step ``step`` too.
 """
@@ -32,8 +37,8 @@ from stitchmesh.stages.mesh_relax.elements import build_elements
 from stitchmesh.stages.mesh_relax.forces import ForceModel
 from stitchmesh.stages.mesh_relax.solver import _filter, solve
 
-HISTORY_FIELDS = ("wall_time", "step", "residual", "energy", "max_motion", "cg_iterations",
-                  "cg_residual")
+HISTORY_FIELDS = ("wall_time", "step", "residual", "energy", "max_motion", "max_shape_change",
+                  "cg_iterations", "cg_residual")
 
 
 class RelaxError(StitchMeshError):
@@ -128,7 +133,8 @@ def _filtered(v: np.ndarray, mode: np.ndarray, normal: np.ndarray, tangent: np.n
 def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> RelaxResult:
     """Relax a stitch mesh on the subdivision surface of its input mesh (see module docstring).
 
-    params: resolved [mesh-relax] parameters; on_step(step, record): called after every step.
+    params: resolved [mesh-relax] parameters; on_step(step, record, X): called after every step
+    with the history record and the positions X (V, 3) in stitch sizes (read only).
     """
     log = log or (lambda msg: None)
     t_setup = time.perf_counter()
@@ -160,6 +166,11 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
         _, bary[border_v] = surf.project(X[border_v], tri_b := tri[border_v].copy())
         tri[border_v] = tri_b
     h = float(params["step"])
+    # motion per step scales with a small step, so the tolerance does too (a tiny step must not
+    # look converged after one step)
+    threshold = float(params["tolerance"]) * min(1.0, h)
+    stop_on = params.get("stop_on", "shape")
+    old_lengths = np.linalg.norm(X[sm.edges[:, 1]] - X[sm.edges[:, 0]], axis=1)
     mode = np.full(len(X), 1 if constrained else 0, dtype=np.int8)
     mode[border_v] = 2
     normal = np.zeros_like(X)
@@ -198,23 +209,36 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
         else:
             new = target
         motion = float(np.sqrt(np.max(np.sum((new - X) ** 2, axis=1))))
+        lengths = np.linalg.norm(new[sm.edges[:, 1]] - new[sm.edges[:, 0]], axis=1)
+        shape_change = float(np.max(np.abs(lengths - old_lengths))) if len(lengths) else 0.0
+        old_lengths = lengths
         X = new
         record = {"wall_time": time.perf_counter() - t0, "step": step, "residual": residual,
-                  "energy": float(energy), "max_motion": motion, "cg_iterations": cg.iterations,
+                  "energy": float(energy), "max_motion": motion,
+                  "max_shape_change": shape_change, "cg_iterations": cg.iterations,
                   "cg_residual": cg.relative_residual}
         for k, val in record.items():
             history[k].append(val)
         if on_step:
-            on_step(step, record)
-        if motion < float(params["tolerance"]):
+            on_step(step, record, X)
+        measure = shape_change if stop_on == "shape" else motion
+        if measure < threshold:
             converged = True
-            reason = (f"converged: the largest motion in step {step} was {motion:.3g} stitch "
-                      f"sizes, below the tolerance {params['tolerance']}")
+            what = "change of an edge length" if stop_on == "shape" else "motion"
+            reason = (f"converged: the largest {what} in step {step} was {measure:.3g} stitch "
+                      f"sizes, below the tolerance {threshold:.3g}")
             break
     if not converged:
+        last = history["max_shape_change" if stop_on == "shape" else "max_motion"][-1]
+        what = "change of an edge length" if stop_on == "shape" else "motion"
         reason = (f"not converged: stopped at the step cap max_steps = {params['max_steps']} "
-                  f"with a largest motion of {history['max_motion'][-1]:.3g} stitch sizes "
-                  f"(tolerance {params['tolerance']})")
+                  f"with a largest {what} of {last:.3g} stitch sizes (tolerance {threshold:.3g})")
+        res = history["residual"]
+        if res[-1] > 10 * res[0]:
+            reason += (f"; the residual grew from {res[0]:.3g} to {res[-1]:.3g}: the rest lengths "
+                       f"({rc:.4g}, {rw:.4g}) are far too large for the surface, so stitches fold")
+        elif h * int(params["max_steps"]) < 10:
+            reason += f"; step = {h} is small: raise it or max_steps"
     log(reason)
     if constrained:
         pf, po, pw = _surface_places(S, tri, bary, im)

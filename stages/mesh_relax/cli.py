@@ -1,0 +1,136 @@
+"""stitchmesh-mesh-relax: relax a stitch mesh on the subdivision surface of its input mesh
+(paper section 6.1).
+
+Reads a stitch-mesh file (from tessellate or pattern) and the [mesh-relax] parameters, moves the
+stitch vertices onto the Catmull-Clark surface of the input mesh and relaxes them there with the
+stretch, shear and wale-strut springs of the paper by backward Euler steps (modified conjugate
+gradients), until the largest motion in a step is below `tolerance` stitch sizes or `max_steps`
+is reached; it says which. Writes the relaxed stitch mesh (with per-face stretch and compression
+ratios: face_stretch_area, _course, _wale) and, with history = true, <output>-history.nc: one
+record per step (wall time, residual, energy, largest motion, CG iterations), netCDF with CF
+conventions. `constrained = false` relaxes without the surface: the natural shape of a swatch.
+
+examples:
+  stitchmesh-mesh-relax build/tube/pattern.h5 --config pipeline.toml --scene tube -o relaxed.h5
+  stitchmesh-mesh-relax stitches.h5 -o swatch.h5 --set constrained=false --set max_steps=500
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import sys
+import time
+
+from stitchmesh import cli
+from stitchmesh.config import MESH_RELAX_DEFAULTS, load_pipeline, parse_set_option
+from stitchmesh.errors import ConfigError
+from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
+                                     read_stage_file, write_stage_file)
+
+PROG = "stitchmesh-mesh-relax"
+
+
+def _resolve(args):
+    overrides = parse_set_option(args.set, "mesh-relax")
+    config = args.config or ("pipeline.toml" if args.input is None else None)
+    if config:
+        pipe = load_pipeline(config)
+        scene = pipe.scene(args.scene)
+        params = pipe.stage_parameters(scene, "mesh-relax", overrides)
+        previous = [s for s in scene.stages if s in ("tessellate", "pattern")]
+        source = args.input or os.path.join(pipe.build_dir, scene.name,
+                                            f"{previous[-1] if previous else 'pattern'}.h5")
+        output = args.output or os.path.join(pipe.build_dir, scene.name, "mesh-relax.h5")
+        return source, params, scene.name, output
+    if not args.output:
+        raise ConfigError("--output is required when no --config is given", element="command line",
+                          fix="add -o OUT.h5")
+    params = dict(MESH_RELAX_DEFAULTS)
+    params.update(overrides)
+    return args.input, params, "", args.output
+
+
+def _body(args) -> int:
+    log = cli.setup_logging(PROG, args.quiet, args.verbose)
+    source, params, scene, output = _resolve(args)
+    history_path = cli.sibling(output, "-history.nc")
+    try:
+        _relax(args, log, source, params, scene, output, history_path)
+    except Exception:
+        for path in (output, history_path):
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(path)
+        raise
+    return 0
+
+
+def _relax(args, log, source, params, scene, output, history_path) -> None:
+    from stitchmesh.formats.history import write_history
+    from stitchmesh.stages.mesh_relax.kernel import relax
+
+    t0 = time.perf_counter()
+    sf = read_stage_file(source, expect=(KIND_STITCH,))
+    sm = sf.mesh
+    log.info("input %s: %d stitch faces, %d vertices", source, sm.n_faces, sm.n_vertices)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=int(params["max_steps"]), desc="mesh-relax", file=sys.stderr, leave=False)
+
+    def on_step(step, record, _positions):
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(motion=f"{record['max_motion']:.2e}", cg=record["cg_iterations"])
+
+    try:
+        result = relax(sm, sf.input_mesh, params, on_step=on_step, log=log.info)
+    finally:
+        if bar is not None:
+            bar.close()
+    h = result.history
+    n = len(h["step"])
+    log.info("%d steps in %.2f s (%.1f ms per step), residual %.3g -> %.3g, energy %.6g -> %.6g, "
+             "CG iterations %.1f per step", n, h["wall_time"][-1], 1e3 * h["wall_time"][-1] / n,
+             h["residual"][0], h["residual"][-1], h["energy"][0], h["energy"][-1],
+             h["cg_iterations"].mean())
+    (log.info if result.converged else log.warning)(result.stop_reason)
+    mesh = dataclasses.replace(sm, vertices=result.positions,
+                               vertex_parent_face=result.parent_face,
+                               vertex_parent_offsets=result.parent_offsets,
+                               vertex_parent_weights=result.parent_weights,
+                               face_stretch_area=result.face_metrics["stretch_area"],
+                               face_stretch_course=result.face_metrics["stretch_course"],
+                               face_stretch_wale=result.face_metrics["stretch_wale"])
+    recorded = dict(params, rest_lengths_used=list(result.rest), converged=result.converged,
+                    stop_reason=result.stop_reason)
+    attrs = provenance("mesh-relax", recorded, source, sf.attrs.get("units", "unitless"), scene,
+                       file_sha256(source))
+    write_stage_file(output, StageFile(KIND_STITCH, mesh, attrs, sf.input_mesh))
+    if params["history"]:
+        write_history(history_path, h, {
+            "title": "stitchmesh mesh-relax convergence history", "source": source,
+            "converged": bool(result.converged), "stop_reason": result.stop_reason,
+            "rest_length_course": result.rest[0], "rest_length_wale": result.rest[1],
+            "units": sf.attrs.get("units", "unitless")})
+        log.info("wrote %s", history_path)
+    log.info("wrote %s in %.2f s", output, time.perf_counter() - t0)
+    if args.vtk:
+        from stitchmesh.export import export_file
+
+        for path in export_file(output):
+            log.info("wrote %s", path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = cli.make_parser(PROG, __doc__)
+    cli.add_stage_arguments(parser, "mesh-relax",
+                            "stitch-mesh file (default: the scene's pattern or tessellate output)")
+    args = parser.parse_args(argv)
+    return cli.run(PROG, lambda: _body(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

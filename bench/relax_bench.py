@@ -15,7 +15,7 @@ from stitchmesh.stages.label.kernel import label_mesh
 from stitchmesh.stages.mesh_relax import kernel as relax_kernel
 from stitchmesh.stages.tessellate.kernel import tessellate
 
-SETTINGS = [(step, cg) for step in (0.3, 1.0, 3.0, 10.0) for cg in (1e-1, 1e-2, 1e-3)]
+SETTINGS = [(step, cg) for step in (1.0, 3.0, 10.0, 30.0) for cg in (0.5, 0.1, 0.01)]
 
 
 def sweater():
@@ -66,18 +66,24 @@ def speed(sm, im) -> dict:
 
 
 def error_vs_time(sm, im, folder: str) -> tuple[str, list]:
-    ref = relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS, step=30.0, cg_tolerance=1e-6,
-                                          cg_max_iterations=2000, tolerance=1e-6, max_steps=400))
+    """Distance to the reference is measured on the shape: the RMS difference of all edge
+    lengths, in stitch sizes. (A tube may turn about its axis at no cost; positions differ by
+    that turning, the shape does not.)"""
+    ref = relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS, step=1000.0, cg_tolerance=1e-6,
+                                          cg_max_iterations=3000, tolerance=1e-7, max_steps=80))
     x_ref = ref.positions / ref.rest[0]
+    e = sm.edges
+    l_ref = np.linalg.norm(x_ref[e[:, 1]] - x_ref[e[:, 0]], axis=1)
     curves = []
     for step, cg in SETTINGS:
         dist = []
 
         def on_step(_, record, X):
-            dist.append(float(np.sqrt(np.mean(np.sum((X - x_ref) ** 2, axis=1)))))
+            lengths = np.linalg.norm(X[e[:, 1]] - X[e[:, 0]], axis=1)
+            dist.append(float(np.sqrt(np.mean((lengths - l_ref) ** 2))))
 
-        res = relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS, step=step, cg_tolerance=cg),
-                                 on_step=on_step)
+        res = relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS, step=step, cg_tolerance=cg,
+                                              tolerance=1e-6, max_steps=120), on_step=on_step)
         curves.append({"step": step, "cg": cg, "time": res.history["wall_time"],
                        "residual": res.history["residual"], "distance": np.array(dist),
                        "converged": res.converged})
@@ -93,13 +99,14 @@ def error_vs_time(sm, im, folder: str) -> tuple[str, list]:
         axes[1].semilogy(c["time"], np.maximum(c["distance"], 1e-12), label=label)
     axes[0].set(xlabel="wall-clock time (s)", ylabel="RMS filtered force",
                 title="residual against run time")
-    axes[1].set(xlabel="wall-clock time (s)", ylabel="RMS distance to reference (stitch sizes)",
+    axes[1].set(xlabel="wall-clock time (s)",
+                ylabel="RMS edge-length difference to reference (stitch sizes)",
                 title="error against run time")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
     axes[1].legend(fontsize=7, ncol=2)
-    fig.suptitle(f"mesh-relax on a {sm.n_faces}-face stitch mesh (reference: {ref.stop_reason[:60]}...)",
-                 fontsize=9)
+    fig.suptitle(f"mesh-relax on a {sm.n_faces}-face stitch mesh; reference: h = 1000, CG 1e-6, "
+                 f"{len(ref.history['step'])} steps, {ref.stop_reason.split(':')[0]}", fontsize=9)
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, "mesh-relax-error-vs-time.png")
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -120,12 +127,13 @@ def report(folder: str) -> None:
     print(f"  targets: to tolerance under 3 s: {'yes' if s['seconds'] < 3 else 'NO'}; "
           f"under 50 ms per step: {'yes' if s['per_step'] < 0.05 else 'NO'}  ({s['reason']})")
     path, curves = error_vs_time(sm, im, folder)
-    print(f"error against run time, per setting (plot: {path}); seconds until the RMS distance to "
-          "the reference falls below 1e-2 and 1e-3 stitch sizes")
-    print(f"  {'step':>5} {'cg tol':>7} {'steps':>5} {'t(1e-2)':>8} {'t(1e-3)':>8} {'final dist':>10}")
+    print(f"error against run time, per setting (plot: {path}); seconds until the RMS edge-length "
+          "difference to the reference falls below 1e-2, 1e-3 and 1e-4 stitch sizes")
+    print(f"  {'step':>5} {'cg tol':>7} {'steps':>5} {'t(1e-2)':>8} {'t(1e-3)':>8} {'t(1e-4)':>8} "
+          f"{'final':>9}")
     for c in curves:
         def reach(eps):
             hit = np.flatnonzero(c["distance"] < eps)
             return f"{c['time'][hit[0]]:.2f}" if hit.size else "-"
         print(f"  {c['step']:>5g} {c['cg']:>7g} {len(c['time']):>5} {reach(1e-2):>8} {reach(1e-3):>8} "
-              f"{c['distance'][-1]:>10.2e}")
+              f"{reach(1e-4):>8} {c['distance'][-1]:>9.2e}")

@@ -239,7 +239,6 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
                        f"({rc:.4g}, {rw:.4g}) are far too large for the surface, so stitches fold")
         elif h * int(params["max_steps"]) < 10:
             reason += f"; step = {h} is small: raise it or max_steps"
-    log(reason)
     if constrained:
         pf, po, pw = _surface_places(S, tri, bary, im)
     else:

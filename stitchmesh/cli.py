@@ -7,6 +7,7 @@ import logging
 import os
 import sys
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 
 from stitchmesh import __version__
 from stitchmesh.errors import StitchMeshError
@@ -68,3 +69,55 @@ def run(prog: str, body: Callable[[], int]) -> int:
 def sibling(path: str, suffix: str) -> str:
     """``build/x/label.h5`` -> ``build/x/label<suffix>``."""
     return os.path.splitext(path)[0] + suffix
+
+
+@dataclass
+class StageRun:
+    """What a stage runs on: source (input path, or a generator table for label), resolved
+    parameters, the scene (None without --config), output path, config path, and the folder
+    relative paths in the parameters are taken from."""
+
+    source: object
+    params: dict
+    scene: object
+    output: str
+    config: str | None
+    base: str
+
+    @property
+    def scene_name(self) -> str:
+        return self.scene.name if self.scene is not None else ""
+
+
+def resolve_stage(args: argparse.Namespace, stage: str, default_source) -> StageRun:
+    """Parameters from pipeline.toml (defaults, [stage], the scene's table, --set) or, with an
+    input file and no --config, from the defaults and --set; default_source(pipeline, scene)
+    names the input when none is given."""
+    import copy
+
+    from stitchmesh.config import STAGE_DEFAULTS, load_pipeline, parse_set_option
+    from stitchmesh.errors import ConfigError
+
+    overrides = parse_set_option(args.set, stage)
+    config = args.config or ("pipeline.toml" if args.input is None else None)
+    if config:
+        pipe = load_pipeline(config)
+        scene = pipe.scene(args.scene)
+        params = pipe.stage_parameters(scene, stage, overrides)
+        source = args.input or default_source(pipe, scene)
+        output = args.output or os.path.join(pipe.build_dir, scene.name, f"{stage}.h5")
+        return StageRun(source, params, scene, output, config, os.path.dirname(os.path.abspath(config)))
+    if not args.output:
+        raise ConfigError("--output is required when no --config is given", element="command line",
+                          fix="add -o OUT.h5")
+    params = copy.deepcopy(STAGE_DEFAULTS[stage])
+    params.update(overrides)
+    return StageRun(args.input, params, None, args.output, None, os.getcwd())
+
+
+def previous_output(stage: str, *before: str):
+    """default_source for resolve_stage: the output of the latest of ``before`` the scene runs."""
+    def pick(pipe, scene) -> str:
+        ran = [s for s in scene.stages if s in before]
+        return os.path.join(pipe.build_dir, scene.name, f"{(ran or before[-1:])[-1]}.h5")
+    return pick

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from stitchmesh import cli
-from stitchmesh.config import LABEL_DEFAULTS, UNITS, load_pipeline, parse_set_option
+from stitchmesh.config import UNITS
 from stitchmesh.errors import ConfigError, LabelError
 from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, file_sha256, provenance, write_stage_file
 from stitchmesh.sources import generate, read_mesh_file
@@ -29,26 +29,16 @@ PROG = "stitchmesh-label"
 
 
 def _resolve(args):
-    """(input spec, params, units, scene name, output path, config path)."""
-    overrides = parse_set_option(args.set, "label")
-    config = args.config or ("pipeline.toml" if args.input is None else None)
-    if config:
-        pipe = load_pipeline(config)
-        scene = pipe.scene(args.scene)
-        params = pipe.stage_parameters(scene, "label", overrides)
-        spec = args.input or scene.input
-        output = args.output or os.path.join(pipe.build_dir, scene.name, "label.h5")
-        base = os.path.dirname(os.path.abspath(config))
-        return spec, params, scene.units, scene.name, output, config, base
-    if not args.output:
-        raise ConfigError("--output is required when no --config is given", element="command line",
-                          fix="add -o OUT.h5")
-    if args.units not in UNITS:
-        raise ConfigError(f"unknown units {args.units!r}", element="--units",
-                          fix=f"use one of {', '.join(UNITS)}")
-    params = dict(LABEL_DEFAULTS)
-    params.update(overrides)
-    return args.input, params, args.units, "", args.output, None, os.getcwd()
+    """(input spec, params, units, scene name, output path, config path, base folder)."""
+    run = cli.resolve_stage(args, "label", lambda pipe, scene: scene.input)
+    if run.scene is not None:
+        units = run.scene.units
+    else:
+        if args.units not in UNITS:
+            raise ConfigError(f"unknown units {args.units!r}", element="--units",
+                              fix=f"use one of {', '.join(UNITS)}")
+        units = args.units
+    return run.source, run.params, units, run.scene_name, run.output, run.config, run.base
 
 
 def _body(args) -> int:

@@ -24,37 +24,17 @@ import sys
 import time
 
 from stitchmesh import cli
-from stitchmesh.config import MESH_RELAX_DEFAULTS, load_pipeline, parse_set_option
-from stitchmesh.errors import ConfigError
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 
 PROG = "stitchmesh-mesh-relax"
 
 
-def _resolve(args):
-    overrides = parse_set_option(args.set, "mesh-relax")
-    config = args.config or ("pipeline.toml" if args.input is None else None)
-    if config:
-        pipe = load_pipeline(config)
-        scene = pipe.scene(args.scene)
-        params = pipe.stage_parameters(scene, "mesh-relax", overrides)
-        previous = [s for s in scene.stages if s in ("tessellate", "pattern")]
-        source = args.input or os.path.join(pipe.build_dir, scene.name,
-                                            f"{previous[-1] if previous else 'pattern'}.h5")
-        output = args.output or os.path.join(pipe.build_dir, scene.name, "mesh-relax.h5")
-        return source, params, scene.name, output
-    if not args.output:
-        raise ConfigError("--output is required when no --config is given", element="command line",
-                          fix="add -o OUT.h5")
-    params = dict(MESH_RELAX_DEFAULTS)
-    params.update(overrides)
-    return args.input, params, "", args.output
-
-
 def _body(args) -> int:
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
-    source, params, scene, output = _resolve(args)
+    run = cli.resolve_stage(args, "mesh-relax",
+                            cli.previous_output("mesh-relax", "tessellate", "pattern"))
+    source, params, scene, output = run.source, run.params, run.scene_name, run.output
     history_path = cli.sibling(output, "-history.nc")
     try:
         _relax(args, log, source, params, scene, output, history_path)

@@ -117,80 +117,6 @@ def evaluate(X, springs, rest, k_stretch, struts, strut_rest, k_wale, shear, k_s
 
 
 @njit(cache=True)
-def apply_system(v, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, out):
-    """out = (I + h K) v with K the clamped Hessian (matrix-free)."""
-    out[:] = v
-    for s in range(springs.shape[0]):
-        i, j = springs[s, 0], springs[s, 1]
-        d0 = v[i, 0] - v[j, 0]
-        d1 = v[i, 1] - v[j, 1]
-        d2 = v[i, 2] - v[j, 2]
-        ud = su[s, 0] * d0 + su[s, 1] * d1 + su[s, 2] * d2
-        a = h * (sa[s] - sb[s]) * ud
-        b = h * sb[s]
-        w0 = a * su[s, 0] + b * d0
-        w1 = a * su[s, 1] + b * d1
-        w2 = a * su[s, 2] + b * d2
-        out[i, 0] += w0
-        out[i, 1] += w1
-        out[i, 2] += w2
-        out[j, 0] -= w0
-        out[j, 1] -= w1
-        out[j, 2] -= w2
-    for s in range(struts.shape[0]):
-        i, j = struts[s, 0], struts[s, 2]
-        d0 = v[i, 0] - v[j, 0]
-        d1 = v[i, 1] - v[j, 1]
-        d2 = v[i, 2] - v[j, 2]
-        ud = wu[s, 0] * d0 + wu[s, 1] * d1 + wu[s, 2] * d2
-        a = h * (wa[s] - wb[s]) * ud
-        b = h * wb[s]
-        w0 = a * wu[s, 0] + b * d0
-        w1 = a * wu[s, 1] + b * d1
-        w2 = a * wu[s, 2] + b * d2
-        out[i, 0] += w0
-        out[i, 1] += w1
-        out[i, 2] += w2
-        out[j, 0] -= w0
-        out[j, 1] -= w1
-        out[j, 2] -= w2
-    c = 0.5 * h * k_shear
-    for e in range(shear.shape[0]):
-        i, j, k = shear[e, 0], shear[e, 1], shear[e, 2]
-        s = 0.0
-        for t in range(3):
-            s += g[e, t] * v[i, t] + g[e, 3 + t] * v[j, t] + g[e, 6 + t] * v[k, t]
-        s *= c
-        for t in range(3):
-            out[i, t] += s * g[e, t]
-            out[j, t] += s * g[e, 3 + t]
-            out[k, t] += s * g[e, 6 + t]
-
-
-@njit(cache=True)
-def system_diagonal(n, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear):
-    """(n, 3) diagonal of I + h K (the Jacobi preconditioner)."""
-    out = np.ones((n, 3))
-    for s in range(springs.shape[0]):
-        for t in range(3):
-            x = h * (sa[s] * su[s, t] * su[s, t] + sb[s] * (1.0 - su[s, t] * su[s, t]))
-            out[springs[s, 0], t] += x
-            out[springs[s, 1], t] += x
-    for s in range(struts.shape[0]):
-        for t in range(3):
-            x = h * (wa[s] * wu[s, t] * wu[s, t] + wb[s] * (1.0 - wu[s, t] * wu[s, t]))
-            out[struts[s, 0], t] += x
-            out[struts[s, 2], t] += x
-    c = 0.5 * h * k_shear
-    for e in range(shear.shape[0]):
-        for t in range(3):
-            out[shear[e, 0], t] += c * g[e, t] * g[e, t]
-            out[shear[e, 1], t] += c * g[e, 3 + t] * g[e, 3 + t]
-            out[shear[e, 2], t] += c * g[e, 6 + t] * g[e, 6 + t]
-    return out
-
-
-@njit(cache=True)
 def strut_rest_lengths(X, struts, r_wale):
     out = np.empty(struts.shape[0])
     for w in range(struts.shape[0]):
@@ -233,8 +159,14 @@ class ForceModel:
         return self.F, e
 
     def apply(self, v, h, out) -> None:
-        apply_system(v, h, self.springs, self.su, self.sa, self.sb, self.struts, self.wu, self.wa,
-                     self.wb, self.shear, self.g, self.k_shear, out)
+        """out = (I + h K) v with K the clamped Hessian (matrix-free, all cores)."""
+        from numba import get_num_threads
+
+        from stitchmesh.stages.mesh_relax.solver import _product
+
+        bufs = np.zeros((max(1, get_num_threads()), self.n, 3))
+        _product(np.ascontiguousarray(v), h, self.springs, self.su, self.sa, self.sb, self.struts,
+                 self.wu, self.wa, self.wb, self.shear, self.g, self.k_shear, bufs, out)
 
     def diagonal(self, h) -> np.ndarray:
         """(V, 3) diagonal of I + h K at the last evaluated state."""

@@ -24,8 +24,7 @@ import time
 
 from stitchmesh import cli
 from stitchmesh.catalog import load_catalog
-from stitchmesh.config import PATTERN_DEFAULTS, load_pipeline, parse_set_option
-from stitchmesh.errors import ConfigError
+from stitchmesh.config import PATTERN_DEFAULTS
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
@@ -33,24 +32,6 @@ from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.pattern.textformat import format_pattern
 
 PROG = "stitchmesh-pattern"
-
-
-def _resolve(args):
-    overrides = parse_set_option(args.set, "pattern")
-    config = args.config or ("pipeline.toml" if args.input is None else None)
-    if config:
-        pipe = load_pipeline(config)
-        scene = pipe.scene(args.scene)
-        params = pipe.stage_parameters(scene, "pattern", overrides)
-        source = args.input or os.path.join(pipe.build_dir, scene.name, "tessellate.h5")
-        output = args.output or os.path.join(pipe.build_dir, scene.name, "pattern.h5")
-        return source, params, scene.name, output, config, os.path.dirname(os.path.abspath(config))
-    if not args.output:
-        raise ConfigError("--output is required when no --config is given", element="command line",
-                          fix="add -o OUT.h5")
-    params = dict(PATTERN_DEFAULTS)
-    params.update(overrides)
-    return args.input, params, "", args.output, None, os.getcwd()
 
 
 def _catalog(params, base):
@@ -93,7 +74,9 @@ def _body(args) -> int:
         sf = read_stage_file(args.input, expect=(KIND_STITCH,))
         sys.stdout.write(format_pattern(region_pattern(sf.mesh, (start, stop))))
         return 0
-    source, params, scene, output, config, base = _resolve(args)
+    run = cli.resolve_stage(args, "pattern", cli.previous_output("pattern", "tessellate"))
+    source, params, scene, output, config, base = (run.source, run.params, run.scene_name,
+                                                   run.output, run.config, run.base)
     try:
         _pattern(args, log, source, params, scene, output, config, base)
     except Exception:

@@ -24,7 +24,6 @@ import time
 import h5py
 
 from stitchmesh import cli
-from stitchmesh.config import TESSELLATE_DEFAULTS, load_pipeline, parse_set_option
 from stitchmesh.errors import ConfigError, SchemaError, TessellateError
 from stitchmesh.formats.hdf5 import (KIND_LABELLED, KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
@@ -33,27 +32,14 @@ from stitchmesh.stages.tessellate.kernel import tessellate
 PROG = "stitchmesh-tessellate"
 
 
-def _resolve(args):
-    """(input path, params, stitch size, scene name, output path, config path)."""
-    overrides = parse_set_option(args.set, "tessellate")
-    config = args.config or ("pipeline.toml" if args.input is None else None)
-    if config:
-        pipe = load_pipeline(config)
-        scene = pipe.scene(args.scene)
-        params = pipe.stage_parameters(scene, "tessellate", overrides)
-        size = tuple(args.stitch_size) if args.stitch_size else scene.stitch_size
-        source = args.input or os.path.join(pipe.build_dir, scene.name, "label.h5")
-        output = args.output or os.path.join(pipe.build_dir, scene.name, "tessellate.h5")
-        return source, params, size, scene.name, output, config
-    if not args.output:
-        raise ConfigError("--output is required when no --config is given", element="command line",
-                          fix="add -o OUT.h5")
-    if not args.stitch_size:
+def _resolve(args) -> tuple[cli.StageRun, tuple[float, float]]:
+    run = cli.resolve_stage(args, "tessellate", cli.previous_output("tessellate", "label"))
+    if args.stitch_size:
+        return run, tuple(args.stitch_size)
+    if run.scene is None:
         raise ConfigError("--stitch-size is required when no --config is given",
                           element="command line", fix="add --stitch-size WIDTH HEIGHT")
-    params = dict(TESSELLATE_DEFAULTS)
-    params.update(overrides)
-    return args.input, params, tuple(args.stitch_size), "", args.output, None
+    return run, run.scene.stitch_size
 
 
 def _read_labelled(source: str) -> StageFile:
@@ -66,7 +52,9 @@ def _read_labelled(source: str) -> StageFile:
 
 def _body(args) -> int:
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
-    source, params, size, scene, output, config = _resolve(args)
+    run, size = _resolve(args)
+    source, params, scene, output, config = (run.source, run.params, run.scene_name, run.output,
+                                             run.config)
     error_vtu = cli.sibling(output, "-error.vtu")
     try:
         _tessellate(args, log, source, params, size, scene, output, config, error_vtu)

@@ -44,8 +44,19 @@ scenes: $(addprefix scene-,$(ALL_SCENES))
 # stitch type
 PICTURE_SCENES ?= tube taper hat
 PATTERN_PICTURE_SCENES ?= tube sheet hat
+RELAX_PICTURE_SCENES ?= flame tube hat
 pictures: $(foreach s,$(PICTURE_SCENES),$(BUILD)/pictures/$(s)-tessellate.png) \
-          $(foreach s,$(PATTERN_PICTURE_SCENES),$(BUILD)/pictures/$(s)-pattern.png)
+          $(foreach s,$(PATTERN_PICTURE_SCENES),$(BUILD)/pictures/$(s)-pattern.png) \
+          $(foreach s,$(RELAX_PICTURE_SCENES),$(BUILD)/pictures/$(s)-mesh-relax.png \
+            $(BUILD)/pictures/$(s)-mesh-relax-stretch.png)
+
+$(BUILD)/pictures/%-mesh-relax.png: $(BUILD)/%/mesh-relax.h5
+	@mkdir -p $(@D)
+	$(BIN)/stitchmesh-render $< -o $@ --color stitch_type --views iso,front
+
+$(BUILD)/pictures/%-mesh-relax-stretch.png: $(BUILD)/%/mesh-relax.h5
+	@mkdir -p $(@D)
+	$(BIN)/stitchmesh-render $< -o $@ --color stretch_area --views iso,front
 
 $(BUILD)/pictures/%-pattern.png: $(BUILD)/%/pattern.h5
 	@mkdir -p $(@D)
@@ -70,6 +81,6 @@ distclean: clean
 help:
 	@echo "make                 build the default scene (creates .venv when missing)"
 	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe)"
-	@echo "make pictures        PNGs of stitch meshes by face shape and patterns by stitch type"
+	@echo "make pictures        PNGs: stitch meshes by face shape, patterns by stitch type, relaxed by stretch"
 	@echo "make test            run the test suite; make bench   run the benchmarks"
 	@echo "make clean           remove build/;     make distclean also removes .venv"

@@ -25,7 +25,8 @@ from stitchmesh.formats.schema import FLAG_CABLE, SHAPE_NAMES
 from stitchmesh.formats.vtk import faces_grid
 
 PROG = "stitchmesh-render"
-COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", "top_count")
+COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", "top_count",
+           "stretch_area", "stretch_course", "stretch_wale")
 VIEWS = {"front": (0, 0, 1), "back": (0, 0, -1), "side": (1, 0, 0), "top": (0, 1, 0),
          "bottom": (0, -1, 0), "iso": (1, 0.6, 1)}
 # one colour per face shape: plain stitches pale, increases warm, decreases cool, row ends dark
@@ -69,6 +70,12 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
                 used = np.unique(values)
                 pl.add_legend([[names[k], "#%02x%02x%02x" % tuple(rgb[k])] for k in used],
                               bcolor="#9a9a9a", face="rectangle", size=(0.18, 0.04 * len(used)))
+        elif colour.startswith("stretch_"):
+            # ratio to rest on a log scale centred on 1: compressed blue, stretched red
+            pl.add_mesh(grid, scalars=colour, cmap="coolwarm", clim=(0.7, 1.0 / 0.7),
+                        log_scale=True, show_edges=True, edge_color="#555555", line_width=0.5,
+                        show_scalar_bar=i == len(views) - 1,
+                        scalar_bar_args={"title": f"{colour} (ratio to rest)"})
         else:
             pl.add_mesh(grid, scalars=colour, cmap="tab20" if colour == "stitch_type" else "viridis",
                         show_edges=True, edge_color="#555555", line_width=0.5,

@@ -76,3 +76,21 @@ def test_shared_mesh_tessellates_with_every_invariant(name, seeds, stitch, faces
     assert np.array_equal(top[:-1], bottom[1:])
     if faces is not None:
         assert res.mesh.n_faces == faces
+
+
+@pytest.mark.parametrize("name, seeds, stitch", [
+    ("sleevem", [{"lowest": "y"}], (0.08, 0.07)),
+    ("cylinderm", [{"lowest": "y"}], (0.0025, 0.002)),
+    ("cylinder", [{"lowest": "z"}], (0.0025, 0.002)),
+])
+def test_shared_mesh_relaxes_on_its_surface(name, seeds, stitch):
+    from stitchmesh.config import MESH_RELAX_DEFAULTS, TESSELLATE_DEFAULTS
+    from stitchmesh.stages.mesh_relax.kernel import relax
+    from stitchmesh.stages.tessellate.kernel import tessellate
+
+    lm = label_mesh(*load(name), label_params(seeds=seeds)).mesh
+    res = tessellate(lm, stitch, dict(TESSELLATE_DEFAULTS))
+    out = relax(res.mesh, res.input_mesh, dict(MESH_RELAX_DEFAULTS))
+    assert out.converged and np.isfinite(out.positions).all()
+    assert (np.diff(out.history["energy"]) <= 1e-9 * out.history["energy"][0]).all() or \
+        out.history["energy"][-1] < out.history["energy"][0]

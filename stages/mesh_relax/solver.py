@@ -28,6 +28,26 @@ def _filter(v, mode, normal, tangent, out):
                 out[i, t] = v[i, t]
 
 
+@njit(cache=True, inline="always")
+def _pairs(v, h, pairs, col_i, col_j, u, a_coef, b_coef, lo, hi, buf):
+    """Add h H (v_i - v_j) to i and its opposite to j for two-vertex elements lo..hi, where
+    H = a u u^T + b (I - u u^T)."""
+    for s in range(lo, hi):
+        i, j = pairs[s, col_i], pairs[s, col_j]
+        d0 = v[i, 0] - v[j, 0]
+        d1 = v[i, 1] - v[j, 1]
+        d2 = v[i, 2] - v[j, 2]
+        a = h * (a_coef[s] - b_coef[s]) * (u[s, 0] * d0 + u[s, 1] * d1 + u[s, 2] * d2)
+        b = h * b_coef[s]
+        w0, w1, w2 = a * u[s, 0] + b * d0, a * u[s, 1] + b * d1, a * u[s, 2] + b * d2
+        buf[i, 0] += w0
+        buf[i, 1] += w1
+        buf[i, 2] += w2
+        buf[j, 0] -= w0
+        buf[j, 1] -= w1
+        buf[j, 2] -= w2
+
+
 @njit(cache=True, parallel=True)
 def _product(v, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, bufs, out):
     """out = (I + h K) v; each thread adds its share of the elements into its own buffer."""
@@ -37,34 +57,8 @@ def _product(v, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, b
     for th in prange(nt):
         buf = bufs[th]
         buf[:] = 0.0
-        for s in range(th * n_s // nt, (th + 1) * n_s // nt):
-            i, j = springs[s, 0], springs[s, 1]
-            d0 = v[i, 0] - v[j, 0]
-            d1 = v[i, 1] - v[j, 1]
-            d2 = v[i, 2] - v[j, 2]
-            a = h * (sa[s] - sb[s]) * (su[s, 0] * d0 + su[s, 1] * d1 + su[s, 2] * d2)
-            b = h * sb[s]
-            w0, w1, w2 = a * su[s, 0] + b * d0, a * su[s, 1] + b * d1, a * su[s, 2] + b * d2
-            buf[i, 0] += w0
-            buf[i, 1] += w1
-            buf[i, 2] += w2
-            buf[j, 0] -= w0
-            buf[j, 1] -= w1
-            buf[j, 2] -= w2
-        for s in range(th * n_w // nt, (th + 1) * n_w // nt):
-            i, j = struts[s, 0], struts[s, 2]
-            d0 = v[i, 0] - v[j, 0]
-            d1 = v[i, 1] - v[j, 1]
-            d2 = v[i, 2] - v[j, 2]
-            a = h * (wa[s] - wb[s]) * (wu[s, 0] * d0 + wu[s, 1] * d1 + wu[s, 2] * d2)
-            b = h * wb[s]
-            w0, w1, w2 = a * wu[s, 0] + b * d0, a * wu[s, 1] + b * d1, a * wu[s, 2] + b * d2
-            buf[i, 0] += w0
-            buf[i, 1] += w1
-            buf[i, 2] += w2
-            buf[j, 0] -= w0
-            buf[j, 1] -= w1
-            buf[j, 2] -= w2
+        _pairs(v, h, springs, 0, 1, su, sa, sb, th * n_s // nt, (th + 1) * n_s // nt, buf)
+        _pairs(v, h, struts, 0, 2, wu, wa, wb, th * n_w // nt, (th + 1) * n_w // nt, buf)
         for e in range(th * n_h // nt, (th + 1) * n_h // nt):
             i, j, k = shear[e, 0], shear[e, 1], shear[e, 2]
             s = 0.0

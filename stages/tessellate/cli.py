@@ -24,6 +24,7 @@ import time
 import h5py
 
 from stitchmesh import cli
+from stitchmesh.catalog import load_catalog
 from stitchmesh.errors import ConfigError, SchemaError, TessellateError
 from stitchmesh.formats.hdf5 import (KIND_LABELLED, KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
@@ -83,6 +84,7 @@ def _tessellate(args, log, source, params, size, scene, output, config, error_vt
         raise
     for note in result.notes:
         (log.warning if note.startswith("WARNING") else log.info)(note)
+    result.mesh.stitch_type_colours = load_catalog().colours(result.mesh.stitch_type_names)
     recorded = dict(params, stitch_size=list(size))
     attrs = provenance("tessellate", recorded, source, sf.attrs.get("units", "unitless"), scene,
                        file_sha256(source))

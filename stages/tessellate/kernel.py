@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stitchmesh.catalog import load_catalog
 from stitchmesh.errors import ConfigError, MeshError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH, FLAG_SEAM
@@ -307,7 +306,6 @@ def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params: dict,
     mesh.face_stitch_type = default_types(face_bottom, top_n, face_end, bottom_border & (face_bottom > 0),
                                           top_border & (top_n > 0))
     mesh.stitch_type_names = list(NAMES)
-    mesh.stitch_type_colours = load_catalog().colours(NAMES)
     in_flags = lm.edge_flags.copy()
     in_flags[seam] |= FLAG_SEAM
     input_mesh = dataclasses.replace(lm, edge_flags=in_flags, edge_tessellation=edge_n.astype(np.int32))

@@ -121,3 +121,11 @@ def previous_output(stage: str, *before: str):
         ran = [s for s in scene.stages if s in before]
         return os.path.join(pipe.build_dir, scene.name, f"{(ran or before[-1:])[-1]}.h5")
     return pick
+
+
+def write_views(path: str, log: logging.Logger) -> None:
+    """The --vtk option: write the .vtu views of a stage file beside it."""
+    from stitchmesh.export import export_file
+
+    for written in export_file(path):
+        log.info("wrote %s", written)

@@ -89,10 +89,7 @@ def _label(args, log, spec, params, units, scene, output, config, base) -> int:
         os.remove(error_vtu)
     log.info("wrote %s", output)
     if args.vtk:
-        from stitchmesh.export import export_file
-
-        for path in export_file(output):
-            log.info("wrote %s", path)
+        cli.write_views(output, log)
     return 0
 
 

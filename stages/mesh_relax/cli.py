@@ -98,10 +98,7 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
         log.info("wrote %s", history_path)
     log.info("wrote %s in %.2f s", output, time.perf_counter() - t0)
     if args.vtk:
-        from stitchmesh.export import export_file
-
-        for path in export_file(output):
-            log.info("wrote %s", path)
+        cli.write_views(output, log)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -105,10 +105,7 @@ def _pattern(args, log, source, params, scene, output, config, base) -> None:
     write_stage_file(output, StageFile(KIND_STITCH, result.mesh, attrs, result.input_mesh))
     log.info("wrote %s (%d faces) in %.2f s", output, result.mesh.n_faces, time.perf_counter() - t0)
     if args.vtk:
-        from stitchmesh.export import export_file
-
-        for path in export_file(output):
-            log.info("wrote %s", path)
+        cli.write_views(output, log)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -93,10 +93,7 @@ def _tessellate(args, log, source, params, size, scene, output, config, error_vt
         os.remove(error_vtu)
     log.info("wrote %s in %.2f s", output, time.perf_counter() - t0)
     if args.vtk:
-        from stitchmesh.export import export_file
-
-        for path in export_file(output):
-            log.info("wrote %s", path)
+        cli.write_views(output, log)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -239,12 +239,17 @@ class Editor:
             tiling.set_cable(self.fs, a, b, int(s), int(o))
         return f"set {len(pairs)} cable edge(s)"
 
-    def _split_course(self, edit: dict, key: str) -> str:
+    def _course_edge(self, edit: dict, key: str, op: str):
+        """(a, b, sides that hold a-b) of the course edge an edit names; refused otherwise."""
         a, b = self.edge(edit, key)
         hits = self._sides_with(a, b)
         if not hits:
             raise ConfigError(f"edge {a}-{b} is not a course edge", path=self.path,
-                              element=f"key {key}", fix="split_course takes a course edge")
+                              element=f"key {key}", fix=f"{op} takes a course edge")
+        return a, b, hits
+
+    def _split_course(self, edit: dict, key: str) -> str:
+        a, b, hits = self._course_edge(edit, key, "split_course")
         v = self._new_vertex(a, b)
         faces = []
         for f, side, k in hits:
@@ -254,13 +259,8 @@ class Editor:
         return f"split course edge {a}-{b} at new vertex {v}"
 
     def _collapse_course(self, edit: dict, key: str) -> str:
-        a, b = self.edge(edit, key)
-        hits = self._sides_with(a, b)
-        if not hits:
-            raise ConfigError(f"edge {a}-{b} is not a course edge", path=self.path,
-                              element=f"key {key}", fix="collapse_course takes a course edge")
+        a, b, hits = self._course_edge(edit, key, "collapse_course")
         v = self._new_vertex(a, b)
-        touched = []
         for f in range(self.fs.n_faces):
             for side in (self.fs.bottom, self.fs.top):
                 if a in side[f] or b in side[f]:
@@ -270,7 +270,6 @@ class Editor:
                         if not merged or merged[-1] != x:
                             merged.append(x)
                     side[f] = merged
-                    touched.append(f)
         self._set_types([f for f, _, _ in hits], edit.get("types"), key)
         return f"collapsed course edge {a}-{b} into vertex {v}"
 
@@ -291,12 +290,17 @@ class Editor:
         self._set_types([f, g], edit.get("types"), key)
         return f"split face {edit['face']} by a wale edge; the right part is face {fs.fid[g]}"
 
-    def _remove_wale(self, edit: dict, key: str) -> str:
+    def _inner_wale_edge(self, edit: dict, key: str, op: str):
+        """(a, b, face on its left, face on its right) of the interior wale edge an edit names."""
         a, b = self.edge(edit, key)
         left, right = self._wale_faces(a, b)
         if left is None or right is None:
             raise ConfigError(f"edge {a}-{b} is not an interior wale edge", path=self.path,
-                              element=f"key {key}", fix="remove_wale takes a wale edge between two faces")
+                              element=f"key {key}", fix=f"{op} takes a wale edge between two faces")
+        return a, b, left, right
+
+    def _remove_wale(self, edit: dict, key: str) -> str:
+        a, b, left, right = self._inner_wale_edge(edit, key, "remove_wale")
         fs = self.fs
         fs.bottom[left] = fs.bottom[left] + fs.bottom[right][1:]
         fs.top[left] = fs.top[left] + fs.top[right][1:]
@@ -307,11 +311,7 @@ class Editor:
         return f"removed wale edge {a}-{b}: face {fid} merged into face {fs.fid[left]}"
 
     def _shift_wale(self, edit: dict, key: str) -> str:
-        a, b = self.edge(edit, key)
-        left, right = self._wale_faces(a, b)
-        if left is None or right is None:
-            raise ConfigError(f"edge {a}-{b} is not an interior wale edge", path=self.path,
-                              element=f"key {key}", fix="shift_wale takes a wale edge between two faces")
+        a, b, left, right = self._inner_wale_edge(edit, key, "shift_wale")
         fs = self.fs
         side = fs.top if edit.get("end", "top") == "top" else fs.bottom
         by = edit.get("by", 1)

@@ -28,6 +28,31 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, inline="always")
+def _direction(X, i, j):
+    """(d, ux, uy, uz): distance and unit vector from x_j to x_i (d at least 1e-12)."""
+    dx = X[i, 0] - X[j, 0]
+    dy = X[i, 1] - X[j, 1]
+    dz = X[i, 2] - X[j, 2]
+    d = max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
+    return d, dx / d, dy / d, dz / d
+
+
+@njit(cache=True, inline="always")
+def _scatter(i, j, s, ux, uy, uz, f, a_, b_, F, D, u, a_out, b_out):
+    """A two-vertex element's force f along u onto i (and -f onto j), its Hessian
+    a u u^T + b (I - u u^T) stored in row s and added to the diagonal D of both vertices."""
+    u[s, 0], u[s, 1], u[s, 2] = ux, uy, uz
+    a_out[s] = a_
+    b_out[s] = b_
+    for t, ut in ((0, ux), (1, uy), (2, uz)):
+        F[i, t] += f * ut
+        F[j, t] -= f * ut
+        diag = b_ + (a_ - b_) * ut * ut
+        D[i, t] += diag
+        D[j, t] += diag
+
+
 @njit(cache=True)
 def evaluate(X, springs, rest, k_stretch, struts, strut_rest, k_wale, shear, k_shear,
              F, su, sa, sb, wu, wa, wb, g, D):
@@ -40,60 +65,20 @@ def evaluate(X, springs, rest, k_stretch, struts, strut_rest, k_wale, shear, k_s
     F[:] = 0.0
     D[:] = 0.0
     energy = 0.0
-    for s in range(springs.shape[0]):
+    for s in range(springs.shape[0]):            # Eq. 2: energy k (d - l - l ln(d / l))
         i, j = springs[s, 0], springs[s, 1]
-        dx = X[i, 0] - X[j, 0]
-        dy = X[i, 1] - X[j, 1]
-        dz = X[i, 2] - X[j, 2]
-        d = max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
-        ux, uy, uz = dx / d, dy / d, dz / d
+        d, ux, uy, uz = _direction(X, i, j)
         l0 = rest[s]
-        f = k_stretch * (l0 / d - 1.0)
-        F[i, 0] += f * ux
-        F[i, 1] += f * uy
-        F[i, 2] += f * uz
-        F[j, 0] -= f * ux
-        F[j, 1] -= f * uy
-        F[j, 2] -= f * uz
         energy += k_stretch * (d - l0 - l0 * np.log(d / l0))
-        su[s, 0], su[s, 1], su[s, 2] = ux, uy, uz
-        a_ = k_stretch * l0 / (d * d)
-        b_ = k_stretch * max(0.0, 1.0 - l0 / d) / d
-        sa[s] = a_
-        sb[s] = b_
-        D[i, 0] += b_ + (a_ - b_) * ux * ux
-        D[i, 1] += b_ + (a_ - b_) * uy * uy
-        D[i, 2] += b_ + (a_ - b_) * uz * uz
-        D[j, 0] += b_ + (a_ - b_) * ux * ux
-        D[j, 1] += b_ + (a_ - b_) * uy * uy
-        D[j, 2] += b_ + (a_ - b_) * uz * uz
-    for w in range(struts.shape[0]):
+        _scatter(i, j, s, ux, uy, uz, k_stretch * (l0 / d - 1.0), k_stretch * l0 / (d * d),
+                 k_stretch * max(0.0, 1.0 - l0 / d) / d, F, D, su, sa, sb)
+    for w in range(struts.shape[0]):             # Eq. 4, r lagged: energy (k / 2 r) (d - r)^2
         i, k = struts[w, 0], struts[w, 2]
-        dx = X[i, 0] - X[k, 0]
-        dy = X[i, 1] - X[k, 1]
-        dz = X[i, 2] - X[k, 2]
-        d = max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
-        ux, uy, uz = dx / d, dy / d, dz / d
+        d, ux, uy, uz = _direction(X, i, k)
         r = strut_rest[w]
-        f = -k_wale * (d / r - 1.0)
-        F[i, 0] += f * ux
-        F[i, 1] += f * uy
-        F[i, 2] += f * uz
-        F[k, 0] -= f * ux
-        F[k, 1] -= f * uy
-        F[k, 2] -= f * uz
         energy += 0.5 * k_wale / r * (d - r) * (d - r)
-        wu[w, 0], wu[w, 1], wu[w, 2] = ux, uy, uz
-        a_ = k_wale / r
-        b_ = k_wale / r * max(0.0, 1.0 - r / d)
-        wa[w] = a_
-        wb[w] = b_
-        D[i, 0] += b_ + (a_ - b_) * ux * ux
-        D[i, 1] += b_ + (a_ - b_) * uy * uy
-        D[i, 2] += b_ + (a_ - b_) * uz * uz
-        D[k, 0] += b_ + (a_ - b_) * ux * ux
-        D[k, 1] += b_ + (a_ - b_) * uy * uy
-        D[k, 2] += b_ + (a_ - b_) * uz * uz
+        _scatter(i, k, w, ux, uy, uz, -k_wale * (d / r - 1.0), k_wale / r,
+                 k_wale / r * max(0.0, 1.0 - r / d), F, D, wu, wa, wb)
     for h in range(shear.shape[0]):
         i, j, k = shear[h, 0], shear[h, 1], shear[h, 2]
         c = 0.0

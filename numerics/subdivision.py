@@ -158,6 +158,16 @@ def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
+def domain_quad(uv: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(q00, q10, q11, q01), each (p, 2): the level-1 quad of corner k (p,) of polygons uv
+    (p, n, 2) in their plane: the corner, the midpoint of the next edge, the centroid and the
+    midpoint of the previous edge (the domain of that corner's grid)."""
+    n = uv.shape[1]
+    rows = np.arange(len(uv))
+    a = uv[rows, k]
+    return a, 0.5 * (a + uv[rows, (k + 1) % n]), uv.mean(axis=1), 0.5 * (a + uv[rows, (k - 1) % n])
+
+
 def inverse_bilinear(q00, q10, q11, q01, p, iterations: int = 12) -> np.ndarray:
     """(k, 2) (u, v) with bilinear(q; u, v) = p, by Newton's method from the centre.
 
@@ -202,15 +212,11 @@ def locate(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray
         uv = polygon_plane_coordinates_batched(vertices[corners[idx]])     # (k, n, 2)
         w = weights[weights_offsets[sel][:, None] + np.arange(n)[None, :]]
         p = np.einsum("kn,kni->ki", w, uv)
-        centre = uv.mean(axis=1)
         best = np.full(len(sel), np.inf)
         best_uv = np.zeros((len(sel), 2))
         best_k = np.zeros(len(sel), dtype=np.int64)
         for k in range(n):
-            a = uv[:, k]
-            q10 = 0.5 * (a + uv[:, (k + 1) % n])
-            q01 = 0.5 * (a + uv[:, (k - 1) % n])
-            st = inverse_bilinear(a, q10, centre, q01, p)
+            st = inverse_bilinear(*domain_quad(uv, np.full(len(sel), k)), p)
             out = np.maximum(np.maximum(-st, st - 1), 0).sum(axis=1)
             better = out < best - 1e-12
             best[better], best_uv[better], best_k[better] = out[better], st[better], k
@@ -225,3 +231,34 @@ def locate(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray
         bary[sel] = np.where(upper[:, None], np.stack([1 - t, s, t - s], axis=1),
                              np.stack([1 - s, s - t, t], axis=1))
     return tri, bary
+
+
+def face_places(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray,
+                vertices: np.ndarray, tri: np.ndarray, bary: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inverse of ``locate``: (input face (P,), weight offsets (P+1,), mean value
+    coordinates (W,)) of P points given as triangles and barycentric coordinates on the surface.
+    Each point's grid cell gives its bilinear place in a level-1 domain quad, whose point in the
+    input face's plane is expressed over the face's corners."""
+    from stitchmesh.numerics.mvc import mean_value_coordinates_batched, polygon_plane_coordinates_batched
+
+    m = surface.m
+    cell, upper = np.divmod(tri, 2)
+    q, rest = np.divmod(cell, m * m)
+    i, j = np.divmod(rest, m)
+    s = np.where(upper == 1, bary[:, 1], 1 - bary[:, 0])
+    t = np.where(upper == 1, 1 - bary[:, 0], bary[:, 2])
+    u, v = ((i + s) / m)[:, None], ((j + t) / m)[:, None]
+    face = surface.quad_face[q]
+    sizes = np.diff(offsets)
+    w_off = np.concatenate([[0], np.cumsum(sizes[face])]).astype(np.int64)
+    weights = np.zeros(int(w_off[-1]))
+    for n in np.unique(sizes[face]):
+        sel = np.flatnonzero(sizes[face] == n)
+        idx = offsets[face[sel]][:, None] + np.arange(n)[None, :]
+        uv = polygon_plane_coordinates_batched(vertices[corners[idx]])
+        q00, q10, q11, q01 = domain_quad(uv, surface.quad_corner[q[sel]])
+        uu, vv = u[sel], v[sel]
+        p = (1 - uu) * (1 - vv) * q00 + uu * (1 - vv) * q10 + uu * vv * q11 + (1 - uu) * vv * q01
+        weights[w_off[sel][:, None] + np.arange(n)[None, :]] = mean_value_coordinates_batched(uv, p)
+    return face.astype(np.int64), w_off, weights

@@ -54,3 +54,7 @@ class TessellateError(StitchMeshError):
     def __init__(self, message: str, *, faces=(), **kwargs) -> None:
         super().__init__(message, **kwargs)
         self.faces = list(faces)
+
+
+class RelaxError(StitchMeshError):
+    """A relaxation cannot run or went wrong (non-finite values)."""

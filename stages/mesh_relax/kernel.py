@@ -27,11 +27,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stitchmesh.errors import StitchMeshError
+from stitchmesh.errors import RelaxError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.numerics.mcg import CGResult
-from stitchmesh.numerics.mvc import mean_value_coordinates_batched, polygon_plane_coordinates_batched
-from stitchmesh.numerics.subdivision import locate, subdivide, surface_area, vertex_normals
+from stitchmesh.numerics.subdivision import (face_places, locate, subdivide, surface_area,
+                                             vertex_normals)
 from stitchmesh.numerics.surface_walk import TriangleSurface, border_edges
 from stitchmesh.stages.mesh_relax.elements import build_elements
 from stitchmesh.stages.mesh_relax.forces import ForceModel
@@ -39,10 +39,6 @@ from stitchmesh.stages.mesh_relax.solver import _filter, solve
 
 HISTORY_FIELDS = ("wall_time", "step", "residual", "energy", "max_motion", "max_shape_change",
                   "cg_iterations", "cg_residual")
-
-
-class RelaxError(StitchMeshError):
-    """The relaxation cannot run or went wrong (non-finite values)."""
 
 
 @dataclass
@@ -68,37 +64,6 @@ def rest_lengths(area: float, n_faces: int, alpha: float, aspect: float) -> tupl
     """(r_course, r_wale) with n r_wale r_course = alpha A and r_wale = aspect r_course."""
     rc = math.sqrt(alpha * area / (n_faces * aspect))
     return rc, aspect * rc
-
-
-def _surface_places(S, tri: np.ndarray, bary: np.ndarray, im: KnitMesh):
-    """(input face, MVC offsets, MVC weights) of points on the subdivided surface."""
-    m = S.m
-    cell, upper = np.divmod(tri, 2)
-    q, rest = np.divmod(cell, m * m)
-    i, j = np.divmod(rest, m)
-    s = np.where(upper == 1, bary[:, 1], 1 - bary[:, 0])
-    t = np.where(upper == 1, 1 - bary[:, 0], bary[:, 2])
-    u, v = (i + s) / m, (j + t) / m
-    face = S.quad_face[q]
-    k = S.quad_corner[q]
-    sizes = np.diff(im.face_offsets)
-    offsets = np.concatenate([[0], np.cumsum(sizes[face])]).astype(np.int64)
-    weights = np.zeros(int(offsets[-1]))
-    for n in np.unique(sizes[face]):
-        sel = np.flatnonzero(sizes[face] == n)
-        idx = im.face_offsets[face[sel]][:, None] + np.arange(n)[None, :]
-        uv = polygon_plane_coordinates_batched(im.vertices[im.face_vertices[idx]])
-        kk = k[sel]
-        rows = np.arange(len(sel))
-        a = uv[rows, kk]
-        q10 = 0.5 * (a + uv[rows, (kk + 1) % n])
-        q01 = 0.5 * (a + uv[rows, (kk - 1) % n])
-        c = uv.mean(axis=1)
-        uu, vv = u[sel, None], v[sel, None]
-        p = (1 - uu) * (1 - vv) * a + uu * (1 - vv) * q10 + uu * vv * c + (1 - uu) * vv * q01
-        w = mean_value_coordinates_batched(uv, p)
-        weights[offsets[sel][:, None] + np.arange(n)[None, :]] = w
-    return face.astype(np.int64), offsets, weights
 
 
 def face_metrics(m: KnitMesh, X: np.ndarray, rc: float, rw: float, n_subquads: np.ndarray) -> dict:
@@ -240,7 +205,7 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
         elif h * int(params["max_steps"]) < 10:
             reason += f"; step = {h} is small: raise it or max_steps"
     if constrained:
-        pf, po, pw = _surface_places(S, tri, bary, im)
+        pf, po, pw = face_places(S, im.face_offsets, im.face_vertices, im.vertices, tri, bary)
     else:
         pf, po, pw = sm.vertex_parent_face, sm.vertex_parent_offsets, sm.vertex_parent_weights
     n_sub = np.bincount(el.subquad_face, minlength=sm.n_faces)

@@ -13,7 +13,7 @@ CONFIG ?= pipeline.toml
 BUILD ?= build
 SCENE ?=
 
-.PHONY: all scene scenes pictures test bench clean distclean venv help FORCE
+.PHONY: all scene scenes pictures docs test bench clean distclean venv help FORCE
 
 all: scene
 
@@ -26,11 +26,13 @@ $(INSTALLED): pyproject.toml
 venv: $(INSTALLED)
 
 # Rules are needed only for building scenes, not for test/clean/help.
-RULE_GOALS := $(filter-out test bench clean distclean venv help,$(or $(MAKECMDGOALS),all))
+RULE_GOALS := $(filter-out test bench docs clean distclean venv help,$(or $(MAKECMDGOALS),all))
 ifneq ($(RULE_GOALS),)
-$(BUILD)/rules.mk: $(CONFIG) $(INSTALLED) stitchmesh/plan.py stitchmesh/config.py
+$(BUILD)/rules.mk: $(CONFIG) $(INSTALLED) stitchmesh/plan.py stitchmesh/config.py \
+                   stitchmesh/stagespec.py stitchmesh/registry.py
 	@mkdir -p $(BUILD)
-	$(PY) -m stitchmesh.plan rules --config $(CONFIG) --build $(BUILD) --bin $(BIN) > $@.tmp
+	$(PY) -m stitchmesh.plan rules --config $(CONFIG) --build $(BUILD) --bin $(BIN) > $@.tmp \
+	  || { rm -f $@.tmp; exit 2; }
 	@mv $@.tmp $@
 include $(BUILD)/rules.mk
 endif
@@ -40,31 +42,14 @@ scene: $(INSTALLED)
 
 scenes: $(addprefix scene-,$(ALL_SCENES))
 
-# PNG pictures (rendered off screen): stitch meshes coloured by face shape, patterned ones by
-# stitch type
-PICTURE_SCENES ?= tube taper hat
-PATTERN_PICTURE_SCENES ?= tube sheet hat
-RELAX_PICTURE_SCENES ?= flame tube hat
-pictures: $(foreach s,$(PICTURE_SCENES),$(BUILD)/pictures/$(s)-tessellate.png) \
-          $(foreach s,$(PATTERN_PICTURE_SCENES),$(BUILD)/pictures/$(s)-pattern.png) \
-          $(foreach s,$(RELAX_PICTURE_SCENES),$(BUILD)/pictures/$(s)-mesh-relax.png \
-            $(BUILD)/pictures/$(s)-mesh-relax-stretch.png)
+# PNG pictures (rendered off screen) of every scene whose outputs include "pictures": each
+# stage renders the pictures it declares (stitch meshes by face shape, patterns by stitch
+# type, relaxed meshes by stretch)
+pictures: $(PICTURES)
 
-$(BUILD)/pictures/%-mesh-relax.png: $(BUILD)/%/mesh-relax.h5
-	@mkdir -p $(@D)
-	$(BIN)/stitchmesh-render $< -o $@ --color stitch_type --views iso,front
-
-$(BUILD)/pictures/%-mesh-relax-stretch.png: $(BUILD)/%/mesh-relax.h5
-	@mkdir -p $(@D)
-	$(BIN)/stitchmesh-render $< -o $@ --color stretch_area --views iso,front
-
-$(BUILD)/pictures/%-pattern.png: $(BUILD)/%/pattern.h5
-	@mkdir -p $(@D)
-	$(BIN)/stitchmesh-render $< -o $@ --color stitch_type --views iso,front
-
-$(BUILD)/pictures/%-tessellate.png: $(BUILD)/%/tessellate.h5
-	@mkdir -p $(@D)
-	$(BIN)/stitchmesh-render $< -o $@ --views iso,side,top
+# the parameter reference, generated from the stage declarations
+docs: $(INSTALLED)
+	$(PY) -m stitchmesh.plan docs > docs/PARAMETERS.md.tmp && mv docs/PARAMETERS.md.tmp docs/PARAMETERS.md
 
 test: $(INSTALLED)
 	$(PY) -m pytest -q tests
@@ -81,6 +66,8 @@ distclean: clean
 help:
 	@echo "make                 build the default scene (creates .venv when missing)"
 	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe)"
-	@echo "make pictures        PNGs: stitch meshes by face shape, patterns by stitch type, relaxed by stretch"
+	@echo "make pictures        PNGs of the scenes with the pictures output (by shape, stitch type, stretch)"
+	@echo "make STAGE=program   run another program for a stage (TESSELLATE=./mine, MESH_RELAX=...)"
+	@echo "make docs            regenerate docs/PARAMETERS.md from the stage declarations"
 	@echo "make test            run the test suite; make bench   run the benchmarks"
 	@echo "make clean           remove build/;     make distclean also removes .venv"

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from stitchmesh.config import LABEL_DEFAULTS, MESH_RELAX_DEFAULTS, TESSELLATE_DEFAULTS
+from stitchmesh.registry import stage_defaults
 from stitchmesh.numerics import generators
 from stitchmesh.stages.label.kernel import label_mesh
 from stitchmesh.stages.mesh_relax import kernel as relax_kernel
@@ -20,8 +20,8 @@ SETTINGS = [(step, cg) for step in (1.0, 3.0, 10.0, 30.0) for cg in (0.5, 0.1, 0
 
 def sweater():
     v, o, c = generators.tapered_tube(0.2, 0.18, 0.6, 32, 12)
-    lm = label_mesh(v, o, c, dict(LABEL_DEFAULTS)).mesh
-    res = tessellate(lm, (0.006, 0.005), dict(TESSELLATE_DEFAULTS))
+    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
+    res = tessellate(lm, (0.006, 0.005), stage_defaults("tessellate"))
     return res.mesh, res.input_mesh
 
 
@@ -50,9 +50,9 @@ def bytes_per_iteration(sm) -> int:
 
 
 def speed(sm, im) -> dict:
-    relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS, max_steps=2))      # compile
+    relax_kernel.relax(sm, im, dict(stage_defaults("mesh-relax"), max_steps=2))      # compile
     t = time.perf_counter()
-    res = relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS))
+    res = relax_kernel.relax(sm, im, stage_defaults("mesh-relax"))
     total = time.perf_counter() - t
     h = res.history
     n = len(h["step"])
@@ -69,7 +69,7 @@ def error_vs_time(sm, im, folder: str) -> tuple[str, list]:
     """Distance to the reference is measured on the shape: the RMS difference of all edge
     lengths, in stitch sizes. (A tube may turn about its axis at no cost; positions differ by
     that turning, the shape does not.)"""
-    ref = relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS, step=1000.0, cg_tolerance=1e-6,
+    ref = relax_kernel.relax(sm, im, dict(stage_defaults("mesh-relax"), step=1000.0, cg_tolerance=1e-6,
                                           cg_max_iterations=3000, tolerance=1e-7, max_steps=80))
     x_ref = ref.positions / ref.rest[0]
     e = sm.edges
@@ -82,7 +82,7 @@ def error_vs_time(sm, im, folder: str) -> tuple[str, list]:
             lengths = np.linalg.norm(X[e[:, 1]] - X[e[:, 0]], axis=1)
             dist.append(float(np.sqrt(np.mean((lengths - l_ref) ** 2))))
 
-        res = relax_kernel.relax(sm, im, dict(MESH_RELAX_DEFAULTS, step=step, cg_tolerance=cg,
+        res = relax_kernel.relax(sm, im, dict(stage_defaults("mesh-relax"), step=step, cg_tolerance=cg,
                                               tolerance=1e-6, max_steps=120), on_step=on_step)
         curves.append({"step": step, "cg": cg, "time": res.history["wall_time"],
                        "residual": res.history["residual"], "distance": np.array(dist),

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from stitchmesh.config import LABEL_DEFAULTS, TESSELLATE_DEFAULTS
+from stitchmesh.registry import stage_defaults
 from stitchmesh.formats import StageFile, read_stage_file, write_stage_file
 from stitchmesh.formats.hdf5 import KIND_LABELLED, KIND_STITCH, provenance
 from stitchmesh.formats.vtk import edges_grid, faces_grid, write_vtu
@@ -55,7 +55,7 @@ def bench_label(segments: int, rings: int, folder: str) -> dict:
     v, o, c = generators.tube(0.5, 2.0, segments=segments, rings=rings)
     floor, _ = best_of(lambda: build_edges(o, c, len(v)))
     t_prep, p = best_of(lambda: prepare(v, o, c, pair=True))
-    t_label, res = best_of(lambda: label_prepared(p, dict(LABEL_DEFAULTS)))
+    t_label, res = best_of(lambda: label_prepared(p, stage_defaults("label")))
     path = os.path.join(folder, "label.h5")
     sf = StageFile(KIND_LABELLED, res.mesh, provenance("label", {}, "bench", "m"))
     t_write, _ = best_of(lambda: write_stage_file(path, sf), 2)
@@ -70,17 +70,17 @@ def bench_label(segments: int, rings: int, folder: str) -> dict:
 def bench_tessellate(name: str, folder: str) -> dict:
     gen, kw, seeds, size, target = GARMENTS[name]
     v, o, c = generators.GENERATORS[gen](**kw)
-    params = dict(LABEL_DEFAULTS, seeds=seeds)
+    params = dict(stage_defaults("label"), seeds=seeds)
     lm = label_mesh(v, o, c, params).mesh
     label_path = os.path.join(folder, "label.h5")
     write_stage_file(label_path, StageFile(KIND_LABELLED, lm, provenance("label", {}, "bench", "m")))
-    t_kernel, res = best_of(lambda: tessellate(lm, size, dict(TESSELLATE_DEFAULTS)))
+    t_kernel, res = best_of(lambda: tessellate(lm, size, stage_defaults("tessellate")))
     sm = res.mesh
     out = os.path.join(folder, "tessellate.h5")
 
     def stage():
         sf = read_stage_file(label_path)
-        r = tessellate(sf.mesh, size, dict(TESSELLATE_DEFAULTS))
+        r = tessellate(sf.mesh, size, stage_defaults("tessellate"))
         write_stage_file(out, StageFile(KIND_STITCH, r.mesh, provenance("tessellate", {}, "b", "m"),
                                         r.input_mesh))
 
@@ -98,8 +98,8 @@ def bench_pattern() -> list[tuple[str, int, int, float]]:
 
     gen, kw, seeds, size, _ = GARMENTS["sweater body"]
     v, o, c = generators.GENERATORS[gen](**kw)
-    lm = label_mesh(v, o, c, dict(LABEL_DEFAULTS, seeds=seeds)).mesh
-    res = tessellate(lm, size, dict(TESSELLATE_DEFAULTS))
+    lm = label_mesh(v, o, c, dict(stage_defaults("label"), seeds=seeds)).mesh
+    res = tessellate(lm, size, stage_defaults("tessellate"))
     cat = load_catalog()
     lib = PatternLibrary(cat)
     out = []

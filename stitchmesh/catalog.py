@@ -211,10 +211,23 @@ class Catalog:
         return [s.name for s in self.types.values() if s.fits(bottom, top)]
 
 
+def catalog_folders(extra_folders: list[str] | tuple[str, ...] = ()) -> list[str]:
+    """The folders the catalog is read from, in order: built-in types, entry points,
+    $STITCHMESH_STITCH_TYPES, then ``extra_folders``."""
+    env = [p for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
+    return [_builtin_folder(), *_entry_point_folders(), *env, *extra_folders]
+
+
+def catalog_files(extra_folders: list[str] | tuple[str, ...] = ()) -> list[str]:
+    """The TOML files the catalog reads (folders that do not exist are left out)."""
+    return [os.path.join(folder, entry) for folder in catalog_folders(extra_folders)
+            if os.path.isdir(folder) for entry in sorted(os.listdir(folder))
+            if entry.endswith(".toml")]
+
+
 def load_catalog(extra_folders: list[str] | tuple[str, ...] = ()) -> Catalog:
     """Built-in types, then entry points, then $STITCHMESH_STITCH_TYPES, then ``extra_folders``."""
-    env = [p for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
-    folders = [_builtin_folder(), *_entry_point_folders(), *env, *extra_folders]
+    folders = catalog_folders(extra_folders)
     types: dict[str, StitchType] = {}
     for folder in folders:
         if not os.path.isdir(folder):

@@ -22,6 +22,18 @@ def make_parser(prog: str, description: str) -> argparse.ArgumentParser:
     return parser
 
 
+def stage_parser(stage: str, description: str, input_help: str) -> argparse.ArgumentParser:
+    """The parser of a stage's command: the common options, its input and output, and an
+    epilog listing its parameters, views and side outputs from its declaration."""
+    from stitchmesh import registry
+
+    spec = registry.get(stage)
+    parser = make_parser(spec.command or f"stitchmesh-stage {stage}", description)
+    parser.epilog = stage_epilog(spec)
+    add_stage_arguments(parser, stage, input_help)
+    return parser
+
+
 def add_stage_arguments(parser: argparse.ArgumentParser, stage: str, input_help: str) -> None:
     parser.add_argument("input", nargs="?", help=input_help)
     parser.add_argument("-o", "--output", help=f"output HDF5 file (default: <build>/<scene>/{stage}.h5)")
@@ -32,6 +44,30 @@ def add_stage_arguments(parser: argparse.ArgumentParser, stage: str, input_help:
                         help=f"override a [{stage}] parameter (TOML value), repeatable")
     parser.add_argument("--vtk", action="store_true",
                         help="also write the .vtu views beside the output (as stitchmesh-export)")
+
+
+def stage_epilog(spec) -> str:
+    """The parameter reference of one stage, for --help."""
+    import textwrap
+
+    from stitchmesh.stagespec import toml_value
+
+    lines = [f"parameters ([{spec.name}] in pipeline.toml, [scenes.<scene>.{spec.name}], or "
+             "--set KEY=VALUE):"]
+    for p in spec.parameters:
+        kind = p.kind + (f", {p.range_text()}" if p.range_text() else "")
+        unit = f" ({p.unit})" if p.unit else ""
+        head = f"  {p.name} = {toml_value(p.default)}"
+        body = f"[{kind}]{unit} {p.doc}"
+        lines.append(head)
+        lines += textwrap.wrap(body, width=92, initial_indent="      ", subsequent_indent="      ")
+    if spec.views:
+        lines.append("views (--vtk, or the scene's vtk output): "
+                     + ", ".join(f"<output>{v}.vtu" for v in spec.views))
+    for side in spec.side_outputs:
+        when = f" (with {side.when} = true)" if side.when else ""
+        lines += textwrap.wrap(f"<output stem>{side.suffix}{when}: {side.doc}", width=92)
+    return "\n".join(lines)
 
 
 def setup_logging(prog: str, quiet: bool = False, verbose: bool = False) -> logging.Logger:
@@ -73,9 +109,9 @@ def sibling(path: str, suffix: str) -> str:
 
 @dataclass
 class StageRun:
-    """What a stage runs on: source (input path, or a generator table for label), resolved
-    parameters, the scene (None without --config), output path, config path, and the folder
-    relative paths in the parameters are taken from."""
+    """What a stage runs on: source (input path, or a generator table for a stage that reads
+    the scene's input mesh), resolved parameters, the scene (None without --config), output
+    path, config path, and the folder relative paths in the parameters are taken from."""
 
     source: object
     params: dict
@@ -89,13 +125,32 @@ class StageRun:
         return self.scene.name if self.scene is not None else ""
 
 
-def resolve_stage(args: argparse.Namespace, stage: str, default_source) -> StageRun:
-    """Parameters from pipeline.toml (defaults, [stage], the scene's table, --set) or, with an
-    input file and no --config, from the defaults and --set; default_source(pipeline, scene)
-    names the input when none is given."""
-    import copy
+def default_source(pipe, scene, stage: str):
+    """What a stage reads when no input is named: the scene's input for a stage that reads
+    input meshes, else the output of the scene's latest stage before it whose file it reads."""
+    from stitchmesh import registry
+    from stitchmesh.errors import ConfigError
+    from stitchmesh.stagespec import POLYGON_MESH
 
-    from stitchmesh.config import STAGE_DEFAULTS, load_pipeline, parse_set_option
+    spec = registry.get(stage)
+    if POLYGON_MESH in spec.reads:
+        return scene.input
+    before = [s for s in scene.stages if registry.get(s).order < spec.order
+              and registry.get(s).writes in spec.reads]
+    if not before:
+        raise ConfigError(f"scene {scene.name!r} runs no stage before {stage!r} that writes "
+                          f"a {' or '.join(spec.reads)} file", path=pipe.path,
+                          element=f"key scenes.{scene.name}.stages",
+                          fix="name the input file on the command line")
+    return os.path.join(pipe.build_dir, scene.name, f"{before[-1]}.h5")
+
+
+def resolve_stage(args: argparse.Namespace, stage: str) -> StageRun:
+    """Parameters from pipeline.toml (defaults, [stage], the scene's table, --set) or, with an
+    input file and no --config, from the defaults and --set; the input defaults to what
+    default_source names."""
+    from stitchmesh import registry
+    from stitchmesh.config import load_pipeline, parse_set_option
     from stitchmesh.errors import ConfigError
 
     overrides = parse_set_option(args.set, stage)
@@ -104,23 +159,15 @@ def resolve_stage(args: argparse.Namespace, stage: str, default_source) -> Stage
         pipe = load_pipeline(config)
         scene = pipe.scene(args.scene)
         params = pipe.stage_parameters(scene, stage, overrides)
-        source = args.input or default_source(pipe, scene)
+        source = args.input or default_source(pipe, scene, stage)
         output = args.output or os.path.join(pipe.build_dir, scene.name, f"{stage}.h5")
-        return StageRun(source, params, scene, output, config, os.path.dirname(os.path.abspath(config)))
+        return StageRun(source, params, scene, output, config, pipe.base)
     if not args.output:
         raise ConfigError("--output is required when no --config is given", element="command line",
                           fix="add -o OUT.h5")
-    params = copy.deepcopy(STAGE_DEFAULTS[stage])
+    params = registry.stage_defaults(stage)
     params.update(overrides)
     return StageRun(args.input, params, None, args.output, None, os.getcwd())
-
-
-def previous_output(stage: str, *before: str):
-    """default_source for resolve_stage: the output of the latest of ``before`` the scene runs."""
-    def pick(pipe, scene) -> str:
-        ran = [s for s in scene.stages if s in before]
-        return os.path.join(pipe.build_dir, scene.name, f"{(ran or before[-1:])[-1]}.h5")
-    return pick
 
 
 def write_views(path: str, log: logging.Logger) -> None:

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from stitchmesh.config import LABEL_DEFAULTS
+from stitchmesh.registry import stage_defaults
 from stitchmesh.numerics import generators
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -26,7 +26,7 @@ GENERATED = {
 
 
 def label_params(**overrides) -> dict:
-    params = {k: (list(v) if isinstance(v, list) else v) for k, v in LABEL_DEFAULTS.items()}
+    params = {k: (list(v) if isinstance(v, list) else v) for k, v in stage_defaults("label").items()}
     params.update(overrides)
     return params
 

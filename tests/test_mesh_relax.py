@@ -9,7 +9,7 @@ import pytest
 
 from conftest import GENERATED, label_params
 from stitchmesh.catalog import load_catalog
-from stitchmesh.config import MESH_RELAX_DEFAULTS, TESSELLATE_DEFAULTS
+from stitchmesh.registry import stage_defaults
 from stitchmesh.numerics import generators
 from stitchmesh.numerics.mcg import modified_pcg
 from stitchmesh.numerics.subdivision import subdivide
@@ -27,12 +27,12 @@ from stitchmesh.stages.tessellate.kernel import tessellate
 def stitch_mesh(gen, size, overrides=(), seeds=None, **kw):
     v, o, c = generators.GENERATORS[gen](**kw)
     lm = label_mesh(v, o, c, label_params(**({"seeds": seeds} if seeds else {}))).mesh
-    res = tessellate(lm, size, dict(TESSELLATE_DEFAULTS, overrides=list(overrides)))
+    res = tessellate(lm, size, dict(stage_defaults("tessellate"), overrides=list(overrides)))
     return res.mesh, res.input_mesh
 
 
 def params(**kw):
-    return dict(MESH_RELAX_DEFAULTS, **kw)
+    return dict(stage_defaults("mesh-relax"), **kw)
 
 
 TUBE = stitch_mesh("tube", (0.1, 0.1), radius=0.5, height=1.0, segments=8, rings=4)
@@ -179,8 +179,8 @@ def test_stiff_and_extreme_cases_stay_finite(case):
     sm, im = TUBE
     base = relax(sm, im, params(max_steps=1, step=1e-9)).rest
     kw = {"stiff stretch": dict(kappa_stretch=2.0e4),
-          "tiny step": dict(step=1e-3 * MESH_RELAX_DEFAULTS["step"]),
-          "huge step": dict(step=1e3 * MESH_RELAX_DEFAULTS["step"]),
+          "tiny step": dict(step=1e-3 * stage_defaults("mesh-relax")["step"]),
+          "huge step": dict(step=1e3 * stage_defaults("mesh-relax")["step"]),
           "small rest": dict(rest_lengths=[0.1 * base[0], 0.1 * base[1]]),
           "large rest": dict(rest_lengths=[10 * base[0], 10 * base[1]]),
           "near-degenerate faces": {}}[case]
@@ -189,7 +189,7 @@ def test_stiff_and_extreme_cases_stay_finite(case):
         v = v.copy()
         v[np.isclose(v[:, 0], 1 / 3), 0] = 2 / 3 - 1e-3      # a column of sliver faces
         lm = label_mesh(v, o, c, label_params()).mesh
-        r = tessellate(lm, (0.05, 0.05), dict(TESSELLATE_DEFAULTS))
+        r = tessellate(lm, (0.05, 0.05), stage_defaults("tessellate"))
         sm, im = r.mesh, r.input_mesh
     res = relax(sm, im, params(max_steps=60, **kw))
     assert np.isfinite(res.positions).all()

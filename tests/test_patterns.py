@@ -9,7 +9,7 @@ import pytest
 
 from stitch_checks import assert_valid_stitch_mesh, row_stitch_counts
 from stitchmesh.catalog import load_catalog
-from stitchmesh.config import TESSELLATE_DEFAULTS
+from stitchmesh.registry import stage_defaults
 from stitchmesh.errors import ConfigError
 from stitchmesh.numerics import generators
 from stitchmesh.stages.label.kernel import label_mesh
@@ -67,7 +67,7 @@ def one_tile_sheet(pattern):
     lm = label_mesh(v, o, c, {"seeds": [{"lowest": "y"}], "corner_angle": 50.0,
                               "pair_triangles": True, "auto_flip": True, "flip_rows": [],
                               "labels_file": ""}).mesh
-    return tessellate(lm, (0.1, 0.1), dict(TESSELLATE_DEFAULTS))
+    return tessellate(lm, (0.1, 0.1), stage_defaults("tessellate"))
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -99,11 +99,11 @@ def test_stitch_file_without_input_mesh_is_refused(tmp_path):
 
 
 def test_tessellate_fields_round_trip_and_are_checked(tmp_path):
-    from stitchmesh.config import TESSELLATE_DEFAULTS
+    from stitchmesh.registry import stage_defaults
     from stitchmesh.stages.tessellate.kernel import tessellate
 
     lm = label_mesh(*GENERATED["tube"](), label_params()).mesh
-    res = tessellate(lm, (0.1, 0.1), dict(TESSELLATE_DEFAULTS))
+    res = tessellate(lm, (0.1, 0.1), stage_defaults("tessellate"))
     path = str(tmp_path / "t.h5")
     sf = StageFile(KIND_STITCH, res.mesh, provenance("tessellate", {}, "test", "m"), res.input_mesh)
     write_stage_file(path, sf)

@@ -66,11 +66,11 @@ def test_pants_are_refused_with_the_faces_that_end_rows(seed):
 ])
 def test_shared_mesh_tessellates_with_every_invariant(name, seeds, stitch, faces):
     from stitch_checks import assert_valid_stitch_mesh, row_stitch_counts
-    from stitchmesh.config import TESSELLATE_DEFAULTS
+    from stitchmesh.registry import stage_defaults
     from stitchmesh.stages.tessellate.kernel import tessellate
 
     lm = label_mesh(*load(name), label_params(seeds=seeds)).mesh
-    res = tessellate(lm, stitch, dict(TESSELLATE_DEFAULTS))
+    res = tessellate(lm, stitch, stage_defaults("tessellate"))
     assert_valid_stitch_mesh(res.mesh, res.input_mesh)
     bottom, top = row_stitch_counts(res.mesh)
     assert np.array_equal(top[:-1], bottom[1:])
@@ -84,13 +84,13 @@ def test_shared_mesh_tessellates_with_every_invariant(name, seeds, stitch, faces
     ("cylinder", [{"lowest": "z"}], (0.0025, 0.002)),
 ])
 def test_shared_mesh_relaxes_on_its_surface(name, seeds, stitch):
-    from stitchmesh.config import MESH_RELAX_DEFAULTS, TESSELLATE_DEFAULTS
+    from stitchmesh.registry import stage_defaults
     from stitchmesh.stages.mesh_relax.kernel import relax
     from stitchmesh.stages.tessellate.kernel import tessellate
 
     lm = label_mesh(*load(name), label_params(seeds=seeds)).mesh
-    res = tessellate(lm, stitch, dict(TESSELLATE_DEFAULTS))
-    out = relax(res.mesh, res.input_mesh, dict(MESH_RELAX_DEFAULTS))
+    res = tessellate(lm, stitch, stage_defaults("tessellate"))
+    out = relax(res.mesh, res.input_mesh, stage_defaults("mesh-relax"))
     assert out.converged and np.isfinite(out.positions).all()
     assert (np.diff(out.history["energy"]) <= 1e-9 * out.history["energy"][0]).all() or \
         out.history["energy"][-1] < out.history["energy"][0]

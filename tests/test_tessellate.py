@@ -11,7 +11,8 @@ import pytest
 
 from conftest import GENERATED, ROOT, label_params
 from stitch_checks import assert_valid_stitch_mesh, row_stitch_counts
-from stitchmesh.config import TESSELLATE_DEFAULTS, load_pipeline
+from stitchmesh.config import load_pipeline
+from stitchmesh.registry import stage_defaults
 from stitchmesh.errors import ConfigError, TessellateError
 from stitchmesh.formats.schema import EDGE_WALE, FLAG_MISMATCH, FLAG_SEAM
 from stitchmesh.sources import generate
@@ -23,7 +24,7 @@ PIPELINE = load_pipeline(os.path.join(ROOT, "pipeline.toml"))
 
 
 def params(**overrides) -> dict:
-    p = {k: (list(v) if isinstance(v, list) else v) for k, v in TESSELLATE_DEFAULTS.items()}
+    p = {k: (list(v) if isinstance(v, list) else v) for k, v in stage_defaults("tessellate").items()}
     p.update(overrides)
     return p
 

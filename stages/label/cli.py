@@ -30,7 +30,7 @@ PROG = "stitchmesh-label"
 
 def _resolve(args):
     """(input spec, params, units, scene name, output path, config path, base folder)."""
-    run = cli.resolve_stage(args, "label", lambda pipe, scene: scene.input)
+    run = cli.resolve_stage(args, "label")
     if run.scene is not None:
         units = run.scene.units
     else:
@@ -94,8 +94,7 @@ def _label(args, log, spec, params, units, scene, output, config, base) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = cli.make_parser(PROG, __doc__)
-    cli.add_stage_arguments(parser, "label", "input mesh file (default: the scene's input)")
+    parser = cli.stage_parser("label", __doc__, "input mesh file (default: the scene's input)")
     parser.add_argument("--units", default="m", help="units of a mesh given without --config")
     args = parser.parse_args(argv)
     return cli.run(PROG, lambda: _body(args))

@@ -140,7 +140,7 @@ def _listing(faces: np.ndarray, limit: int = 12) -> str:
 
 def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = None,
                    config_path: str | None = None) -> LabelResult:
-    """Label a prepared mesh from the label parameters (see config.LABEL_DEFAULTS).
+    """Label a prepared mesh from the label parameters (declared in stages/label/spec.py).
 
     labels: (E,) int8 edge labels given from a file (then seeds only fix the wale direction).
     """

@@ -26,34 +26,43 @@ import time
 from stitchmesh import cli
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
+from stitchmesh.formats.history import HistoryWriter
+from stitchmesh.stages.mesh_relax.spec import STAGE
 
 PROG = "stitchmesh-mesh-relax"
 
 
 def _body(args) -> int:
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
-    run = cli.resolve_stage(args, "mesh-relax",
-                            cli.previous_output("mesh-relax", "tessellate", "pattern"))
+    run = cli.resolve_stage(args, "mesh-relax")
     source, params, scene, output = run.source, run.params, run.scene_name, run.output
     history_path = cli.sibling(output, "-history.nc")
+    # the outputs are one unit: no history of an earlier run stays beside this run's output
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(history_path)
     try:
         _relax(args, log, source, params, scene, output, history_path)
-    except Exception:
-        for path in (output, history_path):
-            with contextlib.suppress(FileNotFoundError):
-                os.remove(path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(output)
         raise
     return 0
 
 
+def _open_history(path: str, source: str, units: str) -> HistoryWriter:
+    return HistoryWriter(path, STAGE.history, {
+        "title": "stitchmesh mesh-relax convergence history", "source": source, "units": units})
+
+
 def _relax(args, log, source, params, scene, output, history_path) -> None:
-    from stitchmesh.formats.history import write_history
     from stitchmesh.stages.mesh_relax.kernel import relax
 
     t0 = time.perf_counter()
     sf = read_stage_file(source, expect=(KIND_STITCH,))
     sm = sf.mesh
+    units = sf.attrs.get("units", "unitless")
     log.info("input %s: %d stitch faces, %d vertices", source, sm.n_faces, sm.n_vertices)
+    history = _open_history(history_path, source, units) if params["history"] else None
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
@@ -61,12 +70,23 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
         bar = tqdm(total=int(params["max_steps"]), desc="mesh-relax", file=sys.stderr, leave=False)
 
     def on_step(step, record, _positions):
+        if history is not None:
+            history.append(record)
         if bar is not None:
             bar.update(1)
             bar.set_postfix(motion=f"{record['max_motion']:.2e}", cg=record["cg_iterations"])
 
     try:
         result = relax(sm, sf.input_mesh, params, on_step=on_step, log=log.info)
+    except BaseException:
+        if history is not None:
+            if len(history):
+                history.close()
+                log.warning("the history so far (%d steps) is in %s", len(history),
+                            history.partial)
+            else:
+                history.discard()
+        raise
     finally:
         if bar is not None:
             bar.close()
@@ -86,15 +106,17 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
                                face_stretch_wale=result.face_metrics["stretch_wale"])
     recorded = dict(params, rest_lengths_used=list(result.rest), converged=result.converged,
                     stop_reason=result.stop_reason)
-    attrs = provenance("mesh-relax", recorded, source, sf.attrs.get("units", "unitless"), scene,
-                       file_sha256(source))
-    write_stage_file(output, StageFile(KIND_STITCH, mesh, attrs, sf.input_mesh))
-    if params["history"]:
-        write_history(history_path, h, {
-            "title": "stitchmesh mesh-relax convergence history", "source": source,
-            "converged": bool(result.converged), "stop_reason": result.stop_reason,
-            "rest_length_course": result.rest[0], "rest_length_wale": result.rest[1],
-            "units": sf.attrs.get("units", "unitless")})
+    attrs = provenance("mesh-relax", recorded, source, units, scene, file_sha256(source))
+    try:
+        write_stage_file(output, StageFile(KIND_STITCH, mesh, attrs, sf.input_mesh))
+    except BaseException:
+        if history is not None:
+            history.close()
+        raise
+    if history is not None:
+        history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,
+                        "rest_length_course": result.rest[0],
+                        "rest_length_wale": result.rest[1]})
         log.info("wrote %s", history_path)
     log.info("wrote %s in %.2f s", output, time.perf_counter() - t0)
     if args.vtk:
@@ -102,9 +124,8 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = cli.make_parser(PROG, __doc__)
-    cli.add_stage_arguments(parser, "mesh-relax",
-                            "stitch-mesh file (default: the scene's pattern or tessellate output)")
+    parser = cli.stage_parser("mesh-relax", __doc__,
+                              "stitch-mesh file (default: the scene's pattern or tessellate output)")
     args = parser.parse_args(argv)
     return cli.run(PROG, lambda: _body(args))
 

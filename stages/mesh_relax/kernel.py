@@ -36,9 +36,9 @@ from stitchmesh.numerics.surface_walk import TriangleSurface, border_edges
 from stitchmesh.stages.mesh_relax.elements import build_elements
 from stitchmesh.stages.mesh_relax.forces import ForceModel
 from stitchmesh.stages.mesh_relax.solver import _filter, solve
+from stitchmesh.stages.mesh_relax.spec import HISTORY
 
-HISTORY_FIELDS = ("wall_time", "step", "residual", "energy", "max_motion", "max_shape_change",
-                  "cg_iterations", "cg_residual")
+HISTORY_FIELDS = tuple(HISTORY)
 
 
 @dataclass

@@ -24,7 +24,7 @@ import time
 
 from stitchmesh import cli
 from stitchmesh.catalog import load_catalog
-from stitchmesh.config import PATTERN_DEFAULTS
+from stitchmesh.registry import stage_defaults
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
@@ -40,7 +40,7 @@ def _catalog(params, base):
 
 def _listings(args) -> int | None:
     base = os.getcwd()
-    params = dict(PATTERN_DEFAULTS)
+    params = stage_defaults("pattern")
     if args.list_stitches:
         for st in sorted(_catalog(params, base).types.values(), key=lambda s: (s.shapes, s.name)):
             shapes = ", ".join(f"{b}-{t}" for b, t in st.shapes) or "cable face"
@@ -74,7 +74,7 @@ def _body(args) -> int:
         sf = read_stage_file(args.input, expect=(KIND_STITCH,))
         sys.stdout.write(format_pattern(region_pattern(sf.mesh, (start, stop))))
         return 0
-    run = cli.resolve_stage(args, "pattern", cli.previous_output("pattern", "tessellate"))
+    run = cli.resolve_stage(args, "pattern")
     source, params, scene, output, config, base = (run.source, run.params, run.scene_name,
                                                    run.output, run.config, run.base)
     try:
@@ -109,8 +109,8 @@ def _pattern(args, log, source, params, scene, output, config, base) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = cli.make_parser(PROG, __doc__)
-    cli.add_stage_arguments(parser, "pattern", "stitch-mesh file (default: <build>/<scene>/tessellate.h5)")
+    parser = cli.stage_parser("pattern", __doc__,
+                              "stitch-mesh file (default: the scene's stage before pattern)")
     parser.add_argument("--list-stitches", action="store_true", help="print the stitch-type catalog")
     parser.add_argument("--list-patterns", action="store_true", help="print the pattern library")
     parser.add_argument("--check", nargs="+", metavar="FILE", help="parse and validate pattern files")

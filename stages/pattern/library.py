@@ -17,11 +17,34 @@ ENV_VAR = "STITCHMESH_PATTERNS"
 SUFFIX = ".pattern"
 
 
+def library_folders(extra_folders=(), base: str = ".") -> list[str]:
+    """The folders patterns are looked up in, later ones winning."""
+    env = [p for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
+    return [str(resources.files("stitchmesh.patterns")), *env,
+            *(os.path.join(base, f) for f in extra_folders)]
+
+
+def is_path(name: str) -> bool:
+    """A pattern named by file path (relative to pipeline.toml) rather than by name."""
+    return "/" in name or name.endswith(SUFFIX)
+
+
+def pattern_files(names: list[str], extra_folders=(), base: str = ".") -> list[str]:
+    """The files the patterns ``names`` resolve to (names not found are left out: the stage
+    itself refuses them with a did-you-mean)."""
+    found: dict[str, str] = {}
+    for folder in library_folders(extra_folders, base):
+        if os.path.isdir(folder):
+            for entry in sorted(os.listdir(folder)):
+                if entry.endswith(SUFFIX):
+                    found[entry[:-len(SUFFIX)]] = os.path.join(folder, entry)
+    return [os.path.normpath(os.path.join(base, n)) if is_path(n) else found[n]
+            for n in names if is_path(n) or n in found]
+
+
 class PatternLibrary:
     def __init__(self, catalog: Catalog, extra_folders=(), base: str = ".") -> None:
-        env = [p for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
-        self.folders = [str(resources.files("stitchmesh.patterns")), *env,
-                        *(os.path.join(base, f) for f in extra_folders)]
+        self.folders = library_folders(extra_folders, base)
         self.catalog, self.base = catalog, base
         self._cache: dict[str, Pattern] = {}
 
@@ -48,7 +71,7 @@ class PatternLibrary:
         return self._cache[path]
 
     def __call__(self, name: str, key: str = "pattern") -> Pattern:
-        if "/" in name or name.endswith(SUFFIX):
+        if is_path(name):
             return self.load_file(os.path.normpath(os.path.join(self.base, name)))
         known = self.names()
         if name not in known:

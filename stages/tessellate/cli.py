@@ -34,7 +34,7 @@ PROG = "stitchmesh-tessellate"
 
 
 def _resolve(args) -> tuple[cli.StageRun, tuple[float, float]]:
-    run = cli.resolve_stage(args, "tessellate", cli.previous_output("tessellate", "label"))
+    run = cli.resolve_stage(args, "tessellate")
     if args.stitch_size:
         return run, tuple(args.stitch_size)
     if run.scene is None:
@@ -97,9 +97,8 @@ def _tessellate(args, log, source, params, size, scene, output, config, error_vt
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = cli.make_parser(PROG, __doc__)
-    cli.add_stage_arguments(parser, "tessellate",
-                            "labelled-mesh file (default: <build>/<scene>/label.h5)")
+    parser = cli.stage_parser("tessellate", __doc__,
+                              "labelled-mesh file (default: <build>/<scene>/label.h5)")
     parser.add_argument("--stitch-size", nargs=2, type=float, metavar=("WIDTH", "HEIGHT"),
                         help="course width and wale height in scene units (default: the "
                              "scene's stitch_size)")

@@ -1,10 +1,20 @@
 """The modified preconditioned conjugate gradient method of Baraff and Witkin (1998), with the
 initialisation of Ascher and Boxerman (2003): solves A x = b for x restricted, vertex by vertex,
-to a subspace given by a filter S_i (here: the tangent plane of a surface, a border tangent, or
+to a subspace given by a filter S_i (the tangent plane of a surface, a border tangent, or
 nothing). A must be symmetric positive definite on the filtered space.
 
-Unknowns are (n, 3) arrays. Stops when the preconditioned residual falls below
-``tolerance`` times its initial value, or after ``max_iterations`` (the result says which).
+Two implementations of one algorithm:
+
+- :func:`filtered_pcg`, the production solver: compiled (numba), multi-threaded, with a
+  matrix-free product passed in as a compiled function ``product(data, v, out)`` (out = A v)
+  and the filter given per vertex by a mode (0 free, 1 surface: the normal component removed,
+  2 border: only the tangent kept). Any stage's system plugs in through ``product`` and
+  ``data`` (a tuple of arrays and numbers the product reads).
+- :func:`modified_pcg`, the plain numpy reference it is tested against, for any callables.
+
+Unknowns are (n, 3) float64 arrays. Both stop when the preconditioned residual falls below
+``tolerance`` times its initial value, or after ``max_iterations``, or when A is found not to be
+positive definite along a search direction; the relative residual they return says which.
 """
 
 from __future__ import annotations
@@ -13,6 +23,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, prange
+
+FREE, SURFACE, BORDER = 0, 1, 2
 
 
 @dataclass
@@ -23,10 +36,88 @@ class CGResult:
     converged: bool
 
 
+@njit(cache=True, parallel=True)
+def filter_vectors(v, mode, normal, tangent, out):
+    """out = S v per vertex: mode (n,) int8 (FREE, SURFACE, BORDER), normal and tangent (n, 3)
+    unit vectors (read only where the mode needs them)."""
+    for i in prange(v.shape[0]):
+        if mode[i] == SURFACE:
+            d = v[i, 0] * normal[i, 0] + v[i, 1] * normal[i, 1] + v[i, 2] * normal[i, 2]
+            for t in range(3):
+                out[i, t] = v[i, t] - d * normal[i, t]
+        elif mode[i] == BORDER:
+            d = v[i, 0] * tangent[i, 0] + v[i, 1] * tangent[i, 1] + v[i, 2] * tangent[i, 2]
+            for t in range(3):
+                out[i, t] = d * tangent[i, t]
+        else:
+            for t in range(3):
+                out[i, t] = v[i, t]
+
+
+@njit(cache=True, parallel=True)
+def _dot(a, b):
+    s = 0.0
+    for i in prange(a.shape[0]):
+        s += a[i, 0] * b[i, 0] + a[i, 1] * b[i, 1] + a[i, 2] * b[i, 2]
+    return s
+
+
+@njit(cache=True, parallel=True)
+def filtered_pcg(product, data, rhs, diag, mode, normal, tangent, tolerance, max_iterations):
+    """(x (n, 3), iterations, relative preconditioned residual) of A x = rhs on the filtered
+    space, A given by ``product(data, v, out)``; diag: (n, 3) positive diagonal of A (the
+    Jacobi preconditioner)."""
+    n = rhs.shape[0]
+    x = np.zeros((n, 3))
+    r = np.empty((n, 3))
+    c = np.empty((n, 3))
+    q = np.empty((n, 3))
+    s = np.empty((n, 3))
+    filter_vectors(rhs, mode, normal, tangent, r)
+    for i in prange(n):
+        for t in range(3):
+            s[i, t] = r[i, t] / diag[i, t]
+    filter_vectors(s, mode, normal, tangent, c)
+    delta0 = _dot(r, c)
+    delta = delta0
+    if not delta0 > 0.0:
+        return x, 0, 0.0
+    it = 0
+    while it < max_iterations and delta > tolerance * tolerance * delta0:
+        product(data, c, s)
+        filter_vectors(s, mode, normal, tangent, q)
+        cq = _dot(c, q)
+        if not cq > 0.0:
+            break                               # not positive definite along c: stop here
+        alpha = delta / cq
+        for i in prange(n):
+            for t in range(3):
+                x[i, t] += alpha * c[i, t]
+                r[i, t] -= alpha * q[i, t]
+                s[i, t] = r[i, t] / diag[i, t]
+        delta_old = delta
+        delta = _dot(r, s)
+        beta = delta / delta_old
+        for i in prange(n):
+            for t in range(3):
+                s[i, t] += beta * c[i, t]
+        filter_vectors(s, mode, normal, tangent, c)
+        it += 1
+    return x, it, np.sqrt(max(delta, 0.0) / delta0)
+
+
+def filtered(v: np.ndarray, mode: np.ndarray, normal: np.ndarray, tangent: np.ndarray) -> np.ndarray:
+    """S v as a new (n, 3) array."""
+    out = np.empty_like(v)
+    filter_vectors(np.ascontiguousarray(v), mode, normal, tangent, out)
+    return out
+
+
 def modified_pcg(apply_a: Callable[[np.ndarray, np.ndarray], None], b: np.ndarray,
                  filt: Callable[[np.ndarray], np.ndarray], diagonal: np.ndarray,
                  tolerance: float = 1e-3, max_iterations: int = 200) -> CGResult:
-    """apply_a(v, out) writes A v into out; filt(v) returns S v; diagonal: (n, 3) of A, > 0."""
+    """The reference: apply_a(v, out) writes A v into out; filt(v) returns S v; diagonal: (n, 3)
+    of A, > 0."""
     inv_p = 1.0 / diagonal
     x = np.zeros_like(b)
     q = np.empty_like(b)

@@ -79,13 +79,6 @@ def polygon_plane_coordinates(polygon: np.ndarray) -> np.ndarray:
     return polygon_plane_coordinates_batched(np.asarray(polygon, dtype=np.float64)[None])[0]
 
 
-def polygon_plane_frame(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(centre (3,), u (3,), v (3,)): the frame polygon_plane_coordinates uses for one 3-D
-    polygon (n, 3); a point x has plane coordinates ((x - centre) . u, (x - centre) . v)."""
-    centre, u, v = polygon_plane_frames_batched(np.asarray(polygon, dtype=np.float64)[None])
-    return centre[0], u[0], v[0]
-
-
 def polygon_plane_frames_batched(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(centre (f, 3), u (f, 3), v (f, 3)) plane frames of f polygons (f, n, 3)."""
     q = np.roll(p, -1, axis=1)
@@ -115,3 +108,38 @@ def polygon_plane_coordinates_batched(polygons: np.ndarray) -> np.ndarray:
     centre, u, v = polygon_plane_frames_batched(p)
     c = p - centre[:, None, :]
     return np.stack([np.einsum("fni,fi->fn", c, u), np.einsum("fni,fi->fn", c, v)], axis=2)
+
+
+def face_point_coordinates(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
+                           faces: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean value coordinates of P 3-D points over the corners of their faces, each point
+    projected on its face's best-fit plane (polygon_plane_frames_batched).
+
+    vertices: (V, 3) float64; offsets: (F+1,) and corners: (C,) the faces; faces: (P,) the face
+    of each point; points: (P, 3) float64. Returns (weight offsets (P+1,) int64, weights (W,)
+    float64): point p's weights over face faces[p]'s corners, in corner order, are
+    weights[w_off[p]:w_off[p+1]].
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    sizes = np.diff(offsets)[faces]
+    w_off = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    weights = np.zeros(int(w_off[-1]))
+    for n in np.unique(sizes):
+        sel = np.flatnonzero(sizes == n)
+        idx = offsets[faces[sel]][:, None] + np.arange(n)[None, :]
+        poly = vertices[corners[idx]]
+        centre, u, v = polygon_plane_frames_batched(poly)
+        rel = poly - centre[:, None, :]
+        uv = np.stack([np.einsum("fni,fi->fn", rel, u), np.einsum("fni,fi->fn", rel, v)], axis=2)
+        d = pts[sel] - centre
+        p2 = np.stack([np.einsum("fi,fi->f", d, u), np.einsum("fi,fi->f", d, v)], axis=1)
+        weights[w_off[sel][:, None] + np.arange(n)[None, :]] = mean_value_coordinates_batched(uv, p2)
+    return w_off, weights
+
+
+def edge_point_coordinates(a: np.ndarray, b: np.ndarray, point: np.ndarray) -> float:
+    """t in [0, 1] of the point of segment a-b (3-D) nearest ``point``: its coordinates over
+    the edge's ends are (1 - t, t), which is what mean value coordinates give on an edge."""
+    d = b - a
+    return float(np.clip(np.dot(point - a, d) / np.dot(d, d), 0.0, 1.0))

@@ -28,6 +28,11 @@ class EdgeTopology:
     edge_faces: np.ndarray
 
 
+def edge_key(a: int, b: int) -> tuple[int, int]:
+    """The undirected edge a-b as (smaller id, larger id), for dictionaries of edges."""
+    return (a, b) if a < b else (b, a)
+
+
 def face_sizes(offsets: np.ndarray) -> np.ndarray:
     """(F,) int64 number of corners of each face."""
     return np.diff(offsets)

@@ -27,12 +27,6 @@ class Elements:
     subquad_face: np.ndarray
 
 
-def face_sides(m: KnitMesh, f: int) -> tuple[np.ndarray, np.ndarray]:
-    c = m.face_vertices[m.face_offsets[f]:m.face_offsets[f + 1]]
-    b = int(m.face_bottom_count[f])
-    return c[:b + 1], c[b + 1:][::-1]
-
-
 def subquads(m: KnitMesh) -> tuple[np.ndarray, np.ndarray]:
     """(Q, 4) counter-clockwise sub-quads and their faces: a face with b bottom and t top course
     edges has max(b, t) sub-quads, sub-quad s joining bottom edge floor(s b / n) to top edge

@@ -145,13 +145,9 @@ class ForceModel:
 
     def apply(self, v, h, out) -> None:
         """out = (I + h K) v with K the clamped Hessian (matrix-free, all cores)."""
-        from numba import get_num_threads
+        from stitchmesh.stages.mesh_relax.solver import system_data, system_product
 
-        from stitchmesh.stages.mesh_relax.solver import _product
-
-        bufs = np.zeros((max(1, get_num_threads()), self.n, 3))
-        _product(np.ascontiguousarray(v), h, self.springs, self.su, self.sa, self.sb, self.struts,
-                 self.wu, self.wa, self.wb, self.shear, self.g, self.k_shear, bufs, out)
+        system_product(system_data(self, h), np.ascontiguousarray(v), out)
 
     def diagonal(self, h) -> np.ndarray:
         """(V, 3) diagonal of I + h K at the last evaluated state."""

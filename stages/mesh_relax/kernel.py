@@ -29,13 +29,13 @@ import numpy as np
 
 from stitchmesh.errors import RelaxError
 from stitchmesh.formats.mesh import KnitMesh
-from stitchmesh.numerics.mcg import CGResult
+from stitchmesh.numerics.mcg import CGResult, filtered
 from stitchmesh.numerics.subdivision import (face_places, locate, subdivide, surface_area,
                                              vertex_normals)
 from stitchmesh.numerics.surface_walk import TriangleSurface, border_edges
 from stitchmesh.stages.mesh_relax.elements import build_elements
 from stitchmesh.stages.mesh_relax.forces import ForceModel
-from stitchmesh.stages.mesh_relax.solver import _filter, solve
+from stitchmesh.stages.mesh_relax.solver import solve
 from stitchmesh.stages.mesh_relax.spec import HISTORY
 
 HISTORY_FIELDS = tuple(HISTORY)
@@ -86,12 +86,6 @@ def face_metrics(m: KnitMesh, X: np.ndarray, rc: float, rw: float, n_subquads: n
         total = np.bincount(faces[sel], weights=slot_len[sel], minlength=m.n_faces)
         count = np.bincount(faces[sel], minlength=m.n_faces)
         out[name] = np.divide(total, count * r, out=np.ones(m.n_faces), where=count > 0)
-    return out
-
-
-def _filtered(v: np.ndarray, mode: np.ndarray, normal: np.ndarray, tangent: np.ndarray) -> np.ndarray:
-    out = np.empty_like(v)
-    _filter(np.ascontiguousarray(v), mode, normal, tangent, out)
     return out
 
 
@@ -153,7 +147,7 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
             normal = surf.face_normals(tri)
             if border_v.size:
                 tangent[border_v] = surf.border_tangent(border_edge)
-        residual = float(np.sqrt(np.mean(np.sum(_filtered(F, mode, normal, tangent) ** 2, axis=1))))
+        residual = float(np.sqrt(np.mean(np.sum(filtered(F, mode, normal, tangent) ** 2, axis=1))))
         x, iterations, rel = solve(model, h * F, h, model.diagonal(h), mode, normal, tangent,
                                    float(params["cg_tolerance"]), int(params["cg_max_iterations"]))
         cg = CGResult(x, int(iterations), float(rel), rel <= float(params["cg_tolerance"]))

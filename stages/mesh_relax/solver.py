@@ -1,9 +1,6 @@
-"""The step's linear solve, compiled: the modified conjugate gradient method of Baraff and
-Witkin (numerics/mcg.py is the plain reference implementation it is tested against), fused with
-the matrix-free product (I + h K) v and the per-vertex filter, and run on all cores.
-
-Filter modes per vertex: 0 free (unconstrained), 1 on the surface (the normal component is
-removed), 2 on the border (only the border tangent is kept).
+"""The step's linear system (I + h K) x = h f, matrix-free and compiled: the product of the
+clamped Hessians of the springs, struts and shear elements, solved by the shared modified
+conjugate gradient method (numerics.mcg.filtered_pcg) with the per-vertex surface filter.
 """
 
 from __future__ import annotations
@@ -11,21 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-
-@njit(cache=True, parallel=True)
-def _filter(v, mode, normal, tangent, out):
-    for i in prange(v.shape[0]):
-        if mode[i] == 1:
-            d = v[i, 0] * normal[i, 0] + v[i, 1] * normal[i, 1] + v[i, 2] * normal[i, 2]
-            for t in range(3):
-                out[i, t] = v[i, t] - d * normal[i, t]
-        elif mode[i] == 2:
-            d = v[i, 0] * tangent[i, 0] + v[i, 1] * tangent[i, 1] + v[i, 2] * tangent[i, 2]
-            for t in range(3):
-                out[i, t] = d * tangent[i, t]
-        else:
-            for t in range(3):
-                out[i, t] = v[i, t]
+from stitchmesh.numerics.mcg import filtered_pcg
 
 
 @njit(cache=True, inline="always")
@@ -49,8 +32,10 @@ def _pairs(v, h, pairs, col_i, col_j, u, a_coef, b_coef, lo, hi, buf):
 
 
 @njit(cache=True, parallel=True)
-def _product(v, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, bufs, out):
-    """out = (I + h K) v; each thread adds its share of the elements into its own buffer."""
+def system_product(data, v, out):
+    """out = (I + h K) v; data = (h, springs, su, sa, sb, struts, wu, wa, wb, shear, g,
+    k_shear, bufs); each thread adds its share of the elements into its own buffer."""
+    h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, bufs = data
     nt = bufs.shape[0]
     n_s, n_w, n_h = springs.shape[0], struts.shape[0], shear.shape[0]
     c = 0.5 * h * k_shear
@@ -77,60 +62,14 @@ def _product(v, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, b
             out[i, t] = acc
 
 
-@njit(cache=True, parallel=True)
-def _dot(a, b):
-    s = 0.0
-    for i in prange(a.shape[0]):
-        s += a[i, 0] * b[i, 0] + a[i, 1] * b[i, 1] + a[i, 2] * b[i, 2]
-    return s
-
-
-@njit(cache=True, parallel=True)
-def pcg(rhs, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, diag, mode, normal,
-        tangent, tolerance, max_iterations, bufs):
-    """(x, iterations, relative preconditioned residual) of (I + h K) x = rhs on the filtered
-    space (Baraff and Witkin 1998, Ascher and Boxerman's initialisation x = 0)."""
-    n = rhs.shape[0]
-    x = np.zeros((n, 3))
-    r = np.empty((n, 3))
-    c = np.empty((n, 3))
-    q = np.empty((n, 3))
-    s = np.empty((n, 3))
-    _filter(rhs, mode, normal, tangent, r)
-    for i in range(n):
-        for t in range(3):
-            s[i, t] = r[i, t] / diag[i, t]
-    _filter(s, mode, normal, tangent, c)
-    delta0 = _dot(r, c)
-    delta = delta0
-    if not delta0 > 0.0:
-        return x, 0, 0.0
-    it = 0
-    while it < max_iterations and delta > tolerance * tolerance * delta0:
-        _product(c, h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, bufs, s)
-        _filter(s, mode, normal, tangent, q)
-        cq = _dot(c, q)
-        if not cq > 0.0:
-            break
-        alpha = delta / cq
-        for i in prange(n):
-            for t in range(3):
-                x[i, t] += alpha * c[i, t]
-                r[i, t] -= alpha * q[i, t]
-                s[i, t] = r[i, t] / diag[i, t]
-        delta_old = delta
-        delta = _dot(r, s)
-        beta = delta / delta_old
-        for i in prange(n):
-            for t in range(3):
-                s[i, t] += beta * c[i, t]
-        _filter(s, mode, normal, tangent, c)
-        it += 1
-    return x, it, np.sqrt(max(delta, 0.0) / delta0)
+def system_data(model, h: float) -> tuple:
+    """The product's data tuple for a ForceModel at its last evaluated state."""
+    bufs = np.zeros((max(1, get_num_threads()), model.n, 3))
+    return (float(h), model.springs, model.su, model.sa, model.sb, model.struts, model.wu,
+            model.wa, model.wb, model.shear, model.g, float(model.k_shear), bufs)
 
 
 def solve(model, rhs, h, diag, mode, normal, tangent, tolerance, max_iterations):
-    bufs = np.zeros((max(1, get_num_threads()), model.n, 3))
-    return pcg(rhs, h, model.springs, model.su, model.sa, model.sb, model.struts, model.wu,
-               model.wa, model.wb, model.shear, model.g, model.k_shear, diag, mode, normal,
-               tangent, tolerance, max_iterations, bufs)
+    """(x, iterations, relative residual) of (I + h K) x = rhs on the filtered space."""
+    return filtered_pcg(system_product, system_data(model, h), rhs, diag, mode, normal, tangent,
+                        tolerance, max_iterations)

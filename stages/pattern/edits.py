@@ -11,6 +11,7 @@ from __future__ import annotations
 from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.mesh import KnitMesh
+from stitchmesh.numerics.topology import edge_key
 from stitchmesh.stages.pattern import grid, tiling
 from stitchmesh.stages.pattern.sides import Faces, edge_point_weights, point_weights
 from stitchmesh.stages.pattern.textformat import Pattern, Stitch
@@ -21,10 +22,6 @@ OPS = ("pattern", "alternate", "set_type", "set_cable", "split_course", "collaps
 DEFAULTS = {(1, 1): ("k", "p"), (1, 2): ("ky", "py"), (1, 3): ("kyk", "pyp"),
             (2, 1): ("d12k", "d12p"), (3, 1): ("d213k", "d213p")}
 UNTYPED = "?"
-
-
-def _key(a: int, b: int) -> tuple[int, int]:
-    return (a, b) if a < b else (b, a)
 
 
 class Editor:
@@ -64,18 +61,18 @@ class Editor:
             for name in ("bottom", "top"):
                 side = getattr(self.fs, name)[f]
                 for k in range(len(side) - 1):
-                    if _key(side[k], side[k + 1]) == _key(a, b):
+                    if edge_key(side[k], side[k + 1]) == edge_key(a, b):
                         out.append((f, name, k))
         return out
 
     def _wale_faces(self, a: int, b: int) -> tuple[int | None, int | None]:
         """(face with a-b as its right wale edge, face with it as its left wale edge)."""
         left = right = None
-        k = _key(a, b)
+        k = edge_key(a, b)
         for f in range(self.fs.n_faces):
-            if _key(self.fs.bottom[f][-1], self.fs.top[f][-1]) == k:
+            if edge_key(self.fs.bottom[f][-1], self.fs.top[f][-1]) == k:
                 left = f
-            if _key(self.fs.bottom[f][0], self.fs.top[f][0]) == k:
+            if edge_key(self.fs.bottom[f][0], self.fs.top[f][0]) == k:
                 right = f
         return left, right
 
@@ -99,7 +96,7 @@ class Editor:
     def _new_vertex(self, a: int, b: int, t: float = 0.5) -> int:
         fs = self.fs
         p = (1 - t) * fs.position(a) + t * fs.position(b)
-        parent_edge = fs.edge_attrs.get(_key(a, b), (0, 0, 0, -1))[3]
+        parent_edge = fs.edge_attrs.get(edge_key(a, b), (0, 0, 0, -1))[3]
         if parent_edge >= 0:
             pf, w = edge_point_weights(self.input_mesh, parent_edge, p)
         else:
@@ -107,7 +104,7 @@ class Editor:
             w = point_weights(self.input_mesh, pf, p)
         v = fs.add_vertex(p, pf, w)
         for end in (a, b):
-            fs.edge_attrs.setdefault(_key(v, end), (0, 0, 0, parent_edge))
+            fs.edge_attrs.setdefault(edge_key(v, end), (0, 0, 0, parent_edge))
         return v
 
     # ---- the edits -------------------------------------------------------------------------------

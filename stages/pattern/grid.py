@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from stitchmesh.errors import ConfigError
+from stitchmesh.numerics.topology import edge_key
 from stitchmesh.stages.pattern.sides import Faces
 
 
@@ -26,18 +27,14 @@ class Rows:
         return {f: (r, c) for r, chain in self.chains.items() for c, f in enumerate(chain)}
 
 
-def _key(a: int, b: int) -> tuple[int, int]:
-    return (a, b) if a < b else (b, a)
-
-
 def row_chains(fs: Faces, path: str | None = None) -> Rows:
     left_of = {}
     for f in range(fs.n_faces):
-        left_of[_key(fs.bottom[f][0], fs.top[f][0])] = f
+        left_of[edge_key(fs.bottom[f][0], fs.top[f][0])] = f
     right = {}
     has_left = set()
     for f in range(fs.n_faces):
-        g = left_of.get(_key(fs.bottom[f][-1], fs.top[f][-1]))
+        g = left_of.get(edge_key(fs.bottom[f][-1], fs.top[f][-1]))
         if g is not None and g != f and fs.row[g] == fs.row[f]:
             right[f] = g
             has_left.add(g)
@@ -45,7 +42,7 @@ def row_chains(fs: Faces, path: str | None = None) -> Rows:
     for f in range(fs.n_faces):
         b = fs.bottom[f]
         for k in range(len(b) - 1):
-            bottom_edge[_key(b[k], b[k + 1])] = f
+            bottom_edge[edge_key(b[k], b[k + 1])] = f
     by_row: dict[int, list[int]] = {}
     for f in range(fs.n_faces):
         by_row.setdefault(fs.row[f], []).append(f)
@@ -64,7 +61,7 @@ def row_chains(fs: Faces, path: str | None = None) -> Rows:
             start, ring = min(faces), True
             if previous_start is not None:
                 t = fs.top[previous_start]
-                g = bottom_edge.get(_key(t[0], t[1])) if len(t) > 1 else None
+                g = bottom_edge.get(edge_key(t[0], t[1])) if len(t) > 1 else None
                 if g is not None and fs.row[g] == r:
                     start = g
         chain = [start]

@@ -14,8 +14,7 @@ import numpy as np
 
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_CABLE, FLAG_MISMATCH, FLAG_SEAM
-from stitchmesh.numerics.mvc import (mean_value_coordinates, mean_value_coordinates_batched,
-                                     polygon_plane_frame, polygon_plane_frames_batched)
+from stitchmesh.numerics.mvc import edge_point_coordinates, face_point_coordinates
 from stitchmesh.numerics.topology import build_edges, corner_faces
 
 
@@ -107,25 +106,15 @@ class Faces:
         return self.n_vertices - 1
 
     def resolve_weights(self, input_mesh: KnitMesh) -> None:
-        pending = [v for v, w in enumerate(self.vweights) if w is None]
-        if not pending:
+        pending = np.array([v for v, w in enumerate(self.vweights) if w is None], dtype=np.int64)
+        if not pending.size:
             return
         self.flush()
-        pts = self.vertices[pending]
-        faces = self.vparent[pending]
-        sizes = np.diff(input_mesh.face_offsets)[faces]
-        for n in np.unique(sizes):
-            sel = np.flatnonzero(sizes == n)
-            idx = input_mesh.face_offsets[faces[sel]][:, None] + np.arange(n)[None, :]
-            poly = input_mesh.vertices[input_mesh.face_vertices[idx]]
-            centre, u, v = polygon_plane_frames_batched(poly)
-            rel = poly - centre[:, None, :]
-            uv = np.stack([np.einsum("fni,fi->fn", rel, u), np.einsum("fni,fi->fn", rel, v)], axis=2)
-            d = pts[sel] - centre
-            p2 = np.stack([np.einsum("fi,fi->f", d, u), np.einsum("fi,fi->f", d, v)], axis=1)
-            w = mean_value_coordinates_batched(uv, p2)
-            for k, vi in enumerate(np.asarray(pending)[sel]):
-                self.vweights[vi] = w[k]
+        w_off, w = face_point_coordinates(input_mesh.vertices, input_mesh.face_offsets,
+                                          input_mesh.face_vertices, self.vparent[pending],
+                                          self.vertices[pending])
+        for k, vi in enumerate(pending):
+            self.vweights[vi] = w[w_off[k]:w_off[k + 1]]
 
 
 def from_mesh(m: KnitMesh) -> Faces:
@@ -150,21 +139,16 @@ def from_mesh(m: KnitMesh) -> Faces:
 
 def point_weights(input_mesh: KnitMesh, face: int, point: np.ndarray) -> np.ndarray:
     """Mean value coordinates of a 3-D point over an input face (projected on its plane)."""
-    idx = input_mesh.face_vertices[input_mesh.face_offsets[face]:input_mesh.face_offsets[face + 1]]
-    corners = input_mesh.vertices[idx]
-    centre, u, v = polygon_plane_frame(corners)
-    uv = np.stack([(corners - centre) @ u, (corners - centre) @ v], axis=1)
-    p = np.array([[(point - centre) @ u, (point - centre) @ v]])
-    return mean_value_coordinates(uv, p)[0]
+    _, w = face_point_coordinates(input_mesh.vertices, input_mesh.face_offsets,
+                                  input_mesh.face_vertices, np.array([face]), point)
+    return w
 
 
 def edge_point_weights(input_mesh: KnitMesh, edge: int, point: np.ndarray) -> tuple[int, np.ndarray]:
     """(parent face, weights) of a point on an input edge: linear along it, in its first face."""
     a, b = input_mesh.edges[edge]
     f = int(input_mesh.edge_faces[edge, 0])
-    pa, pb = input_mesh.vertices[a], input_mesh.vertices[b]
-    d = pb - pa
-    t = float(np.clip(np.dot(point - pa, d) / np.dot(d, d), 0.0, 1.0))
+    t = edge_point_coordinates(input_mesh.vertices[a], input_mesh.vertices[b], point)
     idx = input_mesh.face_vertices[input_mesh.face_offsets[f]:input_mesh.face_offsets[f + 1]].tolist()
     w = np.zeros(len(idx))
     w[idx.index(a)] = 1 - t

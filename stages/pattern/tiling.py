@@ -21,14 +21,11 @@ from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import FLAG_CABLE
+from stitchmesh.numerics.topology import edge_key
 from stitchmesh.stages.pattern.sides import Faces, edge_point_weights
 from stitchmesh.stages.pattern.textformat import Pattern, Stitch
 
 BORDER_TYPES = ("cast-on", "bind-off")
-
-
-def _key(a: int, b: int) -> tuple[int, int]:
-    return (a, b) if a < b else (b, a)
 
 
 def columns_for(pattern: Pattern, width: int, tiling: str, row: int, key: str,
@@ -52,7 +49,7 @@ def columns_for(pattern: Pattern, width: int, tiling: str, row: int, key: str,
 
 
 def set_cable(fs: Faces, a: int, b: int, shift: int, order: int) -> None:
-    k = _key(a, b)
+    k = edge_key(a, b)
     flags, _, _, parent = fs.edge_attrs.get(k, (0, 0, 0, -1))
     fs.edge_attrs[k] = (flags | FLAG_CABLE, shift, order, parent)
 
@@ -151,7 +148,7 @@ def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, patter
             new_levels.append(old)
             continue
         def seg_parent(j: int) -> int:
-            return fs.edge_attrs.get(_key(old[j], old[j + 1]), (0, 0, 0, -1))[3]
+            return fs.edge_attrs.get(edge_key(old[j], old[j + 1]), (0, 0, 0, -1))[3]
 
         mid = [old[left]]
         on_edges = [{seg_parent(left - 1), seg_parent(left)} if left > 0 else {seg_parent(left)}]
@@ -176,7 +173,7 @@ def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, patter
         # a new course segment lies on an input edge when both of its ends do
         for k in range(m):
             common = (on_edges[k] & on_edges[k + 1]) - {-1}
-            kk = _key(mid[k], mid[k + 1])
+            kk = edge_key(mid[k], mid[k + 1])
             if kk not in fs.edge_attrs:
                 fs.edge_attrs[kk] = (0, 0, 0, common.pop() if len(common) == 1 else -1)
         new_levels.append(old[:left] + mid + old[left + span + 1:])

@@ -87,6 +87,20 @@ def _stage_names_hint() -> str:
     return ", ".join(registry.stages())
 
 
+def _check_stage_tables_installed(table: dict, allowed: set, prefix: str, path: str) -> None:
+    """A table named like a stage that is not installed gets its own message (not 'unknown key')."""
+    installed = registry.stages()
+    for key, value in table.items():
+        if key not in allowed and isinstance(value, dict):
+            import difflib
+
+            near = difflib.get_close_matches(key, list(installed) + sorted(allowed), n=2)
+            raise ConfigError(f"no stage named {key!r} is installed", path=path,
+                              element=f"key {prefix}{key}",
+                              fix=(f"did you mean {' or '.join(near)}? " if near else "")
+                              + f"installed stages: {_stage_names_hint()} (stitchmesh-stage --list)")
+
+
 def _check_input(value, key: str, path: str, base: str):
     from stitchmesh.sources import generator_parameters
     from stitchmesh.numerics.generators import GENERATORS
@@ -190,6 +204,7 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
     key = f"scenes.{name}"
     expect(table, dict, key, path, "a table")
     installed = registry.stages()
+    _check_stage_tables_installed(table, SCENE_KEYS | set(installed), key + ".", path)
     unknown_keys(table, SCENE_KEYS | set(installed), key + ".", path)
     if "input" not in table:
         raise ConfigError("a scene needs an input", path=path, element=f"key {key}.input",
@@ -235,6 +250,7 @@ def parse_pipeline(text: str, path: str) -> Pipeline:
         raise ConfigError(f"not valid TOML: {exc}", path=path,
                           fix="correct the syntax at the line and column given") from None
     installed = registry.stages()
+    _check_stage_tables_installed(data, {"pipeline", "scenes"} | set(installed), "", path)
     unknown_keys(data, {"pipeline", "scenes"} | set(installed), "", path)
     head = data.get("pipeline", {})
     expect(head, dict, "pipeline", path, "a table")

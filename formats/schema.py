@@ -1,7 +1,7 @@
 """Names, codes and the version of schema v1 (see formats/SCHEMA.md)."""
 
 SCHEMA_NAME = "stitchmesh"
-SCHEMA_VERSION = "1.3.0"
+SCHEMA_VERSION = "1.4.0"
 SCHEMA_MAJOR = 1
 
 KIND_LABELLED = "labelled-mesh"

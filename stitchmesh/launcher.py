@@ -30,7 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         if not argv or argv[0] in ("-h", "--help"):
-            sys.stdout.write(__doc__.lstrip() + "\ninstalled stages:\n" + listing())
+            sys.stdout.write(f"usage: {PROG} --list | NAME [ARGS...]\n\n" + __doc__.lstrip()
+                             + "\ninstalled stages:\n" + listing())
             return 0 if argv else 2
         if argv[0] == "--list":
             sys.stdout.write(listing())

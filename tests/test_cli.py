@@ -30,7 +30,9 @@ def write_config(tmp_path, extra: str = "") -> str:
 
 
 def test_help_for_every_tool():
-    for name in ("stitchmesh-label", "stitchmesh-export", "stitchmesh-info"):
+    for name in ("stitchmesh-label", "stitchmesh-tessellate", "stitchmesh-pattern",
+                 "stitchmesh-mesh-relax", "stitchmesh-export", "stitchmesh-render",
+                 "stitchmesh-info", "stitchmesh-stage"):
         res = run_tool(name, "--help")
         assert res.returncode == 0 and "usage" in res.stdout
 
@@ -46,7 +48,7 @@ def test_label_from_config_writes_h5_and_vtk(tmp_path):
     assert "generator:sheet" in sf.attrs["input"]
     assert (tmp_path / "out" / "label.vtu").exists() and (tmp_path / "out" / "label-edges.vtu").exists()
     info = run_tool("stitchmesh-info", str(out))
-    assert info.returncode == 0 and "rows: 3" in info.stdout and "schema_version: 1.3.0" in info.stdout
+    assert info.returncode == 0 and "rows: 3" in info.stdout and "schema_version: 1.4.0" in info.stdout
 
 
 def test_label_a_mesh_file_with_flags(tmp_path):

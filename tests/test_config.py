@@ -47,6 +47,19 @@ def test_project_pipeline_is_valid():
     (BASE + "units = \"furlong\"\n", "scenes.a.units"),
     ("[pipeline]\ndefault_scene = \"b\"\n" + BASE, "pipeline.default_scene"),
     ("[pipelin]\n" + BASE, "pipelin"),
+    (BASE + "[yarn-gen]\nradius = 1\n", "yarn-gen"),
+    (BASE + "[scenes.a.yarn-relax]\nsteps = 1\n", "scenes.a.yarn-relax"),
+    (BASE + "stages = [\"label\", \"pattern\"]\n", "scenes.a.stages[1]"),
+    (BASE + "stages = [\"label\", \"tessellate\", \"tessellate\"]\n", "scenes.a.stages[2]"),
+    (BASE + "stages = []\n", "scenes.a.stages"),
+    (BASE + "stages = [\"label\"]\ncommands = { pattern = \"x {output}\" }\n",
+     "scenes.a.commands.pattern"),
+    (BASE + "commands = { label = \"x {out}\" }\n", "scenes.a.commands.label"),
+    (BASE + "commands = { label = \"x {input}\" }\n", "scenes.a.commands.label"),
+    (BASE + "commands = { label = \"x {output\" }\n", "scenes.a.commands.label"),
+    (BASE + "outputs = [\"png\"]\n", "scenes.a.outputs[0]"),
+    (BASE + "[mesh-relax]\nstop_on = \"energy\"\n", "mesh-relax.stop_on"),
+    (BASE + "[mesh-relax]\nlevels = 7\n", "mesh-relax.levels"),
 ])
 def test_bad_config_names_the_key(text, key):
     with pytest.raises(ConfigError) as info:
@@ -71,6 +84,32 @@ def test_parameters_resolve_in_order_and_stamps_track_them():
     assert stamp_text(same, same.scene("a"), "label") == stamp
     changed = parse_pipeline(text.replace("corner_angle = 40", "corner_angle = 41"), "pipeline.toml")
     assert stamp_text(changed, changed.scene("a"), "label") != stamp
+
+
+@pytest.mark.parametrize("text, words", [
+    (BASE + "stages = [\"label\", \"pattern\"]\n", ["reads stitch-mesh", "'label', which writes a labelled-mesh"]),
+    (BASE + "stages = [\"tessellate\", \"label\"]\n", ["comes before 'tessellate'"]),
+    (BASE + "stages = [\"tessellate\"]\n", ["the scene's input mesh", "such as label"]),
+    (BASE + "[scenes.a.yarn-relax]\nsteps = 1\n", ["no stage named 'yarn-relax' is installed",
+                                                   "installed stages: label, tessellate"]),
+    (BASE + "commands = { label = \"x {out}\" }\n", ["unknown field {out}", "{output}"]),
+])
+def test_stage_list_and_command_refusals_say_why(text, words):
+    with pytest.raises(ConfigError) as info:
+        parse_pipeline(text, "pipeline.toml")
+    for w in words:
+        assert w in str(info.value)
+
+
+def test_a_scene_command_goes_into_the_stamp():
+    text = BASE + "stages = [\"label\", \"tessellate\"]\n"
+    pipe = parse_pipeline(text, "pipeline.toml")
+    own = parse_pipeline(text + "commands = { tessellate = \"mine {input} {output}\" }\n",
+                         "pipeline.toml")
+    assert own.scene("a").commands == {"tessellate": "mine {input} {output}"}
+    assert stamp_text(own, own.scene("a"), "tessellate") != stamp_text(pipe, pipe.scene("a"),
+                                                                         "tessellate")
+    assert stamp_text(own, own.scene("a"), "label") == stamp_text(pipe, pipe.scene("a"), "label")
 
 
 def test_set_option_is_validated():

@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 
 from stitchmesh.numerics import generators
-from stitchmesh.numerics.mcg import modified_pcg
 from stitchmesh.numerics.subdivision import locate, subdivide, surface_area
 from stitchmesh.numerics.surface_walk import TriangleSurface, border_edges, closest_on_triangle
 
@@ -94,29 +93,3 @@ def test_closest_point_and_walk_agree_with_brute_force():
         brute = min(closest_on_triangle(p, s.vertices, s.triangles, t)[0] for t in range(len(s.triangles)))
         assert abs(np.sum((p - q) ** 2) - brute) < 1e-12
     assert np.allclose(bary.sum(axis=1), 1) and (bary >= -1e-12).all()
-
-
-def test_modified_cg_solves_a_filtered_spd_system():
-    rng = np.random.default_rng(1)
-    n = 30
-    M = rng.standard_normal((3 * n, 3 * n))
-    A = M @ M.T + 3 * n * np.eye(3 * n)
-    normal = rng.standard_normal((n, 3))
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    b = rng.standard_normal((n, 3))
-
-    def filt(v):
-        return v - normal * np.einsum("ij,ij->i", normal, v)[:, None]
-
-    def apply(v, out):
-        out[:] = (A @ v.ravel()).reshape(n, 3)
-
-    res = modified_pcg(apply, b, filt, np.diag(A).reshape(n, 3), 1e-12, 500)
-    assert res.converged
-    # the answer solves S A S x = S b within the filtered space
-    S = np.zeros((3 * n, 3 * n))
-    for i in range(n):
-        S[3 * i:3 * i + 3, 3 * i:3 * i + 3] = np.eye(3) - np.outer(normal[i], normal[i])
-    r = S @ (A @ res.x.ravel()) - S @ b.ravel()
-    assert np.linalg.norm(r) < 1e-9 * np.linalg.norm(b)
-    assert np.abs(np.einsum("ij,ij->i", res.x, normal)).max() < 1e-12

@@ -1,0 +1,77 @@
+"""The modified conjugate gradient method (numerics.mcg): the reference solves a filtered SPD
+system, and the compiled solver, with a product any stage can pass in, gives the same answer
+for every filter mode."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from stitchmesh.numerics.mcg import BORDER, FREE, SURFACE, filtered, filtered_pcg, modified_pcg
+
+
+def test_modified_cg_solves_a_filtered_spd_system():
+    rng = np.random.default_rng(1)
+    n = 30
+    M = rng.standard_normal((3 * n, 3 * n))
+    A = M @ M.T + 3 * n * np.eye(3 * n)
+    normal = rng.standard_normal((n, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    b = rng.standard_normal((n, 3))
+
+    def filt(v):
+        return v - normal * np.einsum("ij,ij->i", normal, v)[:, None]
+
+    def apply(v, out):
+        out[:] = (A @ v.ravel()).reshape(n, 3)
+
+    res = modified_pcg(apply, b, filt, np.diag(A).reshape(n, 3), 1e-12, 500)
+    assert res.converged
+    # the answer solves S A S x = S b within the filtered space
+    S = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        S[3 * i:3 * i + 3, 3 * i:3 * i + 3] = np.eye(3) - np.outer(normal[i], normal[i])
+    r = S @ (A @ res.x.ravel()) - S @ b.ravel()
+    assert np.linalg.norm(r) < 1e-9 * np.linalg.norm(b)
+    assert np.abs(np.einsum("ij,ij->i", res.x, normal)).max() < 1e-12
+
+
+@njit(cache=True)
+def dense_product(data, v, out):
+    """out = A v for a dense (3n, 3n) A: a product defined outside numerics."""
+    (A,) = data
+    n = v.shape[0]
+    for i in range(3 * n):
+        s = 0.0
+        for j in range(3 * n):
+            s += A[i, j] * v[j // 3, j % 3]
+        out[i // 3, i % 3] = s
+
+
+def test_compiled_solver_matches_the_reference_with_a_product_from_outside():
+    rng = np.random.default_rng(4)
+    n = 24
+    M = rng.standard_normal((3 * n, 3 * n))
+    A = M @ M.T + 3 * n * np.eye(3 * n)
+    normal = rng.standard_normal((n, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    tangent = rng.standard_normal((n, 3))
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    mode = rng.choice(np.array([FREE, SURFACE, BORDER], dtype=np.int8), size=n)
+    b = rng.standard_normal((n, 3))
+    diag = np.diag(A).reshape(n, 3).copy()
+    x, iterations, rel = filtered_pcg(dense_product, (A,), b, diag, mode, normal, tangent, 1e-12, 500)
+    ref = modified_pcg(lambda v, out: out.__setitem__(slice(None), (A @ v.ravel()).reshape(n, 3)),
+                       b, lambda v: filtered(v, mode, normal, tangent), diag, 1e-12, 500)
+    assert ref.converged and rel <= 1e-12 and 0 < iterations <= 500
+    assert np.abs(x - ref.x).max() <= 1e-9 * np.abs(ref.x).max()
+    surface, border = mode == SURFACE, mode == BORDER
+    assert np.abs(np.einsum("ij,ij->i", x[surface], normal[surface])).max() < 1e-12
+    along = np.einsum("ij,ij->i", x[border], tangent[border])[:, None] * tangent[border]
+    assert np.abs(x[border] - along).max() < 1e-12
+    # a zero right-hand side gives zero at once; a capped run says how far it got
+    zero, it0, _ = filtered_pcg(dense_product, (A,), np.zeros_like(b), diag, mode, normal, tangent,
+                                1e-12, 500)
+    assert it0 == 0 and not zero.any()
+    _, it1, rel1 = filtered_pcg(dense_product, (A,), b, diag, mode, normal, tangent, 1e-12, 2)
+    assert it1 == 2 and rel1 > 1e-12

@@ -10,14 +10,19 @@ from numba import njit
 from stitchmesh.numerics.mcg import BORDER, FREE, SURFACE, filtered, filtered_pcg, modified_pcg
 
 
-def test_modified_cg_solves_a_filtered_spd_system():
-    rng = np.random.default_rng(1)
-    n = 30
+def spd_system(n: int, seed: int):
+    """(A (3n, 3n) SPD, b (n, 3), two (n, 3) fields of unit vectors, rng)."""
+    rng = np.random.default_rng(seed)
     M = rng.standard_normal((3 * n, 3 * n))
     A = M @ M.T + 3 * n * np.eye(3 * n)
-    normal = rng.standard_normal((n, 3))
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    b = rng.standard_normal((n, 3))
+    units = rng.standard_normal((2, n, 3))
+    units /= np.linalg.norm(units, axis=2, keepdims=True)
+    return A, rng.standard_normal((n, 3)), units[0], units[1], rng
+
+
+def test_modified_cg_solves_a_filtered_spd_system():
+    n = 30
+    A, b, normal, _, _ = spd_system(n, 1)
 
     def filt(v):
         return v - normal * np.einsum("ij,ij->i", normal, v)[:, None]
@@ -49,16 +54,9 @@ def dense_product(data, v, out):
 
 
 def test_compiled_solver_matches_the_reference_with_a_product_from_outside():
-    rng = np.random.default_rng(4)
     n = 24
-    M = rng.standard_normal((3 * n, 3 * n))
-    A = M @ M.T + 3 * n * np.eye(3 * n)
-    normal = rng.standard_normal((n, 3))
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    tangent = rng.standard_normal((n, 3))
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    A, b, normal, tangent, rng = spd_system(n, 4)
     mode = rng.choice(np.array([FREE, SURFACE, BORDER], dtype=np.int8), size=n)
-    b = rng.standard_normal((n, 3))
     diag = np.diag(A).reshape(n, 3).copy()
     x, iterations, rel = filtered_pcg(dense_product, (A,), b, diag, mode, normal, tangent, 1e-12, 500)
     ref = modified_pcg(lambda v, out: out.__setitem__(slice(None), (A @ v.ravel()).reshape(n, 3)),

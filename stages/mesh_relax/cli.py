@@ -4,11 +4,12 @@
 Reads a stitch-mesh file (from tessellate or pattern) and the [mesh-relax] parameters, moves the
 stitch vertices onto the Catmull-Clark surface of the input mesh and relaxes them there with the
 stretch, shear and wale-strut springs of the paper by backward Euler steps (modified conjugate
-gradients), until the largest motion in a step is below `tolerance` stitch sizes or `max_steps`
-is reached; it says which. Writes the relaxed stitch mesh (with per-face stretch and compression
+gradients), until the largest change of an edge length in a step (stop_on = "shape", or the
+largest vertex motion with "motion") is below `tolerance` stitch sizes or `max_steps` is
+reached; it says which. Writes the relaxed stitch mesh (with per-face stretch and compression
 ratios: face_stretch_area, _course, _wale) and, with history = true, <output>-history.nc: one
 record per step (wall time, residual, energy, largest motion, CG iterations), netCDF with CF
-conventions. `constrained = false` relaxes without the surface: the natural shape of a swatch.
+conventions, written as <output>-history.partial.nc step by step and renamed at the end. `constrained = false` relaxes without the surface: the natural shape of a swatch.
 
 examples:
   stitchmesh-mesh-relax build/tube/pattern.h5 --config pipeline.toml --scene tube -o relaxed.h5

@@ -5,11 +5,10 @@ nothing). A must be symmetric positive definite on the filtered space.
 
 Two implementations of one algorithm:
 
-- :func:`filtered_pcg`, the production solver: compiled (numba), multi-threaded, with a
-  matrix-free product passed in as a compiled function ``product(data, v, out)`` (out = A v)
-  and the filter given per vertex by a mode (0 free, 1 surface: the normal component removed,
-  2 border: only the tangent kept). Any stage's system plugs in through ``product`` and
-  ``data`` (a tuple of arrays and numbers the product reads).
+- :func:`filtered_pcg`, the production solver: fused, multi-threaded kernels (numba) for every
+  vector operation, a matrix-free product passed in as ``product(v, out)`` (out = A v; any
+  stage's system plugs in, typically a compiled kernel), and the filter given per vertex by a
+  mode (0 free, 1 surface: the normal component removed, 2 border: only the tangent kept).
 - :func:`modified_pcg`, the plain numpy reference it is tested against, for any callables.
 
 Unknowns are (n, 3) float64 arrays. Both stop when the preconditioned residual falls below
@@ -63,20 +62,60 @@ def _dot(a, b):
 
 
 @njit(cache=True, parallel=True)
-def filtered_pcg(product, data, rhs, diag, mode, normal, tangent, tolerance, max_iterations):
+def _precondition(r, diag, s):
+    for i in prange(r.shape[0]):
+        for t in range(3):
+            s[i, t] = r[i, t] / diag[i, t]
+
+
+@njit(cache=True, parallel=True)
+def _advance(x, r, s, c, q, diag, alpha):
+    """x += alpha c, r -= alpha q, s = r / diag; returns r . s."""
+    delta = 0.0
+    for i in prange(x.shape[0]):
+        for t in range(3):
+            x[i, t] += alpha * c[i, t]
+            r[i, t] -= alpha * q[i, t]
+            s[i, t] = r[i, t] / diag[i, t]
+            delta += r[i, t] * s[i, t]
+    return delta
+
+
+@njit(cache=True, parallel=True)
+def _new_direction(s, c, beta, mode, normal, tangent):
+    """c = S (s + beta c), vertex by vertex in place."""
+    for i in prange(s.shape[0]):
+        for t in range(3):
+            c[i, t] = s[i, t] + beta * c[i, t]
+        if mode[i] == SURFACE:
+            d = c[i, 0] * normal[i, 0] + c[i, 1] * normal[i, 1] + c[i, 2] * normal[i, 2]
+            for t in range(3):
+                c[i, t] -= d * normal[i, t]
+        elif mode[i] == BORDER:
+            d = c[i, 0] * tangent[i, 0] + c[i, 1] * tangent[i, 1] + c[i, 2] * tangent[i, 2]
+            for t in range(3):
+                c[i, t] = d * tangent[i, t]
+
+
+def filtered_pcg(product: Callable[[np.ndarray, np.ndarray], None], rhs: np.ndarray,
+                 diag: np.ndarray, mode: np.ndarray, normal: np.ndarray, tangent: np.ndarray,
+                 tolerance: float, max_iterations: int) -> tuple[np.ndarray, int, float]:
     """(x (n, 3), iterations, relative preconditioned residual) of A x = rhs on the filtered
-    space, A given by ``product(data, v, out)``; diag: (n, 3) positive diagonal of A (the
-    Jacobi preconditioner)."""
+    space; product(v, out) writes A v into out (a compiled kernel for speed); diag: (n, 3)
+    positive diagonal of A (the Jacobi preconditioner).
+
+    The loop is Python and every vector operation a fused, multi-threaded kernel: a step costs
+    a few kernel calls besides the product, and any product plugs in (numba caches the
+    specialisations of a compiled loop that takes a compiled function as an argument badly:
+    a second product made saving its cache fail)."""
     n = rhs.shape[0]
     x = np.zeros((n, 3))
     r = np.empty((n, 3))
     c = np.empty((n, 3))
     q = np.empty((n, 3))
     s = np.empty((n, 3))
-    filter_vectors(rhs, mode, normal, tangent, r)
-    for i in prange(n):
-        for t in range(3):
-            s[i, t] = r[i, t] / diag[i, t]
+    filter_vectors(np.ascontiguousarray(rhs), mode, normal, tangent, r)
+    _precondition(r, diag, s)
     filter_vectors(s, mode, normal, tangent, c)
     delta0 = _dot(r, c)
     delta = delta0
@@ -84,26 +123,16 @@ def filtered_pcg(product, data, rhs, diag, mode, normal, tangent, tolerance, max
         return x, 0, 0.0
     it = 0
     while it < max_iterations and delta > tolerance * tolerance * delta0:
-        product(data, c, s)
+        product(c, s)
         filter_vectors(s, mode, normal, tangent, q)
         cq = _dot(c, q)
         if not cq > 0.0:
             break                               # not positive definite along c: stop here
-        alpha = delta / cq
-        for i in prange(n):
-            for t in range(3):
-                x[i, t] += alpha * c[i, t]
-                r[i, t] -= alpha * q[i, t]
-                s[i, t] = r[i, t] / diag[i, t]
         delta_old = delta
-        delta = _dot(r, s)
-        beta = delta / delta_old
-        for i in prange(n):
-            for t in range(3):
-                s[i, t] += beta * c[i, t]
-        filter_vectors(s, mode, normal, tangent, c)
+        delta = _advance(x, r, s, c, q, diag, delta / cq)
+        _new_direction(s, c, delta / delta_old, mode, normal, tangent)
         it += 1
-    return x, it, np.sqrt(max(delta, 0.0) / delta0)
+    return x, it, float(np.sqrt(max(delta, 0.0) / delta0))
 
 
 def filtered(v: np.ndarray, mode: np.ndarray, normal: np.ndarray, tangent: np.ndarray) -> np.ndarray:

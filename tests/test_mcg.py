@@ -58,7 +58,8 @@ def test_compiled_solver_matches_the_reference_with_a_product_from_outside():
     A, b, normal, tangent, rng = spd_system(n, 4)
     mode = rng.choice(np.array([FREE, SURFACE, BORDER], dtype=np.int8), size=n)
     diag = np.diag(A).reshape(n, 3).copy()
-    x, iterations, rel = filtered_pcg(dense_product, (A,), b, diag, mode, normal, tangent, 1e-12, 500)
+    product = lambda v, out: dense_product((A,), v, out)           # noqa: E731
+    x, iterations, rel = filtered_pcg(product, b, diag, mode, normal, tangent, 1e-12, 500)
     ref = modified_pcg(lambda v, out: out.__setitem__(slice(None), (A @ v.ravel()).reshape(n, 3)),
                        b, lambda v: filtered(v, mode, normal, tangent), diag, 1e-12, 500)
     assert ref.converged and rel <= 1e-12 and 0 < iterations <= 500
@@ -68,8 +69,7 @@ def test_compiled_solver_matches_the_reference_with_a_product_from_outside():
     along = np.einsum("ij,ij->i", x[border], tangent[border])[:, None] * tangent[border]
     assert np.abs(x[border] - along).max() < 1e-12
     # a zero right-hand side gives zero at once; a capped run says how far it got
-    zero, it0, _ = filtered_pcg(dense_product, (A,), np.zeros_like(b), diag, mode, normal, tangent,
-                                1e-12, 500)
+    zero, it0, _ = filtered_pcg(product, np.zeros_like(b), diag, mode, normal, tangent, 1e-12, 500)
     assert it0 == 0 and not zero.any()
-    _, it1, rel1 = filtered_pcg(dense_product, (A,), b, diag, mode, normal, tangent, 1e-12, 2)
+    _, it1, rel1 = filtered_pcg(product, b, diag, mode, normal, tangent, 1e-12, 2)
     assert it1 == 2 and rel1 > 1e-12

@@ -70,6 +70,48 @@ def test_analytic_jacobian_matches_finite_differences():
     assert np.abs(g + F.ravel()).max() < 1e-5 * max(1.0, np.abs(F).max())
 
 
+def test_inversion_barrier_derivatives_match_finite_differences():
+    from stitchmesh.stages.mesh_relax.elements import face_corners
+    from stitchmesh.stages.mesh_relax.forces import corner_areas
+
+    sm, _ = stitch_mesh("sheet", (0.25, 0.25), width=1.0, height=0.75, columns=2, rows=2)
+    el = build_elements(sm)
+    X0 = sm.vertices / 0.25
+    normal = np.tile([0.0, 0.0, 1.0], (len(X0), 1))
+    corners = face_corners(sm)
+    area0 = np.zeros(len(corners))
+    corner_areas(X0, normal, corners, area0)
+    assert (area0 > 0).all()                        # the sheet's faces turn with +z
+    rest = np.where(el.kind == 0, 1.0, np.where(el.kind == 1, 1.0, np.sqrt(2.0)))
+    m = ForceModel(len(X0), el.springs, rest, 2.0, el.struts, 1.0, 2.0, el.shear, 0.2,
+                   corners, area0, k_area=3.0, s_hat=0.5)
+    X = X0.copy()
+    X[:, 1] *= 0.3                                  # squash the rows: every corner at 0.3
+    X += 0.01 * np.random.default_rng(3).standard_normal(X.shape) * [1, 1, 0]
+    m.start_step(X, normal)
+    F, _ = m.forces(X)
+    assert (m.coef > 0).sum() == len(corners)       # the barrier acts on every corner
+    J = jacobian_exact(m, X)
+    eps = 1e-6
+    fd = np.zeros_like(J)
+    g = np.zeros(X.size)
+    for k in range(X.size):
+        d = np.zeros(X.size)
+        d[k] = eps
+        fp, ep = m.forces(X + d.reshape(X.shape))
+        fp = fp.ravel().copy()
+        fm, em = m.forces(X - d.reshape(X.shape))
+        fd[:, k] = (fp - fm.ravel()) / (2 * eps)
+        g[k] = (ep - em) / (2 * eps)
+    F, _ = m.forces(X)
+    assert np.abs(J - fd).max() <= 1e-6 * max(1.0, np.abs(J).max())
+    assert np.abs(g + F.ravel()).max() < 1e-5 * max(1.0, np.abs(F).max())
+    # the barrier pushes a squashed sheet back open: its force along y points outward
+    top = X[:, 1] > X[:, 1].mean()
+    assert F[top, 1].mean() > 0 and F[~top, 1].mean() < 0
+    assert m.energy(np.where(top[:, None], X * [1, -1, 1], X)) == np.inf   # folded: no way through
+
+
 def test_solver_matches_the_reference_modified_cg_and_is_positive_definite():
     sm, _ = TUBE
     m, X = model_for(sm, 1)
@@ -173,17 +215,26 @@ def test_flame_ribbing_relaxes_into_an_uneven_layout():
     assert out["flame-ribbing"] > 0.2 and out["flame-ribbing"] > 5 * out["stockinette"], out
 
 
-@pytest.mark.parametrize("case", ["stiff stretch", "tiny step", "huge step", "small rest",
-                                  "large rest", "near-degenerate faces"])
-def test_stiff_and_extreme_cases_stay_finite(case):
+# case: (parameters, how it ends: "converged" or words the not-converged reason must hold)
+EXTREME = {
+    "stiff stretch": (dict(kappa_stretch=2.0e4), "converged"),
+    "tiny step": (dict(step=1e-3 * stage_defaults("mesh-relax")["step"]), "converged"),
+    "huge step": (dict(step=1e3 * stage_defaults("mesh-relax")["step"]), "converged"),
+    "small rest": (dict(rest_lengths="0.1"), "converged"),
+    "large rest": (dict(rest_lengths="10"), "times what the surface area gives"),
+    "soft springs": (dict(kappa_stretch=1e-8, kappa_shear=1e-8, kappa_wale=1e-8),
+                     "step x stiffness = 1e-07"),
+    "near-degenerate faces": ({}, "converged"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(EXTREME))
+def test_stiff_and_extreme_cases_stay_finite_and_say_how_they_ended(case):
     sm, im = TUBE
-    base = relax(sm, im, params(max_steps=1, step=1e-9)).rest
-    kw = {"stiff stretch": dict(kappa_stretch=2.0e4),
-          "tiny step": dict(step=1e-3 * stage_defaults("mesh-relax")["step"]),
-          "huge step": dict(step=1e3 * stage_defaults("mesh-relax")["step"]),
-          "small rest": dict(rest_lengths=[0.1 * base[0], 0.1 * base[1]]),
-          "large rest": dict(rest_lengths=[10 * base[0], 10 * base[1]]),
-          "near-degenerate faces": {}}[case]
+    kw, ending = EXTREME[case]
+    if "rest_lengths" in kw:
+        base = relax(sm, im, params(max_steps=1, step=1e-9)).rest
+        kw = dict(rest_lengths=[float(kw["rest_lengths"]) * r for r in base])
     if case == "near-degenerate faces":
         v, o, c = generators.sheet(1.0, 0.5, 3, 2)
         v = v.copy()
@@ -195,9 +246,38 @@ def test_stiff_and_extreme_cases_stay_finite(case):
     assert np.isfinite(res.positions).all()
     for key in ("residual", "energy", "max_motion"):
         assert np.isfinite(res.history[key]).all()
-    assert res.converged or "not converged: stopped at the step cap" in res.stop_reason
     for v in res.face_metrics.values():
         assert np.isfinite(v).all()
+    if ending == "converged":
+        assert res.converged, res.stop_reason
+        assert len(res.inverted) == 0
+    else:
+        assert not res.converged and res.stop_reason.startswith("not converged")
+        assert ending in res.stop_reason, res.stop_reason
+        assert len(res.history["step"]) == 60              # it did not stop early
+
+
+def test_a_diverging_run_says_so_and_names_the_stiffness():
+    from stitchmesh.errors import RelaxError
+
+    sm, im = TUBE
+    with pytest.raises(RelaxError, match="diverged") as info:
+        relax(sm, im, params(kappa_wale=1e8, max_steps=60))
+    assert "kappa_wale = 1e+08 is 5e+07 times kappa_stretch" in str(info.value)
+
+
+@pytest.mark.parametrize("segments", [24, 16])
+def test_a_crown_closed_by_a_fan_of_triangles_relaxes_without_folding(segments):
+    sm, im = stitch_mesh("hat", (0.005, 0.004), seeds=[{"lowest": "y", "extent": "loop"}],
+                         radius=0.09, segments=segments, rings=8)
+    res = relax(sm, im, params())
+    crown = sm.face_row >= sm.n_rows() - 3
+    assert res.converged, res.stop_reason
+    assert len(res.inverted) == 0 and len(res.degenerate) == 0
+    assert (res.history["inverted_faces"] == 0).all()
+    # the barrier is what holds the crown: without it the crown folds
+    free = relax(sm, im, params(kappa_area=0.0))
+    assert len(free.inverted) > 0 and crown[free.inverted].all()
 
 
 def test_unconstrained_swatch_takes_its_natural_shape():

@@ -16,7 +16,7 @@ CONFIG = """
 default_scene = "s"
 
 [scenes.s]
-input = { generator = "tube", radius = 0.5, height = 1.0, segments = 8, rings = 3 }
+input = { generator = "tube", radius = 0.5, height = 1.0, segments = 8, rings = 4 }
 stitch_size = 0.1
 stages = ["label", "tessellate", "mesh-relax"]
 """
@@ -79,3 +79,21 @@ def test_not_converged_is_said(tmp_path):
     assert "not converged: stopped at the step cap max_steps = 2" in res.stderr
     assert read_stage_file(str(out)).stage_parameters["converged"] is False
     assert os.path.exists(tmp_path / "r-history.nc")
+
+
+def test_a_diverging_run_exits_2_and_keeps_its_partial_history_only(tmp_path):
+    _, _, tess = build(tmp_path)
+    out = tmp_path / "r.h5"
+    ok = run_tool("stitchmesh-mesh-relax", tess, "-o", str(out))
+    assert ok.returncode == 0 and "faces: 0 inverted" in ok.stderr
+    assert read_stage_file(str(out)).stage_parameters["inverted_faces"] == 0
+    data, attrs = read_history(str(tmp_path / "r-history.nc"))
+    assert attrs["inverted_faces"] == 0 and (data["inverted_faces"] == 0).all()
+    assert (data["step_fraction"] > 0).all() and (data["step_fraction"] <= 1).all()
+    res = run_tool("stitchmesh-mesh-relax", tess, "-o", str(out), "--set", "kappa_wale=1e8")
+    assert res.returncode == 2, res.stderr
+    assert "diverged" in res.stderr and "kappa_wale = 1e+08" in res.stderr
+    # the earlier run's outputs are gone with it; the steps this run made are kept, apart
+    assert not out.exists() and not (tmp_path / "r-history.nc").exists()
+    partial, _ = read_history(str(tmp_path / "r-history.partial.nc"))
+    assert len(partial["step"]) >= 1 and "r-history.partial.nc" in res.stderr

@@ -27,6 +27,7 @@ import time
 from stitchmesh import cli
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
+from stitchmesh.errors import RelaxError
 from stitchmesh.formats.history import HistoryWriter
 from stitchmesh.stages.mesh_relax.spec import STAGE
 
@@ -48,6 +49,11 @@ def _body(args) -> int:
             os.remove(output)
         raise
     return 0
+
+
+def _listing(faces, limit: int = 12) -> str:
+    shown = ", ".join(str(int(f)) for f in faces[:limit])
+    return f"faces {shown}" + (f" and {len(faces) - limit} more" if len(faces) > limit else "")
 
 
 def _open_history(path: str, source: str, units: str) -> HistoryWriter:
@@ -79,12 +85,14 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
 
     try:
         result = relax(sm, sf.input_mesh, params, on_step=on_step, log=log.info)
-    except BaseException:
+    except BaseException as err:
+        if isinstance(err, RelaxError) and not err.path:
+            err.path = source                  # the message names the file it relaxed
         if history is not None:
-            if len(history):
+            steps = len(history)
+            if steps:
                 history.close()
-                log.warning("the history so far (%d steps) is in %s", len(history),
-                            history.partial)
+                log.warning("the history so far (%d steps) is in %s", steps, history.partial)
             else:
                 history.discard()
         raise
@@ -98,6 +106,11 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
              h["residual"][0], h["residual"][-1], h["energy"][0], h["energy"][-1],
              h["cg_iterations"].mean())
     (log.info if result.converged else log.warning)(result.stop_reason)
+    n_inverted, n_degenerate = len(result.inverted), len(result.degenerate)
+    (log.warning if n_inverted else log.info)(
+        "faces: %d inverted (normal turned against its normal before relaxing), %d degenerate "
+        "(under a tenth of the median area)%s", n_inverted, n_degenerate,
+        f"; inverted: {_listing(result.inverted)}" if n_inverted else "")
     mesh = dataclasses.replace(sm, vertices=result.positions,
                                vertex_parent_face=result.parent_face,
                                vertex_parent_offsets=result.parent_offsets,
@@ -106,7 +119,8 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
                                face_stretch_course=result.face_metrics["stretch_course"],
                                face_stretch_wale=result.face_metrics["stretch_wale"])
     recorded = dict(params, rest_lengths_used=list(result.rest), converged=result.converged,
-                    stop_reason=result.stop_reason)
+                    stop_reason=result.stop_reason, inverted_faces=n_inverted,
+                    degenerate_faces=n_degenerate)
     attrs = provenance("mesh-relax", recorded, source, units, scene, file_sha256(source))
     try:
         write_stage_file(output, StageFile(KIND_STITCH, mesh, attrs, sf.input_mesh))
@@ -117,7 +131,8 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
     if history is not None:
         history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,
                         "rest_length_course": result.rest[0],
-                        "rest_length_wale": result.rest[1]})
+                        "rest_length_wale": result.rest[1], "inverted_faces": n_inverted,
+                        "degenerate_faces": n_degenerate})
         log.info("wrote %s", history_path)
     log.info("wrote %s in %.2f s", output, time.perf_counter() - t0)
     if args.vtk:

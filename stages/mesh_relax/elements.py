@@ -10,6 +10,7 @@ import numpy as np
 
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_WALE
+from stitchmesh.numerics.topology import next_corner, prev_corner
 
 
 @dataclass
@@ -56,6 +57,14 @@ def build_elements(m: KnitMesh) -> Elements:
                            np.full(len(diag), 2)]).astype(np.int8)
     shear = np.concatenate([q[:, [3, 0, 1]], q[:, [0, 1, 2]], q[:, [1, 2, 3]], q[:, [2, 3, 0]]])
     return Elements(springs, kind, shear.astype(np.int64), wale_struts(m), q, qf)
+
+
+def face_corners(m: KnitMesh) -> np.ndarray:
+    """(C, 3) (previous, corner, next) vertices of every corner of every face, in face order
+    (the inversion barrier's elements)."""
+    fv = m.face_vertices
+    return np.stack([fv[prev_corner(m.face_offsets)], fv, fv[next_corner(m.face_offsets)]],
+                    axis=1).astype(np.int64)
 
 
 def wale_struts(m: KnitMesh) -> np.ndarray:

@@ -16,6 +16,15 @@ every scene's units); forces are then dimensionless as in Eq. 2.
   r = max(r_wale, |x_i - x_j| + |x_k - x_j|) evaluated at the start of each step (a rest length,
   lagged by one step), i.e. the energy (k / 2 r) (|x_i - x_k| - r)^2.
 
+- Inversion barrier (ours, not the paper's) on every face corner (i, j, k) = (previous, corner,
+  next): the signed area A = n_j . ((x_k - x_j) x (x_i - x_j)) / 2 along the surface normal n_j
+  at the corner (frozen during a step), over its value A0 in the tessellated mesh, s = A / A0.
+  Below s_hat it costs k_area |A0| b(s) with the barrier of Li et al. 2020 (IPC),
+  b(s) = -(s - s_hat)^2 ln(s / s_hat), which grows without bound as s -> 0: a face cannot fold
+  through zero area. It acts only where a corner has lost most of its area (a crown closed by a
+  fan of triangles, where the stitches want more room than the surface has), so elsewhere the
+  paper's model is unchanged. Constrained runs only (it needs the surface's normal).
+
 The solver uses each element's Hessian with its indefinite part removed (the transverse term of
 a compressed spring, the (a . b) second-derivative term of shear), so that I + h K is symmetric
 positive definite; `jacobian_exact` gives the full derivative, which the tests compare with
@@ -25,7 +34,7 @@ finite differences.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True, inline="always")
@@ -101,6 +110,114 @@ def evaluate(X, springs, rest, k_stretch, struts, strut_rest, k_wale, shear, k_s
     return energy
 
 
+@njit(cache=True, inline="always")
+def _corner_area(X, normal, i, j, k, g):
+    """Signed area of corner (i, j, k) along n_j, and its gradient into g (9,) for i, j, k."""
+    n0, n1, n2 = normal[j, 0], normal[j, 1], normal[j, 2]
+    a0, a1, a2 = X[i, 0] - X[j, 0], X[i, 1] - X[j, 1], X[i, 2] - X[j, 2]   # to previous
+    b0, b1, b2 = X[k, 0] - X[j, 0], X[k, 1] - X[j, 1], X[k, 2] - X[j, 2]   # to next
+    area = 0.5 * (n0 * (b1 * a2 - b2 * a1) + n1 * (b2 * a0 - b0 * a2) + n2 * (b0 * a1 - b1 * a0))
+    # dA/dx_i = (n x b) / 2, dA/dx_k = (a x n) / 2, dA/dx_j = -(both)
+    g[0], g[1], g[2] = 0.5 * (n1 * b2 - n2 * b1), 0.5 * (n2 * b0 - n0 * b2), 0.5 * (n0 * b1 - n1 * b0)
+    g[6], g[7], g[8] = 0.5 * (a1 * n2 - a2 * n1), 0.5 * (a2 * n0 - a0 * n2), 0.5 * (a0 * n1 - a1 * n0)
+    for t in range(3):
+        g[3 + t] = -(g[t] + g[6 + t])
+    return area
+
+
+@njit(cache=True, inline="always")
+def _corner_area_only(X, normal, i, j, k):
+    """Signed area of corner (i, j, k) along n_j (as _corner_area, without the gradient)."""
+    a0, a1, a2 = X[i, 0] - X[j, 0], X[i, 1] - X[j, 1], X[i, 2] - X[j, 2]
+    b0, b1, b2 = X[k, 0] - X[j, 0], X[k, 1] - X[j, 1], X[k, 2] - X[j, 2]
+    return 0.5 * (normal[j, 0] * (b1 * a2 - b2 * a1) + normal[j, 1] * (b2 * a0 - b0 * a2)
+                  + normal[j, 2] * (b0 * a1 - b1 * a0))
+
+
+@njit(cache=True)
+def corner_areas(X, normal, corners, out):
+    """out (C,): signed area of every corner (i, j, k) along n_j."""
+    g = np.empty(9)
+    for c in range(corners.shape[0]):
+        out[c] = _corner_area(X, normal, corners[c, 0], corners[c, 1], corners[c, 2], g)
+
+
+@njit(cache=True, parallel=True)
+def _corner_ratios(X, normal, corners, area0, out):
+    """out (C,): A / A0 of every guarded corner (inf where unguarded)."""
+    for c in prange(corners.shape[0]):
+        a0 = area0[c]
+        out[c] = np.inf if a0 == 0.0 else _corner_area_only(
+            X, normal, corners[c, 0], corners[c, 1], corners[c, 2]) / a0
+
+
+@njit(cache=True)
+def barrier(X, normal, corners, area0, k_area, s_hat, F, G, coef, D):
+    """Add the inversion barrier's forces to F and its Gauss-Newton Hessian
+    coef[c] g g^T (gradient g in G[c]) to the diagonal D; return its energy (inf when a corner
+    the barrier guards has no positive area left). Only the corners below s_hat cost work
+    beyond their area."""
+    ratio = np.empty(corners.shape[0])
+    _corner_ratios(X, normal, corners, area0, ratio)
+    coef[:] = 0.0
+    energy = 0.0
+    for c in range(corners.shape[0]):
+        s = ratio[c]
+        if s >= s_hat:
+            continue
+        if s <= 0.0:
+            return np.inf
+        a0 = area0[c]
+        i, j, k = corners[c, 0], corners[c, 1], corners[c, 2]
+        _corner_area(X, normal, i, j, k, G[c])
+        ln = np.log(s / s_hat)
+        dsh = s - s_hat
+        energy += k_area * abs(a0) * (-dsh * dsh * ln)
+        db = -2.0 * dsh * ln - dsh * dsh / s                 # b'(s) < 0
+        ddb = -2.0 * ln - 4.0 * dsh / s + dsh * dsh / (s * s)  # b''(s) > 0
+        f = -k_area * abs(a0) * db / a0                       # -dE/dA
+        coef[c] = k_area * ddb / abs(a0)
+        for t in range(3):
+            F[i, t] += f * G[c, t]
+            F[j, t] += f * G[c, 3 + t]
+            F[k, t] += f * G[c, 6 + t]
+            D[i, t] += coef[c] * G[c, t] * G[c, t]
+            D[j, t] += coef[c] * G[c, 3 + t] * G[c, 3 + t]
+            D[k, t] += coef[c] * G[c, 6 + t] * G[c, 6 + t]
+    return energy
+
+
+@njit(cache=True, parallel=True)
+def energy_only(X, springs, rest, k_stretch, struts, strut_rest, k_wale, shear, k_shear,
+                normal, corners, area0, k_area, s_hat):
+    """The energy ``evaluate`` and ``barrier`` return, without forces or Hessians (for the line
+    search): the same sums, in parallel."""
+    e = 0.0
+    for s in prange(springs.shape[0]):
+        d = _direction(X, springs[s, 0], springs[s, 1])[0]
+        e += k_stretch * (d - rest[s] - rest[s] * np.log(d / rest[s]))
+    for w in prange(struts.shape[0]):
+        d = _direction(X, struts[w, 0], struts[w, 2])[0]
+        e += 0.5 * k_wale / strut_rest[w] * (d - strut_rest[w]) ** 2
+    for h in prange(shear.shape[0]):
+        i, j, k = shear[h, 0], shear[h, 1], shear[h, 2]
+        c = 0.0
+        for t in range(3):
+            c += (X[i, t] - X[j, t]) * (X[k, t] - X[j, t])
+        e += 0.25 * k_shear * c * c
+    folded = 0
+    if k_area > 0.0:
+        for c in prange(corners.shape[0]):
+            a0 = area0[c]
+            if a0 != 0.0:
+                s = _corner_area_only(X, normal, corners[c, 0], corners[c, 1], corners[c, 2]) / a0
+                if s <= 0.0:
+                    folded += 1
+                elif s < s_hat:
+                    e += k_area * abs(a0) * (-(s - s_hat) ** 2 * np.log(s / s_hat))
+    return np.inf if folded else e
+
+
 @njit(cache=True)
 def strut_rest_lengths(X, struts, r_wale):
     out = np.empty(struts.shape[0])
@@ -116,13 +233,21 @@ def strut_rest_lengths(X, struts, r_wale):
 
 
 class ForceModel:
-    """The elements and stiffnesses; ``forces(X)`` evaluates and keeps the Hessian data."""
+    """The elements and stiffnesses; ``forces(X)`` evaluates and keeps the Hessian data.
 
-    def __init__(self, n_vertices, springs, rest, k_stretch, struts, r_wale, k_wale, shear, k_shear):
+    corners (C, 3), area0 (C,), k_area, s_hat: the inversion barrier (``corners`` None: none);
+    its normals (V, 3) are set per step by ``start_step``."""
+
+    def __init__(self, n_vertices, springs, rest, k_stretch, struts, r_wale, k_wale, shear, k_shear,
+                 corners=None, area0=None, k_area=0.0, s_hat=0.1):
         self.n = n_vertices
         self.springs, self.rest, self.k_stretch = springs, rest, float(k_stretch)
         self.struts, self.r_wale, self.k_wale = struts, float(r_wale), float(k_wale)
         self.shear, self.k_shear = shear, float(k_shear)
+        self.corners = np.zeros((0, 3), np.int64) if corners is None else corners
+        self.area0 = np.zeros(0) if area0 is None else area0
+        self.k_area, self.s_hat = float(k_area), float(s_hat)
+        self.normal = np.zeros((n_vertices, 3))
         self.F = np.zeros((n_vertices, 3))
         self.su = np.zeros((len(springs), 3))
         self.sa = np.zeros(len(springs))
@@ -131,17 +256,38 @@ class ForceModel:
         self.wa = np.zeros(len(struts))
         self.wb = np.zeros(len(struts))
         self.g = np.zeros((len(shear), 9))
+        self.G = np.zeros((len(self.corners), 9))
+        self.coef = np.zeros(len(self.corners))
         self.strut_rest = np.ones(len(struts))
         self.D = np.zeros((n_vertices, 3))
 
-    def start_step(self, X) -> None:
+    def start_step(self, X, normal=None) -> None:
+        """Freeze the strut rest lengths (and the barrier's normals) for a step."""
         self.strut_rest = strut_rest_lengths(X, self.struts, self.r_wale)
+        if normal is not None:
+            self.normal = np.ascontiguousarray(normal)
 
     def forces(self, X) -> tuple[np.ndarray, float]:
         e = evaluate(X, self.springs, self.rest, self.k_stretch, self.struts, self.strut_rest,
                      self.k_wale, self.shear, self.k_shear, self.F, self.su, self.sa, self.sb,
                      self.wu, self.wa, self.wb, self.g, self.D)
+        if len(self.corners) and self.k_area > 0:
+            e += barrier(X, self.normal, self.corners, self.area0, self.k_area, self.s_hat,
+                         self.F, self.G, self.coef, self.D)
         return self.F, e
+
+    def energy(self, X) -> float:
+        """The energy at X with this step's frozen rest lengths and normals (infinite past a
+        fold the barrier guards); the Hessian data of the last ``forces`` call is kept."""
+        return energy_only(X, self.springs, self.rest, self.k_stretch, self.struts,
+                           self.strut_rest, self.k_wale, self.shear, self.k_shear, self.normal,
+                           self.corners, self.area0, self.k_area, self.s_hat)
+
+    def active_barrier(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(corners (A, 3), gradients (A, 9), coefficients (A,)) of the barrier terms that act
+        at the last evaluated state."""
+        on = np.flatnonzero(self.coef > 0)
+        return self.corners[on], self.G[on], self.coef[on]
 
     def apply(self, v, h, out) -> None:
         """out = (I + h K) v with K the clamped Hessian (matrix-free, all cores)."""
@@ -185,4 +331,27 @@ def jacobian_exact(model: ForceModel, X: np.ndarray) -> np.ndarray:
         H = 0.5 * model.k_shear * (np.outer(gvec, gvec) + c * np.kron(C, eye))
         idx = np.concatenate([np.arange(3 * v, 3 * v + 3) for v in (i, j, k)])
         J[np.ix_(idx, idx)] -= H
+    if len(model.corners) and model.k_area > 0:
+        g = np.zeros(9)
+        for (i, j, k), a0 in zip(model.corners, model.area0):
+            if a0 == 0.0:
+                continue
+            s = _corner_area(X, model.normal, i, j, k, g) / a0
+            if s >= model.s_hat:
+                continue
+            sh, ln = model.s_hat, np.log(s / model.s_hat)
+            db = -2.0 * (s - sh) * ln - (s - sh) ** 2 / s
+            ddb = -2.0 * ln - 4.0 * (s - sh) / s + (s - sh) ** 2 / s ** 2
+            n = model.normal[j]
+            cross = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
+            # d2A: A = n . (b x a) / 2 with a = x_i - x_j, b = x_k - x_j
+            d2 = np.zeros((9, 9))
+            blocks = {(0, 2): 0.5 * cross, (2, 0): -0.5 * cross}
+            for (p, q), blk in blocks.items():
+                for (pp, sp), (qq, sq) in (((p, 1), (q, 1)), ((p, 1), (1, -1)), ((1, -1), (q, 1)),
+                                           ((1, -1), (1, -1))):
+                    d2[3 * pp:3 * pp + 3, 3 * qq:3 * qq + 3] += sp * sq * blk
+            H = model.k_area * abs(a0) * (ddb / a0 ** 2 * np.outer(g, g) + db / a0 * d2)
+            idx = np.concatenate([np.arange(3 * v, 3 * v + 3) for v in (i, j, k)])
+            J[np.ix_(idx, idx)] -= H
     return J

@@ -34,10 +34,11 @@ def _pairs(v, h, pairs, col_i, col_j, u, a_coef, b_coef, lo, hi, buf):
 @njit(cache=True, parallel=True)
 def system_product(data, v, out):
     """out = (I + h K) v; data = (h, springs, su, sa, sb, struts, wu, wa, wb, shear, g,
-    k_shear, bufs); each thread adds its share of the elements into its own buffer."""
-    h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, bufs = data
+    k_shear, corners, cg, cc, bufs); each thread adds its share of the elements into its own
+    buffer. Shear corners have the Hessian (k_shear / 2) g g^T, barrier corners cc[e] G G^T."""
+    h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, corners, cg, cc, bufs = data
     nt = bufs.shape[0]
-    n_s, n_w, n_h = springs.shape[0], struts.shape[0], shear.shape[0]
+    n_s, n_w, n_h, n_c = springs.shape[0], struts.shape[0], shear.shape[0], corners.shape[0]
     c = 0.5 * h * k_shear
     for th in prange(nt):
         buf = bufs[th]
@@ -54,6 +55,16 @@ def system_product(data, v, out):
                 buf[i, t] += s * g[e, t]
                 buf[j, t] += s * g[e, 3 + t]
                 buf[k, t] += s * g[e, 6 + t]
+        for e in range(th * n_c // nt, (th + 1) * n_c // nt):
+            i, j, k = corners[e, 0], corners[e, 1], corners[e, 2]
+            s = 0.0
+            for t in range(3):
+                s += cg[e, t] * v[i, t] + cg[e, 3 + t] * v[j, t] + cg[e, 6 + t] * v[k, t]
+            s *= h * cc[e]
+            for t in range(3):
+                buf[i, t] += s * cg[e, t]
+                buf[j, t] += s * cg[e, 3 + t]
+                buf[k, t] += s * cg[e, 6 + t]
     for i in prange(v.shape[0]):
         for t in range(3):
             acc = v[i, t]
@@ -65,11 +76,13 @@ def system_product(data, v, out):
 def system_data(model, h: float) -> tuple:
     """The product's data tuple for a ForceModel at its last evaluated state."""
     bufs = np.zeros((max(1, get_num_threads()), model.n, 3))
+    corners, cg, cc = model.active_barrier()
     return (float(h), model.springs, model.su, model.sa, model.sb, model.struts, model.wu,
-            model.wa, model.wb, model.shear, model.g, float(model.k_shear), bufs)
+            model.wa, model.wb, model.shear, model.g, float(model.k_shear), corners, cg, cc, bufs)
 
 
 def solve(model, rhs, h, diag, mode, normal, tangent, tolerance, max_iterations):
     """(x, iterations, relative residual) of (I + h K) x = rhs on the filtered space."""
-    return filtered_pcg(system_product, system_data(model, h), rhs, diag, mode, normal, tangent,
-                        tolerance, max_iterations)
+    data = system_data(model, h)
+    return filtered_pcg(lambda v, out: system_product(data, v, out), rhs, diag, mode, normal,
+                        tangent, tolerance, max_iterations)

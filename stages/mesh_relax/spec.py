@@ -29,6 +29,12 @@ HISTORY = {
     "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step", "i4"),
     "cg_residual": HistoryVariable("1", "relative preconditioned residual the conjugate "
                                         "gradient method reached"),
+    "step_fraction": HistoryVariable("1", "fraction of the solved step taken (halved until the "
+                                          "energy does not grow)"),
+    "inverted_faces": HistoryVariable("1", "faces whose normal turned against their normal "
+                                           "before relaxing", "i4"),
+    "degenerate_faces": HistoryVariable("1", "faces under a tenth of the median face area",
+                                        "i4"),
 }
 
 STAGE = StageSpec(
@@ -55,6 +61,12 @@ STAGE = StageSpec(
         Parameter("kappa_shear", 0.2, "Eq. 3, at every sub-quad corner", kind="float", low=0.0),
         Parameter("kappa_wale", 2.0, "Eq. 4, wale struts across consecutive rows", kind="float",
                   low=0.0),
+        Parameter("kappa_area", 2.0, "inversion barrier on every face corner whose area falls "
+                  "below area_threshold of its area before relaxing (constrained runs; 0: off)",
+                  kind="float", low=0.0),
+        Parameter("area_threshold", 0.5, "corner area, as a fraction of its area before "
+                  "relaxing, below which the inversion barrier acts", kind="float", low=0.0,
+                  high=1.0, low_open=True, high_open=True),
         Parameter("step", 10.0, "backward Euler time step h", kind="float", low=0.0,
                   low_open=True, unit="stitch sizes"),
         Parameter("cg_tolerance", 0.5, "relative residual of each step's conjugate gradient "

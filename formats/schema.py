@@ -34,3 +34,7 @@ YARN_GROUP = "yarns"
 
 # face shape codes of the VTK views (cell array "shape"): bottom-top course edge counts
 SHAPE_NAMES = ("1-1", "1-2", "1-3", "2-1", "3-1", "row end", "other")
+
+# face arrays of the VTK views a picture can be coloured by (stitchmesh-render --color)
+PICTURE_COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", "top_count",
+                   "stretch_area", "stretch_course", "stretch_wale")

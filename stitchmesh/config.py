@@ -23,7 +23,11 @@ from stitchmesh.stagespec import POLYGON_MESH, StageSpec, expect, unknown_keys
 
 OUTPUTS = ("vtk", "pictures")
 UNITS = ("m", "cm", "mm", "in", "unitless")
-SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands"}
+SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands",
+              "up", "closeups"}
+UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
+CLOSEUP_KEYS = {"stage": None, "focus": ("top", "bottom"), "view": ("top", "bottom", "front",
+                "back", "side", "iso"), "zoom": None, "color": None}
 # the fields a scene's stage command may name, filled in by the generated Make rules
 COMMAND_FIELDS = {"input": "the input file (empty for a generator input)",
                   "output": "the output file", "config": "pipeline.toml", "scene": "the scene",
@@ -45,6 +49,8 @@ class Scene:
     description: str = ""
     stage_overrides: dict = field(default_factory=dict)
     commands: dict = field(default_factory=dict)
+    up: str = "y"
+    closeups: list = field(default_factory=list)
 
 
 @dataclass
@@ -200,6 +206,41 @@ def _check_commands(commands, stages: list[str], key: str, path: str) -> dict:
     return dict(commands)
 
 
+def _check_closeups(items, stages: list[str], outputs: list[str], key: str, path: str) -> list:
+    """Close-up pictures: [{ stage, focus = "top", view = "top", zoom = 4, color = "shape" }]."""
+    from stitchmesh.formats.schema import PICTURE_COLOURS as COLOURS
+
+    expect(items, list, key, path, "a list of close-up tables")
+    if items and "pictures" not in outputs:
+        raise ConfigError("close-ups are pictures, but the scene has no pictures output",
+                          path=path, element=f"key {key}", fix="add \"pictures\" to outputs")
+    out = []
+    for i, item in enumerate(items):
+        k = f"{key}[{i}]"
+        expect(item, dict, k, path, "a table such as { stage = \"mesh-relax\", focus = \"top\" }")
+        unknown_keys(item, CLOSEUP_KEYS, k + ".", path)
+        if item.get("stage") not in stages or not registry.get(item["stage"]).views:
+            raise ConfigError(f"stage {item.get('stage')!r} is not one of the scene's stages",
+                              path=path, element=f"key {k}.stage",
+                              fix=f"name one of {', '.join(stages)}")
+        c = {"stage": item["stage"], "focus": item.get("focus", "top"),
+             "view": item.get("view", "top"), "zoom": item.get("zoom", 4.0),
+             "color": item.get("color", "shape")}
+        for name in ("focus", "view"):
+            if c[name] not in CLOSEUP_KEYS[name]:
+                raise ConfigError(f"{name} must be one of {', '.join(CLOSEUP_KEYS[name])}",
+                                  path=path, element=f"key {k}.{name}", fix=f"write {name} = \"top\"")
+        expect(c["zoom"], (int, float), f"{k}.zoom", path, "a number")
+        if not 1.0 <= c["zoom"] <= 100.0:
+            raise ConfigError(f"zoom = {c['zoom']} must lie in 1..100", path=path,
+                              element=f"key {k}.zoom", fix="write zoom = 4")
+        if c["color"] not in COLOURS:
+            raise ConfigError(f"unknown color {c['color']!r}", path=path, element=f"key {k}.color",
+                              fix=f"use one of {', '.join(COLOURS)}")
+        out.append(c)
+    return out
+
+
 def _check_scene(name: str, table, path: str, base: str) -> Scene:
     key = f"scenes.{name}"
     expect(table, dict, key, path, "a table")
@@ -238,8 +279,13 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
     commands = _check_commands(table.get("commands", {}), stages, f"{key}.commands", path)
     desc = table.get("description", "")
     expect(desc, str, f"{key}.description", path, "a string")
+    up = table.get("up", "y")
+    if up not in UP_AXES:
+        raise ConfigError(f"up must be one of {', '.join(UP_AXES)}", path=path,
+                          element=f"key {key}.up", fix="write up = \"z\" for a z-up model")
+    closeups = _check_closeups(table.get("closeups", []), stages, outputs, f"{key}.closeups", path)
     return Scene(name, inp, units, (float(size[0]), float(size[1])), stages, list(outputs),
-                 desc, overrides, commands)
+                 desc, overrides, commands, up, closeups)
 
 
 def parse_pipeline(text: str, path: str) -> Pipeline:

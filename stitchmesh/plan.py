@@ -130,11 +130,17 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                 lines += [f"{vtus} &: {h5}", f"\t{bin_dir}/stitchmesh-export $<", ""]
                 targets += vtus.split()
             if "pictures" in scene.outputs:
-                for pic in spec.pictures:
-                    png = f"{build}/pictures/{scene.name}-{name}{pic.suffix}.png"
+                shots = [(f"{name}{pic.suffix}", f"--color {pic.color} --views {pic.views}")
+                         for pic in spec.pictures]
+                shots += [(f"{name}-closeup-{c['focus']}{'-' + str(i) if i else ''}",
+                           f"--color {c['color']} --views {c['view']} --focus {c['focus']} "
+                           f"--zoom {c['zoom']:g}")
+                          for i, c in enumerate(x for x in scene.closeups if x["stage"] == name)]
+                for stem, options in shots:
+                    png = f"{build}/pictures/{scene.name}-{stem}.png"
                     lines += [f"{png}: {h5}", "\t@mkdir -p $(@D)",
-                              f"\t{bin_dir}/stitchmesh-render $< -o $@ --color {pic.color} "
-                              f"--views {pic.views}", "", f"PICTURES += {png}"]
+                              f"\t{bin_dir}/stitchmesh-render $< -o $@ {options} --up {scene.up}",
+                              "", f"PICTURES += {png}"]
                     targets.append(png)
             previous = h5
         lines += [f".PHONY: scene-{scene.name}", f"scene-{scene.name}: {' '.join(targets)}", ""]

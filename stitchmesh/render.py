@@ -21,26 +21,53 @@ from stitchmesh import cli
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.atomic import atomic_path
 from stitchmesh.formats.hdf5 import read_stage_file
-from stitchmesh.formats.schema import FLAG_CABLE, SHAPE_NAMES
+from stitchmesh.formats.schema import FLAG_CABLE, PICTURE_COLOURS, SHAPE_NAMES
 from stitchmesh.formats.vtk import faces_grid
 
 PROG = "stitchmesh-render"
-COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", "top_count",
-           "stretch_area", "stretch_course", "stretch_wale")
-VIEWS = {"front": (0, 0, 1), "back": (0, 0, -1), "side": (1, 0, 0), "top": (0, 1, 0),
-         "bottom": (0, -1, 0), "iso": (1, 0.6, 1)}
+COLOURS = PICTURE_COLOURS
+VIEWS = ("front", "back", "side", "top", "bottom", "iso")
+AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0),
+        "-z": (0, 0, -1)}
+FOCUS = ("all", "top", "bottom")
+
+
+FRONT = {"x": (0, 0, 1), "y": (0, 0, 1), "z": (0, -1, 0)}
+
+
+def view_frame(up: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """view -> (direction from the centre to the camera, camera up) for a scene whose up axis
+    is ``up``: y up is seen from +z, z up from -y (as modellers show a z-up model); the side
+    view is to the right of the front one, the top view looks down the up axis."""
+    u = np.array(AXES[up], dtype=float)
+    f = np.array(FRONT[up.lstrip("-")], dtype=float)
+    side = np.cross(u, f)
+    return {"front": (f, u), "back": (-f, u), "side": (side, u), "top": (u, f),
+            "bottom": (-u, f), "iso": (f + 0.6 * u + side, u)}
+
+
+def focus_point(points: np.ndarray, up: str, focus: str) -> np.ndarray:
+    """The point the camera looks at: the centre of the whole mesh, or the point of the mesh
+    highest (lowest) along the up axis, for close-ups of a crown or a hem."""
+    if focus == "all":
+        return 0.5 * (points.min(axis=0) + points.max(axis=0))
+    height = points @ np.array(AXES[up], dtype=float)
+    return points[np.argmax(height) if focus == "top" else np.argmin(height)]
 # one colour per face shape: plain stitches pale, increases warm, decreases cool, row ends dark
 SHAPE_COLOURS = ("#e8e4da", "#e4572e", "#a81c07", "#2e86ab", "#173f5f", "#444444", "#f3a712")
 
 
 def render(path: str, output: str, colour: str = "shape", views: list[str] | None = None,
-           size: int = 900) -> str:
-    """Render ``path`` to ``output`` (PNG), one panel per view; returns ``output``."""
+           size: int = 900, up: str = "y", focus: str = "all", zoom: float = 1.0) -> str:
+    """Render ``path`` to ``output`` (PNG), one panel per view, the views taken about the
+    scene's up axis; focus and zoom make a close-up (of a crown: focus "top"); returns
+    ``output``."""
     import pyvista as pv
     import vtk
 
     vtk.vtkObject.GlobalWarningDisplayOff()   # "bad X server connection": off-screen is intended
     views = views or ["iso"]
+    frames = view_frame(up)
     sf = read_stage_file(path)
     grid = pv.wrap(faces_grid(sf.mesh))
     if colour not in grid.cell_data:
@@ -85,11 +112,14 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
             lines = np.column_stack([np.full(cable.size, 2), sf.mesh.edges[cable]]).ravel()
             pl.add_mesh(pv.PolyData(sf.mesh.vertices, lines=lines), color="#ff006e", line_width=4)
         pl.add_text(f"{os.path.basename(path)}  {view}", font_size=10)
-        direction = np.array(VIEWS[view], dtype=float)
-        centre = np.array(grid.center)
-        up = (0, 0, 1) if view in ("top", "bottom") else (0, 1, 0)
-        pl.camera_position = [tuple(centre + direction * grid.length * 1.6), tuple(centre), up]
-        pl.reset_camera()
+        direction, camera_up = frames[view]
+        direction = direction / np.linalg.norm(direction)
+        centre = focus_point(sf.mesh.vertices, up, focus)
+        pl.camera_position = [tuple(centre + direction * grid.length * 1.6), tuple(centre),
+                              tuple(camera_up)]
+        if focus == "all":
+            pl.reset_camera()
+        pl.camera.zoom(zoom)
     with atomic_path(output) as tmp:
         pl.screenshot(tmp + ".png")
         os.replace(tmp + ".png", tmp)
@@ -105,6 +135,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--views", default="iso",
                         help=f"comma-separated views from {', '.join(VIEWS)} (default: iso)")
     parser.add_argument("--size", type=int, default=900, help="pixels per panel (default 900)")
+    parser.add_argument("--up", default="y", choices=list(AXES),
+                        help="the scene's up axis, which the views are taken about (default y)")
+    parser.add_argument("--focus", default="all", choices=FOCUS,
+                        help="look at the whole mesh, or at its highest (top) or lowest point")
+    parser.add_argument("--zoom", type=float, default=1.0,
+                        help="magnification, for close-ups with --focus (default 1)")
     args = parser.parse_args(argv)
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
 
@@ -114,8 +150,13 @@ def main(argv: list[str] | None = None) -> int:
             if v not in VIEWS:
                 raise ConfigError(f"unknown view {v!r}", element="--views",
                                   fix=f"use views from {', '.join(VIEWS)}")
+        if not (0.1 <= args.zoom <= 100 and 16 <= args.size <= 8000):
+            raise ConfigError(f"zoom {args.zoom} or size {args.size} out of range",
+                              element="--zoom / --size", fix="use a zoom from 0.1 to 100 and a "
+                              "size from 16 to 8000 pixels")
         out = args.output or os.path.splitext(args.file)[0] + ".png"
-        log.info("wrote %s", render(args.file, out, args.color, views, args.size))
+        log.info("wrote %s", render(args.file, out, args.color, views, args.size, args.up,
+                                    args.focus, args.zoom))
         return 0
 
     return cli.run(PROG, body)

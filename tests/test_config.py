@@ -60,6 +60,14 @@ def test_project_pipeline_is_valid():
     (BASE + "outputs = [\"png\"]\n", "scenes.a.outputs[0]"),
     (BASE + "[mesh-relax]\nstop_on = \"energy\"\n", "mesh-relax.stop_on"),
     (BASE + "[mesh-relax]\nlevels = 7\n", "mesh-relax.levels"),
+    (BASE + "up = \"w\"\n", "scenes.a.up"),
+    (BASE + "closeups = [{ stage = \"mesh-relax\" }]\n", "scenes.a.closeups"),
+    (BASE + "outputs = [\"pictures\"]\ncloseups = [{ stage = \"yarn-gen\" }]\n",
+     "scenes.a.closeups[0].stage"),
+    (BASE + "outputs = [\"pictures\"]\ncloseups = [{ stage = \"label\", zoom = 0 }]\n",
+     "scenes.a.closeups[0].zoom"),
+    (BASE + "outputs = [\"pictures\"]\ncloseups = [{ stage = \"label\", focus = \"side\" }]\n",
+     "scenes.a.closeups[0].focus"),
 ])
 def test_bad_config_names_the_key(text, key):
     with pytest.raises(ConfigError) as info:

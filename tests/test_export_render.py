@@ -78,3 +78,35 @@ def test_render_draws_the_mesh_and_refuses_unknown_views(files, tmp_path):
     none = run_tool("stitchmesh-render", files["label"], "-o", str(tmp_path / "c.png"),
                     "--color", "stretch_area")
     assert none.returncode == 2 and "stretch_area" in none.stderr
+
+
+def _tallness(path: str) -> float:
+    """The fraction of rows, between the title and the colour bar, in which the middle band of
+    columns shows something other than the background."""
+    import matplotlib.image
+
+    img = matplotlib.image.imread(path)[..., :3]
+    h, w = img.shape[:2]
+    band = img[int(0.12 * h):int(0.8 * h), int(0.4 * w):int(0.6 * w)]
+    return float(np.any(np.abs(band - img[h // 2, 2]) > 0.05, axis=2).any(axis=1).mean())
+
+
+@pytest.mark.parametrize("up", ["y", "z"])
+def test_views_are_taken_about_the_scenes_up_axis(files, tmp_path, up):
+    """A tall tube stands upright in the front view and shows its round rim from the top,
+    whichever axis the scene calls up."""
+    v, o, c = generators.tube(0.2, 1.5, segments=12, rings=4)
+    lm = label_mesh(v, o, c, registry.stage_defaults("label")).mesh
+    if up == "z":                                            # the same tube, z up
+        import dataclasses
+
+        lm = dataclasses.replace(lm, vertices=lm.vertices[:, [0, 2, 1]] * [1, -1, 1])
+    path = str(tmp_path / "tall.h5")
+    write_stage_file(path, StageFile(KIND_LABELLED, lm, provenance("label", {}, "test", "m")))
+    for view, upright in (("front", True), ("top", False)):
+        out = str(tmp_path / f"{up}-{view}.png")
+        res = run_tool("stitchmesh-render", path, "-o", out, "--views", view, "--up", up,
+                       "--size", "300")
+        assert res.returncode == 0, res.stderr
+        tallness = _tallness(out)
+        assert (tallness > 0.95) if upright else (tallness < 0.6), (view, tallness)

@@ -55,9 +55,17 @@ def test_pattern_tiles_the_scene_into_a_valid_stitch_mesh(scene, name):
         assert (sm.edge_cable_shift != 0).sum() > 0
         assert ((sm.edge_flags & 4) > 0).sum() == (sm.edge_cable_shift != 0).sum()
     if pattern.changes_topology:
-        # within each repeat the stitch count follows the pattern's rows
-        widths = [sum(s.bottom for s in row) for row in pattern.rows]
-        assert len(set(bottom[1:-1])) == len(set(widths)) or scene == "sheet"
+        # each row gains what the pattern's row gains, once per repeat: the rows' stitch counts
+        # over the plain count are k (w - w0) for one whole number of repeats k
+        widths = np.array([sum(s.bottom for s in row) for row in pattern.rows])
+        gain = bottom - bottom[0]
+        step = widths - widths[0]
+        if step.any():
+            repeats = gain.max() / step.max()
+            assert repeats >= 1 and repeats == int(repeats)
+            assert set(gain.tolist()) == set((repeats * step).tolist())
+        else:
+            assert not gain.any()
 
 
 def one_tile_sheet(pattern):

@@ -113,3 +113,14 @@ def test_the_parameter_reference_in_docs_is_current():
         assert f"## {spec.name}" in text
         for p in spec.parameters:
             assert f"| `{p.name}` |" in text
+
+
+def test_closeups_and_the_up_axis_reach_the_picture_rules(tmp_path):
+    text = generate(tmp_path, outputs='["pictures"]',
+                    extra='up = "z"\ncloseups = [{ stage = "mesh-relax", focus = "top", zoom = 5 }]')
+    png = f"{tmp_path}/build/pictures/a-mesh-relax-closeup-top.png"
+    _, recipe = rule(text, png)
+    assert recipe[-1].endswith("--color shape --views top --focus top --zoom 5 --up z")
+    assert f"PICTURES += {png}" in text
+    _, other = rule(text, f"{tmp_path}/build/pictures/a-tessellate.png")
+    assert other[-1].endswith("--up z")

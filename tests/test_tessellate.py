@@ -12,6 +12,7 @@ import pytest
 from conftest import GENERATED, ROOT, label_params
 from stitch_checks import assert_valid_stitch_mesh, row_stitch_counts
 from stitchmesh.config import load_pipeline
+from stitchmesh.formats.schema import SHAPE_NAMES
 from stitchmesh.registry import stage_defaults
 from stitchmesh.errors import ConfigError, TessellateError
 from stitchmesh.formats.schema import EDGE_WALE, FLAG_MISMATCH, FLAG_SEAM
@@ -92,9 +93,16 @@ def test_increases_and_decreases_follow_the_circumference_and_line_up_into_seams
     changing = np.flatnonzero(sm.face_shape() == ["1-1", "1-2", "1-3", "2-1", "3-1"].index(
         f"{shape[0]}-{shape[1]}"))
     assert changing.size > 0
-    # every extra stitch is one of these faces, and the stitch count grows (or shrinks) with the
-    # circumference of the input rings
-    assert int(np.sum(t[changing] - b[changing])) == int(top[-1] - bottom[0]) or name == "hat"
+    # every extra (or lost) stitch is one of these faces, apart from the faces of a closed
+    # crown's last row, which end the row at the apex; the stitch count grows (or shrinks) with
+    # the circumference of the input rings
+    row_end = np.flatnonzero(sm.face_shape() == SHAPE_NAMES.index("row end"))
+    assert set(sm.face_row[row_end].tolist()) <= {sm.n_rows() - 1}
+    plain = np.setdiff1d(np.arange(sm.n_faces), np.concatenate([changing, row_end]))
+    assert (t[plain] == b[plain]).all()
+    assert (int(np.sum(t[changing] - b[changing])) + int(np.sum(t[row_end] - b[row_end]))
+            == int(top[-1] - bottom[0]))
+    assert (row_end.size > 0) == (name == "hat")
     input_n = res.input_mesh.edge_tessellation
     course = lm.edge_label != EDGE_WALE
     ring_y = np.round(lm.vertices[lm.edges[:, 0], 1], 9)

@@ -6,10 +6,10 @@ import argparse
 import logging
 import os
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from stitchmesh import __version__
+from stitchmesh import __version__, interrupt
 from stitchmesh.errors import StitchMeshError
 
 
@@ -81,25 +81,26 @@ def setup_logging(prog: str, quiet: bool = False, verbose: bool = False) -> logg
     return logger
 
 
-def progress(iterable: Iterable, total: int | None = None, desc: str = "") -> Iterable:
-    """A tqdm progress bar on stderr when it is a terminal, the plain iterable otherwise."""
-    if not sys.stderr.isatty():
-        return iterable
-    from tqdm import tqdm
-
-    return tqdm(iterable, total=total, desc=desc, file=sys.stderr, leave=False)
-
-
 def run(prog: str, body: Callable[[], int]) -> int:
-    """Run a tool's body; input errors become one message on stderr and exit code 2."""
+    """Run a tool's body; input errors become one message on stderr and exit code 2; SIGINT
+    and SIGTERM stop it at the next safe point (interrupt.check: between steps, before an output
+    is renamed into place) with 130 or 143, its outputs removed; a signal that arrives once
+    every output is complete leaves them."""
+    interrupt.install()
     try:
-        return body() or 0
+        code = body() or 0
+        if interrupt.pending() is not None:
+            print(f"{prog}: {interrupt.pending_name()} arrived after the outputs were complete; "
+                  "they are kept", file=sys.stderr)
+        return code
     except StitchMeshError as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return err.exit_code
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+    except (interrupt.Interrupted, KeyboardInterrupt) as err:
+        name = err.args[0] if isinstance(err, interrupt.Interrupted) else "SIGINT"
+        print(f"{prog}: interrupted by {name}; the output of this run was not written "
+              "(or was removed)", file=sys.stderr)
+        return getattr(err, "exit_code", 130)
 
 
 def sibling(path: str, suffix: str) -> str:

@@ -46,7 +46,7 @@ def _body(args) -> int:
     spec, params, units, scene, output, config, base = _resolve(args)
     try:
         return _label(args, log, spec, params, units, scene, output, config, base)
-    except Exception:
+    except BaseException:
         # a failed run leaves no output file behind, not even an older one
         with contextlib.suppress(FileNotFoundError):
             os.remove(output)

@@ -24,7 +24,7 @@ import os
 import sys
 import time
 
-from stitchmesh import cli
+from stitchmesh import cli, interrupt
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.errors import RelaxError
@@ -77,6 +77,7 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
         bar = tqdm(total=int(params["max_steps"]), desc="mesh-relax", file=sys.stderr, leave=False)
 
     def on_step(step, record, _positions):
+        interrupt.check()                     # a signal stops the run between steps
         if history is not None:
             history.append(record)
         if bar is not None:

@@ -79,7 +79,7 @@ def _body(args) -> int:
                                                    run.output, run.config, run.base)
     try:
         _pattern(args, log, source, params, scene, output, config, base)
-    except Exception:
+    except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.remove(output)
         raise

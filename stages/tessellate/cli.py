@@ -59,7 +59,7 @@ def _body(args) -> int:
     error_vtu = cli.sibling(output, "-error.vtu")
     try:
         _tessellate(args, log, source, params, size, scene, output, config, error_vtu)
-    except Exception:
+    except BaseException:
         # a failed run leaves no output file behind, not even an older one
         with contextlib.suppress(FileNotFoundError):
             os.remove(output)

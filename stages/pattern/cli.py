@@ -25,6 +25,7 @@ import time
 from stitchmesh import cli
 from stitchmesh.catalog import load_catalog
 from stitchmesh.registry import stage_defaults
+from stitchmesh.errors import ConfigError
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
@@ -70,7 +71,11 @@ def _body(args) -> int:
     if listed is not None:
         return listed
     if args.extract:
-        start, stop = (int(x) for x in args.extract.split(":"))
+        try:
+            start, stop = (int(x) for x in args.extract.split(":"))
+        except ValueError:
+            raise ConfigError(f"--extract {args.extract!r} is not START:STOP", element="--extract",
+                              fix="write e.g. --extract 0:6 (stitch rows 0 to 5)") from None
         sf = read_stage_file(args.input, expect=(KIND_STITCH,))
         sys.stdout.write(format_pattern(region_pattern(sf.mesh, (start, stop))))
         return 0

@@ -11,10 +11,29 @@ from importlib import resources
 
 from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError
-from stitchmesh.stages.pattern.textformat import Pattern, parse_pattern
+from stitchmesh.stages.pattern.textformat import MAX_TEXT, Pattern, parse_pattern
 
 ENV_VAR = "STITCHMESH_PATTERNS"
 SUFFIX = ".pattern"
+
+
+def read_text(path: str) -> str:
+    """A pattern file's text; bytes that are not UTF-8, and files over the size limit, are
+    refused naming the line and column."""
+    with open(path, "rb") as fh:
+        data = fh.read(MAX_TEXT * 4 + 1)
+    if len(data) > MAX_TEXT * 4:
+        raise ConfigError("the file is too large for a pattern", path=path,
+                          fix=f"a pattern file holds at most {MAX_TEXT} characters")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        before = data[:exc.start]
+        line = before.count(b"\n") + 1
+        column = exc.start - (before.rfind(b"\n") + 1) + 1
+        raise ConfigError(f"byte 0x{data[exc.start]:02x} is not UTF-8 text", path=path,
+                          element=f"line {line}, column {column}",
+                          fix="save the file as UTF-8") from None
 
 
 def library_folders(extra_folders=(), base: str = ".") -> list[str]:
@@ -65,9 +84,8 @@ class PatternLibrary:
             if not os.path.isfile(path):
                 raise ConfigError("pattern file not found", path=path,
                                   fix="check the path (relative to pipeline.toml)")
-            with open(path, encoding="utf-8") as fh:
-                name = os.path.basename(path)[:-len(SUFFIX)] if path.endswith(SUFFIX) else path
-                self._cache[path] = parse_pattern(fh.read(), self.catalog, path, name)
+            name = os.path.basename(path)[:-len(SUFFIX)] if path.endswith(SUFFIX) else path
+            self._cache[path] = parse_pattern(read_text(path), self.catalog, path, name)
         return self._cache[path]
 
     def __call__(self, name: str, key: str = "pattern") -> Pattern:

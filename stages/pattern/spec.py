@@ -6,6 +6,7 @@ from __future__ import annotations
 import difflib
 
 from stitchmesh.errors import ConfigError
+from stitchmesh.stages.pattern.textformat import MAX_CABLE_SHIFT
 from stitchmesh.stagespec import Parameter, Picture, StageSpec, expect, is_index, unknown_keys
 
 REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag"}
@@ -113,9 +114,10 @@ def check_edit(edit, key: str, path: str) -> None:
             _fail("edges must list edge ids or [v0, v1] vertex pairs", f"{key}.edges", path,
                   "write edges = [120, 121]")
         if not (isinstance(edit["shifts"], list)
-                and all(isinstance(s, int) and not isinstance(s, bool) for s in edit["shifts"])):
-            _fail("shifts must be whole numbers", f"{key}.shifts", path,
-                  "write shifts = [2, 2, -2, -2]")
+                and all(isinstance(s, int) and not isinstance(s, bool)
+                        and 0 < abs(s) <= MAX_CABLE_SHIFT for s in edit["shifts"])):
+            _fail(f"shifts must be non-zero whole numbers of at most {MAX_CABLE_SHIFT} stitches",
+                  f"{key}.shifts", path, "write shifts = [2, 2, -2, -2]")
         if not (isinstance(edit["orders"], list)
                 and all(o in ("f", "b", 1, -1) and not isinstance(o, bool)
                         for o in edit["orders"])):

@@ -18,9 +18,16 @@ from stitchmesh.errors import ConfigError
 
 HEADER_KEYS = ("name", "tiling", "description")
 TILINGS = ("full", "partial")
+# limits, checked before anything is expanded (patterns/README.md)
+MAX_REPEAT = 10_000          # one count: k10000, (k p)10000
+MAX_ROW_STITCHES = 10_000    # stitches on one row, repeats expanded
+MAX_ROWS = 10_000            # rows of one pattern
+MAX_TOKEN = 64               # characters of one stitch token
+MAX_CABLE_SHIFT = 32         # stitches a cable moves a loop (the file stores it as int8)
+MAX_TEXT = 1_000_000         # characters of one pattern file
 _TOKEN = re.compile(r"\(|\)(?:\*?(\d+))?|[^\s()]+")
 _STITCH = re.compile(r"(?P<name>[A-Za-z][A-Za-z0-9_+\-]*?)(?:@(?P<shift>[+-]?\d+)(?P<order>[fb]))?"
-                     r"(?:\*(?P<star>\d+)|(?P<count>(?<![0-9_])\d+))?")
+                     r"(?:\*(?P<star>\d+)|(?P<count>(?<![0-9_\-])\d+))?")
 
 
 @dataclass
@@ -70,8 +77,22 @@ def _error(message: str, path: str, line: int, column: int, fix: str) -> None:
     raise ConfigError(message, path=path, element=f"line {line}, column {column}", fix=fix)
 
 
+def _count(digits: str | None, path: str, line: int, col: int, what: str) -> int:
+    """A repeat count, bounded before it is used."""
+    if not digits:
+        return 1
+    if len(digits) > 6 or int(digits) > MAX_REPEAT:
+        _error(f"{what} repeats {digits} times, more than the limit of {MAX_REPEAT}", path, line,
+               col, f"use a count from 1 to {MAX_REPEAT} (a region tiles the pattern across the "
+                    "garment; the pattern itself is one repeat)")
+    if int(digits) < 1:
+        _error(f"{what} repeats zero times", path, line, col, "use a count of 1 or more")
+    return int(digits)
+
+
 def _expand(text: str, line: int, offset: int, path: str) -> list[tuple[str, int, int, int]]:
-    """(name, shift, order, column) of every stitch on a row line, repeats expanded."""
+    """(name, shift, order, column) of every stitch on a row line, repeats expanded; the
+    expanded length is checked against MAX_ROW_STITCHES before any list grows past it."""
     stack: list[list] = [[]]
     opened: list[int] = []
     pos = 0
@@ -92,33 +113,54 @@ def _expand(text: str, line: int, offset: int, path: str) -> list[tuple[str, int
                 _error("')' without a matching '('", path, line, col, "remove it or add the '('")
             group = stack.pop()
             opened.pop()
-            times = int(m.group(1)) if m.group(1) else 1
-            if times < 1:
-                _error("a group repeats at least once", path, line, col, "write (k p)2")
-            stack[-1].extend(group * times)
+            times = _count(m.group(1), path, line, col, "a group")
+            _grow(stack[-1], group, times, path, line, col)
             continue
+        if len(tok) > MAX_TOKEN:
+            _error(f"a token of {len(tok)} characters is no stitch (at most {MAX_TOKEN})", path,
+                   line, col, "separate stitches with spaces")
         s = _STITCH.fullmatch(tok)
         if not s:
             _error(f"cannot read {tok!r} as a stitch", path, line, col,
                    "write a stitch name, optionally with a count (k2), *count (k_1*2) or a cable "
                    "mark (k@+2f)")
-        times = int(s.group("star") or s.group("count") or 1)
-        if times < 1:
-            _error(f"{tok!r} repeats zero times", path, line, col, "use a count of 1 or more")
-        shift = int(s.group("shift") or 0)
+        times = _count(s.group("star") or s.group("count"), path, line, col, repr(tok))
+        shift_text = s.group("shift")
+        shift = int(shift_text) if shift_text and len(shift_text) <= 4 else (
+            MAX_CABLE_SHIFT + 1 if shift_text else 0)
+        if shift_text and shift == 0:
+            _error(f"{tok!r} marks a cable that moves its loop by zero stitches", path, line, col,
+                   "give a shift such as k@+2f, or drop the mark")
+        if abs(shift) > MAX_CABLE_SHIFT:
+            _error(f"{tok!r} moves a loop by more than {MAX_CABLE_SHIFT} stitches", path, line,
+                   col, f"cables move loops by 1 to {MAX_CABLE_SHIFT} stitches")
         order = {"f": 1, "b": -1, None: 0}[s.group("order")]
-        stack[-1].extend([(s.group("name"), shift, order, col)] * times)
+        _grow(stack[-1], [(s.group("name"), shift, order, col)], times, path, line, col)
     if len(stack) > 1:
         _error("'(' is never closed", path, line, opened[-1], "add the ')'")
     return stack[0]
 
 
+def _grow(row: list, items: list, times: int, path: str, line: int, col: int) -> None:
+    if len(row) + len(items) * times > MAX_ROW_STITCHES:
+        _error(f"the row expands to more than {MAX_ROW_STITCHES} stitches", path, line, col,
+               f"a pattern row holds at most {MAX_ROW_STITCHES} stitches: write one repeat and "
+               "let the region tile it")
+    row.extend(items * times)
+
+
 def parse_pattern(text: str, catalog: Catalog, path: str = "<pattern>", name: str = "") -> Pattern:
     """Parse and validate a pattern; ConfigError names the line and column of any problem."""
+    if len(text) > MAX_TEXT:
+        raise ConfigError(f"the pattern text has {len(text)} characters, more than the limit of "
+                          f"{MAX_TEXT}", path=path, fix="a pattern is one repeat: write it once")
     header: dict[str, str] = {}
     rows: list[list[Stitch]] = []
     row_lines: list[int] = []
-    for number, raw in enumerate(text.splitlines(), start=1):
+    # lines end at "\n" (and "\r\n") only, as editors count them: other separators that
+    # str.splitlines knows (form feeds, \x1c..\x1e, \u2028) are characters of a line
+    for number, raw in enumerate(text.split("\n"), start=1):
+        raw = raw[:-1] if raw.endswith("\r") else raw
         body = raw.split("#", 1)[0]
         if not body.strip():
             continue
@@ -147,6 +189,9 @@ def parse_pattern(text: str, catalog: Catalog, path: str = "<pattern>", name: st
                 _error(f"a cable mark needs a stitch with one loop below; {st_name} has {b}",
                        path, number, col, "put the cable mark on a 1-1 or increase stitch")
             row.append(Stitch(st_name, b, t, shift, order, number, col))
+        if len(rows) == MAX_ROWS:
+            _error(f"the pattern has more than {MAX_ROWS} rows", path, number, 1,
+                   "a pattern is one repeat: write it once and let the region tile it")
         rows.append(row)
         row_lines.append(number)
     if not rows:

@@ -21,7 +21,7 @@ from stitchmesh.formats.atomic import atomic_path
 from stitchmesh.formats.mesh import KnitMesh, YarnSet
 from stitchmesh.formats.schema import (INPUT_MESH_GROUP, KIND_LABELLED, KIND_STITCH, KIND_YARN,
                                        KINDS, MESH_GROUP, SCHEMA_MAJOR, SCHEMA_NAME,
-                                       SCHEMA_VERSION, YARN_GROUP)
+                                       SCHEMA_VERSION, UNITS, YARN_GROUP)
 
 # name: (dtype kind(s), trailing shape, length key)
 MESH_DATASETS = {
@@ -204,6 +204,7 @@ def read_stage_file(path: str, expect: tuple[str, ...] | None = None) -> StageFi
             if key not in attrs:
                 raise SchemaError("required root attribute is missing", path=path,
                                   element=f"/ attribute {key}", fix=validate.REWRITE)
+        check_root_attributes(attrs, path)
         kind = attrs["kind"]
         if kind not in KINDS:
             raise SchemaError(f"unknown kind {kind!r} (known: {', '.join(KINDS)})", path=path,
@@ -234,14 +235,52 @@ def read_stage_file(path: str, expect: tuple[str, ...] | None = None) -> StageFi
     return result
 
 
+def vertex_parent_exact(attrs: dict) -> bool:
+    """Whether the vertices are rebuilt by their mean value coordinates: the root attribute
+    vertex_parent_exact (1.4), or for older files every stage but mesh-relax."""
+    if "vertex_parent_exact" in attrs:
+        return bool(attrs["vertex_parent_exact"])
+    return attrs.get("stage") != "mesh-relax"
+
+
+def check_root_attributes(attrs: dict, path: str | None) -> None:
+    """Root attributes that later stages read: parameters as a JSON object, known units,
+    text where text is expected."""
+    for key in ("kind", "stage", "input", "created", "software", "units"):
+        if key in attrs and not isinstance(attrs[key], str):
+            raise SchemaError(f"expected a string, found {type(attrs[key]).__name__}", path=path,
+                              element=f"/ attribute {key}", fix=validate.REWRITE)
+    if "vertex_parent_exact" in attrs and attrs["vertex_parent_exact"] not in (0, 1):
+        raise SchemaError(f"vertex_parent_exact is {attrs['vertex_parent_exact']!r}, not 0 or 1",
+                          path=path, element="/ attribute vertex_parent_exact",
+                          fix="write 1 when the vertices are rebuilt by their mean value "
+                              "coordinates, 0 when the stage moved them")
+    try:
+        params = json.loads(attrs.get("stage_parameters", "{}"))
+    except (TypeError, ValueError) as exc:
+        raise SchemaError(f"stage_parameters is not JSON ({exc})", path=path,
+                          element="/ attribute stage_parameters",
+                          fix="write the parameters the stage ran with as a JSON object") from None
+    if not isinstance(params, dict):
+        raise SchemaError("stage_parameters is not a JSON object", path=path,
+                          element="/ attribute stage_parameters",
+                          fix="write the parameters the stage ran with as a JSON object")
+    if attrs.get("units", "unitless") not in UNITS:
+        raise SchemaError(f"unknown units {attrs.get('units')!r}", path=path,
+                          element="/ attribute units", fix=f"use one of {', '.join(UNITS)}")
+
+
 def validate_stage_file(sf: StageFile, path: str | None = None) -> None:
     """Semantic checks of every group the kind requires."""
+    check_root_attributes(sf.attrs, path)
     validate.check_mesh(sf.mesh, path, MESH_GROUP)
     if sf.kind in (KIND_STITCH, KIND_YARN):
         validate.check_mesh(sf.input_mesh, path, INPUT_MESH_GROUP)
         validate.check_stitch_fields(sf.mesh, path, MESH_GROUP, sf.input_mesh.n_faces,
                                      sf.input_mesh.face_sizes())
         validate.check_tessellation_fields(sf.mesh, sf.input_mesh, path)
+        if vertex_parent_exact(sf.attrs):
+            validate.check_rebuilt_from_input(sf.mesh, sf.input_mesh, path)
     if sf.kind == KIND_YARN:
         validate.check_yarns(sf.yarns, path, sf.mesh.n_faces)
 
@@ -264,9 +303,11 @@ def _write_mesh(grp: h5py.Group, mesh: KnitMesh) -> None:
 
 
 def provenance(stage: str, parameters: dict, source: str, units: str, scene: str = "",
-               source_sha256: str = "") -> dict:
-    """Root attributes for a file written by ``stage``."""
+               source_sha256: str = "", vertices_exact: bool = True) -> dict:
+    """Root attributes for a file written by ``stage``; vertices_exact: False for a stage that
+    moves stitch vertices away from where their mean value coordinates put them."""
     return {
+        "vertex_parent_exact": np.int32(vertices_exact),
         "stage": stage,
         "stage_parameters": json.dumps(parameters, sort_keys=True),
         "input": source,

@@ -38,3 +38,7 @@ SHAPE_NAMES = ("1-1", "1-2", "1-3", "2-1", "3-1", "row end", "other")
 # face arrays of the VTK views a picture can be coloured by (stitchmesh-render --color)
 PICTURE_COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", "top_count",
                    "stretch_area", "stretch_course", "stretch_wale")
+
+UNITS = ("m", "cm", "mm", "in", "unitless")
+MAX_COORDINATE = 1e9         # |coordinate| of any vertex or control point, in scene units
+REBUILD_TOLERANCE = 1e-6     # of the input mesh's size: vertices rebuilt from their weights

@@ -10,8 +10,8 @@ import numpy as np
 
 from stitchmesh.errors import SchemaError
 from stitchmesh.formats.mesh import KnitMesh, YarnSet
-from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH, SIDE_LEFT_WALE,
-                                       SIDE_RIGHT_WALE)
+from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH, MAX_COORDINATE,
+                                       REBUILD_TOLERANCE, SIDE_LEFT_WALE, SIDE_RIGHT_WALE)
 from stitchmesh.numerics.topology import corner_faces, next_corner
 
 REWRITE = "rewrite the file with the stage that made it (or fix the program that wrote it)"
@@ -161,11 +161,19 @@ def check_stitch_fields(m: KnitMesh, path: str | None, group: str, n_input_faces
     if m.stitch_type_colours is not None and m.stitch_type_colours.shape != (len(names), 3):
         _fail("stitch_type_colours needs one RGB row per stitch type name", path,
               f"/{group}/stitch_type_colours")
+    bad = np.flatnonzero(~np.isfinite(w))
+    if bad.size:
+        v = int(np.searchsorted(off, bad[0], side="right") - 1)
+        _fail(f"mean value coordinate {w[bad[0]]} of the vertex is not finite", path,
+              f"/{group} vertex {v} (/{group}/vertex_parent_weights[{bad[0]}])")
     sums = np.add.reduceat(w, off[:-1]) if len(w) else np.zeros(0)
-    bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-9)
+    bad = np.flatnonzero(~(np.abs(sums - 1.0) <= 1e-9))
     if bad.size:
         _fail(f"mean value coordinates of the vertex sum to {sums[bad[0]]:.12g}, not 1", path,
               f"/{group} vertex {bad[0]}")
+    if len(set(names)) != len(names) or not all(isinstance(n, str) and n.strip() for n in names):
+        _fail("stitch_type_names must be distinct, non-empty names", path,
+              f"/{group}/stitch_type_names")
 
 
 def check_tessellation_fields(m: KnitMesh, input_mesh: KnitMesh, path: str | None) -> None:
@@ -205,7 +213,10 @@ def check_yarns(y: YarnSet, path: str | None, n_stitch_faces: int) -> None:
                       ("point_loop", y.point_loop)):
         if len(arr) != n:
             _fail(f"{name} needs one entry per control point", path, f"/yarns/{name}")
-    if (y.radius <= 0).any() or not np.isfinite(y.radius).all():
+    if not np.isfinite(y.control_points).all() or (np.abs(y.control_points) > MAX_COORDINATE).any():
+        _fail(f"control points must be finite and within {MAX_COORDINATE:g} scene units", path,
+              "/yarns/control_points")
+    if not (y.radius > 0).all() or not np.isfinite(y.radius).all():
         _fail("yarn radius must be positive and finite", path, "/yarns/radius")
     bad = np.flatnonzero((y.point_face < -1) | (y.point_face >= n_stitch_faces))
     if bad.size:
@@ -219,6 +230,33 @@ def check_finite(m: KnitMesh, path: str | None, group: str) -> None:
     bad = np.flatnonzero(~np.isfinite(m.vertices).all(axis=1))
     if bad.size:
         _fail("vertex position is NaN or infinite", path, f"/{group} vertex {bad[0]}")
+    bad = np.flatnonzero((np.abs(m.vertices) > MAX_COORDINATE).any(axis=1))
+    if bad.size:
+        _fail(f"vertex position {m.vertices[bad[0]].tolist()} is beyond {MAX_COORDINATE:g} scene "
+              "units from the origin", path, f"/{group} vertex {bad[0]}",
+              fix="scale the model to a garment's size (and set the scene's units)")
+
+
+def check_rebuilt_from_input(m: KnitMesh, input_mesh: KnitMesh, path: str | None) -> None:
+    """Each stitch vertex is its weights times its parent input face's corners (the invariant
+    tessellate and pattern keep; mesh-relax moves vertices onto the subdivision surface)."""
+    off, w = m.vertex_parent_offsets, m.vertex_parent_weights
+    if not m.n_vertices:
+        return
+    sizes = np.diff(off)
+    corner = (input_mesh.face_offsets[m.vertex_parent_face].repeat(sizes)
+              + np.arange(len(w)) - off[:-1].repeat(sizes))
+    rebuilt = np.zeros((m.n_vertices, 3))
+    np.add.at(rebuilt, np.arange(m.n_vertices).repeat(sizes),
+              w[:, None] * input_mesh.vertices[input_mesh.face_vertices[corner]])
+    scale = max(float(np.ptp(input_mesh.vertices, axis=0).max()), 1e-300)
+    error = np.linalg.norm(rebuilt - m.vertices, axis=1)
+    bad = np.flatnonzero(~(error <= REBUILD_TOLERANCE * scale))
+    if bad.size:
+        v = int(bad[np.argmax(error[bad])])
+        _fail(f"the vertex lies {error[v]:.3g} scene units from where its mean value coordinates "
+              f"over input face {m.vertex_parent_face[v]} put it (tolerance "
+              f"{REBUILD_TOLERANCE:g} of the input's size)", path, f"/mesh vertex {v}")
 
 
 def check_mesh(m: KnitMesh, path: str | None = None, group: str = "mesh") -> None:

@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 
 from stitchmesh import registry
 from stitchmesh.errors import ConfigError
+from stitchmesh.formats.schema import UNITS
 from stitchmesh.stagespec import POLYGON_MESH, StageSpec, expect, unknown_keys
 
 OUTPUTS = ("vtk", "pictures")
-UNITS = ("m", "cm", "mm", "in", "unitless")
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands",
               "up", "closeups"}
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from stitchmesh import cli
-from stitchmesh.config import UNITS
+from stitchmesh.formats.schema import UNITS
 from stitchmesh.errors import ConfigError, LabelError
 from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, file_sha256, provenance, write_stage_file
 from stitchmesh.sources import generate, read_mesh_file

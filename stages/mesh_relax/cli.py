@@ -122,7 +122,8 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
     recorded = dict(params, rest_lengths_used=list(result.rest), converged=result.converged,
                     stop_reason=result.stop_reason, inverted_faces=n_inverted,
                     degenerate_faces=n_degenerate)
-    attrs = provenance("mesh-relax", recorded, source, units, scene, file_sha256(source))
+    attrs = provenance("mesh-relax", recorded, source, units, scene, file_sha256(source),
+                       vertices_exact=False)        # on the subdivision surface, or free
     try:
         write_stage_file(output, StageFile(KIND_STITCH, mesh, attrs, sf.input_mesh))
     except BaseException:

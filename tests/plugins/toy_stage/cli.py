@@ -19,7 +19,7 @@ def main(argv=None) -> int:
         mesh = dataclasses.replace(sf.mesh, vertices=centre + run.params["scale"]
                                    * (sf.mesh.vertices - centre))
         attrs = provenance("toy", run.params, run.source, sf.attrs["units"], run.scene_name,
-                           file_sha256(run.source))
+                           file_sha256(run.source), vertices_exact=False)   # it moved them
         write_stage_file(run.output, StageFile(KIND_STITCH, mesh, attrs, sf.input_mesh))
         return 0
 

@@ -246,7 +246,8 @@ def vertex_parent_exact(attrs: dict) -> bool:
 def check_root_attributes(attrs: dict, path: str | None) -> None:
     """Root attributes that later stages read: parameters as a JSON object, known units,
     text where text is expected."""
-    for key in ("kind", "stage", "input", "created", "software", "units"):
+    for key in ("kind", "stage", "input", "created", "software", "units", "scene",
+                "input_sha256"):
         if key in attrs and not isinstance(attrs[key], str):
             raise SchemaError(f"expected a string, found {type(attrs[key]).__name__}", path=path,
                               element=f"/ attribute {key}", fix=validate.REWRITE)

@@ -42,3 +42,5 @@ PICTURE_COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", 
 UNITS = ("m", "cm", "mm", "in", "unitless")
 MAX_COORDINATE = 1e9         # |coordinate| of any vertex or control point, in scene units
 REBUILD_TOLERANCE = 1e-6     # of the input mesh's size: vertices rebuilt from their weights
+MAX_CABLE_SHIFT = 32         # stitches a cable edge moves its loop (stored as int8)
+MAX_RATIO = 1e6              # largest stretch ratio a face may record

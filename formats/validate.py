@@ -10,7 +10,8 @@ import numpy as np
 
 from stitchmesh.errors import SchemaError
 from stitchmesh.formats.mesh import KnitMesh, YarnSet
-from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH, MAX_COORDINATE,
+from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, FLAG_CABLE, FLAG_MISMATCH,
+                                       MAX_CABLE_SHIFT, MAX_COORDINATE, MAX_RATIO,
                                        REBUILD_TOLERANCE, SIDE_LEFT_WALE, SIDE_RIGHT_WALE)
 from stitchmesh.numerics.topology import corner_faces, next_corner
 
@@ -61,6 +62,10 @@ def check_polygons(m: KnitMesh, path: str | None, group: str) -> None:
         _fail(f"edge is used by {count[e]} face slots (must be 1 or 2)", path, f"/{group} edge {e}")
     faces_of = corner_faces(o)
     ef = m.edge_faces
+    bad = np.flatnonzero(((ef < -1) | (ef >= m.n_faces)).any(axis=1)) if ne else np.zeros(0, int)
+    if bad.size:
+        _fail(f"edge_faces {ef[bad[0]].tolist()} names no face (faces are 0..{m.n_faces - 1}, "
+              "-1 for none)", path, f"/{group}/edge_faces[{bad[0]}]")
     expect_second = count == 2
     if ((ef[:, 1] >= 0) != expect_second).any() or (ef[:, 0] < 0).any():
         e = int(np.flatnonzero(((ef[:, 1] >= 0) != expect_second) | (ef[:, 0] < 0))[0])
@@ -106,7 +111,7 @@ def check_labels(m: KnitMesh, path: str | None, group: str) -> None:
         _fail(f"face has {n_wale} wale edges, or they are not in the canonical slots "
               f"(slot {b[f]} and the last slot); every face needs exactly two", path,
               f"/{group} face {f}")
-    rows = m.face_row
+    rows = m.face_row.astype(np.int64)
     if f_count and (rows.min() < 0 or len(np.unique(rows)) != rows.max() + 1):
         _fail("face_row must number the rows 0..R-1 without gaps", path, f"/{group}/face_row")
     ef = m.edge_faces
@@ -155,9 +160,11 @@ def check_stitch_fields(m: KnitMesh, path: str | None, group: str, n_input_faces
               f"/{group}/vertex_parent_weights")
     for name in ("face_stretch_area", "face_stretch_course", "face_stretch_wale"):
         value = getattr(m, name)
-        if value is not None and (len(value) != m.n_faces or not np.isfinite(value).all()
-                                  or (value < 0).any()):
-            _fail(f"{name} needs one finite, non-negative ratio per face", path, f"/{group}/{name}")
+        if value is not None and (len(value) != m.n_faces
+                                  or not ((value >= 0) & (value <= MAX_RATIO)).all()):
+            _fail(f"{name} needs one ratio per face from 0 to {MAX_RATIO:g}", path,
+                  f"/{group}/{name}")
+    check_cables(m, path, group)
     if m.stitch_type_colours is not None and m.stitch_type_colours.shape != (len(names), 3):
         _fail("stitch_type_colours needs one RGB row per stitch type name", path,
               f"/{group}/stitch_type_colours")
@@ -174,6 +181,25 @@ def check_stitch_fields(m: KnitMesh, path: str | None, group: str, n_input_faces
     if len(set(names)) != len(names) or not all(isinstance(n, str) and n.strip() for n in names):
         _fail("stitch_type_names must be distinct, non-empty names", path,
               f"/{group}/stitch_type_names")
+
+
+def check_cables(m: KnitMesh, path: str | None, group: str) -> None:
+    """Cable edges carry the cable bit, a shift of 1 to MAX_CABLE_SHIFT stitches either way and
+    an order of +1 or -1; other edges carry neither."""
+    cable = (m.edge_flags & FLAG_CABLE) != 0
+    for name, arr, ok_on, ok_off in (
+            ("edge_cable_shift", m.edge_cable_shift,
+             lambda a: (a != 0) & (np.abs(a.astype(np.int64)) <= MAX_CABLE_SHIFT), lambda a: a == 0),
+            ("edge_cable_order", m.edge_cable_order, lambda a: np.abs(a) == 1, lambda a: a == 0)):
+        if arr is None:
+            continue
+        bad = np.flatnonzero(np.where(cable, ~ok_on(arr), ~ok_off(arr)))
+        if bad.size:
+            e = int(bad[0])
+            what = "a cable edge" if cable[e] else "an edge without the cable bit"
+            _fail(f"{name} is {arr[e]} on {what}", path, f"/{group}/{name}[{e}]",
+                  fix=f"cable edges shift by 1 to {MAX_CABLE_SHIFT} stitches (order +1 or -1); "
+                      "other edges by 0")
 
 
 def check_tessellation_fields(m: KnitMesh, input_mesh: KnitMesh, path: str | None) -> None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError
+from stitchmesh.formats import schema
 
 HEADER_KEYS = ("name", "tiling", "description")
 TILINGS = ("full", "partial")
@@ -23,7 +24,7 @@ MAX_REPEAT = 10_000          # one count: k10000, (k p)10000
 MAX_ROW_STITCHES = 10_000    # stitches on one row, repeats expanded
 MAX_ROWS = 10_000            # rows of one pattern
 MAX_TOKEN = 64               # characters of one stitch token
-MAX_CABLE_SHIFT = 32         # stitches a cable moves a loop (the file stores it as int8)
+MAX_CABLE_SHIFT = schema.MAX_CABLE_SHIFT   # stitches a cable moves a loop
 MAX_TEXT = 1_000_000         # characters of one pattern file
 _TOKEN = re.compile(r"\(|\)(?:\*?(\d+))?|[^\s()]+")
 _STITCH = re.compile(r"(?P<name>[A-Za-z][A-Za-z0-9_+\-]*?)(?:@(?P<shift>[+-]?\d+)(?P<order>[fb]))?"

@@ -120,6 +120,11 @@ class StageRun:
     output: str
     config: str | None
     base: str
+    keys: dict = None
+
+    def key(self, name: str) -> str:
+        """The dotted key parameter ``name`` came from (``scenes.tube.pattern.edits``)."""
+        return (self.keys or {}).get(name, name)
 
     @property
     def scene_name(self) -> str:
@@ -161,14 +166,37 @@ def resolve_stage(args: argparse.Namespace, stage: str) -> StageRun:
         scene = pipe.scene(args.scene)
         params = pipe.stage_parameters(scene, stage, overrides)
         source = args.input or default_source(pipe, scene, stage)
-        output = args.output or os.path.join(pipe.build_dir, scene.name, f"{stage}.h5")
-        return StageRun(source, params, scene, output, config, pipe.base)
+        output = check_output_path(args.output or os.path.join(pipe.build_dir, scene.name,
+                                                               f"{stage}.h5"))
+        return StageRun(source, params, scene, output, config, pipe.base,
+                        pipe.parameter_keys(scene, stage, overrides))
     if not args.output:
         raise ConfigError("--output is required when no --config is given", element="command line",
                           fix="add -o OUT.h5")
     params = registry.stage_defaults(stage)
     params.update(overrides)
-    return StageRun(args.input, params, None, args.output, None, os.getcwd())
+    return StageRun(args.input, params, None, check_output_path(args.output), None, os.getcwd(),
+                    {name: f"--set {name}" if name in overrides else name for name in params})
+
+
+def check_output_path(path: str) -> str:
+    """The output path, refused before any work when it is a folder or cannot be written."""
+    from stitchmesh.errors import ConfigError
+
+    if os.path.isdir(path):
+        raise ConfigError("the output is a folder", path=path, element="--output",
+                          fix="name a file, e.g. -o " + os.path.join(path, "out.h5"))
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(folder, exist_ok=True)
+        import tempfile
+
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"cannot write there ({exc.strerror or exc})", path=path,
+                          element="--output", fix="choose a folder you can write to") from None
+    return path
 
 
 def write_views(path: str, log: logging.Logger) -> None:

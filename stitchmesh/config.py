@@ -78,6 +78,20 @@ class Pipeline:
             params.update(spec.check_table(table, source, self.path))
         return params
 
+    def parameter_keys(self, scene: Scene, stage: str, overrides: dict | None = None) -> dict:
+        """name -> the dotted key the parameter's value came from (for messages): ``--set
+        NAME``, ``scenes.<scene>.<stage>.NAME``, ``<stage>.NAME``, or ``<stage>.NAME`` too
+        for a default (where a user would set it)."""
+        keys = {}
+        for name in registry.get(stage).defaults():
+            if name in (overrides or {}):
+                keys[name] = f"--set {name}"
+            elif name in scene.stage_overrides.get(stage, {}):
+                keys[name] = f"scenes.{scene.name}.{stage}.{name}"
+            else:
+                keys[name] = f"{stage}.{name}"
+        return keys
+
     @property
     def base(self) -> str:
         """The folder relative paths in pipeline.toml are taken from."""
@@ -331,7 +345,16 @@ def load_pipeline(path: str) -> Pipeline:
         raise ConfigError("configuration file not found", path=path,
                           fix="run from the project root or pass --config")
     with open(path, "rb") as fh:
-        return parse_pipeline(fh.read().decode("utf-8"), path)
+        data = fh.read()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        before = data[:exc.start]
+        line, column = before.count(b"\n") + 1, exc.start - (before.rfind(b"\n") + 1) + 1
+        raise ConfigError(f"byte 0x{data[exc.start]:02x} is not UTF-8 text", path=path,
+                          element=f"line {line}, column {column}",
+                          fix="save pipeline.toml as UTF-8") from None
+    return parse_pipeline(text, path)
 
 
 def parse_set_option(items: list[str], stage: str) -> dict:

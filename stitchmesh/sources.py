@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stitchmesh.errors import MeshError
+from stitchmesh.formats.schema import MAX_COORDINATE
 from stitchmesh.numerics import generators
 
 POLYGON_CELL_TYPES = ("triangle", "quad", "polygon")
@@ -108,7 +109,7 @@ def read_meshio(path: str) -> PolygonMesh:
 
     try:
         mesh = meshio.read(path)
-    except Exception as exc:  # meshio raises many types for unreadable files
+    except (Exception, SystemExit) as exc:  # meshio raises many types, and sys.exit in places
         raise MeshError(f"meshio cannot read the file: {exc}", path=path,
                         fix="convert it to OBJ, OFF, PLY or VTU") from None
     faces: list[list[int]] = []
@@ -128,16 +129,96 @@ def read_meshio(path: str) -> PolygonMesh:
     return PolygonMesh(points, offsets, corners, path)
 
 
-READERS = {".obj": read_obj, ".off": read_off}
+VTK_POLYGON_TYPES = (5, 7, 9)       # VTK_TRIANGLE, VTK_POLYGON, VTK_QUAD
+VTK_SKIPPED_TYPES = (0, 1, 2, 3, 4)  # empty, vertex, poly-vertex, line, poly-line
 
 
-def read_mesh_file(path: str) -> PolygonMesh:
-    """Read a polygon mesh file, choosing the reader by extension."""
+def _cell_types(grid):
+    """(N,) VTK cell type of every cell (GetCellTypes() in VTK 9.6+, GetCellTypesArray before)."""
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    try:
+        array = grid.GetCellTypes()
+    except TypeError:
+        array = None
+    if array is None or not hasattr(array, "GetNumberOfTuples"):
+        array = grid.GetCellTypesArray()
+    return vtk_to_numpy(array)
+
+
+def read_vtk(path: str) -> PolygonMesh:
+    """A .vtu / .vtp (VTK XML) or legacy .vtk file, read with VTK itself (meshio cannot read
+    polygon cells), polygon cells in file order."""
+    import vtk
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    errors: list[str] = []
+    ext = os.path.splitext(path)[1].lower()
+    reader = {".vtu": vtk.vtkXMLUnstructuredGridReader, ".vtp": vtk.vtkXMLPolyDataReader,
+              ".vtk": vtk.vtkGenericDataObjectReader}[ext]()
+    if ext != ".vtk" and not reader.CanReadFile(path):
+        raise MeshError("not a VTK XML file, or truncated or corrupt", path=path,
+                        fix="export it again, or convert it to OBJ or PLY")
+    for obj in (reader, reader.GetExecutive()):
+        obj.AddObserver("ErrorEvent", lambda caller, event: errors.append(event))
+    vtk.vtkObject.GlobalWarningDisplayOff()
+    reader.SetFileName(path)
+    reader.Update()
+    data = reader.GetOutput()
+    if errors or data is None or data.GetNumberOfPoints() == 0:
+        raise MeshError("VTK cannot read the file (truncated, corrupt, or without points)",
+                        path=path, fix="export it again, or convert it to OBJ or PLY")
+    points = vtk_to_numpy(data.GetPoints().GetData()).astype(np.float64).reshape(-1, 3)
+    if isinstance(data, vtk.vtkPolyData):
+        cells, types = data.GetPolys(), None
+        if data.GetStrips().GetNumberOfCells():
+            raise MeshError("the file holds triangle strips", path=path,
+                            fix="triangulate the strips (ParaView: Triangulate) and save again")
+    else:
+        cells = data.GetCells()
+        types = _cell_types(data) if data.GetNumberOfCells() else None
+    offsets = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64)
+    conn = vtk_to_numpy(cells.GetConnectivityArray()).astype(np.int64)
+    if types is not None:
+        bad = np.flatnonzero(~np.isin(types, VTK_POLYGON_TYPES + VTK_SKIPPED_TYPES))
+        if bad.size:
+            raise MeshError(f"cell {bad[0]} is of VTK type {types[bad[0]]}, not a polygon", path=path,
+                            element=f"cell {bad[0]}", fix="extract the surface of the volume mesh first")
+        keep = np.isin(types, VTK_POLYGON_TYPES)
+        sizes = np.diff(offsets)[keep]
+        starts = offsets[:-1][keep]
+        conn = conn[np.repeat(starts, sizes) + np.arange(sizes.sum()) - np.repeat(np.cumsum(sizes) - sizes, sizes)]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    if len(offsets) < 2:
+        raise MeshError("the file holds no polygon faces", path=path,
+                        fix="export the surface mesh with its polygons")
+    bad = np.flatnonzero((conn < 0) | (conn >= len(points)))
+    if bad.size:
+        raise MeshError(f"a cell names point {conn[bad[0]]}, but there are {len(points)}", path=path,
+                        fix="export the mesh again")
+    return PolygonMesh(points, offsets, conn, path)
+
+
+READERS = {".obj": read_obj, ".off": read_off, ".vtu": read_vtk, ".vtp": read_vtk, ".vtk": read_vtk}
+
+
+def read_mesh_file(path: str, named_on_command_line: bool = False) -> PolygonMesh:
+    """Read a polygon mesh file, choosing the reader by extension; its coordinates must be
+    finite and within MAX_COORDINATE."""
     if not os.path.isfile(path):
         raise MeshError("input mesh file not found", path=path,
-                        fix="check the scene's input path in pipeline.toml (relative to that file)")
+                        fix="check the path given on the command line" if named_on_command_line
+                        else "check the scene's input path in pipeline.toml (relative to that file)")
+    if os.path.getsize(path) == 0:
+        raise MeshError("the file is empty", path=path, fix="export the mesh again")
     reader = READERS.get(os.path.splitext(path)[1].lower(), read_meshio)
-    return reader(path)
+    mesh = reader(path)
+    bad = np.flatnonzero(~(np.abs(mesh.vertices) <= MAX_COORDINATE).all(axis=1))
+    if bad.size:
+        raise MeshError(f"vertex position {mesh.vertices[bad[0]].tolist()} is not finite or lies "
+                        f"beyond {MAX_COORDINATE:g} units", path=path, element=f"vertex {bad[0]}",
+                        fix="scale the model to a garment's size (and set the scene's units)")
+    return mesh
 
 
 def generate(name: str, params: dict) -> PolygonMesh:

@@ -29,7 +29,7 @@ PROG = "stitchmesh-label"
 
 
 def _resolve(args):
-    """(input spec, params, units, scene name, output path, config path, base folder)."""
+    """(input spec, params, units, scene name, output path, config path, base folder, keys)."""
     run = cli.resolve_stage(args, "label")
     if run.scene is not None:
         units = run.scene.units
@@ -38,14 +38,15 @@ def _resolve(args):
             raise ConfigError(f"unknown units {args.units!r}", element="--units",
                               fix=f"use one of {', '.join(UNITS)}")
         units = args.units
-    return run.source, run.params, units, run.scene_name, run.output, run.config, run.base
+    return (run.source, run.params, units, run.scene_name, run.output, run.config, run.base,
+            run.keys)
 
 
 def _body(args) -> int:
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
-    spec, params, units, scene, output, config, base = _resolve(args)
+    spec, params, units, scene, output, config, base, keys = _resolve(args)
     try:
-        return _label(args, log, spec, params, units, scene, output, config, base)
+        return _label(args, log, spec, params, units, scene, output, config, base, keys)
     except BaseException:
         # a failed run leaves no output file behind, not even an older one
         with contextlib.suppress(FileNotFoundError):
@@ -53,20 +54,21 @@ def _body(args) -> int:
         raise
 
 
-def _label(args, log, spec, params, units, scene, output, config, base) -> int:
+def _label(args, log, spec, params, units, scene, output, config, base, keys) -> int:
     error_vtu = cli.sibling(output, "-error.vtu")
     if isinstance(spec, dict):
         mesh = generate(spec["generator"], {k: v for k, v in spec.items() if k != "generator"})
         digest = ""
     else:
-        mesh = read_mesh_file(spec)
+        mesh = read_mesh_file(spec, named_on_command_line=args.input is not None)
         digest = file_sha256(spec)
     log.info("input %s: %d vertices, %d faces", mesh.source, len(mesh.vertices), len(mesh.offsets) - 1)
     labels_path = (os.path.normpath(os.path.join(base, params["labels_file"]))
                    if params["labels_file"] else None)
     try:
         result = label_mesh(mesh.vertices, mesh.offsets, mesh.corners, params,
-                            labels_path=labels_path, path=mesh.source, config_path=config)
+                            labels_path=labels_path, path=mesh.source, config_path=config,
+                            keys=keys)
     except LabelError as err:
         prepared = getattr(err, "prepared", None)
         if prepared is not None and err.faces:

@@ -139,13 +139,15 @@ def _listing(faces: np.ndarray, limit: int = 12) -> str:
 
 
 def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = None,
-                   config_path: str | None = None) -> LabelResult:
+                   config_path: str | None = None, keys: dict | None = None) -> LabelResult:
     """Label a prepared mesh from the label parameters (declared in stages/label/spec.py).
 
-    labels: (E,) int8 edge labels given from a file (then seeds only fix the wale direction).
+    labels: (E,) int8 edge labels given from a file (then seeds only fix the wale direction);
+    keys: parameter name -> the dotted key it came from, for messages.
     """
     seeds, notes = resolve_seeds(params["seeds"], p.vertices, p.offsets, p.corners, p.topo,
-                                 float(params["corner_angle"]), config_path)
+                                 float(params["corner_angle"]), config_path,
+                                 (keys or {}).get("seeds", "label.seeds"))
     notes = p.notes + notes
     n_faces = len(p.offsets) - 1
     slot_edge_is_seed = np.zeros(len(p.topo.edges), dtype=bool)
@@ -192,7 +194,7 @@ def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = Non
 
 def label_mesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params: dict, *,
                labels_path: str | None = None, path: str | None = None,
-               config_path: str | None = None) -> LabelResult:
+               config_path: str | None = None, keys: dict | None = None) -> LabelResult:
     """Prepare and label. Faces keep the input order (triangle pairs merge into the lower id)."""
     from stitchmesh.stages.label.labels_file import read_labels_file
 
@@ -200,7 +202,7 @@ def label_mesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, p
     p = prepare(vertices, offsets, corners, pair=pair, path=path)
     try:
         labels = read_labels_file(labels_path, p.topo, len(vertices)) if labels_path else None
-        return label_prepared(p, params, labels=labels, config_path=config_path)
+        return label_prepared(p, params, labels=labels, config_path=config_path, keys=keys)
     except LabelError as err:
         err.prepared = p
         if err.path is None:

@@ -11,6 +11,9 @@ AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 EVEN_TURN_DEGREES = 10.0
 
 
+RIGHT_ANGLE_TURN = 89.0     # degrees: an evenly turning loop with turns this sharp has corners
+
+
 def border_pieces(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
                   topo: EdgeTopology, extent: str, corner_angle: float
                   ) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -29,8 +32,10 @@ def border_pieces(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray
             np.linalg.norm(incoming, axis=1) * np.linalg.norm(outgoing, axis=1), 1e-300)
         turn = np.degrees(np.arccos(np.clip(cos, -1, 1)))
         # a loop that turns evenly (a coarse tube's rim turns 360/n degrees at every vertex) is
-        # one smooth side, however coarse; otherwise corners turn sharper than corner_angle
-        even = turn.max() - turn.min() <= EVEN_TURN_DEGREES
+        # one smooth side, however coarse; otherwise corners turn sharper than corner_angle. A
+        # loop of right-angle (or sharper) turns is a polygon's outline, not a rim: a single
+        # quad's border has four sides
+        even = (turn.max() - turn.min() <= EVEN_TURN_DEGREES) and turn.max() < RIGHT_ANGLE_TURN
         corner_at = np.zeros(0, dtype=np.int64) if even else np.flatnonzero(turn > corner_angle)
         if corner_at.size == 0:
             pieces.append((vs, es))
@@ -52,13 +57,14 @@ def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
 
 def resolve_seeds(seeds: list[dict], vertices: np.ndarray, offsets: np.ndarray,
                   corners: np.ndarray, topo: EdgeTopology, corner_angle: float,
-                  config_path: str | None = None) -> tuple[np.ndarray, list[str]]:
+                  config_path: str | None = None, key_prefix: str = "label.seeds"
+                  ) -> tuple[np.ndarray, list[str]]:
     """Edge ids of all seed borders (course edges of the first rows) and a line per seed."""
     chosen: list[np.ndarray] = []
     notes: list[str] = []
     n_faces = len(offsets) - 1
     for i, seed in enumerate(seeds):
-        key = f"label.seeds[{i}]"
+        key = f"{key_prefix}[{i}]"
         extent = seed.get("extent", "side")
         pieces = border_pieces(vertices, offsets, corners, topo, extent, corner_angle)
         if "vertices" in seed:

@@ -83,7 +83,7 @@ def _body(args) -> int:
     source, params, scene, output, config, base = (run.source, run.params, run.scene_name,
                                                    run.output, run.config, run.base)
     try:
-        _pattern(args, log, source, params, scene, output, config, base)
+        _pattern(args, log, run)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.remove(output)
@@ -91,7 +91,9 @@ def _body(args) -> int:
     return 0
 
 
-def _pattern(args, log, source, params, scene, output, config, base) -> None:
+def _pattern(args, log, run: cli.StageRun) -> None:
+    source, params, scene, output, config, base = (run.source, run.params, run.scene_name,
+                                                   run.output, run.config, run.base)
     t0 = time.perf_counter()
     catalog = _catalog(params, base)
     library = PatternLibrary(catalog, params.get("pattern_dirs", []), base)
@@ -100,9 +102,10 @@ def _pattern(args, log, source, params, scene, output, config, base) -> None:
     # patterns named in the edit list are parsed before any work
     for i, edit in enumerate(params["edits"]):
         if edit["op"] == "pattern":
-            library(edit["pattern"], f"pattern.edits[{i}]")
+            library(edit["pattern"], f"{run.key('edits')}[{i}]")
     result = run_edits(sf.mesh, sf.input_mesh, params["edits"], catalog, library,
-                       params.get("tags", {}), path=config or source, log=log.info)
+                       params.get("tags", {}), path=config or source, log=log.info,
+                       key=run.key("edits"))
     for note in result.notes:
         log.info(note)
     attrs = provenance("pattern", params, source, sf.attrs.get("units", "unitless"), scene,

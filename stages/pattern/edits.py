@@ -28,9 +28,10 @@ class Editor:
     """Runs edits on ``fs``; ``source`` is the stage's input mesh (ids in edits refer to it)."""
 
     def __init__(self, fs: Faces, catalog: Catalog, input_mesh: KnitMesh, source: KnitMesh,
-                 patterns, tags: dict, path: str | None, log=None) -> None:
+                 patterns, tags: dict, path: str | None, log=None,
+                 key: str = "pattern.edits") -> None:
         self.fs, self.catalog, self.input_mesh, self.source = fs, catalog, input_mesh, source
-        self.patterns, self.tags, self.path = patterns, tags, path
+        self.patterns, self.tags, self.path, self.key = patterns, tags, path, key
         self.log = log or (lambda msg: None)
 
     # ---- naming things -------------------------------------------------------------------------
@@ -109,7 +110,7 @@ class Editor:
 
     # ---- the edits -------------------------------------------------------------------------------
     def run(self, i: int, edit: dict) -> str:
-        key = f"pattern.edits[{i}]"
+        key = f"{self.key}[{i}]"
         op = edit["op"]
         return getattr(self, f"_{op}")(edit, key)
 

@@ -85,28 +85,30 @@ def _finish(fs: Faces, mesh: KnitMesh, input_mesh: KnitMesh, catalog: Catalog,
 
 def run_edits(mesh: KnitMesh, input_mesh: KnitMesh, edits: list[dict], catalog: Catalog,
               find_pattern, tags: dict | None = None, path: str | None = None,
-              log=None) -> PatternResult:
-    """Apply ``edits`` (validated tables of pipeline.toml) to a stitch mesh."""
+              log=None, key: str = "pattern.edits") -> PatternResult:
+    """Apply ``edits`` (validated tables of pipeline.toml) to a stitch mesh; key: the dotted key
+    the edit list came from, for messages."""
     notes: list[str] = []
     fs = from_mesh(mesh)
-    editor = Editor(fs, catalog, input_mesh, mesh, find_pattern, tags or {}, path, notes.append)
+    editor = Editor(fs, catalog, input_mesh, mesh, find_pattern, tags or {}, path, notes.append,
+                    key)
     for i, edit in enumerate(edits):
         notes.append(f"edit {i} ({edit['op']}): {editor.run(i, edit)}")
     try:
         out, new_input = _finish(fs, mesh, input_mesh, catalog, path)
     except StitchMeshError as err:
         if len(edits) > 1:
-            _blame(mesh, input_mesh, edits, catalog, find_pattern, tags or {}, path, err)
+            _blame(mesh, input_mesh, edits, catalog, find_pattern, tags or {}, path, err, key)
         if edits:
             err.message = f"edit 0 ({edits[0]['op']}) breaks an invariant: {err.message}"
         raise
     return PatternResult(out, new_input, notes)
 
 
-def _blame(mesh, input_mesh, edits, catalog, find_pattern, tags, path, err) -> None:
+def _blame(mesh, input_mesh, edits, catalog, find_pattern, tags, path, err, key) -> None:
     """Replay the edits, checking after each, and re-raise naming the first that breaks."""
     fs = from_mesh(mesh)
-    editor = Editor(fs, catalog, input_mesh, mesh, find_pattern, tags, path)
+    editor = Editor(fs, catalog, input_mesh, mesh, find_pattern, tags, path, key=key)
     for i, edit in enumerate(edits):
         editor.run(i, edit)
         try:

@@ -58,7 +58,7 @@ def _body(args) -> int:
                                              run.config)
     error_vtu = cli.sibling(output, "-error.vtu")
     try:
-        _tessellate(args, log, source, params, size, scene, output, config, error_vtu)
+        _tessellate(args, log, source, params, size, scene, output, config, error_vtu, run.keys)
     except BaseException:
         # a failed run leaves no output file behind, not even an older one
         with contextlib.suppress(FileNotFoundError):
@@ -67,13 +67,13 @@ def _body(args) -> int:
     return 0
 
 
-def _tessellate(args, log, source, params, size, scene, output, config, error_vtu) -> None:
+def _tessellate(args, log, source, params, size, scene, output, config, error_vtu, keys) -> None:
     t0 = time.perf_counter()
     sf = _read_labelled(source)
     lm = sf.mesh
     log.info("input %s: %d faces in %d rows, %d edges", source, lm.n_faces, lm.n_rows(), lm.n_edges)
     try:
-        result = tessellate(lm, size, params, path=source, config_path=config)
+        result = tessellate(lm, size, params, path=source, config_path=config, keys=keys)
     except TessellateError as err:
         if err.faces:
             from stitchmesh.formats.vtk import marked_faces_grid, write_vtu

@@ -79,18 +79,22 @@ def _plane_corners(mesh: KnitMesh, path: str | None) -> np.ndarray:
 
 
 def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params: dict,
-               path: str | None = None, config_path: str | None = None) -> TessellateResult:
+               path: str | None = None, config_path: str | None = None,
+               keys: dict | None = None) -> TessellateResult:
     """Stitch mesh of a labelled mesh.
 
     lm: labelled mesh (schema /mesh of a labelled-mesh file); stitch_size: (course width, wale
     height) in scene units; params: resolved [tessellate] parameters (overrides, seams,
-    max_faces); path: the input file, for messages.
+    max_faces); path: the input file, for messages; keys: parameter name -> the dotted key it
+    came from, for messages.
     """
-    tess = counts.resolve(lm, stitch_size, params.get("overrides", []), config_path)
+    keys = keys or {}
+    tess = counts.resolve(lm, stitch_size, params.get("overrides", []), config_path,
+                          keys.get("overrides", "tessellate.overrides"))
     estimate = counts.check_face_limit(lm, tess, int(params.get("max_faces", 5_000_000)),
                                        stitch_size, path)
     notes = list(tess.notes)
-    seam = seam_edges(lm, params.get("seams", []), config_path)
+    seam = seam_edges(lm, params.get("seams", []), config_path, keys.get("seams", "tessellate.seams"))
     edge_n = tess.edge_n
     n_f = lm.n_faces
     B, T = counts.side_totals(lm, edge_n)

@@ -114,6 +114,39 @@ def error_vs_time(sm, im, folder: str) -> tuple[str, list]:
     return path, curves
 
 
+def per_step_ms(sm, im, threads: int) -> float:
+    import numba
+
+    numba.set_num_threads(threads)
+    res = relax_kernel.relax(sm, im, dict(stage_defaults("mesh-relax"), max_steps=13))
+    return 1e3 * res.history["wall_time"][-1] / len(res.history["step"])
+
+
+def under_load(sm, im) -> dict:
+    """ms per step quiet with every core, and beside one busy process: with every core (as a
+    fixed thread count would) and with the thread count the stage picks (numerics/threads)."""
+    import subprocess
+    import sys
+
+    import numba
+
+    from stitchmesh.numerics.threads import free_cores
+
+    cores = numba.config.NUMBA_NUM_THREADS
+    quiet = min(per_step_ms(sm, im, cores) for _ in range(2))
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        picked = min(free_cores(), cores)
+        fixed = min(per_step_ms(sm, im, cores) for _ in range(2))
+        chosen = min(per_step_ms(sm, im, picked) for _ in range(2))
+    finally:
+        busy.kill()
+        busy.wait()
+        numba.set_num_threads(cores)
+    return {"cores": cores, "quiet": quiet, "fixed": fixed, "picked": picked, "chosen": chosen}
+
+
 def report(folder: str) -> None:
     sm, im = sweater()
     s = speed(sm, im)
@@ -126,6 +159,11 @@ def report(folder: str) -> None:
           f"time per step / floor = {s['ratio']:.1f}")
     print(f"  targets: to tolerance under 3 s: {'yes' if s['seconds'] < 3 else 'NO'}; "
           f"under 50 ms per step: {'yes' if s['per_step'] < 0.05 else 'NO'}  ({s['reason']})")
+    load = under_load(sm, im)
+    print(f"  beside one busy process (a core kept busy): {load['fixed']:.1f} ms per step "
+          f"with {load['cores']} threads (a fixed count), {load['chosen']:.1f} ms with "
+          f"{load['picked']} picked from the free cores; quiet with {load['cores']}: "
+          f"{load['quiet']:.1f} ms; fixed / picked = {load['fixed'] / load['chosen']:.1f}")
     path, curves = error_vs_time(sm, im, folder)
     print(f"error against run time, per setting (plot: {path}); seconds until the RMS edge-length "
           "difference to the reference falls below 1e-2, 1e-3 and 1e-4 stitch sizes")

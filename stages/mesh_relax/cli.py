@@ -29,6 +29,7 @@ from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, proven
                                      read_stage_file, write_stage_file)
 from stitchmesh.errors import RelaxError
 from stitchmesh.formats.history import HistoryWriter
+from stitchmesh.numerics.threads import use_free_cores
 from stitchmesh.stages.mesh_relax.spec import STAGE
 
 PROG = "stitchmesh-mesh-relax"
@@ -69,6 +70,9 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
     sm = sf.mesh
     units = sf.attrs.get("units", "unitless")
     log.info("input %s: %d stitch faces, %d vertices", source, sm.n_faces, sm.n_vertices)
+    threads = use_free_cores()
+    log.info("%d thread(s): the cores free of other work (%s overrides)", threads,
+             "STITCHMESH_THREADS")
     history = _open_history(history_path, source, units) if params["history"] else None
     bar = None
     if sys.stderr.isatty():
@@ -120,7 +124,7 @@ def _relax(args, log, source, params, scene, output, history_path) -> None:
                                face_stretch_course=result.face_metrics["stretch_course"],
                                face_stretch_wale=result.face_metrics["stretch_wale"])
     recorded = dict(params, rest_lengths_used=list(result.rest), converged=result.converged,
-                    stop_reason=result.stop_reason, inverted_faces=n_inverted,
+                    stop_reason=result.stop_reason, threads=threads, inverted_faces=n_inverted,
                     degenerate_faces=n_degenerate)
     attrs = provenance("mesh-relax", recorded, source, units, scene, file_sha256(source),
                        vertices_exact=False)        # on the subdivision surface, or free

@@ -152,3 +152,16 @@ def test_coarse_tube_rim_is_one_smooth_side():
     m = label_mesh(*generators.tube(segments=6, rings=2), label_params()).mesh
     assert_valid_labels(m)
     assert m.n_rows() == 2
+
+
+def test_seed_advice_does_not_repeat_what_was_given():
+    from stitchmesh.stages.label.kernel import _seed_advice, prepare
+
+    v, o, c = generators.sheet(1.0, 1.0, 2, 2)
+    open_mesh = prepare(v, o, c, pair=False)
+    assert "extent = \"loop\"" in _seed_advice([{"lowest": "y"}], open_mesh)
+    assert "extent" not in _seed_advice([{"lowest": "y", "extent": "loop"}], open_mesh)
+    cube_v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    closed = prepare(cube_v, np.arange(0, 25, 4), np.array(quads).ravel(), pair=False)
+    assert "closed" in _seed_advice([{"vertices": [0, 1, 3]}], closed)

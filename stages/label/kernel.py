@@ -82,8 +82,20 @@ def _canonical(offsets: np.ndarray, corners: np.ndarray, face_edges: np.ndarray,
     return out_c, out_e
 
 
+def _seed_advice(seeds: list[dict], p: Prepared) -> str:
+    """What to change about the seeds: whole loops when some seed takes a side, more seeds
+    when every seed already takes its whole loop, a path when the mesh has no border."""
+    if not (p.topo.edge_faces[:, 1] < 0).any():
+        return ("the mesh is closed: seed with vertices = [...] along a closed path, or cut the "
+                "mesh open")
+    if any("vertices" not in s and s.get("extent", "side") == "side" for s in seeds):
+        return "seed the whole border (extent = \"loop\"), or add seeds"
+    return "add a seed on the border the remaining rows grow from"
+
+
 def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
-                     slot_bottom: np.ndarray, missed: np.ndarray) -> LabelError:
+                     slot_bottom: np.ndarray, missed: np.ndarray,
+                     seeds: list[dict] | None = None) -> LabelError:
     """Explain why rows did not reach every face: a piece without a seed, or rows that end."""
     n_faces = len(p.offsets) - 1
     comp = face_components(p.topo, n_faces)
@@ -118,20 +130,45 @@ def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
             f"the rows stop before {missed.size} face(s) ({_listing(missed)}), which meet the "
             f"labelled rows only across wale edges or corners: the seed does not span the "
             f"whole border they grow from", faces=missed.tolist(), element=f"face {missed[0]}",
-            fix="seed the whole border (extent = \"loop\"), or add seeds; the faces are "
-                "marked in the -error.vtu file (cell array 'reason' = 4)")
+            fix=f"{_seed_advice(seeds or [], p)}; the faces are marked in the -error.vtu file "
+                "(cell array 'reason' = 4)")
         err.reason = reason
         return err
+    if n_tri:
+        why = (f"{n_tri} of them triangles whose two other edges both touch the row below, the "
+               "rest")
+    else:
+        why = "all of them"
+    irregular = _irregular_vertices(p, dead_end)
+    why += (" polygons whose other edges all touch the row below where rows meet at irregular "
+            f"vertices ({_vertex_listing(p, irregular)})" if irregular.size else
+            " polygons whose other edges all touch the row below")
     err = LabelError(
         f"the rows stop before {missed.size} face(s) ({_listing(missed)}): "
-        f"{dead_end.size} labelled face(s) next to them have no top course edge ({n_tri} of them "
-        f"triangles whose two other edges both touch the row below): {_listing(dead_end)}",
+        f"{dead_end.size} labelled face(s) next to them have no top course edge ({why}): "
+        f"{_listing(dead_end)}",
         faces=faces.tolist(), element=f"face {faces[0]}",
         fix="remodel the mesh there with quads in rows (unpaired triangles end rows), or seed "
             "from another border; the faces are marked in the -error.vtu file (cell array "
             "'reason': 4 not reached, 6 row ends)")
     err.reason = reason
     return err
+
+
+def _irregular_vertices(p: Prepared, faces: np.ndarray) -> np.ndarray:
+    """Interior vertices of ``faces`` whose valence is not 4 (where rows of quads cannot go on)."""
+    valence = np.bincount(p.topo.edges.ravel(), minlength=len(p.vertices))
+    border = np.zeros(len(p.vertices), dtype=bool)
+    border[p.topo.edges[p.topo.edge_faces[:, 1] < 0].ravel()] = True
+    vs = np.unique(np.concatenate([p.corners[p.offsets[f]:p.offsets[f + 1]] for f in faces])
+                   if len(faces) else np.zeros(0, np.int64))
+    return vs[(valence[vs] != 4) & ~border[vs]]
+
+
+def _vertex_listing(p: Prepared, vertices: np.ndarray, limit: int = 8) -> str:
+    valence = np.bincount(p.topo.edges.ravel(), minlength=len(p.vertices))
+    shown = ", ".join(f"{int(v)} (valence {int(valence[v])})" for v in vertices[:limit])
+    return shown + (f" and {len(vertices) - limit} more" if len(vertices) > limit else "")
 
 
 def _listing(faces: np.ndarray, limit: int = 12) -> str:
@@ -157,7 +194,7 @@ def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = Non
                                                    len(p.vertices), seeds)
         missed = np.flatnonzero(level < 0)
         if missed.size:
-            raise _unreached_error(p, edge_label, level, slot_bottom, missed)
+            raise _unreached_error(p, edge_label, level, slot_bottom, missed, params["seeds"])
         hint = slot_bottom
     else:
         edge_label, level = labels, None

@@ -154,3 +154,50 @@ def test_patterns_on_regions_rows_columns_and_input_faces():
     assert set(names[seed_faces]) <= {"k", "p"} and (names[seed_faces] == "p").any()
     top = lm.face_row[sm.face_parent] == 7
     assert set(names[top & (rows < rows.max())]) == {"k", "p"}
+
+
+def two_pieces():
+    """Two flat swatches side by side in one mesh, labelled and tessellated."""
+    v1, o1, c1 = generators.sheet(0.12, 0.104, 4, 4)
+    v = np.vstack([v1, v1 + [0.3, 0.05, 0.0]])
+    o = np.concatenate([o1, o1[1:] + o1[-1]])
+    c = np.concatenate([c1, c1 + len(v1)])
+    lm = label_mesh(v, o, c, dict(stage_defaults("label"),
+                                  seeds=[{"lowest": "y", "per_piece": True}])).mesh
+    res = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate"))
+    second = res.mesh.face_parent >= lm.n_faces // 2
+    return res, second
+
+
+def test_pieces_have_consecutive_rows_and_a_regionless_pattern_tiles_each():
+    res, second = two_pieces()
+    sm = res.mesh
+    rows_first, rows_second = set(sm.face_row[~second]), set(sm.face_row[second])
+    assert max(rows_first) < min(rows_second)                    # no interleaving
+    assert rows_first | rows_second == set(range(sm.n_rows()))
+    out = run_edits(sm, res.input_mesh, [{"op": "pattern", "pattern": "flame-ribbing"}],
+                    CATALOG, LIBRARY)
+    assert_valid_stitch_mesh(out.mesh, out.input_mesh, CATALOG)
+    parent_second = out.mesh.face_parent >= res.input_mesh.n_faces // 2
+    names = np.array(out.mesh.stitch_type_names)[out.mesh.face_stitch_type]
+    for piece in (~parent_second, parent_second):
+        assert {"kyk", "d213k"} <= set(names[piece])            # both pieces carry flames
+    one = run_edits(sm, res.input_mesh, [{"op": "pattern", "pattern": "flame-ribbing",
+                                          "piece": 1}], CATALOG, LIBRARY)
+    names = np.array(one.mesh.stitch_type_names)[one.mesh.face_stitch_type]
+    parent_second = one.mesh.face_parent >= res.input_mesh.n_faces // 2
+    assert "kyk" in set(names[parent_second]) and "kyk" not in set(names[~parent_second])
+    with pytest.raises(ConfigError, match="piece 2 does not exist"):
+        run_edits(sm, res.input_mesh, [{"op": "pattern", "pattern": "rib-2x2", "piece": 2}],
+                  CATALOG, LIBRARY)
+
+
+def test_rows_past_the_mesh_are_refused_not_clamped():
+    _, res, _ = SCENES["sheet"]
+    n = res.mesh.n_rows()
+    with pytest.raises(ConfigError, match=f"reach past the {n} stitch rows"):
+        run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": "rib-2x2",
+                                              "rows": [0, n + 5]}], CATALOG, LIBRARY)
+    with pytest.raises(ConfigError, match="input_rows 0..99 reach past"):
+        run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": "rib-2x2",
+                                              "input_rows": [0, 99]}], CATALOG, LIBRARY)

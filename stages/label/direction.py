@@ -17,6 +17,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, mini
 from stitchmesh.errors import ConfigError, LabelError
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE
 from stitchmesh.numerics.topology import (EdgeTopology, ParityConflict, corner_faces, edge_slots,
+                                          face_components,
                                           solve_parity)
 
 # reasons recorded in the failure .vtu (cell array "reason")
@@ -202,7 +203,12 @@ def orient_rows(offsets: np.ndarray, topo: EdgeTopology, edge_label: np.ndarray,
         level[level < 0] = d + 1
         first_level = level
     first_face = np.array([np.flatnonzero(row_of == r)[0] for r in range(n_rows)])
-    rank = np.lexsort((first_face, first_level))
+    # rows are numbered piece by piece (pieces in the order of their first face), each piece's
+    # rows in knitting order, so a piece's rows are consecutive
+    piece = face_components(topo, n_faces)
+    piece_first = np.full(piece.max() + 1 if n_faces else 0, n_faces, dtype=np.int64)
+    np.minimum.at(piece_first, piece, np.arange(n_faces))
+    rank = np.lexsort((first_face, first_level, piece_first[piece[first_face]]))
     new_id = np.empty(n_rows, dtype=np.int64)
     new_id[rank] = np.arange(n_rows)
     auto_flipped = sorted(int(new_id[r]) for r in auto_flipped)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.mesh import KnitMesh
-from stitchmesh.numerics.topology import edge_key
+from stitchmesh.numerics.topology import build_edges, edge_key, face_components
 from stitchmesh.stages.pattern import grid, tiling
 from stitchmesh.stages.pattern.sides import Faces, edge_point_weights, point_weights
 from stitchmesh.stages.pattern.textformat import Pattern, Stitch
@@ -114,9 +114,41 @@ class Editor:
         op = edit["op"]
         return getattr(self, f"_{op}")(edit, key)
 
+    def piece_rows(self) -> list[tuple[int, int]]:
+        """[start, stop) stitch rows of each piece of the mesh (label numbers a piece's rows
+        consecutively), pieces in the order of their first face."""
+        if not hasattr(self, "_pieces"):
+            m = self.source
+            comp = face_components(build_edges(m.face_offsets, m.face_vertices, m.n_vertices),
+                                   m.n_faces)
+            spans = {}
+            for c, r in zip(comp.tolist(), m.face_row.tolist()):
+                lo, hi = spans.get(c, (r, r + 1))
+                spans[c] = (min(lo, r), max(hi, r + 1))
+            self._pieces = sorted(spans.values())
+        return self._pieces
+
+    def _in_piece(self, edit: dict, key: str) -> dict:
+        """An edit naming ``piece``: its rows counted from the piece's first row."""
+        if "piece" not in edit:
+            return edit
+        pieces = self.piece_rows()
+        k = edit["piece"]
+        if k >= len(pieces):
+            raise ConfigError(f"piece {k} does not exist: the mesh has {len(pieces)} piece(s)",
+                              path=self.path, element=f"key {key}.piece",
+                              fix=f"use piece = 0..{len(pieces) - 1}")
+        lo, hi = pieces[k]
+        a, b = edit.get("rows", [0, hi - lo])
+        if lo + b > hi:
+            raise ConfigError(f"rows {a}..{b} reach past the {hi - lo} rows of piece {k}",
+                              path=self.path, element=f"key {key}.rows",
+                              fix=f"use rows within 0..{hi - lo} of the piece")
+        return {**{k2: v for k2, v in edit.items() if k2 != "piece"}, "rows": [lo + a, lo + b]}
+
     def _region(self, edit: dict, key: str) -> tuple[dict, bool]:
         rows = grid.row_chains(self.fs, self.path)
-        spec = dict(edit)
+        spec = dict(self._in_piece(edit, key))
         spec["_input_row"] = self.input_mesh.face_row
         region = grid.select(self.fs, rows, spec, self.tags, key, self.path)
         closed = all(rows.closed[r] and len(fs_) == len(rows.chains[r]) for r, fs_ in region.items())
@@ -125,9 +157,15 @@ class Editor:
     def _pattern(self, edit: dict, key: str) -> str:
         pattern: Pattern = self.patterns(edit["pattern"], key)
         mode = edit.get("tiling", pattern.tiling)
+        regionless = not any(k in edit for k in ("rows", "tag", "input_faces", "input_rows",
+                                                 "piece", "columns"))
+        if regionless and len(self.piece_rows()) > 1:
+            # without a region a pattern covers the whole mesh: every piece, each on its own
+            return "; ".join(f"piece {k}: " + self._pattern(dict(edit, piece=k), key)
+                             for k in range(len(self.piece_rows())))
         if pattern.changes_topology and not any(k in edit for k in ("rows", "tag", "input_faces",
                                                                      "input_rows")):
-            edit = dict(edit, rows=self._plain_rows(pattern, key))
+            edit = dict(edit, rows=self._plain_rows(pattern, key, edit.get("piece")))
         region, closed = self._region(edit, key)
         if pattern.changes_topology:
             stats = tiling.replace_region(self.fs, region, closed, pattern, mode, self.input_mesh,
@@ -138,11 +176,15 @@ class Editor:
         return (f"pattern {pattern.name!r} on stitch rows {rows[0]}..{rows[-1]}: "
                 + ", ".join(f"{k} {v}" for k, v in stats.items() if v))
 
-    def _plain_rows(self, pattern: Pattern, key: str) -> list[int]:
-        """The longest band of rows of plain stitches, cut to whole repeats of the pattern."""
+    def _plain_rows(self, pattern: Pattern, key: str, piece: int | None = None) -> list[int]:
+        """The longest band of rows of plain stitches (of one piece), cut to whole repeats of the
+        pattern; counted from the piece's first row when a piece is named."""
         fs = self.fs
+        lo, hi = self.piece_rows()[piece] if piece is not None else (0, max(fs.row) + 1)
         plain = {}
         for f in range(fs.n_faces):
+            if not lo <= fs.row[f] < hi:
+                continue
             ok = (len(fs.bottom[f]), len(fs.top[f])) == (2, 2) and fs.types[f] not in tiling.BORDER_TYPES
             plain[fs.row[f]] = plain.get(fs.row[f], True) and ok
         best, start = (0, 0), None
@@ -163,7 +205,7 @@ class Editor:
         if n < best[1] - best[0]:
             self.log(f"pattern {pattern.name!r}: {best[1] - best[0] - n} plain row(s) above the "
                      "last whole repeat stay as they are")
-        return [best[0], best[0] + n]
+        return [best[0] - lo, best[0] - lo + n] if piece is not None else [best[0], best[0] + n]
 
     def _alternate(self, edit: dict, key: str) -> str:
         names = edit["types"]

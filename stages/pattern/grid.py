@@ -85,7 +85,11 @@ def select(fs: Faces, rows: Rows, spec: dict, tags: dict, key: str, path: str | 
     input_rows = [start, stop) (rows of the input mesh: needs input_row), tag = name (a table in
     [pattern] tags holding input_faces or input_rows). Without any, the whole mesh.
     """
-    r_lo, r_hi = spec.get("rows", [min(rows.chains), max(rows.chains) + 1])
+    n_rows = max(rows.chains) + 1
+    r_lo, r_hi = spec.get("rows", [min(rows.chains), n_rows])
+    if r_hi > n_rows:
+        raise ConfigError(f"rows {r_lo}..{r_hi} reach past the {n_rows} stitch rows", path=path,
+                          element=f"key {key}.rows", fix=f"use rows within 0..{n_rows}")
     c_range = spec.get("columns")
     wanted_inputs = None
     if "tag" in spec:
@@ -98,6 +102,10 @@ def select(fs: Faces, rows: Rows, spec: dict, tags: dict, key: str, path: str | 
     if "input_rows" in spec:
         lo, hi = spec["input_rows"]
         ir = spec["_input_row"]
+        if hi > ir.max() + 1:
+            raise ConfigError(f"input_rows {lo}..{hi} reach past the {ir.max() + 1} rows of the "
+                              "input mesh", path=path, element=f"key {key}.input_rows",
+                              fix=f"use input rows within 0..{ir.max() + 1}")
         wanted_inputs = {f for f in range(len(ir)) if lo <= ir[f] < hi} & (wanted_inputs or set(range(len(ir))))
     out: dict[int, list[int]] = {}
     for r, chain in rows.chains.items():

@@ -9,7 +9,7 @@ from stitchmesh.errors import ConfigError
 from stitchmesh.stages.pattern.textformat import MAX_CABLE_SHIFT
 from stitchmesh.stagespec import Parameter, Picture, StageSpec, expect, is_index, unknown_keys
 
-REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag"}
+REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag", "piece"}
 EDGE_KEYS = {"edge", "vertices"}
 # allowed keys of each edit, besides "op"
 EDIT_KEYS = {
@@ -53,6 +53,9 @@ def check_region(edit: dict, key: str, path: str) -> None:
         _index_list(edit["input_faces"], f"{key}.input_faces", path, "input_faces")
     if "tag" in edit:
         expect(edit["tag"], str, f"{key}.tag", path, "a tag name")
+    if "piece" in edit and not is_index(edit["piece"]):
+        _fail("piece must be a piece number (0, 1, ... in the order of their first face)",
+              f"{key}.piece", path, "write piece = 0")
 
 
 def _check_edge(edit: dict, key: str, path: str) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
 import pytest
 
 from conftest import run_tool, write_obj
@@ -101,3 +102,21 @@ def test_runtime_refusals_name_the_key_as_written_in_pipeline_toml(tmp_path):
                      str(tmp_path / "p.h5")), "key scenes.swatch.pattern.edits[0].pattern",
             "no pattern named 'rib-9x9'")
     assert not (tmp_path / "p.h5").exists()
+
+
+def test_zero_area_faces_and_unwelded_meshes_are_named_for_what_they_are(tmp_path):
+    v, o, c = generators.sheet(1.0, 1.0, 2, 2)
+    flat = v.copy()
+    flat[flat[:, 1] == 0.5, 1] = 0.0                    # the middle row collapses onto the first
+    flat[flat[:, 1] == 1.0, 1] = 0.5
+    obj = write_obj(str(tmp_path / "flat.obj"), flat, o, c)
+    refused(run_tool("stitchmesh-label", obj, "-o", str(tmp_path / "a.h5")), "have no area",
+            "face 0")
+    # an unwelded mesh: every face has its own four vertices
+    faces = [c[o[f]:o[f + 1]] for f in range(len(o) - 1)]
+    vs = np.concatenate([v[f] for f in faces])
+    offsets = np.arange(0, 4 * len(faces) + 1, 4)
+    loose = write_obj(str(tmp_path / "loose.obj"), vs, offsets, np.arange(4 * len(faces)))
+    res = run_tool("stitchmesh-label", loose, "-o", str(tmp_path / "b.h5"),
+                   "--set", "seeds=[{lowest='y', per_piece=false}]")
+    refused(res, "looks unwelded", "merge vertices by distance")

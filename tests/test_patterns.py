@@ -201,3 +201,34 @@ def test_rows_past_the_mesh_are_refused_not_clamped():
     with pytest.raises(ConfigError, match="input_rows 0..99 reach past"):
         run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": "rib-2x2",
                                               "input_rows": [0, 99]}], CATALOG, LIBRARY)
+
+
+def test_a_rib_on_a_flared_tube_follows_its_wales():
+    lm, res, _ = scene_meshes("taper")
+    out = run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": "rib-2x2"}],
+                    CATALOG, LIBRARY)
+    sm = out.mesh
+    assert_valid_stitch_mesh(sm, out.input_mesh, CATALOG)
+    names = np.array(sm.stitch_type_names)[sm.face_stitch_type]
+    purl = np.array([CATALOG.find(n).is_purl if CATALOG.find(n) else False for n in names])
+    border = np.isin(names, ["cast-on", "bind-off"])
+    # the face each face's loop is pulled through: the face below its first bottom course edge
+    below = {}
+    for f in range(sm.n_faces):
+        c = sm.face_vertices[sm.face_offsets[f]:sm.face_offsets[f + 1]]
+        b, t = int(sm.face_bottom_count[f]), sm.face_top_count()[f]
+        top = c[b + 1:][::-1]
+        for k in range(t):
+            below[tuple(sorted((int(top[k]), int(top[k + 1]))))] = f
+    pairs = 0
+    for f in range(sm.n_faces):
+        c = sm.face_vertices[sm.face_offsets[f]:sm.face_offsets[f + 1]]
+        if sm.face_bottom_count[f] < 1 or border[f]:
+            continue
+        p = below.get(tuple(sorted((int(c[0]), int(c[1])))))
+        if p is None or border[p]:
+            continue
+        pairs += 1
+        assert purl[f] == purl[p], (f, names[f], p, names[p])     # a wale keeps its stitch
+    increases = (sm.face_top_count() > sm.face_bottom_count).sum()
+    assert pairs > 1000 and increases > 0

@@ -9,6 +9,7 @@ import numpy as np
 from stitchmesh.errors import LabelError, MeshError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import FLAG_MISMATCH
+from stitchmesh.numerics.face_quality import vector_areas
 from stitchmesh.numerics.quads import pair_triangles
 from stitchmesh.numerics.topology import (EdgeTopology, build_edges, check_faces, corner_faces,
                                           face_components,
@@ -16,6 +17,9 @@ from stitchmesh.numerics.topology import (EdgeTopology, build_edges, check_faces
 from stitchmesh.stages.label import direction
 from stitchmesh.stages.label.rows import grow_rows
 from stitchmesh.stages.label.seeds import resolve_seeds
+
+
+ZERO_AREA = 1e-14            # a face below this area over the mesh's size squared has none
 
 
 @dataclass
@@ -46,6 +50,14 @@ def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, *,
         raise MeshError("vertex position is NaN or infinite", path=path, element=f"vertex {v}",
                         fix="repair the vertex coordinates")
     check_faces(offsets, corners, n_v, path=path)
+    areas = np.linalg.norm(vector_areas(vertices, offsets, corners), axis=1)
+    size = float(np.ptp(vertices, axis=0).max()) if n_v else 0.0
+    flat = np.flatnonzero(areas <= ZERO_AREA * size * size)
+    if flat.size:
+        raise MeshError(f"{flat.size} face(s) have no area (all corners on a line or a point): "
+                        f"{_listing(flat)}", path=path, element=f"face {flat[0]}",
+                        fix="remove or remodel the degenerate faces (in Blender: Mesh > Clean Up "
+                            "> Degenerate Dissolve)")
     notes = []
     topo = build_edges(offsets, corners, n_v, path=path)
     corners, n_flipped = orient_consistently(offsets, corners, n_v, path=path, topo=topo)
@@ -65,6 +77,16 @@ def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, *,
             topo = build_edges(offsets, corners, n_v, path=path)
             notes.append(f"paired {2 * n_pairs} of {n_tri} triangles into {n_pairs} quads")
     return Prepared(vertices, offsets, corners, topo, notes)
+
+
+def coincident_vertices(vertices: np.ndarray, tolerance: float = 1e-9) -> int:
+    """How many vertices lie on another vertex (to ``tolerance`` of the mesh's size): the sign
+    of an unwelded mesh, whose faces are not joined by shared vertices."""
+    if len(vertices) < 2:
+        return 0
+    size = max(float(np.ptp(vertices, axis=0).max()), 1e-300)
+    keys = np.round(vertices / (tolerance * size)).astype(np.int64)
+    return len(vertices) - len(np.unique(keys, axis=0))
 
 
 def _canonical(offsets: np.ndarray, corners: np.ndarray, face_edges: np.ndarray,
@@ -244,4 +266,9 @@ def label_mesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, p
         err.prepared = p
         if err.path is None:
             err.path = path
+        doubled = coincident_vertices(p.vertices)
+        if doubled:
+            err.fix = (f"{doubled} vertices lie on another vertex: the mesh looks unwelded (its "
+                       "faces do not share vertices); merge vertices by distance in your modeller "
+                       "and try again; else " + (err.fix or ""))
         raise

@@ -64,18 +64,44 @@ def shape_variant(current: str, stitch: Stitch, catalog: Catalog, b: int, t: int
     return candidate if st is not None and st.fits(b, t) else None
 
 
-def apply_types(fs: Faces, region: dict[int, list[int]], pattern: Pattern, catalog: Catalog,
-                tiling: str, key: str, path: str | None) -> dict:
-    """Set stitch types (and cable edges) of the region from a 1-1 pattern; returns counts."""
-    stats = {"set": 0, "kept border": 0, "mapped shape": 0, "cables": 0}
+def wale_columns(fs: Faces, region: dict[int, list[int]], pattern: Pattern, tiling: str,
+                 key: str, path: str | None) -> dict[int, int]:
+    """face -> pattern column. The region's first row is tiled by position; above it each face
+    takes the column of the face its loop is pulled through (the face below its first bottom
+    course edge), so the pattern follows the wales as a knitter's does: across an increase
+    both new loops keep their parent's column, and no column shifts. A face whose parent is
+    outside the region (or in an untiled border column) is placed by position."""
+    below = {}
+    for f in range(fs.n_faces):
+        t = fs.top[f]
+        for k in range(len(t) - 1):
+            below[edge_key(t[k], t[k + 1])] = f
+    col: dict[int, int] = {}
     for i, r in enumerate(sorted(region)):
         faces = region[r]
-        n, left = columns_for(pattern, len(faces), tiling, r, key, path)
-        row = pattern.rows[i % pattern.height]
+        n, left = columns_for(pattern, len(faces), tiling if i == 0 else "partial", r, key, path)
         for k, f in enumerate(faces):
-            if not left <= k < left + n * pattern.width:
+            b = fs.bottom[f]
+            parent = below.get(edge_key(b[0], b[1])) if i > 0 and len(b) > 1 else None
+            if parent in col:
+                col[f] = col[parent]
+            elif left <= k < left + n * pattern.width:
+                col[f] = k - left
+    return col
+
+
+def apply_types(fs: Faces, region: dict[int, list[int]], pattern: Pattern, catalog: Catalog,
+                tiling: str, key: str, path: str | None) -> dict:
+    """Set stitch types (and cable edges) of the region from a 1-1 pattern, its columns
+    following the wales (wale_columns); returns counts."""
+    stats = {"set": 0, "kept border": 0, "mapped shape": 0, "cables": 0}
+    col = wale_columns(fs, region, pattern, tiling, key, path)
+    for i, r in enumerate(sorted(region)):
+        row = pattern.rows[i % pattern.height]
+        for f in region[r]:
+            if f not in col:
                 continue
-            s = row[(k - left) % pattern.width]
+            s = row[col[f] % pattern.width]
             b, t = len(fs.bottom[f]) - 1, len(fs.top[f]) - 1
             if fs.types[f] in BORDER_TYPES:
                 stats["kept border"] += 1

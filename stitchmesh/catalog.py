@@ -29,6 +29,8 @@ from dataclasses import dataclass, field, replace
 from importlib import resources
 from importlib.metadata import entry_points
 
+import numpy as np
+
 from stitchmesh.errors import ConfigError
 
 KINDS = ("face", "cable-face")
@@ -209,6 +211,31 @@ class Catalog:
 
     def for_shape(self, bottom: int, top: int) -> list[str]:
         return [s.name for s in self.types.values() if s.fits(bottom, top)]
+
+
+def check_mesh_types(mesh, catalog: Catalog, path: str | None) -> None:
+    """Every face of a stitch mesh has a stitch type the catalog knows, fitting its shape
+    (SchemaError naming the face and the type otherwise), so an unknown type is not written on."""
+    from stitchmesh.errors import SchemaError
+
+    names = list(mesh.stitch_type_names or [])
+    b, t = mesh.face_bottom_count, mesh.face_top_count()
+    for code in np.unique(mesh.face_stitch_type):
+        name = names[code]
+        faces = np.flatnonzero(mesh.face_stitch_type == code)
+        st = catalog.find(name)
+        if st is None:
+            raise SchemaError(f"stitch type {name!r} of face {faces[0]} is not in the stitch-type "
+                              f"catalog ({len(faces)} faces have it)", path=path,
+                              element=f"/mesh face {faces[0]}",
+                              fix="add its definition to a stitch-type folder (the pattern stage's "
+                                  "stitch_types, or $STITCHMESH_STITCH_TYPES), or rewrite the file "
+                                  "with known types")
+        bad = [f for f in faces if not st.fits(int(b[f]), int(t[f]))]
+        if bad:
+            raise SchemaError(f"stitch type {name!r} does not fit face {bad[0]}, which is "
+                              f"{b[bad[0]]}-{t[bad[0]]}", path=path, element=f"/mesh face {bad[0]}",
+                              fix=f"give it one of: {', '.join(catalog.for_shape(int(b[bad[0]]), int(t[bad[0]])))}")
 
 
 def catalog_folders(extra_folders: list[str] | tuple[str, ...] = ()) -> list[str]:

@@ -120,3 +120,23 @@ def test_zero_area_faces_and_unwelded_meshes_are_named_for_what_they_are(tmp_pat
     res = run_tool("stitchmesh-label", loose, "-o", str(tmp_path / "b.h5"),
                    "--set", "seeds=[{lowest='y', per_piece=false}]")
     refused(res, "looks unwelded", "merge vertices by distance")
+
+
+def test_a_stitch_type_the_catalog_does_not_know_is_not_written_on(tmp_path):
+    import h5py
+
+    obj = write_obj(str(tmp_path / "s.obj"), *generators.sheet(0.4, 0.3, 2, 2))
+    assert run_tool("stitchmesh-label", obj, "-o", str(tmp_path / "l.h5")).returncode == 0
+    tess = tmp_path / "t.h5"
+    assert run_tool("stitchmesh-tessellate", str(tmp_path / "l.h5"), "-o", str(tess),
+                    "--stitch-size", "0.04", "0.04").returncode == 0
+    with h5py.File(tess, "r+") as fh:
+        names = [n.decode() for n in fh["mesh/stitch_type_names"][()]]
+        names[names.index("k")] = "k-mystery"
+        del fh["mesh/stitch_type_names"]
+        fh.create_dataset("mesh/stitch_type_names", data=names, dtype=h5py.string_dtype())
+    for tool_name in ("stitchmesh-pattern", "stitchmesh-mesh-relax"):
+        out = tmp_path / f"{tool_name}.h5"
+        refused(run_tool(tool_name, str(tess), "-o", str(out)), "'k-mystery'",
+                "not in the stitch-type catalog")
+        assert not out.exists()

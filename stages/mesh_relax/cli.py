@@ -25,6 +25,7 @@ import sys
 import time
 
 from stitchmesh import cli, interrupt
+from stitchmesh.catalog import check_mesh_types, load_catalog
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.errors import RelaxError
@@ -44,7 +45,7 @@ def _body(args) -> int:
     with contextlib.suppress(FileNotFoundError):
         os.remove(history_path)
     try:
-        _relax(args, log, source, params, scene, output, history_path)
+        _relax(args, log, source, params, scene, output, history_path, run.base)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.remove(output)
@@ -62,12 +63,17 @@ def _open_history(path: str, source: str, units: str) -> HistoryWriter:
         "title": "stitchmesh mesh-relax convergence history", "source": source, "units": units})
 
 
-def _relax(args, log, source, params, scene, output, history_path) -> None:
+def _relax(args, log, source, params, scene, output, history_path, base) -> None:
     from stitchmesh.stages.mesh_relax.kernel import relax
 
     t0 = time.perf_counter()
     sf = read_stage_file(source, expect=(KIND_STITCH,))
     sm = sf.mesh
+    # the catalog the input was patterned with: the built-in one, entry points, the environment
+    # and the folders its pattern stage recorded (relative to pipeline.toml)
+    folders = sf.stage_parameters.get("stitch_types", []) if sf.attrs.get("stage") == "pattern" else []
+    check_mesh_types(sm, load_catalog([os.path.join(base, f) for f in folders
+                                       if isinstance(f, str)]), source)
     units = sf.attrs.get("units", "unitless")
     log.info("input %s: %d stitch faces, %d vertices", source, sm.n_faces, sm.n_vertices)
     threads = use_free_cores()

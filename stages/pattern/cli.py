@@ -23,7 +23,7 @@ import sys
 import time
 
 from stitchmesh import cli
-from stitchmesh.catalog import load_catalog
+from stitchmesh.catalog import check_mesh_types, load_catalog
 from stitchmesh.registry import stage_defaults
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
@@ -98,6 +98,7 @@ def _pattern(args, log, run: cli.StageRun) -> None:
     catalog = _catalog(params, base)
     library = PatternLibrary(catalog, params.get("pattern_dirs", []), base)
     sf = read_stage_file(source, expect=(KIND_STITCH,))
+    check_mesh_types(sf.mesh, catalog, source)
     log.info("input %s: %d stitch faces in %d rows", source, sf.mesh.n_faces, sf.mesh.n_rows())
     # patterns named in the edit list are parsed before any work
     for i, edit in enumerate(params["edits"]):

@@ -94,9 +94,13 @@ class StageFile:
         return json.loads(self.attrs.get("stage_parameters", "{}"))
 
 
-def _decode(value):
+def _decode(value, where: str = "", path: str | None = None):
     if isinstance(value, bytes):
-        return value.decode("utf-8")
+        try:
+            return value.decode("utf-8")
+        except UnicodeDecodeError:
+            raise SchemaError("the text is not UTF-8", path=path, element=where,
+                              fix=validate.REWRITE) from None
     if isinstance(value, np.generic):
         return value.item()
     return value
@@ -151,7 +155,7 @@ def _read_mesh(grp: h5py.Group, path: str, stitch: bool) -> KnitMesh:
     if stitch:
         for name in STITCH_DATASETS:
             if name == "stitch_type_names":
-                values[name] = [_decode(s) for s in grp[name][()]]
+                values[name] = [_decode(s, f"{grp.name}/{name}", path) for s in grp[name][()]]
             else:
                 values[name] = _read_array(grp, name, path)
     for name in OPTIONAL_DATASETS:
@@ -188,7 +192,7 @@ def read_stage_file(path: str, expect: tuple[str, ...] | None = None) -> StageFi
                           fix="rerun the stage that wrote it; a finished stage never leaves a "
                               "partial file, so this one was cut short or damaged") from None
     with fh:
-        attrs = {k: _decode(v) for k, v in fh.attrs.items()}
+        attrs = {k: _decode(v, f"/ attribute {k}", path) for k, v in fh.attrs.items()}
         if attrs.get("schema") != SCHEMA_NAME:
             raise SchemaError(f"not a stitchmesh file (root attribute schema is "
                               f"{attrs.get('schema')!r})", path=path, element="/ attribute schema",
@@ -258,6 +262,10 @@ def check_root_attributes(attrs: dict, path: str | None) -> None:
                               "coordinates, 0 when the stage moved them")
     try:
         params = json.loads(attrs.get("stage_parameters", "{}"))
+    except RecursionError:
+        raise SchemaError("stage_parameters nests too deep", path=path,
+                          element="/ attribute stage_parameters",
+                          fix="write the parameters the stage ran with as a JSON object") from None
     except (TypeError, ValueError) as exc:
         raise SchemaError(f"stage_parameters is not JSON ({exc})", path=path,
                           element="/ attribute stage_parameters",

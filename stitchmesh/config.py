@@ -20,9 +20,11 @@ from dataclasses import dataclass, field
 from stitchmesh import registry
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.schema import UNITS
-from stitchmesh.stagespec import POLYGON_MESH, StageSpec, expect, unknown_keys
+from stitchmesh.stagespec import POLYGON_MESH, StageSpec, check_make_safe_path, expect, unknown_keys
 
 OUTPUTS = ("vtk", "pictures")
+MAX_GENERATOR_COUNT = 100_000
+MAX_GENERATOR_FACES = 10_000_000
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands",
               "up", "closeups"}
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
@@ -129,6 +131,7 @@ def _check_input(value, key: str, path: str, base: str):
         if not value:
             raise ConfigError("input path is empty", path=path, element=f"key {key}",
                               fix="name a mesh file or a generator table")
+        check_make_safe_path(value, key, path)
         return os.path.normpath(os.path.join(base, value))
     expect(value, dict, key, path, "a mesh path or a table { generator = \"tube\", ... }")
     if "generator" not in value:
@@ -140,6 +143,13 @@ def _check_input(value, key: str, path: str, base: str):
         raise ConfigError(f"unknown generator {name!r}", path=path, element=f"key {key}.generator",
                           fix=f"use one of {', '.join(GENERATORS)}")
     defaults = generator_parameters(name)
+    counts = [v for k, v in value.items() if k != "generator" and isinstance(v, int)
+              and not isinstance(v, bool)]
+    if any(c > MAX_GENERATOR_COUNT for c in counts) or math.prod(counts or [1]) > MAX_GENERATOR_FACES:
+        raise ConfigError(f"the generator would make more than {MAX_GENERATOR_FACES} faces (or a "
+                          f"count above {MAX_GENERATOR_COUNT})", path=path, element=f"key {key}",
+                          fix="use smaller counts; the stitch size, not the input's resolution, "
+                              "sets the number of stitches")
     params = {k: v for k, v in value.items() if k != "generator"}
     unknown_keys(params, defaults, key + ".", path)
     for k, v in params.items():
@@ -202,11 +212,19 @@ def _check_commands(commands, stages: list[str], key: str, path: str) -> dict:
     for stage, template in commands.items():
         k = f"{key}.{stage}"
         expect(template, str, k, path, "a command line")
+        if "\n" in template or "\r" in template:
+            raise ConfigError("the command spans several lines", path=path, element=f"key {k}",
+                              fix="write one command line (join commands with && or ;)")
         try:
-            fields = [f for _, f, _, _ in string.Formatter().parse(template) if f is not None]
+            parsed = list(string.Formatter().parse(template))
         except ValueError as exc:
             raise ConfigError(f"not a command template: {exc}", path=path, element=f"key {k}",
                               fix="write {{ and }} for literal braces") from None
+        if any(spec or conv for _, f, spec, conv in parsed if f is not None):
+            raise ConfigError("a field has a format spec or conversion (such as {output:d} or "
+                              "{input!r})", path=path, element=f"key {k}",
+                              fix="write the fields bare: {input}, {output}, ...")
+        fields = [f for _, f, _, _ in parsed if f is not None]
         for f in fields:
             if f not in COMMAND_FIELDS:
                 raise ConfigError(f"unknown field {{{f}}} in the command", path=path,

@@ -26,10 +26,15 @@ class PolygonMesh:
     source: str
 
 
-def _pack(faces: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
+def _pack(faces: list[list[int]], path: str = "") -> tuple[np.ndarray, np.ndarray]:
     sizes = np.fromiter((len(f) for f in faces), dtype=np.int64, count=len(faces))
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    corners = np.fromiter((v for f in faces for v in f), dtype=np.int64, count=int(offsets[-1]))
+    try:
+        corners = np.fromiter((v for f in faces for v in f), dtype=np.int64, count=int(offsets[-1]))
+    except OverflowError:
+        f = next(i for i, face in enumerate(faces) if any(abs(v) >= 2 ** 63 for v in face))
+        raise MeshError(f"face {f} names a vertex index too large for any mesh", path=path,
+                        element=f"face {f}", fix="repair the face's vertex indices") from None
     return offsets, corners
 
 
@@ -70,7 +75,7 @@ def read_obj(path: str) -> PolygonMesh:
                 faces.append(face)
     if not faces:
         raise MeshError("the file holds no faces", path=path, fix="export the mesh with its polygons")
-    offsets, corners = _pack(faces)
+    offsets, corners = _pack(faces, path)
     return PolygonMesh(np.asarray(vertices, dtype=np.float64).reshape(-1, 3), offsets, corners, path)
 
 
@@ -85,6 +90,11 @@ def read_off(path: str) -> PolygonMesh:
     body = lines[1:] if len(lines[0][1]) == 1 else [(lines[0][0], lines[0][1][1:])] + lines[1:]
     try:
         n_v, n_f = int(body[0][1][0]), int(body[0][1][1])
+        short = next(((ln, p) for ln, p in body[1:1 + n_v] if len(p) < 3), None)
+        if short is not None:
+            raise MeshError(f"the vertex line has {len(short[1])} coordinates, not 3", path=path,
+                            element=f"line {short[0]}, column 1",
+                            fix="write x y z on every vertex line (OFF is 3-D)")
         vertices = np.array([[float(x) for x in p[:3]] for _, p in body[1:1 + n_v]], dtype=np.float64)
         faces = []
         for line_no, p in body[1 + n_v:1 + n_v + n_f]:
@@ -99,7 +109,7 @@ def read_off(path: str) -> PolygonMesh:
     if len(vertices) != n_v or len(faces) != n_f:
         raise MeshError(f"the header promises {n_v} vertices and {n_f} faces; the file is shorter",
                         path=path, fix="the file looks truncated: export it again")
-    offsets, corners = _pack(faces)
+    offsets, corners = _pack(faces, path)
     return PolygonMesh(vertices.reshape(-1, 3), offsets, corners, path)
 
 
@@ -125,7 +135,7 @@ def read_meshio(path: str) -> PolygonMesh:
     points = np.asarray(mesh.points, dtype=np.float64)
     if points.shape[1] == 2:
         points = np.hstack([points, np.zeros((len(points), 1))])
-    offsets, corners = _pack(faces)
+    offsets, corners = _pack(faces, path)
     return PolygonMesh(points, offsets, corners, path)
 
 
@@ -165,6 +175,10 @@ def read_vtk(path: str) -> PolygonMesh:
     reader.SetFileName(path)
     reader.Update()
     data = reader.GetOutput()
+    if data is not None and not isinstance(data, (vtk.vtkPolyData, vtk.vtkUnstructuredGrid)):
+        raise MeshError(f"the file holds a {data.GetClassName()}, not a polygon mesh", path=path,
+                        fix="extract its surface as polygons (ParaView: Extract Surface) and save "
+                            "that")
     if errors or data is None or data.GetNumberOfPoints() == 0:
         raise MeshError("VTK cannot read the file (truncated, corrupt, or without points)",
                         path=path, fix="export it again, or convert it to OBJ or PLY")

@@ -55,6 +55,19 @@ def unknown_keys(table: dict, allowed, prefix: str, path: str) -> None:
                               fix=f"remove it or correct the spelling ({hint})")
 
 
+MAKE_UNSAFE = set(" \t\n\r$:#%;|*?\\\"'()")
+
+
+def check_make_safe_path(value: str, key: str, path: str) -> None:
+    """A path that a generated Make rule can name: no spaces or characters make or the shell
+    read specially."""
+    bad = sorted(set(value) & MAKE_UNSAFE)
+    if bad:
+        raise ConfigError(f"the path {value!r} holds {' '.join(repr(c) for c in bad)}, which the "
+                          "Make rules cannot name", path=path, element=f"key {key}",
+                          fix="rename the file or folder (letters, digits, - _ . / only are safe)")
+
+
 def is_index(value) -> bool:
     """A non-negative whole number (not a bool)."""
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
@@ -119,6 +132,8 @@ class Parameter:
             expect(value, bool, key, path, "true or false")
         elif self.kind in ("str", "file"):
             expect(value, str, key, path, "a file path" if self.kind == "file" else "a string")
+            if self.kind == "file":
+                check_make_safe_path(value, key, path)
         elif self.kind == "choice":
             if value not in self.choices or isinstance(value, bool):
                 raise ConfigError(f"{self.name} must be {self.range_text()}", path=path,
@@ -128,6 +143,8 @@ class Parameter:
             if not all(isinstance(x, str) and x for x in value):
                 raise ConfigError(f"{self.name} must list folder paths", path=path,
                                   element=f"key {key}", fix=f"write {self.name} = [\"mine\"]")
+            for i, folder in enumerate(value):
+                check_make_safe_path(folder, f"{key}[{i}]", path)
         if self.check is not None:
             self.check(value, key, path)
 

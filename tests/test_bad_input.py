@@ -140,3 +140,38 @@ def test_a_stitch_type_the_catalog_does_not_know_is_not_written_on(tmp_path):
         refused(run_tool(tool_name, str(tess), "-o", str(out)), "'k-mystery'",
                 "not in the stitch-type catalog")
         assert not out.exists()
+
+
+@pytest.mark.parametrize("name, text, words", [
+    ("flat.off", "OFF\n6 1 0\n0 0\n1 0\n1 1\n0 1\n2 2\n3 3\n4 0 1 2 3\n", "line 3, column 1"),
+    ("huge.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3 99999999999999999999999\n", "face 0"),
+    ("grid.vtk", "# vtk DataFile Version 3.0\nx\nASCII\nDATASET STRUCTURED_POINTS\n"
+                 "DIMENSIONS 2 2 2\nORIGIN 0 0 0\nSPACING 1 1 1\n", "not a polygon mesh"),
+])
+def test_hostile_mesh_files_are_refused(tmp_path, name, text, words):
+    path = tmp_path / name
+    path.write_text(text)
+    refused(run_tool("stitchmesh-label", str(path), "-o", str(tmp_path / "o.h5")), str(path), words)
+
+
+def test_text_attributes_that_are_not_utf8_are_refused_by_name(tmp_path):
+    import h5py
+
+    obj = write_obj(str(tmp_path / "s.obj"), *generators.sheet(0.4, 0.3, 2, 2))
+    out = tmp_path / "l.h5"
+    assert run_tool("stitchmesh-label", obj, "-o", str(out)).returncode == 0
+    with h5py.File(out, "r+") as fh:
+        fh.attrs["stage"] = np.bytes_(b"\xff")
+    refused(run_tool("stitchmesh-info", str(out)), "attribute stage", "not UTF-8")
+    with h5py.File(out, "r+") as fh:
+        fh.attrs["stage"] = "label"
+        fh.attrs["stage_parameters"] = "[" * 100000 + "]" * 100000
+    refused(run_tool("stitchmesh-info", str(out)), "attribute stage_parameters")
+
+
+def test_generator_counts_are_bounded_before_allocation(tmp_path):
+    cfg = tmp_path / "pipeline.toml"
+    cfg.write_text('[scenes.s]\ninput = { generator = "sheet", columns = 40000000, rows = 40000000 }\n'
+                   'stitch_size = 0.1\n')
+    refused(run_tool("stitchmesh-label", "--config", str(cfg), "-o", str(tmp_path / "o.h5")),
+            "scenes.s.input", "more than 10000000 faces")

@@ -134,6 +134,21 @@ def test_bounded_fuzz_run_over_the_library(tmp_path):
     assert counts["cases"] >= 150 * len(LIBRARY.names()) and counts["refused"] > counts["cases"] / 4
 
 
+@pytest.mark.parametrize("text, words", [
+    ("()\n", "the row has no stitches"),
+    ("(" * 40 + "k" + ")" * 40 + "\n", "nest more than 16 deep"),
+    ("(k p)0000000000002\n", None),
+    ("k@+00002f k@+00002f k@-00002b k@-00002b\n", None),
+    ("\ufeffname: x\nk2 p2\n", None),
+])
+def test_edge_cases_of_the_text_format(text, words):
+    if words is None:
+        parse_pattern(text, CATALOG, "fuzz.pattern")
+    else:
+        with pytest.raises(ConfigError, match=words):
+            parse_pattern(text, CATALOG, "fuzz.pattern")
+
+
 def test_non_utf8_bytes_are_refused_at_their_line_and_column(tmp_path):
     path = tmp_path / "bad.pattern"
     path.write_bytes(b"k p\nk \xff p\n")

@@ -26,6 +26,7 @@ MAX_ROWS = 10_000            # rows of one pattern
 MAX_TOKEN = 64               # characters of one stitch token
 MAX_CABLE_SHIFT = schema.MAX_CABLE_SHIFT   # stitches a cable moves a loop
 MAX_TEXT = 1_000_000         # characters of one pattern file
+MAX_NESTING = 16             # groups inside groups
 _TOKEN = re.compile(r"\(|\)(?:\*?(\d+))?|[^\s()]+")
 _STITCH = re.compile(r"(?P<name>[A-Za-z][A-Za-z0-9_+\-]*?)(?:@(?P<shift>[+-]?\d+)(?P<order>[fb]))?"
                      r"(?:\*(?P<star>\d+)|(?P<count>(?<![0-9_\-])\d+))?")
@@ -82,6 +83,7 @@ def _count(digits: str | None, path: str, line: int, col: int, what: str) -> int
     """A repeat count, bounded before it is used."""
     if not digits:
         return 1
+    digits = digits.lstrip("0") or "0"
     if len(digits) > 6 or int(digits) > MAX_REPEAT:
         _error(f"{what} repeats {digits} times, more than the limit of {MAX_REPEAT}", path, line,
                col, f"use a count from 1 to {MAX_REPEAT} (a region tiles the pattern across the "
@@ -106,6 +108,9 @@ def _expand(text: str, line: int, offset: int, path: str) -> list[tuple[str, int
         tok = m.group(0)
         pos = m.end()
         if tok == "(":
+            if len(stack) > MAX_NESTING:
+                _error(f"groups nest more than {MAX_NESTING} deep", path, line, col,
+                       "write the repeat with fewer nested groups")
             stack.append([])
             opened.append(col)
             continue
@@ -127,7 +132,8 @@ def _expand(text: str, line: int, offset: int, path: str) -> list[tuple[str, int
                    "mark (k@+2f)")
         times = _count(s.group("star") or s.group("count"), path, line, col, repr(tok))
         shift_text = s.group("shift")
-        shift = int(shift_text) if shift_text and len(shift_text) <= 4 else (
+        magnitude = shift_text.lstrip("+-").lstrip("0") if shift_text else ""
+        shift = int(shift_text) if shift_text and len(magnitude) <= 4 else (
             MAX_CABLE_SHIFT + 1 if shift_text else 0)
         if shift_text and shift == 0:
             _error(f"{tok!r} marks a cable that moves its loop by zero stitches", path, line, col,
@@ -155,6 +161,7 @@ def parse_pattern(text: str, catalog: Catalog, path: str = "<pattern>", name: st
     if len(text) > MAX_TEXT:
         raise ConfigError(f"the pattern text has {len(text)} characters, more than the limit of "
                           f"{MAX_TEXT}", path=path, fix="a pattern is one repeat: write it once")
+    text = text[1:] if text.startswith("\ufeff") else text     # a byte-order mark, as editors save
     header: dict[str, str] = {}
     rows: list[list[Stitch]] = []
     row_lines: list[int] = []
@@ -176,7 +183,11 @@ def parse_pattern(text: str, catalog: Catalog, path: str = "<pattern>", name: st
                    path, number, lead + 1,
                    f"header lines ({', '.join(HEADER_KEYS)}) come before the first row")
         row = []
-        for st_name, shift, order, col in _expand(body, number, 0, path):
+        expanded = _expand(body, number, 0, path)
+        if not expanded:
+            _error("the row has no stitches", path, number, lead + 1,
+                   "list the row's stitches, or remove the line")
+        for st_name, shift, order, col in expanded:
             st = catalog.find(st_name)
             if st is None:
                 near = catalog.nearest(st_name)

@@ -88,6 +88,7 @@ def run(prog: str, body: Callable[[], int]) -> int:
     every output is complete leaves them."""
     interrupt.install()
     try:
+        interrupt.check()                      # a signal sent while the modules loaded
         code = body() or 0
         if interrupt.pending() is not None:
             print(f"{prog}: {interrupt.pending_name()} arrived after the outputs were complete; "

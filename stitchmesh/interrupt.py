@@ -28,9 +28,8 @@ def _handler(signum, frame) -> None:
 
 
 def install() -> None:
-    """Route SIGINT and SIGTERM to the flag (main thread only; call once per process)."""
-    global _pending
-    _pending = None
+    """Route SIGINT and SIGTERM to the flag (main thread only). Installing again keeps a signal
+    that already arrived (one sent while the stage's modules were still being imported)."""
     for sig in SIGNALS:
         signal.signal(sig, _handler)
 

@@ -9,10 +9,15 @@ package needs none: the generated Make rules run it through this launcher.
 
 from __future__ import annotations
 
+import os
 import sys
 
-from stitchmesh import registry
-from stitchmesh.errors import StitchMeshError
+from stitchmesh import interrupt
+
+interrupt.install()       # before the stage's modules load: a signal then stops it cleanly
+
+from stitchmesh import registry                     # noqa: E402
+from stitchmesh.errors import StitchMeshError       # noqa: E402
 
 PROG = "stitchmesh-stage"
 
@@ -41,6 +46,21 @@ def main(argv: list[str] | None = None) -> int:
     except StitchMeshError as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)
         return err.exit_code
+
+
+def run_command() -> int:
+    """The entry point of the built-in stages' own commands (stitchmesh-label, ...): the stage
+    whose declared command is the program's name, with signals caught from the start."""
+    name = os.path.basename(sys.argv[0])
+    try:
+        spec = next(s for s in registry.stages().values() if s.command == name)
+    except StopIteration:
+        print(f"{name}: error: no installed stage declares the command {name!r}", file=sys.stderr)
+        return 2
+    except StitchMeshError as err:
+        print(f"{name}: error: {err}", file=sys.stderr)
+        return err.exit_code
+    return int(registry.load_main(spec)(sys.argv[1:]) or 0)
 
 
 if __name__ == "__main__":

@@ -106,3 +106,15 @@ def test_outputs_honour_the_umask(tmp_path, mask, mode):
     finally:
         os.umask(old)
     assert os.stat(tmp_path / "f.vtu").st_mode & 0o777 == mode
+
+
+def test_a_signal_while_the_stage_starts_up_stops_it_cleanly(stitches, tmp_path):
+    for delay in (0.05, 0.3):
+        proc = subprocess.Popen([tool("stitchmesh-mesh-relax"), str(stitches), "-o",
+                                 str(tmp_path / "r.h5")], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)                            # still importing its modules
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 130 and "Traceback" not in err, err
+        assert not (tmp_path / "r.h5").exists()

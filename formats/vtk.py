@@ -127,3 +127,65 @@ def write_vtu(path: str, grid: vtk.vtkUnstructuredGrid) -> None:
         writer.SetCompressorTypeToZLib()
         if writer.Write() != 1:
             raise OSError(f"VTK could not write {path}")
+
+
+YARN_POINT_ARRAYS = ("radius", "yarn_id", "stitch_face", "loop_id")
+
+
+def yarns_polydata(yarns, per_segment: int = 4) -> vtk.vtkPolyData:
+    """The yarns as poly-lines (one cell per yarn) sampled from their Catmull-Rom curves
+    (numerics.splines; per_segment points per segment), for ParaView's Tube filter with "Vary
+    Radius: By Absolute Scalar" on the point array ``radius``. Point arrays: radius (linear
+    between control points), yarn_id, stitch_face and loop_id (of the segment's first control
+    point); cell arrays: yarn_id, closed."""
+    from stitchmesh.numerics.splines import sample
+
+    pts, radius, yarn, face, loop, lines = [], [], [], [], [], []
+    start = 0
+    off = yarns.yarn_offsets
+    for y in range(yarns.n_yarns):
+        lo, hi = int(off[y]), int(off[y + 1])
+        closed = bool(yarns.yarn_closed[y])
+        p, par = sample(yarns.control_points[lo:hi], closed, per_segment)
+        n = hi - lo
+        i0 = np.floor(par).astype(np.int64) % n
+        frac = par - np.floor(par)
+        r = yarns.radius[lo:hi]
+        pts.append(p)
+        radius.append((1 - frac) * r[i0] + frac * r[(i0 + 1) % n])
+        yarn.append(np.full(len(p), y))
+        face.append(yarns.point_face[lo:hi][i0])
+        loop.append(yarns.point_loop[lo:hi][i0])
+        ids = np.arange(start, start + len(p))
+        lines.append(np.append(ids, start) if closed else ids)
+        start += len(p)
+    poly = vtk.vtkPolyData()
+    points = vtk.vtkPoints()
+    points.SetData(numpy_to_vtk(np.concatenate(pts) if pts else np.zeros((0, 3)), deep=True))
+    poly.SetPoints(points)
+    cells = vtk.vtkCellArray()
+    offsets = np.concatenate([[0], np.cumsum([len(c) for c in lines])]).astype(np.int64)
+    conn = np.concatenate(lines).astype(np.int64) if lines else np.zeros(0, np.int64)
+    cells.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
+                  numpy_to_vtkIdTypeArray(conn, deep=True))
+    poly.SetLines(cells)
+    cat = (lambda arrays, dtype: np.concatenate(arrays).astype(dtype) if arrays
+           else np.zeros(0, dtype))
+    for name, values in (("radius", cat(radius, np.float64)), ("yarn_id", cat(yarn, np.int32)),
+                         ("stitch_face", cat(face, np.int32)), ("loop_id", cat(loop, np.int32))):
+        _add_array(poly.GetPointData(), name, values)
+    _add_array(poly.GetCellData(), "yarn_id", np.arange(yarns.n_yarns, dtype=np.int32))
+    _add_array(poly.GetCellData(), "closed", np.asarray(yarns.yarn_closed, dtype=np.uint8))
+    return poly
+
+
+def write_vtp(path: str, poly: vtk.vtkPolyData) -> None:
+    """Write poly data atomically as binary, zlib-compressed XML (.vtp)."""
+    with atomic_path(path) as tmp:
+        writer = vtk.vtkXMLPolyDataWriter()
+        writer.SetFileName(tmp)
+        writer.SetInputData(poly)
+        writer.SetDataModeToBinary()
+        writer.SetCompressorTypeToZLib()
+        if writer.Write() != 1:
+            raise OSError(f"VTK could not write {path}")

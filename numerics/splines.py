@@ -1,0 +1,60 @@
+"""Uniform Catmull-Rom curves (the yarn centre lines of the paper and of BCC's ``C0`` type).
+
+Segment i of a curve through control points P runs from P[i] to P[i+1] and is
+C(t) = ((2 P1) + (P2 - P0) t + (2 P0 - 5 P1 + 4 P2 - P3) t^2 + (3 P1 - P0 - 3 P2 + P3) t^3) / 2
+with (P0, P1, P2, P3) = (P[i-1], P[i], P[i+1], P[i+2]), t in [0, 1): it passes through its
+control points and is C1. A closed curve of n points has n segments (indices wrap). An open
+curve uses its first and last points as phantom end points (as BCC readers do): n points give
+n - 3 segments from P[1] to P[n-2], so it needs at least 4.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+MIN_OPEN_POINTS = 4
+
+
+def segment_count(n: int, closed: bool) -> int:
+    """Segments of a curve of n control points."""
+    return n if closed else max(n - 3, 0)
+
+
+def sample(points: np.ndarray, closed: bool, per_segment: int) -> tuple[np.ndarray, np.ndarray]:
+    """(samples (S, 3), parameter (S,)) of one curve: per_segment points per segment, plus the
+    end point of an open curve; the parameter is the control-point index plus t (so
+    floor(parameter) names the segment's first control point).
+
+    points: (n, 3) float64; closed: wraps; per_segment >= 1.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    n = len(p)
+    if n < (1 if closed else MIN_OPEN_POINTS):
+        raise ValueError(f"a {'closed' if closed else 'open'} Catmull-Rom curve needs at least "
+                         f"{1 if closed else MIN_OPEN_POINTS} control points, this one has {n}")
+    m = segment_count(n, closed)
+    first = 0 if closed else 1
+    seg = np.repeat(np.arange(m) + first, per_segment)
+    t = np.tile(np.arange(per_segment) / per_segment, m)
+    if not closed:
+        seg = np.append(seg, n - 3)
+        t = np.append(t, 1.0)
+    idx = (seg[:, None] + np.arange(-1, 3)[None, :]) % n
+    p0, p1, p2, p3 = (p[idx[:, k]] for k in range(4))
+    tt = t[:, None]
+    out = 0.5 * (2 * p1 + (p2 - p0) * tt + (2 * p0 - 5 * p1 + 4 * p2 - p3) * tt ** 2
+                 + (3 * p1 - p0 - 3 * p2 + p3) * tt ** 3)
+    return out, seg + t
+
+
+def tangent(points: np.ndarray, closed: bool, parameter: np.ndarray) -> np.ndarray:
+    """(S, 3) derivative dC/dt at the given parameters (as ``sample`` returns them)."""
+    p = np.asarray(points, dtype=np.float64)
+    n = len(p)
+    par = np.asarray(parameter, dtype=np.float64)
+    seg = np.minimum(np.floor(par).astype(np.int64), (n - 1 if closed else n - 3))
+    t = (par - seg)[:, None]
+    idx = (seg[:, None] + np.arange(-1, 3)[None, :]) % n
+    p0, p1, p2, p3 = (p[idx[:, k]] for k in range(4))
+    return 0.5 * ((p2 - p0) + 2 * (2 * p0 - 5 * p1 + 4 * p2 - p3) * t
+                  + 3 * (3 * p1 - p0 - 3 * p2 + p3) * t ** 2)

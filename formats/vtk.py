@@ -117,16 +117,20 @@ def marked_faces_grid(vertices: np.ndarray, offsets: np.ndarray, corners: np.nda
     return cell_grid(vertices, offsets, corners, vtk.VTK_POLYGON, cell_data)
 
 
-def write_vtu(path: str, grid: vtk.vtkUnstructuredGrid) -> None:
-    """Write an unstructured grid atomically as binary, zlib-compressed XML (.vtu)."""
+def _write_xml(path: str, writer, data) -> None:
+    """Write VTK data atomically as binary, zlib-compressed XML with ``writer``."""
     with atomic_path(path) as tmp:
-        writer = vtk.vtkXMLUnstructuredGridWriter()
         writer.SetFileName(tmp)
-        writer.SetInputData(grid)
+        writer.SetInputData(data)
         writer.SetDataModeToBinary()
         writer.SetCompressorTypeToZLib()
         if writer.Write() != 1:
             raise OSError(f"VTK could not write {path}")
+
+
+def write_vtu(path: str, grid: vtk.vtkUnstructuredGrid) -> None:
+    """Write an unstructured grid atomically as binary, zlib-compressed XML (.vtu)."""
+    _write_xml(path, vtk.vtkXMLUnstructuredGridWriter(), grid)
 
 
 YARN_POINT_ARRAYS = ("radius", "yarn_id", "stitch_face", "loop_id")
@@ -181,11 +185,4 @@ def yarns_polydata(yarns, per_segment: int = 4) -> vtk.vtkPolyData:
 
 def write_vtp(path: str, poly: vtk.vtkPolyData) -> None:
     """Write poly data atomically as binary, zlib-compressed XML (.vtp)."""
-    with atomic_path(path) as tmp:
-        writer = vtk.vtkXMLPolyDataWriter()
-        writer.SetFileName(tmp)
-        writer.SetInputData(poly)
-        writer.SetDataModeToBinary()
-        writer.SetCompressorTypeToZLib()
-        if writer.Write() != 1:
-            raise OSError(f"VTK could not write {path}")
+    _write_xml(path, vtk.vtkXMLPolyDataWriter(), poly)

@@ -90,13 +90,13 @@ def test_labels_from_a_file_reproduce_the_labelling(tmp_path):
     assert np.array_equal(first.face_vertices, again.face_vertices)
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda lines: lines[:-1], "have no label"),
-    (lambda lines: lines + [lines[1]], "listed twice"),
-    (lambda lines: lines[:1] + ["0 1 purl"] + lines[2:], "unknown label 'purl'"),
-    (lambda lines: lines[:1] + ["0 999 wale"] + lines[2:], "not a vertex id"),
+@pytest.mark.parametrize("edit, message, where", [
+    (lambda lines: lines[:-1], "have no label", "edge"),
+    (lambda lines: lines + [lines[1]], "listed twice", "line"),
+    (lambda lines: lines[:1] + ["0 1 purl"] + lines[2:], "unknown label 'purl'", "line"),
+    (lambda lines: lines[:1] + ["0 999 wale"] + lines[2:], "not a vertex id", "line"),
 ])
-def test_bad_labels_file_names_line_and_column(tmp_path, edit, message):
+def test_bad_labels_file_names_line_and_column(tmp_path, edit, message, where):
     mesh = generators.sheet(columns=2, rows=2)
     m = label_mesh(*mesh, label_params()).mesh
     path = str(tmp_path / "labels.txt")
@@ -106,7 +106,7 @@ def test_bad_labels_file_names_line_and_column(tmp_path, edit, message):
     with pytest.raises(LabelError, match=message) as info:
         label_mesh(*mesh, label_params(), labels_path=path)
     assert info.value.path == path
-    assert "line" in (info.value.element or "") or "edge" in (info.value.element or "")
+    assert (info.value.element or "").startswith(where), info.value.element
 
 
 def test_labels_file_with_three_wale_edges_on_a_face_is_refused(tmp_path):

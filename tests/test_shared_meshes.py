@@ -92,5 +92,6 @@ def test_shared_mesh_relaxes_on_its_surface(name, seeds, stitch):
     res = tessellate(lm, stitch, stage_defaults("tessellate"))
     out = relax(res.mesh, res.input_mesh, stage_defaults("mesh-relax"))
     assert out.converged and np.isfinite(out.positions).all()
-    assert (np.diff(out.history["energy"]) <= 1e-9 * out.history["energy"][0]).all() or \
-        out.history["energy"][-1] < out.history["energy"][0]
+    energy = out.history["energy"]
+    assert energy[-1] <= energy[0] * (1 + 1e-9)          # relaxing never ends above its start
+    assert (out.history["inverted_faces"] == 0).all()

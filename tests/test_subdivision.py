@@ -58,16 +58,19 @@ def test_triangles_and_pentagons_become_quads():
 def test_points_on_a_shared_edge_map_to_one_surface_point():
     v, o, c = generators.tube(1.0, 1.0, 6, 2)
     s = subdivide(v, o, c, 3)
-    # the midpoint of edge 0-1, as weights over each of the two faces that share it
-    faces = [f for f in range(len(o) - 1) if {0, 1} <= set(c[o[f]:o[f + 1]].tolist())]
+    # the midpoint of an inner edge (between the tube's two rings of faces), as weights over
+    # each of the two faces that share it
+    a, b = 6, 7
+    faces = [f for f in range(len(o) - 1) if {a, b} <= set(c[o[f]:o[f + 1]].tolist())]
     pts = []
     for f in faces:
         corners = c[o[f]:o[f + 1]].tolist()
         w = np.zeros(len(corners))
-        w[corners.index(0)] = w[corners.index(1)] = 0.5
+        w[corners.index(a)] = w[corners.index(b)] = 0.5
         tri, bary = locate(s, o, c, v, np.array([f]), np.array([0, len(w)]), w)
         pts.append(bary[0] @ s.vertices[s.triangles[tri[0]]])
-    assert len(faces) == 1 or np.linalg.norm(pts[0] - pts[1]) < 1e-12
+    assert len(faces) == 2                       # an inner edge of the test mesh
+    assert np.linalg.norm(pts[0] - pts[1]) < 1e-12
     # and a face centre maps to the face point
     f = 0
     n = o[1] - o[0]

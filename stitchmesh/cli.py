@@ -98,6 +98,7 @@ def run(prog: str, body: Callable[[], int]) -> int:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return err.exit_code
     except (interrupt.Interrupted, KeyboardInterrupt) as err:
+        interrupt.ignore_further()
         name = err.args[0] if isinstance(err, interrupt.Interrupted) else "SIGINT"
         print(f"{prog}: interrupted by {name}; the output of this run was not written "
               "(or was removed)", file=sys.stderr)

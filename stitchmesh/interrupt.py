@@ -42,6 +42,13 @@ def uninstall() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+def ignore_further() -> None:
+    """Ignore SIGINT and SIGTERM from now on: a run that has stopped and cleaned up exits with
+    its code even if another signal arrives while the interpreter shuts down."""
+    for sig in SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
 def pending() -> int | None:
     """The signal number that arrived, or None."""
     return _pending

@@ -109,7 +109,7 @@ def test_outputs_honour_the_umask(tmp_path, mask, mode):
 
 
 def test_a_signal_while_the_stage_starts_up_stops_it_cleanly(stitches, tmp_path):
-    for delay in (0.05, 0.3):
+    for delay in (0.3, 0.8):               # after Python starts, while the stage imports
         proc = subprocess.Popen([tool("stitchmesh-mesh-relax"), str(stitches), "-o",
                                  str(tmp_path / "r.h5")], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)

@@ -52,6 +52,20 @@ def run_tool(name: str, *args: str, cwd: str | None = None) -> subprocess.Comple
     return subprocess.run([tool(name), *args], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
+def label_and_tessellate(folder, config: str) -> tuple[str, str, str]:
+    """(pipeline.toml, label.h5, tessellate.h5) of the default scene of ``config``, made in
+    ``folder`` by the stage commands."""
+    cfg = os.path.join(str(folder), "pipeline.toml")
+    with open(cfg, "w") as fh:
+        fh.write(config)
+    label, tess = os.path.join(str(folder), "label.h5"), os.path.join(str(folder), "tessellate.h5")
+    res = run_tool("stitchmesh-label", "--config", cfg, "-o", label)
+    assert res.returncode == 0, res.stderr
+    res = run_tool("stitchmesh-tessellate", label, "--config", cfg, "-o", tess)
+    assert res.returncode == 0, res.stderr
+    return cfg, label, tess
+
+
 def write_obj(path: str, vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray) -> str:
     with open(path, "w") as fh:
         for v in vertices:

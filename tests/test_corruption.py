@@ -48,15 +48,7 @@ def build_files(folder) -> dict[str, str]:
                                                 provenance("pattern", {}, "t", "m"),
                                                 pat.input_mesh))
     out = relax(pat.mesh, pat.input_mesh, dict(registry.stage_defaults("mesh-relax"), max_steps=3))
-    import dataclasses
-
-    relaxed = dataclasses.replace(pat.mesh, vertices=out.positions,
-                                  vertex_parent_face=out.parent_face,
-                                  vertex_parent_offsets=out.parent_offsets,
-                                  vertex_parent_weights=out.parent_weights,
-                                  face_stretch_area=out.face_metrics["stretch_area"],
-                                  face_stretch_course=out.face_metrics["stretch_course"],
-                                  face_stretch_wale=out.face_metrics["stretch_wale"])
+    relaxed = out.relaxed_mesh(pat.mesh)
     write_stage_file(files["relaxed"], StageFile(KIND_STITCH, relaxed, provenance(
         "mesh-relax", {}, "p", "m", vertices_exact=False), pat.input_mesh))
     return files

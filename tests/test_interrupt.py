@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import run_tool, tool
+from conftest import label_and_tessellate, run_tool, tool
 from stitchmesh import interrupt
 from stitchmesh.formats.atomic import atomic_path, remove_stale
 from stitchmesh.formats.history import read_history
@@ -28,14 +28,7 @@ stages = ["label", "tessellate", "mesh-relax"]
 
 @pytest.fixture(scope="module")
 def stitches(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("interrupt")
-    cfg = folder / "pipeline.toml"
-    cfg.write_text(CONFIG)
-    label, tess = folder / "label.h5", folder / "tessellate.h5"
-    assert run_tool("stitchmesh-label", "--config", str(cfg), "-o", str(label)).returncode == 0
-    assert run_tool("stitchmesh-tessellate", str(label), "--config", str(cfg), "-o",
-                    str(tess)).returncode == 0
-    return tess
+    return label_and_tessellate(tmp_path_factory.mktemp("interrupt"), CONFIG)[2]
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

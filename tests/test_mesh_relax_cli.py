@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from conftest import run_tool
+from conftest import label_and_tessellate, run_tool
 from stitchmesh.formats import read_stage_file
 from stitchmesh.formats.history import read_history
 
@@ -23,13 +23,7 @@ stages = ["label", "tessellate", "mesh-relax"]
 
 
 def build(tmp_path):
-    cfg = tmp_path / "pipeline.toml"
-    cfg.write_text(CONFIG)
-    label, tess = tmp_path / "label.h5", tmp_path / "tessellate.h5"
-    assert run_tool("stitchmesh-label", "--config", str(cfg), "-o", str(label)).returncode == 0
-    assert run_tool("stitchmesh-tessellate", str(label), "--config", str(cfg), "-o",
-                    str(tess)).returncode == 0
-    return str(cfg), str(label), str(tess)
+    return label_and_tessellate(tmp_path, CONFIG)
 
 
 def test_relax_writes_the_mesh_the_history_and_views(tmp_path):

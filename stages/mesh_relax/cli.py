@@ -19,7 +19,6 @@ examples:
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import os
 import sys
 import time
@@ -122,13 +121,7 @@ def _relax(args, log, source, params, scene, output, history_path, base) -> None
         "faces: %d inverted (normal turned against its normal before relaxing), %d degenerate "
         "(under a tenth of the median area)%s", n_inverted, n_degenerate,
         f"; inverted: {_listing(result.inverted)}" if n_inverted else "")
-    mesh = dataclasses.replace(sm, vertices=result.positions,
-                               vertex_parent_face=result.parent_face,
-                               vertex_parent_offsets=result.parent_offsets,
-                               vertex_parent_weights=result.parent_weights,
-                               face_stretch_area=result.face_metrics["stretch_area"],
-                               face_stretch_course=result.face_metrics["stretch_course"],
-                               face_stretch_wale=result.face_metrics["stretch_wale"])
+    mesh = result.relaxed_mesh(sm)
     recorded = dict(params, rest_lengths_used=list(result.rest), converged=result.converged,
                     stop_reason=result.stop_reason, threads=threads, inverted_faces=n_inverted,
                     degenerate_faces=n_degenerate)

@@ -76,6 +76,18 @@ class RelaxResult:
     inverted: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     degenerate: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
+    def relaxed_mesh(self, sm: KnitMesh) -> KnitMesh:
+        """The stitch mesh ``sm`` with the relaxed positions, places and stretch ratios."""
+        import dataclasses
+
+        return dataclasses.replace(sm, vertices=self.positions,
+                                   vertex_parent_face=self.parent_face,
+                                   vertex_parent_offsets=self.parent_offsets,
+                                   vertex_parent_weights=self.parent_weights,
+                                   face_stretch_area=self.face_metrics["stretch_area"],
+                                   face_stretch_course=self.face_metrics["stretch_course"],
+                                   face_stretch_wale=self.face_metrics["stretch_wale"])
+
 
 def rest_lengths(area: float, n_faces: int, alpha: float, aspect: float) -> tuple[float, float]:
     """(r_course, r_wale) with n r_wale r_course = alpha A and r_wale = aspect r_course."""

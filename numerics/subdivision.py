@@ -111,7 +111,6 @@ def subdivide(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
     positions = v1
     for _ in range(levels - 1):
         positions, grids = _refine(positions, grids)
-    m = grids.shape[1] - 1
     g00 = grids[:, :-1, :-1].reshape(-1)
     g10 = grids[:, 1:, :-1].reshape(-1)
     g11 = grids[:, 1:, 1:].reshape(-1)

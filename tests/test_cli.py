@@ -6,7 +6,6 @@ import os
 
 import h5py
 import numpy as np
-import pytest
 
 from conftest import run_tool, shared_file, write_obj
 from stitchmesh.formats import read_stage_file

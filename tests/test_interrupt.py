@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import label_and_tessellate, run_tool, tool
+from conftest import label_and_tessellate, tool
 from stitchmesh import interrupt
 from stitchmesh.formats.atomic import atomic_path, remove_stale
 from stitchmesh.formats.history import read_history

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import GENERATED, label_params
+from conftest import label_params
 from stitchmesh.catalog import load_catalog
 from stitchmesh.registry import stage_defaults
 from stitchmesh.numerics import generators

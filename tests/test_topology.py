@@ -69,7 +69,6 @@ def test_orientation_is_repaired_and_moebius_refused():
 
 
 def test_non_manifold_edge_and_vertex_and_degenerate_faces():
-    v = np.zeros((6, 3))
     with pytest.raises(MeshError, match="non-manifold edge"):
         build_edges(np.array([0, 3, 6, 9]), np.array([0, 1, 2, 1, 0, 3, 0, 1, 4]), 6)
     # two triangles sharing only vertex 0 (a bow tie)

@@ -208,7 +208,6 @@ def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = Non
                                  float(params["corner_angle"]), config_path,
                                  (keys or {}).get("seeds", "label.seeds"))
     notes = p.notes + notes
-    n_faces = len(p.offsets) - 1
     slot_edge_is_seed = np.zeros(len(p.topo.edges), dtype=bool)
     slot_edge_is_seed[seeds] = True
     if labels is None:

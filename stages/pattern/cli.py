@@ -80,13 +80,11 @@ def _body(args) -> int:
         sys.stdout.write(format_pattern(region_pattern(sf.mesh, (start, stop))))
         return 0
     run = cli.resolve_stage(args, "pattern")
-    source, params, scene, output, config, base = (run.source, run.params, run.scene_name,
-                                                   run.output, run.config, run.base)
     try:
         _pattern(args, log, run)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
-            os.remove(output)
+            os.remove(run.output)
         raise
     return 0
 

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.mesh import KnitMesh

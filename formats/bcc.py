@@ -108,3 +108,12 @@ def read_bcc(path: str) -> CurveSet:
     if seen != n_points:
         _fail(f"the curves hold {seen} points, the header says {n_points}", path, "bytes 16-23")
     return CurveSet(curves, closed, ctype, UP_AXES[up], info.rstrip(b"\0").decode("utf-8", "replace"))
+
+
+def curves_from_yarns(yarns, up: str = "y", info: str = "") -> CurveSet:
+    """The yarns of a yarn group (formats.mesh.YarnSet) as C0 curves: open yarns keep their end
+    tangent points, which BCC readers take as the phantom end points."""
+    off = yarns.yarn_offsets
+    curves = [np.asarray(yarns.point_position[off[y]:off[y + 1]], dtype=np.float32)
+              for y in range(yarns.n_yarns)]
+    return CurveSet(curves, np.asarray(yarns.yarn_closed, bool), "C0", up, info)

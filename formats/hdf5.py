@@ -1,4 +1,4 @@
-"""Read and write schema v1 stage files (HDF5). The contract is formats/SCHEMA.md.
+"""Read and write stage files (HDF5, schema 2.0; 1.x labelled and stitch-mesh files read too). The contract is formats/SCHEMA.md.
 
 Readers check structure (attributes, datasets, dtypes, shapes: metadata only), then semantics,
 and refuse another major version. Writers validate first and write atomically.
@@ -20,8 +20,9 @@ from stitchmesh.formats import validate
 from stitchmesh.formats.atomic import atomic_path
 from stitchmesh.formats.mesh import KnitMesh, YarnSet
 from stitchmesh.formats.schema import (INPUT_MESH_GROUP, KIND_LABELLED, KIND_STITCH, KIND_YARN,
-                                       KINDS, MESH_GROUP, SCHEMA_MAJOR, SCHEMA_NAME,
-                                       SCHEMA_VERSION, UNITS, YARN_GROUP)
+                                       KINDS, MESH_GROUP, POINT_ROLE_NAMES, READABLE_MAJORS,
+                                       SCHEMA_NAME, SCHEMA_VERSION, UNITS, YARN_GROUP,
+                                       YARN_KIND_NAMES)
 
 # name: (dtype kind(s), trailing shape, length key)
 MESH_DATASETS = {
@@ -55,12 +56,18 @@ OPTIONAL_DATASETS = {
     "face_stretch_wale": ("f", (), "F"),
 }
 YARN_DATASETS = {
-    "control_points": ("f", (3,), "P"),
+    "point_position": ("f", (3,), "P"),
+    "point_radius": ("f", (), "P"),
+    "point_face": ("i", (), "P"),
+    "point_weight_offsets": ("iu", (), "P+1"),
+    "point_weights": ("f", (), None),
+    "point_offset": ("f", (), "P"),
+    "point_loop": ("iu", (), "P"),
+    "point_role": ("iu", (), "P"),
     "yarn_offsets": ("iu", (), "Y+1"),
     "yarn_closed": ("biu", (), "Y"),
-    "radius": ("f", (), "P"),
-    "point_face": ("i", (), "P"),
-    "point_loop": ("iu", (), "P"),
+    "yarn_kind": ("iu", (), "Y"),
+    "yarn_row": ("iu", (), "Y"),
 }
 DTYPES = {
     "vertices": np.float64, "face_offsets": np.int64, "face_vertices": np.int64,
@@ -72,8 +79,10 @@ DTYPES = {
     "edge_parent_edge": np.int64, "edge_tessellation": np.int32,
     "stitch_type_colours": np.uint8, "face_stretch_area": np.float64,
     "face_stretch_course": np.float64, "face_stretch_wale": np.float64,
-    "control_points": np.float64, "yarn_offsets": np.int64, "yarn_closed": np.uint8,
-    "radius": np.float64, "point_face": np.int64, "point_loop": np.int64,
+    "point_position": np.float64, "point_radius": np.float64, "point_face": np.int64,
+    "point_weight_offsets": np.int64, "point_weights": np.float64, "point_offset": np.float64,
+    "point_loop": np.int64, "point_role": np.int8, "yarn_offsets": np.int64,
+    "yarn_closed": np.uint8, "yarn_kind": np.int8, "yarn_row": np.int32,
 }
 ROOT_ATTRIBUTES = ("schema", "schema_version", "kind", "stage", "stage_parameters", "input",
                    "created", "software", "units")
@@ -168,6 +177,16 @@ def _read_yarns(grp: h5py.Group, path: str) -> YarnSet:
     _check_group_structure(grp, YARN_DATASETS, path, {})
     values = {name: _read_array(grp, name, path) for name in YARN_DATASETS}
     values["yarn_closed"] = values["yarn_closed"].astype(bool)
+    for name, expected in (("yarn_kind_names", YARN_KIND_NAMES),
+                           ("point_role_names", POINT_ROLE_NAMES)):
+        got = grp.attrs.get(name)
+        got = [_decode(x, f"{grp.name} attribute {name}", path) for x in got] if got is not None else None
+        if got is None or list(got) != list(expected):
+            raise SchemaError(f"attribute {name} is {got!r}, expected {list(expected)}", path=path,
+                              element=f"{grp.name} attribute {name}", fix=validate.REWRITE)
+    if _decode(grp.attrs.get("curve", ""), f"{grp.name} attribute curve", path) != "catmull-rom-uniform":
+        raise SchemaError("attribute curve must be \"catmull-rom-uniform\"", path=path,
+                          element=f"{grp.name} attribute curve", fix=validate.REWRITE)
     return YarnSet(**values)
 
 
@@ -198,9 +217,10 @@ def read_stage_file(path: str, expect: tuple[str, ...] | None = None) -> StageFi
                               f"{attrs.get('schema')!r})", path=path, element="/ attribute schema",
                               fix="pass a file written by a stitchmesh stage")
         major, minor, _ = parse_version(attrs.get("schema_version", ""), path)
-        if major != SCHEMA_MAJOR:
+        if major not in READABLE_MAJORS:
             raise SchemaError(f"schema version {attrs['schema_version']} has major version "
-                              f"{major}; this stitchmesh ({__version__}) reads {SCHEMA_MAJOR}.x only",
+                              f"{major}; this stitchmesh ({__version__}) reads "
+                              f"{' and '.join(f'{m}.x' for m in READABLE_MAJORS)} only",
                               path=path, element="/ attribute schema_version",
                               fix=f"use a stitchmesh release that reads schema {major}.x, or "
                                   f"rebuild the file with this one")
@@ -213,6 +233,11 @@ def read_stage_file(path: str, expect: tuple[str, ...] | None = None) -> StageFi
         if kind not in KINDS:
             raise SchemaError(f"unknown kind {kind!r} (known: {', '.join(KINDS)})", path=path,
                               element="/ attribute kind", fix=validate.REWRITE)
+        if kind == KIND_YARN and major < 2:
+            raise SchemaError(f"a yarn-model file of schema {attrs['schema_version']}: its /yarns "
+                              "group lacks the 2.0 embedding (faces, weights, offsets, loops)",
+                              path=path, element="/ attribute schema_version",
+                              fix="run yarn-gen of this stitchmesh on its stitch mesh again")
         if expect and kind not in expect:
             raise SchemaError(f"this is a {kind} file; expected {' or '.join(expect)}", path=path,
                               element="/ attribute kind",
@@ -255,6 +280,10 @@ def check_root_attributes(attrs: dict, path: str | None) -> None:
         if key in attrs and not isinstance(attrs[key], str):
             raise SchemaError(f"expected a string, found {type(attrs[key]).__name__}", path=path,
                               element=f"/ attribute {key}", fix=validate.REWRITE)
+    if "yarn_embedding_exact" in attrs and attrs["yarn_embedding_exact"] not in (0, 1):
+        raise SchemaError(f"yarn_embedding_exact is {attrs['yarn_embedding_exact']!r}, not 0 or 1",
+                          path=path, element="/ attribute yarn_embedding_exact",
+                          fix="write 1 when every control point is where its embedding puts it")
     if "vertex_parent_exact" in attrs and attrs["vertex_parent_exact"] not in (0, 1):
         raise SchemaError(f"vertex_parent_exact is {attrs['vertex_parent_exact']!r}, not 0 or 1",
                           path=path, element="/ attribute vertex_parent_exact",
@@ -291,7 +320,13 @@ def validate_stage_file(sf: StageFile, path: str | None = None) -> None:
         if vertex_parent_exact(sf.attrs):
             validate.check_rebuilt_from_input(sf.mesh, sf.input_mesh, path)
     if sf.kind == KIND_YARN:
-        validate.check_yarns(sf.yarns, path, sf.mesh.n_faces)
+        validate.check_yarns(sf.yarns, sf.mesh, path, exact=yarn_embedding_exact(sf.attrs))
+
+
+def yarn_embedding_exact(attrs: dict) -> bool:
+    """Whether every control point sits where its face, weights and offset put it (root
+    attribute yarn_embedding_exact, 2.0: yarn-gen writes 1, a stage that moves yarns 0)."""
+    return bool(attrs.get("yarn_embedding_exact", 0))
 
 
 def _write_array(grp: h5py.Group, name: str, value) -> None:
@@ -346,6 +381,8 @@ def write_stage_file(path: str, sf: StageFile) -> None:
             if sf.yarns is not None:
                 g = fh.create_group(YARN_GROUP)
                 g.attrs["curve"] = "catmull-rom-uniform"
+                g.attrs["yarn_kind_names"] = np.array(YARN_KIND_NAMES, dtype=h5py.string_dtype("utf-8"))
+                g.attrs["point_role_names"] = np.array(POINT_ROLE_NAMES, dtype=h5py.string_dtype("utf-8"))
                 for name in YARN_DATASETS:
                     _write_array(g, name, getattr(sf.yarns, name))
 

@@ -164,21 +164,35 @@ class KnitMesh:
 
 @dataclass
 class YarnSet:
-    """Yarn curves (schema group ``/yarns``), uniform Catmull-Rom splines.
+    """Yarn curves (schema group ``/yarns``, 2.0), uniform Catmull-Rom splines. P control
+    points, Y yarns, W weights.
 
-    control_points: (P, 3) float64 scene units; yarn_offsets: (Y+1,) int64 (yarn y owns control
-    points yarn_offsets[y]:yarn_offsets[y+1]); yarn_closed: (Y,) bool; radius: (P,) float64
-    scene units; point_face: (P,) int64 stitch face; point_loop: (P,) int64 yarn-loop id.
+    point_position: (P, 3) float64 scene units; point_radius: (P,) float64 scene units;
+    point_face: (P,) int64 stitch face (-1: an end tangent point); point_weight_offsets (P+1,)
+    int64 and point_weights (W,) float64: mean value coordinates over the face's corners;
+    point_offset: (P,) float64 along the normal, in yarn radii; point_loop: (P,) int64 yarn-loop
+    id; point_role: (P,) int8 into POINT_ROLE_NAMES; yarn_offsets: (Y+1,) int64 (yarn y owns
+    points yarn_offsets[y]:yarn_offsets[y+1]); yarn_closed: (Y,) bool; yarn_kind: (Y,) int8 into
+    YARN_KIND_NAMES; yarn_row: (Y,) int32 lowest stitch row.
     """
 
-    control_points: np.ndarray
+    point_position: np.ndarray
+    point_radius: np.ndarray
+    point_face: np.ndarray
+    point_weight_offsets: np.ndarray
+    point_weights: np.ndarray
+    point_offset: np.ndarray
+    point_loop: np.ndarray
+    point_role: np.ndarray
     yarn_offsets: np.ndarray
     yarn_closed: np.ndarray
-    radius: np.ndarray
-    point_face: np.ndarray
-    point_loop: np.ndarray
-    extra: dict = field(default_factory=dict)
+    yarn_kind: np.ndarray
+    yarn_row: np.ndarray
 
     @property
     def n_yarns(self) -> int:
         return len(self.yarn_offsets) - 1
+
+    @property
+    def n_points(self) -> int:
+        return len(self.point_position)

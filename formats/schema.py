@@ -1,8 +1,9 @@
-"""Names, codes and the version of schema v1 (see formats/SCHEMA.md)."""
+"""Names, codes and the version of the schema (see formats/SCHEMA.md)."""
 
 SCHEMA_NAME = "stitchmesh"
-SCHEMA_VERSION = "1.4.0"
-SCHEMA_MAJOR = 1
+SCHEMA_VERSION = "2.0.0"
+SCHEMA_MAJOR = 2
+READABLE_MAJORS = (1, 2)     # 1.x labelled and stitch-mesh files stay readable
 
 KIND_LABELLED = "labelled-mesh"
 KIND_STITCH = "stitch-mesh"
@@ -37,10 +38,16 @@ SHAPE_NAMES = ("1-1", "1-2", "1-3", "2-1", "3-1", "row end", "other")
 
 # face arrays of the VTK views a picture can be coloured by (stitchmesh-render --color)
 PICTURE_COLOURS = ("shape", "stitch_type", "row", "input_face", "bottom_count", "top_count",
-                   "stretch_area", "stretch_course", "stretch_wale")
+                   "stretch_area", "stretch_course", "stretch_wale",
+                   "yarn", "yarn_stitch")   # the last two: yarn-model files, yarns as tubes
 
 UNITS = ("m", "cm", "mm", "in", "unitless")
 MAX_COORDINATE = 1e9         # |coordinate| of any vertex or control point, in scene units
 REBUILD_TOLERANCE = 1e-6     # of the input mesh's size: vertices rebuilt from their weights
 MAX_CABLE_SHIFT = 32         # stitches a cable edge moves its loop (stored as int8)
 MAX_RATIO = 1e6              # largest stretch ratio a face may record
+
+# yarn group (2.0): names of the codes in yarn_kind and point_role
+YARN_KIND_NAMES = ("row", "cable", "tied", "mismatch")
+POINT_ROLE_NAMES = ("stitch", "cable", "end")
+MAX_OFFSET = 1e3             # |normal offset| of a control point, in yarn radii

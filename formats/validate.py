@@ -1,4 +1,4 @@
-"""Semantic checks of schema v1 meshes and yarns. Each failure names the element and the fix.
+"""Semantic checks of schema meshes and yarns. Each failure names the element and the fix.
 
 Structure (datasets present, dtypes, shapes) is checked in hdf5.py before any array is read;
 these checks run on arrays already in memory, by readers and by writers alike.
@@ -11,8 +11,9 @@ import numpy as np
 from stitchmesh.errors import SchemaError
 from stitchmesh.formats.mesh import KnitMesh, YarnSet
 from stitchmesh.formats.schema import (EDGE_COURSE, EDGE_WALE, FLAG_CABLE, FLAG_MISMATCH,
-                                       MAX_CABLE_SHIFT, MAX_COORDINATE, MAX_RATIO,
-                                       REBUILD_TOLERANCE, SIDE_LEFT_WALE, SIDE_RIGHT_WALE)
+                                       MAX_CABLE_SHIFT, MAX_COORDINATE, MAX_OFFSET, MAX_RATIO,
+                                       POINT_ROLE_NAMES, REBUILD_TOLERANCE, SIDE_LEFT_WALE,
+                                       SIDE_RIGHT_WALE, YARN_KIND_NAMES)
 from stitchmesh.numerics.topology import corner_faces, next_corner
 
 REWRITE = "rewrite the file with the stage that made it (or fix the program that wrote it)"
@@ -226,28 +227,133 @@ def check_tessellation_fields(m: KnitMesh, input_mesh: KnitMesh, path: str | Non
                       f"/input_mesh/edge_tessellation[{bad[0]}]")
 
 
-def check_yarns(y: YarnSet, path: str | None, n_stitch_faces: int) -> None:
-    """Offsets, closed flags, radii and face references of the yarn curves."""
+def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = False) -> None:
+    """The yarn group (2.0): sizes, finite values, ids in range, end tangent points, weights,
+    contiguous yarn loops, and (``exact``) the embedding rebuilding every control point."""
+    from stitchmesh.numerics.splines import MIN_OPEN_POINTS
+
     off = y.yarn_offsets
-    n = len(y.control_points)
-    if len(off) == 0 or off[0] != 0 or off[-1] != n or (np.diff(off) < 2).any():
-        _fail("yarn_offsets must rise from 0 to the number of control points, at least 2 per "
-              "yarn", path, "/yarns/yarn_offsets")
-    if len(y.yarn_closed) != y.n_yarns:
-        _fail("yarn_closed needs one entry per yarn", path, "/yarns/yarn_closed")
-    for name, arr in (("radius", y.radius), ("point_face", y.point_face),
-                      ("point_loop", y.point_loop)):
-        if len(arr) != n:
-            _fail(f"{name} needs one entry per control point", path, f"/yarns/{name}")
-    if not np.isfinite(y.control_points).all() or (np.abs(y.control_points) > MAX_COORDINATE).any():
-        _fail(f"control points must be finite and within {MAX_COORDINATE:g} scene units", path,
-              "/yarns/control_points")
-    if not (y.radius > 0).all() or not np.isfinite(y.radius).all():
-        _fail("yarn radius must be positive and finite", path, "/yarns/radius")
-    bad = np.flatnonzero((y.point_face < -1) | (y.point_face >= n_stitch_faces))
+    n = len(y.point_position)
+    g = "/yarns"
+    if (len(off) == 0 or off[0] != 0 or off[-1] != n or (np.diff(off) < 0).any()):
+        _fail("yarn_offsets must rise from 0 to the number of control points", path,
+              f"{g}/yarn_offsets")
+    for name in ("yarn_closed", "yarn_kind", "yarn_row"):
+        if len(getattr(y, name)) != y.n_yarns:
+            _fail(f"{name} needs one entry per yarn ({y.n_yarns})", path, f"{g}/{name}")
+    for name in ("point_radius", "point_face", "point_offset", "point_loop", "point_role"):
+        if len(getattr(y, name)) != n:
+            _fail(f"{name} needs one entry per control point ({n})", path, f"{g}/{name}")
+    closed = np.asarray(y.yarn_closed, bool)
+    sizes = np.diff(off)
+    need = np.where(closed, 3, MIN_OPEN_POINTS)
+    bad = np.flatnonzero(sizes < need)
     if bad.size:
-        _fail(f"control point names stitch face {y.point_face[bad[0]]}", path,
-              f"/yarns/point_face[{bad[0]}]")
+        _fail(f"yarn {bad[0]} has {sizes[bad[0]]} control points; a"
+              f"{' closed' if closed[bad[0]] else 'n open'} uniform Catmull-Rom yarn needs "
+              f"{need[bad[0]]}", path, f"{g}/yarn_offsets[{bad[0]}]")
+    bad = np.flatnonzero(~np.isfinite(y.point_position).all(axis=1)
+                         | (np.abs(y.point_position) > MAX_COORDINATE).any(axis=1))
+    if bad.size:
+        _fail(f"control point {bad[0]} is not finite or lies beyond {MAX_COORDINATE:g} scene "
+              "units", path, f"{g}/point_position[{bad[0]}]")
+    bad = np.flatnonzero(~(np.isfinite(y.point_radius) & (y.point_radius > 0)))
+    if bad.size:
+        _fail(f"control point {bad[0]} has radius {y.point_radius[bad[0]]}; radii are positive "
+              "and finite", path, f"{g}/point_radius[{bad[0]}]")
+    bad = np.flatnonzero(~np.isfinite(y.point_offset) | (np.abs(y.point_offset) > MAX_OFFSET))
+    if bad.size:
+        _fail(f"control point {bad[0]} has normal offset {y.point_offset[bad[0]]} radii (at most "
+              f"{MAX_OFFSET:g})", path, f"{g}/point_offset[{bad[0]}]")
+    for name, arr, hi in (("yarn_kind", y.yarn_kind, len(YARN_KIND_NAMES)),
+                          ("point_role", y.point_role, len(POINT_ROLE_NAMES)),
+                          ("point_face", y.point_face, mesh.n_faces)):
+        lo = -1 if name == "point_face" else 0
+        bad = np.flatnonzero((arr < lo) | (arr >= hi))
+        if bad.size:
+            _fail(f"{name}[{bad[0]}] is {arr[bad[0]]}, outside {lo}..{hi - 1}", path,
+                  f"{g}/{name}[{bad[0]}]")
+    # end tangent points: exactly the first and last points of open yarns, without a face
+    end = y.point_role == POINT_ROLE_NAMES.index("end")
+    want = np.zeros(n, bool)
+    open_y = np.flatnonzero(~closed)
+    want[off[:-1][open_y]] = True
+    want[off[1:][open_y] - 1] = True
+    bad = np.flatnonzero(end != want)
+    if bad.size:
+        _fail(f"control point {bad[0]} {'is' if end[bad[0]] else 'is not'} an end tangent point; "
+              "those are exactly the first and last points of every open yarn", path,
+              f"{g}/point_role[{bad[0]}]")
+    bad = np.flatnonzero(end != (y.point_face < 0))
+    if bad.size:
+        _fail(f"control point {bad[0]}: point_face is -1 exactly on end tangent points", path,
+              f"{g}/point_face[{bad[0]}]")
+    # weights: one per corner of the point's face, finite, summing to 1
+    w_off = y.point_weight_offsets
+    face_size = np.where(y.point_face >= 0, np.diff(mesh.face_offsets)[np.maximum(y.point_face, 0)], 0)
+    if (len(w_off) != n + 1 or w_off[0] != 0 or w_off[-1] != len(y.point_weights)):
+        _fail("point_weight_offsets must rise from 0 to the number of weights, one entry per "
+              "control point and one more", path, f"{g}/point_weight_offsets")
+    bad = np.flatnonzero(np.diff(w_off) != face_size)
+    if bad.size:
+        _fail(f"control point {bad[0]} has {np.diff(w_off)[bad[0]]} weights; its face has "
+              f"{face_size[bad[0]]} corners", path, f"{g}/point_weight_offsets[{bad[0]}]")
+    if not np.isfinite(y.point_weights).all():
+        _fail("point weights must be finite", path, f"{g}/point_weights")
+    owner = np.repeat(np.arange(n), np.diff(w_off))
+    sums = np.bincount(owner, weights=y.point_weights, minlength=n)
+    sums = np.where(face_size > 0, sums, 1.0)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-6)
+    if bad.size:
+        _fail(f"the weights of control point {bad[0]} sum to {sums[bad[0]]:.9g}, not 1", path,
+              f"{g}/point_weights")
+    # loops: ids >= 0, each one contiguous run inside one yarn (a closed yarn's may wrap)
+    loop = y.point_loop
+    if (loop < 0).any():
+        bad = int(np.flatnonzero(loop < 0)[0])
+        _fail(f"point_loop[{bad}] is negative", path, f"{g}/point_loop[{bad}]")
+    if n:
+        start = np.ones(n, bool)
+        start[1:] = loop[1:] != loop[:-1]
+        start[off[:-1][sizes > 0]] = True
+        run = np.flatnonzero(start)
+        run_loop = loop[run]
+        keep = np.ones(len(run), bool)
+        yarn_of = np.searchsorted(off, run, side="right") - 1
+        for yy in np.flatnonzero(closed & (sizes > 0)):
+            runs = np.flatnonzero(yarn_of == yy)
+            if len(runs) > 1 and run_loop[runs[0]] == run_loop[runs[-1]]:
+                keep[runs[-1]] = False
+        counts = np.bincount(run_loop[keep], minlength=int(loop.max()) + 1)
+        bad = np.flatnonzero(counts > 1)
+        if bad.size:
+            _fail(f"yarn loop {bad[0]} is split into {counts[bad[0]]} runs of control points; "
+                  "each loop's points are consecutive along one yarn", path, f"{g}/point_loop")
+    if exact and n:
+        _check_embedding(y, mesh, path, end)
+
+
+def _check_embedding(y: YarnSet, mesh: KnitMesh, path, end) -> None:
+    """Every control point is where its face, weights and offset put it; end tangent points
+    continue their yarn's end segment (2 P[1] - P[2])."""
+    from stitchmesh.numerics.embedding import embed, vertex_normals
+
+    normals = vertex_normals(mesh.vertices, mesh.face_offsets, mesh.face_vertices)
+    pos = embed(mesh.vertices, normals, mesh.face_offsets, mesh.face_vertices, y.point_face,
+                y.point_weight_offsets, y.point_weights, y.point_offset, y.point_radius)
+    off = y.yarn_offsets
+    open_y = np.flatnonzero(~np.asarray(y.yarn_closed, bool))
+    lo, hi = off[:-1][open_y], off[1:][open_y]
+    pos[lo] = 2 * y.point_position[lo + 1] - y.point_position[lo + 2]
+    pos[hi - 1] = 2 * y.point_position[hi - 2] - y.point_position[hi - 3]
+    scale = max(float(np.ptp(mesh.vertices, axis=0).max()), 1e-300)
+    err = np.linalg.norm(pos - y.point_position, axis=1)
+    bad = np.flatnonzero(err > REBUILD_TOLERANCE * scale)
+    if bad.size:
+        _fail(f"control point {bad[0]} is {err[bad[0]]:.3g} from where its face, weights and "
+              "offset put it (the file says yarn_embedding_exact = 1)", path,
+              f"/yarns/point_position[{bad[0]}]",
+              fix="write yarn_embedding_exact = 0 if a stage moved the yarns, else rewrite them")
 
 
 def check_finite(m: KnitMesh, path: str | None, group: str) -> None:

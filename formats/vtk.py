@@ -133,54 +133,96 @@ def write_vtu(path: str, grid: vtk.vtkUnstructuredGrid) -> None:
     _write_xml(path, vtk.vtkXMLUnstructuredGridWriter(), grid)
 
 
-YARN_POINT_ARRAYS = ("radius", "yarn_id", "stitch_face", "loop_id")
+YARN_POINT_ARRAYS = ("radius", "yarn_id", "stitch_face", "stitch_type", "loop_id")
+YARN_CELL_ARRAYS = ("yarn_id", "closed", "kind", "row")
 
 
-def yarns_polydata(yarns, per_segment: int = 4) -> vtk.vtkPolyData:
-    """The yarns as poly-lines (one cell per yarn) sampled from their Catmull-Rom curves
-    (numerics.splines; per_segment points per segment), for ParaView's Tube filter with "Vary
-    Radius: By Absolute Scalar" on the point array ``radius``. Point arrays: radius (linear
-    between control points), yarn_id, stitch_face and loop_id (of the segment's first control
-    point); cell arrays: yarn_id, closed."""
+def sample_yarns(yarns, per_segment: int = 4):
+    """(points (S, 3), parameter (S,) control-point index + t within its yarn, yarn (S,),
+    lines: list of point-id arrays, one per yarn, closed ones ending at their first point):
+    every yarn sampled from its uniform Catmull-Rom curve (numerics.splines)."""
     from stitchmesh.numerics.splines import sample
 
-    pts, radius, yarn, face, loop, lines = [], [], [], [], [], []
+    pts, par, yarn, lines = [], [], [], []
     start = 0
     off = yarns.yarn_offsets
     for y in range(yarns.n_yarns):
         lo, hi = int(off[y]), int(off[y + 1])
         closed = bool(yarns.yarn_closed[y])
-        p, par = sample(yarns.control_points[lo:hi], closed, per_segment)
-        n = hi - lo
-        i0 = np.floor(par).astype(np.int64) % n
-        frac = par - np.floor(par)
-        r = yarns.radius[lo:hi]
+        p, t = sample(yarns.point_position[lo:hi], closed, per_segment)
         pts.append(p)
-        radius.append((1 - frac) * r[i0] + frac * r[(i0 + 1) % n])
+        par.append(t)
         yarn.append(np.full(len(p), y))
-        face.append(yarns.point_face[lo:hi][i0])
-        loop.append(yarns.point_loop[lo:hi][i0])
         ids = np.arange(start, start + len(p))
         lines.append(np.append(ids, start) if closed else ids)
         start += len(p)
+    cat = lambda a, d: np.concatenate(a).astype(d) if a else np.zeros((0,) if d != "p" else (0, 3))
+    return (np.concatenate(pts) if pts else np.zeros((0, 3)), cat(par, np.float64),
+            cat(yarn, np.int64), lines)
+
+
+def yarns_polydata(yarns, per_segment: int = 4, face_stitch_type=None,
+                   stitch_type_names=None) -> vtk.vtkPolyData:
+    """The yarns as poly-lines (one cell per yarn) sampled from their Catmull-Rom curves
+    (per_segment points per segment), for ParaView's Tube filter with "Vary Radius: By Absolute
+    Scalar" on the point array ``radius``. Point arrays: radius (linear between control
+    points), yarn_id, stitch_face, stitch_type (face_stitch_type of the stitch face; the cable
+    face's pieces get the extra name "cable") and loop_id (of the segment's first control point);
+    cell arrays: yarn_id, closed, kind (names in the field array yarn_kind_names), row."""
+    from stitchmesh.formats.schema import POINT_ROLE_NAMES, YARN_KIND_NAMES
+
+    points, par, yarn, lines = sample_yarns(yarns, per_segment)
+    off = yarns.yarn_offsets
+    lo = off[:-1][yarn]
+    n = np.diff(off)[yarn]
+    i0 = lo + np.floor(par).astype(np.int64) % np.maximum(n, 1)
+    i1 = lo + (np.floor(par).astype(np.int64) + 1) % np.maximum(n, 1)
+    frac = par - np.floor(par)
+    r = yarns.point_radius
+    radius = (1 - frac) * r[i0] + frac * r[i1] if len(par) else np.zeros(0)
     poly = vtk.vtkPolyData()
-    points = vtk.vtkPoints()
-    points.SetData(numpy_to_vtk(np.concatenate(pts) if pts else np.zeros((0, 3)), deep=True))
-    poly.SetPoints(points)
+    vpts = vtk.vtkPoints()
+    vpts.SetData(numpy_to_vtk(points, deep=True))
+    poly.SetPoints(vpts)
     cells = vtk.vtkCellArray()
     offsets = np.concatenate([[0], np.cumsum([len(c) for c in lines])]).astype(np.int64)
     conn = np.concatenate(lines).astype(np.int64) if lines else np.zeros(0, np.int64)
     cells.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
                   numpy_to_vtkIdTypeArray(conn, deep=True))
     poly.SetLines(cells)
-    cat = (lambda arrays, dtype: np.concatenate(arrays).astype(dtype) if arrays
-           else np.zeros(0, dtype))
-    for name, values in (("radius", cat(radius, np.float64)), ("yarn_id", cat(yarn, np.int32)),
-                         ("stitch_face", cat(face, np.int32)), ("loop_id", cat(loop, np.int32))):
+    face = yarns.point_face[i0] if len(par) else np.zeros(0, np.int64)
+    arrays = [("radius", radius.astype(np.float64)), ("yarn_id", yarn.astype(np.int32)),
+              ("stitch_face", face.astype(np.int32))]
+    names = list(stitch_type_names or [])
+    if face_stitch_type is not None:
+        st = np.where(face >= 0, np.asarray(face_stitch_type)[np.maximum(face, 0)], -1)
+        cable = yarns.point_role[i0] == POINT_ROLE_NAMES.index("cable")
+        st[cable] = len(names)
+        arrays.append(("stitch_type", st.astype(np.int32)))
+        _add_strings(poly.GetFieldData(), "stitch_type_names", names + ["cable"])
+    arrays.append(("loop_id", yarns.point_loop[i0].astype(np.int32) if len(par)
+                   else np.zeros(0, np.int32)))
+    for name, values in arrays:
         _add_array(poly.GetPointData(), name, values)
     _add_array(poly.GetCellData(), "yarn_id", np.arange(yarns.n_yarns, dtype=np.int32))
     _add_array(poly.GetCellData(), "closed", np.asarray(yarns.yarn_closed, dtype=np.uint8))
+    _add_array(poly.GetCellData(), "kind", np.asarray(yarns.yarn_kind, dtype=np.int32))
+    _add_array(poly.GetCellData(), "row", np.asarray(yarns.yarn_row, dtype=np.int32))
+    _add_strings(poly.GetFieldData(), "yarn_kind_names", list(YARN_KIND_NAMES))
     return poly
+
+
+def write_obj_lines(path: str, yarns, per_segment: int = 4) -> None:
+    """The sampled yarn centre lines as OBJ poly-lines (``v`` and one ``l`` per yarn), written
+    atomically."""
+    from stitchmesh.formats.atomic import atomic_path
+
+    points, _, _, lines = sample_yarns(yarns, per_segment)
+    with atomic_path(path) as tmp, open(tmp, "w") as fh:
+        fh.write(f"# stitchmesh yarn centre lines: {yarns.n_yarns} yarns\n")
+        np.savetxt(fh, points, fmt="v %.9g %.9g %.9g")
+        for ids in lines:
+            fh.write("l " + " ".join(map(str, ids + 1)) + "\n")
 
 
 def write_vtp(path: str, poly: vtk.vtkPolyData) -> None:

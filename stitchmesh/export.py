@@ -3,7 +3,8 @@
 For FILE.h5 it writes FILE.vtu (faces as polygon cells: face_id, row, bottom_count, top_count,
 wale_direction, input_face, and stitch_type with the field array stitch_type_names on stitch
 meshes) and FILE-edges.vtu (edges as line cells: edge_id, label 1 wale / 2 course, border,
-mismatch, seam, cable). Stitch-mesh files also get FILE-input.vtu (the labelled input mesh).
+mismatch, seam, cable). Stitch-mesh files also get FILE-input.vtu (the labelled input mesh), yarn-model files FILE.vtp
+(the yarns as poly-lines with radius, yarn, stitch face, stitch type and loop ids).
 """
 
 from __future__ import annotations
@@ -29,6 +30,14 @@ def export_file(path: str, prefix: str | None = None) -> list[str]:
     if sf.input_mesh is not None:
         out = f"{stem}-input.vtu"
         write_vtu(out, faces_grid(sf.input_mesh))
+        written.append(out)
+    if sf.yarns is not None:
+        from stitchmesh.formats.vtk import write_vtp, yarns_polydata
+
+        out = f"{stem}.vtp"
+        samples = int(sf.stage_parameters.get("samples", 4))
+        write_vtp(out, yarns_polydata(sf.yarns, max(1, min(samples, 64)),
+                                      sf.mesh.face_stitch_type, sf.mesh.stitch_type_names))
         written.append(out)
     return written
 

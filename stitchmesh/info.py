@@ -43,7 +43,7 @@ def summary(sf: StageFile) -> dict:
     if sf.input_mesh is not None:
         out["input_mesh"] = mesh_summary(sf.input_mesh)
     if sf.yarns is not None:
-        out["yarns"] = {"yarns": sf.yarns.n_yarns, "control_points": len(sf.yarns.control_points),
+        out["yarns"] = {"yarns": sf.yarns.n_yarns, "control_points": sf.yarns.n_points,
                         "closed": int(sf.yarns.yarn_closed.sum())}
     return out
 

@@ -132,7 +132,7 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                       f"\t{line}", ""]
             targets += made
             if "vtk" in scene.outputs and spec.views:
-                vtus = " ".join(f"{out}/{name}{v}.vtu" for v in spec.views)
+                vtus = " ".join(f"{out}/{name}{view_file(v)}" for v in spec.views)
                 lines += [f"{vtus} &: {h5}", f"\t{bin_dir}/stitchmesh-export $<", ""]
                 targets += vtus.split()
             if "pictures" in scene.outputs:
@@ -155,6 +155,11 @@ def rules(config: str, build: str, bin_dir: str) -> str:
     return "\n".join(line for line in lines if line is not None) + "\n"
 
 
+def view_file(suffix: str) -> str:
+    """The file name ending of a declared view: ``.vtu`` unless the suffix names its own."""
+    return suffix if suffix.endswith((".vtp", ".vtu")) else f"{suffix}.vtu"
+
+
 def parameter_reference() -> str:
     """docs/PARAMETERS.md: every installed stage's parameters, from its declaration."""
     out = ["# Stage parameters", "",
@@ -175,7 +180,7 @@ def parameter_reference() -> str:
             doc = p.doc + (f" ({p.unit})" if p.unit else "")
             out.append(f"| `{p.name}` | `{toml_value(p.default)}` | {p.kind} | "
                        f"{p.range_text().replace('|', '/')} | {doc.replace('|', '/')} |")
-        extra = [f"- `<stage>{v}.vtu` (view)" for v in spec.views]
+        extra = [f"- `<stage>{view_file(v)}` (view)" for v in spec.views]
         extra += [f"- `<stage>{s.suffix}`" + (f" (with `{s.when} = true`)" if s.when else "")
                   + f": {s.doc}" for s in spec.side_outputs]
         extra += [f"- `pictures/<scene>-{spec.name}{p.suffix}.png` (picture): {p.doc}"

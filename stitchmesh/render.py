@@ -53,6 +53,42 @@ def focus_point(points: np.ndarray, up: str, focus: str) -> np.ndarray:
         return 0.5 * (points.min(axis=0) + points.max(axis=0))
     height = points @ np.array(AXES[up], dtype=float)
     return points[np.argmax(height) if focus == "top" else np.argmin(height)]
+YARN_COLOURS = ("yarn", "yarn_stitch")
+
+
+def yarn_tubes(sf, per_segment: int = 4, sides: int = 10):
+    """The yarns of a yarn-model file as tubes of their radius (pyvista PolyData with the
+    yarn view's point arrays)."""
+    import pyvista as pv
+
+    from stitchmesh.formats.vtk import yarns_polydata
+
+    lines = pv.wrap(yarns_polydata(sf.yarns, per_segment, sf.mesh.face_stitch_type,
+                                   sf.mesh.stitch_type_names))
+    return lines.tube(scalars="radius", absolute=True, n_sides=sides, capping=False)
+
+
+def add_yarns(pl, sf, grid, tubes, colour: str, legend: bool) -> None:
+    """Draw yarn tubes (one colour per yarn, or by their face's stitch type) over the faint
+    stitch mesh."""
+    pl.add_mesh(grid, color="#f4f1ea", opacity=0.35, show_edges=True, edge_color="#bbbbbb",
+                line_width=0.3)
+    if colour == "yarn":
+        pl.add_mesh(tubes, scalars="yarn_id", cmap="tab20", show_scalar_bar=False,
+                    smooth_shading=True)
+        return
+    names = list(sf.mesh.stitch_type_names) + ["cable"]
+    rgb = np.vstack([sf.mesh.stitch_type_colours if sf.mesh.stitch_type_colours is not None
+                     else np.full((len(names) - 1, 3), 200), [[255, 0, 110]]]).astype(np.uint8)
+    st = np.asarray(tubes.point_data["stitch_type"])
+    tubes.point_data["stitch_rgb"] = rgb[np.clip(st, 0, len(names) - 1)]
+    pl.add_mesh(tubes, scalars="stitch_rgb", rgb=True, smooth_shading=True)
+    if legend:
+        used = np.unique(st[st >= 0])
+        pl.add_legend([[names[k], "#%02x%02x%02x" % tuple(rgb[k])] for k in used],
+                      bcolor="#9a9a9a", face="rectangle", size=(0.18, 0.04 * len(used)))
+
+
 # one colour per face shape: plain stitches pale, increases warm, decreases cool, row ends dark
 SHAPE_COLOURS = ("#e8e4da", "#e4572e", "#a81c07", "#2e86ab", "#173f5f", "#444444", "#f3a712")
 
@@ -70,15 +106,22 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
     frames = view_frame(up)
     sf = read_stage_file(path)
     grid = pv.wrap(faces_grid(sf.mesh))
-    if colour not in grid.cell_data:
+    if colour in YARN_COLOURS:
+        if sf.yarns is None:
+            raise ConfigError(f"--color {colour} draws yarns; this {sf.kind} file has none",
+                              path=path, element="--color", fix="render a yarn-model file")
+        tubes = yarn_tubes(sf)
+    elif colour not in grid.cell_data:
         raise ConfigError(f"the file has no face array {colour!r}", path=path,
                           element="--color", fix=f"use one of {', '.join(grid.cell_data.keys())}")
     pl = pv.Plotter(off_screen=True, shape=(1, len(views)), window_size=(size * len(views), size),
                     border=False)
-    values = np.asarray(grid.cell_data[colour])
+    values = np.asarray(grid.cell_data[colour]) if colour in grid.cell_data else None
     for i, view in enumerate(views):
         pl.subplot(0, i)
-        if colour == "shape":
+        if colour in YARN_COLOURS:
+            add_yarns(pl, sf, grid, tubes, colour, legend=i == len(views) - 1)
+        elif colour == "shape":
             from matplotlib.colors import ListedColormap
 
             present = [k for k in range(len(SHAPE_NAMES)) if (values == k).any()]
@@ -108,7 +151,7 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
                         show_edges=True, edge_color="#555555", line_width=0.5,
                         show_scalar_bar=i == len(views) - 1)
         cable = np.flatnonzero(sf.mesh.edge_flags & FLAG_CABLE)
-        if cable.size:   # cable edges (paper 4.5) drawn over the faces
+        if cable.size and colour not in YARN_COLOURS:   # cable edges (paper 4.5) over the faces
             lines = np.column_stack([np.full(cable.size, 2), sf.mesh.edges[cable]]).ravel()
             pl.add_mesh(pv.PolyData(sf.mesh.vertices, lines=lines), color="#ff006e", line_width=4)
         pl.add_text(f"{os.path.basename(path)}  {view}", font_size=10)

@@ -269,6 +269,10 @@ def _check_closeups(items, stages: list[str], outputs: list[str], key: str, path
         if c["color"] not in COLOURS:
             raise ConfigError(f"unknown color {c['color']!r}", path=path, element=f"key {k}.color",
                               fix=f"use one of {', '.join(COLOURS)}")
+        if c["color"].startswith("yarn") and registry.get(c["stage"]).writes != "yarn-model":
+            raise ConfigError(f"color {c['color']!r} draws yarns, which stage {c['stage']!r} does "
+                              "not write", path=path, element=f"key {k}.color",
+                              fix="use it with a stage that writes a yarn-model file (yarn-gen)")
         out.append(c)
     return out
 

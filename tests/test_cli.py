@@ -47,7 +47,7 @@ def test_label_from_config_writes_h5_and_vtk(tmp_path):
     assert "generator:sheet" in sf.attrs["input"]
     assert (tmp_path / "out" / "label.vtu").exists() and (tmp_path / "out" / "label-edges.vtu").exists()
     info = run_tool("stitchmesh-info", str(out))
-    assert info.returncode == 0 and "rows: 3" in info.stdout and "schema_version: 1.4.0" in info.stdout
+    assert info.returncode == 0 and "rows: 3" in info.stdout and "schema_version: 2.0.0" in info.stdout
 
 
 def test_label_a_mesh_file_with_flags(tmp_path):
@@ -102,11 +102,11 @@ def test_truncated_and_future_files_are_refused_by_every_reader(tmp_path):
     future = tmp_path / "future.h5"
     future.write_bytes(good.read_bytes())
     with h5py.File(future, "r+") as fh:
-        fh.attrs["schema_version"] = "2.1.0"
+        fh.attrs["schema_version"] = "3.1.0"
     for tool_name in ("stitchmesh-info", "stitchmesh-export"):
         assert_refused(run_tool(tool_name, str(cut)), "cut.h5", "truncated or corrupt",
                        leftover=[tmp_path / "cut.vtu"])
-        assert_refused(run_tool(tool_name, str(future)), "future.h5", "major version 2",
+        assert_refused(run_tool(tool_name, str(future)), "future.h5", "major version 3",
                        leftover=[tmp_path / "future.vtu"])
 
 

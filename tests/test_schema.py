@@ -38,7 +38,7 @@ def test_labelled_mesh_round_trips_unchanged(tmp_path, name):
     write_stage_file(path, stage_file(mesh))
     back = read_stage_file(path)
     assert back.kind == KIND_LABELLED
-    assert back.attrs["schema_version"].startswith("1.")
+    assert back.attrs["schema_version"].startswith("2.")
     assert back.stage_parameters == {"a": 1}
     assert_same_mesh(mesh, back.mesh)
 
@@ -73,9 +73,18 @@ def test_other_major_version_is_refused(tmp_path):
     path = str(tmp_path / "label.h5")
     write_stage_file(path, stage_file(labelled()))
     with h5py.File(path, "r+") as fh:
-        fh.attrs["schema_version"] = "2.0.0"
-    with pytest.raises(SchemaError, match="major version 2"):
+        fh.attrs["schema_version"] = "3.0.0"
+    with pytest.raises(SchemaError, match="major version 3"):
         read_stage_file(path)
+
+
+def test_older_major_version_stitch_files_are_read(tmp_path):
+    """Schema 2.0 changed only the yarn group: 1.x labelled and stitch-mesh files still read."""
+    path = str(tmp_path / "label.h5")
+    write_stage_file(path, stage_file(labelled()))
+    with h5py.File(path, "r+") as fh:
+        fh.attrs["schema_version"] = "1.4.0"
+    assert read_stage_file(path).mesh.n_faces == labelled().n_faces
 
 
 def test_newer_minor_version_is_accepted(tmp_path):

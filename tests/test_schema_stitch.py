@@ -1,4 +1,4 @@
-"""Schema v1 stitch-mesh and yarn-model files: round trip and validation of their fields."""
+"""Stitch-mesh and yarn-model files: round trip and validation of their fields."""
 
 from __future__ import annotations
 
@@ -38,12 +38,17 @@ def stitch_file(with_yarns: bool = False) -> StageFile:
     s.vertex_parent_offsets = np.concatenate([[0], np.cumsum([len(w) for w in weights])])
     s.vertex_parent_weights = np.concatenate(weights)
     yarns = None
-    if with_yarns:
-        pts = np.random.default_rng(0).random((10, 3))
-        yarns = YarnSet(pts, np.array([0, 4, 10]), np.array([False, True]), np.full(10, 0.001),
-                        np.arange(10) % s.n_faces, np.arange(10) // 2)
+    attrs = provenance("test", {}, "t", "m")
+    if with_yarns:                      # the yarns yarn-gen makes on it, embedding checked
+        from stitchmesh.catalog import load_catalog
+        from stitchmesh.stages.yarn_gen.cli import to_yarn_set
+        from stitchmesh.stages.yarn_gen.kernel import face_models, generate
+
+        models, face_model = face_models(s, load_catalog())
+        yarns = to_yarn_set(generate(s, models, face_model, 0.01))
+        attrs["yarn_embedding_exact"] = np.int32(1)
     kind = KIND_YARN if with_yarns else KIND_STITCH
-    return StageFile(kind, s, provenance("test", {}, "t", "m"), input_mesh=m, yarns=yarns)
+    return StageFile(kind, s, attrs, input_mesh=m, yarns=yarns)
 
 
 @pytest.mark.parametrize("with_yarns", [False, True])
@@ -58,8 +63,9 @@ def test_stitch_and_yarn_files_round_trip(tmp_path, with_yarns):
         assert np.array_equal(np.asarray(getattr(back.mesh, name)), np.asarray(value)), name
     assert np.array_equal(back.input_mesh.face_vertices, sf.input_mesh.face_vertices)
     if with_yarns:
-        assert np.array_equal(back.yarns.yarn_closed, [False, True])
-        assert np.allclose(back.yarns.control_points, sf.yarns.control_points)
+        for name in ("point_position", "point_weights", "point_loop", "yarn_closed",
+                     "yarn_kind"):
+            assert np.array_equal(getattr(back.yarns, name), getattr(sf.yarns, name)), name
     from stitchmesh.info import summary
 
     info = summary(back)
@@ -75,8 +81,14 @@ def test_stitch_and_yarn_files_round_trip(tmp_path, with_yarns):
     ("mesh", "vertex_parent_weights", lambda a: a * 1.5, "sum to"),
     ("mesh", "face_stitch_type", lambda a: a + 5, "has no name"),
     ("mesh", "face_parent", lambda a: a + 10**6, "not a face of /input_mesh"),
-    ("yarns", "radius", lambda a: -a, "positive"),
+    ("yarns", "point_radius", lambda a: -a, "radii are positive"),
     ("yarns", "yarn_offsets", lambda a: a[::-1].copy(), "yarn_offsets"),
+    ("yarns", "point_face", lambda a: a + 10**6, "outside -1"),
+    ("yarns", "point_weights", lambda a: a * 1.5, "sum to"),
+    ("yarns", "point_loop", lambda a: a[::-1].copy(), "split into"),
+    ("yarns", "point_position", lambda a: a + 0.05, "where its face"),
+    ("yarns", "point_offset", lambda a: a + np.nan, "normal offset"),
+    ("yarns", "point_role", lambda a: np.zeros_like(a), "end tangent point"),
 ])
 def test_stitch_and_yarn_fields_are_validated(tmp_path, group, name, edit, message):
     path = str(tmp_path / "s.h5")

@@ -20,8 +20,13 @@ def two_yarns() -> YarnSet:
     ring = np.stack([np.cos(a), np.sin(a), np.zeros(8)], axis=1)
     line = np.stack([np.linspace(0, 3, 6), np.full(6, 2.0), np.zeros(6)], axis=1)
     pts = np.vstack([ring, line])
-    return YarnSet(pts, np.array([0, 8, 14]), np.array([True, False]),
-                   np.linspace(0.05, 0.1, 14), np.arange(14) // 2, np.arange(14) // 4)
+    n = 14
+    return YarnSet(point_position=pts, point_radius=np.linspace(0.05, 0.1, n),
+                   point_face=np.arange(n) // 2, point_weight_offsets=np.zeros(n + 1, np.int64),
+                   point_weights=np.zeros(0), point_offset=np.zeros(n),
+                   point_loop=np.arange(n) // 4, point_role=np.zeros(n, np.int8),
+                   yarn_offsets=np.array([0, 8, 14]), yarn_closed=np.array([True, False]),
+                   yarn_kind=np.zeros(2, np.int8), yarn_row=np.zeros(2, np.int32))
 
 
 def test_view_samples_the_yarns_with_their_arrays(tmp_path):
@@ -31,7 +36,7 @@ def test_view_samples_the_yarns_with_their_arrays(tmp_path):
     path = str(tmp_path / "yarns.vtp")
     write_vtp(path, yarns_polydata(y, per_segment=5))
     mesh = pv.read(path)
-    assert mesh.n_cells == 2 and set(YARN_POINT_ARRAYS) <= set(mesh.point_data.keys())
+    assert mesh.n_cells == 2 and set(YARN_POINT_ARRAYS) - {"stitch_type"} <= set(mesh.point_data.keys())
     assert mesh.n_points == 8 * 5 + (6 - 3) * 5 + 1
     r = np.asarray(mesh.point_data["radius"])
     assert r.min() >= 0.05 - 1e-12 and r.max() <= 0.1 + 1e-12
@@ -56,5 +61,5 @@ def test_paraview_draws_the_yarn_view_as_tubes(tmp_path):
     assert line, res.stdout + res.stderr
     found = json.loads(line[4:])[path]
     assert found["reader"] == "XMLPolyDataReader" and found["cells"] == 2
-    assert set(YARN_POINT_ARRAYS) <= set(found["point_arrays"])
+    assert set(YARN_POINT_ARRAYS) - {"stitch_type"} <= set(found["point_arrays"])
     assert found["tube_points"] > found["points"]

@@ -383,6 +383,10 @@ def _cable_pieces(mesh: KnitMesh, cable: np.ndarray, edge_node: np.ndarray, pts:
     starts, ends, faces, first, counts = [], [], [], [], []
     for run in _cable_runs(mesh, cable):
         edges = [e for e, _, _ in run]
+        group_rank = []          # place of each loop among neighbours moving the same way
+        for idx, (e, _, _) in enumerate(run):
+            same = idx > 0 and (shift[run[idx - 1][0]], order[run[idx - 1][0]]) == (shift[e], order[e])
+            group_rank.append(group_rank[-1] + 1 if same else 0)
         for idx, (e, f_low, slot) in enumerate(run):
             dst = idx + int(shift[e])
             if not 0 <= dst < len(run):
@@ -396,21 +400,22 @@ def _cable_pieces(mesh: KnitMesh, cable: np.ndarray, edge_node: np.ndarray, pts:
                 up_face, up_slot = _upper_slot(mesh, e_dst)
                 dst_node = edge_node[e_dst] + 2 + _upper_index(mesh, up_slot, c)
                 x0, x1 = idx + (0.25, 0.75)[c], dst + (0.25, 0.75)[c]
-                rows = []
-                for q, lift in ((0.25, 0.75), (0.5, 1.0), (0.75, 0.75)):
+                # across the band between the rows: below the edge, on it, above it; loops
+                # moving side by side alternate between two depths so that they never meet
+                lift = order[e] * CABLE_LIFT * (1.0 + 0.8 * (group_rank[idx] % 2))
+                face_ids, weights, offsets = [], [], []
+                for q, side, z in ((0.25, "below", 0.75 * lift), (0.5, "on", lift),
+                                   (0.75, "above", 0.75 * lift)):
                     x = x0 + q * (x1 - x0)
                     k = min(int(np.floor(x)), len(run) - 1)
-                    e_k, _, s_k = run[k]
-                    frac = x - k     # from the left end of edge k, seen from below
-                    # the top slot runs right to left: its end vertex is the left end
-                    left_vertex = fv[s_k + 1 if s_k + 1 < mesh.face_offsets[run[k][1] + 1]
-                                     else mesh.face_offsets[run[k][1]]]
-                    rows.append((s_k, left_vertex, frac, order[e] * CABLE_LIFT * lift))
-                slots = np.array([r[0] for r in rows])
-                w = _edge_weights(mesh, slots, np.array([r[1] for r in rows]),
-                                  np.array([r[2] for r in rows]))
-                ids = pts.add(mesh.slot_faces()[slots], w, np.array([r[3] for r in rows]),
-                              NODE_POINT)
+                    f_k, w_k = _band_point(mesh, run[k], x - k, side)
+                    face_ids.append(f_k)
+                    weights.append(w_k)
+                    offsets.append(z)
+                w = np.zeros((3, k_max))
+                for r_, w_k in enumerate(weights):
+                    w[r_, :len(w_k)] = w_k
+                ids = pts.add(np.array(face_ids), w, np.array(offsets), NODE_POINT)
                 starts.append(src_node)
                 ends.append(dst_node)
                 faces.append(f_low)
@@ -420,6 +425,31 @@ def _cable_pieces(mesh: KnitMesh, cable: np.ndarray, edge_node: np.ndarray, pts:
     return [(np.array(starts, np.int64), np.array(ends, np.int64), np.array(faces, np.int64),
              np.full(n, PIECE_CABLE, np.int8), np.array(first, np.int64),
              np.array(counts, np.int64))]
+
+
+def _band_point(mesh: KnitMesh, item: tuple[int, int, int], frac: float,
+                side: str) -> tuple[int, np.ndarray]:
+    """(face, weights over its corners) of the point at ``frac`` (from the left, seen from
+    below) along cable edge item = (edge, face below, its top slot): on the edge, or half the
+    cable inset into the face below or above it."""
+    e, f_low, slot = item
+    off, fv = mesh.face_offsets, mesh.face_vertices
+    b, size = int(mesh.face_bottom_count[f_low]), int(off[f_low + 1] - off[f_low])
+    t = size - 2 - b
+    if side == "on":
+        nxt = slot + 1 if slot + 1 < off[f_low + 1] else off[f_low]
+        w = _edge_weights(mesh, np.array([slot]), np.array([fv[nxt]]), np.array([frac]))[0]
+        return f_low, w[:size]
+    if side == "below":
+        j = b + t - int(slot - off[f_low])            # top edge j, left to right
+        uv, face, bb, tt = ((j + frac) / t, 1 - CABLE_INSET / 2), f_low, b, t
+    else:
+        face, up_slot = _upper_slot(mesh, e)
+        bb = int(mesh.face_bottom_count[face])
+        tt = int(off[face + 1] - off[face]) - 2 - bb
+        uv = ((int(up_slot - off[face]) + frac) / bb, CABLE_INSET / 2)
+    poly = reference_polygon(bb, tt)
+    return face, mean_value_coordinates(poly, square_to_reference(np.array([uv]), bb, tt))[0]
 
 
 def _lower_index(mesh: KnitMesh, top_slot: int, c: int) -> int:

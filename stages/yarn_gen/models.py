@@ -162,13 +162,13 @@ def _head_points(i: int, bottom: int, span: tuple[float, float], rank: int,
     """Interior points of the head of bottom edge i: feet on the edge, arch over the columns
     ``span`` of the loops pulled through it; rank: its place in the stack (0 outermost)."""
     pts = _HEAD.copy()
-    inset = 0.05 * rank * (span[1] - span[0])
+    inset = 0.08 * rank * (span[1] - span[0])
     lo, hi = span[0] + inset, span[1] - inset
     foot = (i + pts[:, 0]) / bottom
     arch = lo + pts[:, 0] * (hi - lo)
     beta = _smoothstep(pts[:, 1] / 0.5)
     pts[:, 0] = (1 - beta) * foot + beta * arch
-    pts[:, 1] *= scale * (1.0 - 0.07 * rank)
+    pts[:, 1] *= scale * (1.0 - 0.1 * rank)
     return pts
 
 
@@ -543,29 +543,40 @@ def hand_model(st: StitchType, bottom: int, top: int) -> YarnModel:
                    np.full(n + 2, -1, np.int64), np.concatenate([[0.0], z, [0.0]]))
         strands.append(s)
     over = table.get("over", [])
-    if not (isinstance(over, list) and all(isinstance(p, list) and len(p) == 2 and all(
-            isinstance(x, int) and not isinstance(x, bool) and 0 <= x < len(strands) for x in p)
-            and p[0] != p[1] for p in over)):
-        raise ConfigError("over must list [a, b] pairs of strand numbers", path=path,
-                          element=f"{where}.over", fix="write over = [[1, 0]]")
-    pairs = {(a, b) for a, b in over}
+    ok = isinstance(over, list) and all(
+        isinstance(p, list) and len(p) in (2, 3)
+        and all(isinstance(x, int) and not isinstance(x, bool) for x in p)
+        and all(0 <= x < len(strands) for x in p[:2]) and p[0] != p[1]
+        and (len(p) == 2 or 0 <= p[2] < 64) for p in over)
+    if not ok:
+        raise ConfigError("over must list [a, b] (strand a over strand b wherever they cross) or "
+                          "[a, b, n] (at their n-th crossing along a)", path=path,
+                          element=f"{where}.over", fix="write over = [[1, 0], [0, 2, 1]]")
     model = YarnModel(st.name, bottom, top, strands, [],
                       WALE_FRACTION_NO_BOTTOM if bottom == 0 else WALE_FRACTION, generated=False)
     geo = [sample_polyline(s.points)[0] for s in strands]
     for a in range(len(strands)):
         for b in range(a + 1, len(strands)):
-            for _, _, p in polyline_crossings(geo[a], geo[b]):
-                if (a, b) in pairs:
-                    model.crossings.append(Crossing(a, b, float(p[0]), float(p[1])))
-                elif (b, a) in pairs:
-                    model.crossings.append(Crossing(b, a, float(p[0]), float(p[1])))
-                else:
-                    raise ConfigError(f"strands {a} and {b} cross at ({p[0]:.2f}, {p[1]:.2f}) "
-                                      "but over names neither order", path=path,
-                                      element=f"{where}.over", fix=f"add [{a}, {b}] or [{b}, {a}]")
+            hits = sorted(polyline_crossings(geo[a], geo[b]), key=lambda c: c[0])
+            for n_hit, (_, _, p) in enumerate(hits):
+                rules = [(x, y) for x, y, *k in over if {x, y} == {a, b}
+                         and (not k or k[0] == n_hit if x == a else not k or _nth(k[0], n_hit))]
+                if len(rules) != 1:
+                    raise ConfigError(f"strands {a} and {b} cross at ({p[0]:.2f}, {p[1]:.2f}) (their "
+                                      f"crossing {n_hit} along strand {a}) and over gives "
+                                      f"{'no' if not rules else 'more than one'} order there",
+                                      path=path, element=f"{where}.over",
+                                      fix=f"add [{a}, {b}, {n_hit}] or [{b}, {a}, {n_hit}]")
+                top_strand, bottom_strand = rules[0]
+                model.crossings.append(Crossing(top_strand, bottom_strand, float(p[0]), float(p[1])))
     assign_offsets(model)
     _check_ports(model, path, where)
     return model
+
+
+def _nth(k: int, n_hit: int) -> bool:
+    """[b, a, n] counts crossings along strand a of the pair, like [a, b, n]."""
+    return k == n_hit
 
 
 def _check_ports(model: YarnModel, path, where) -> None:

@@ -208,6 +208,8 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
     kind_rows[ids] = NODE_WALE
     node_edge = np.repeat(np.arange(E), per_edge)
 
+    node_z = np.zeros(int(edge_node[-1]))     # sum of the faces' preferred offsets at a node
+    node_n = np.zeros(int(edge_node[-1]))
     pieces = []        # per chunk: (start ids, end ids, faces, kind, interior start, interior n)
     cable_fill = []    # (node ids, faces, unit-square points (n, 2), bottom, top)
     for m_idx, model in enumerate(models):
@@ -221,9 +223,14 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
             w = mean_value_coordinates(poly, square_to_reference(pt[None], b, t))
             inner_ids[nid] = pts.add(faces, np.broadcast_to(w, (len(faces), w.shape[1])), z,
                                      NODE_INNER)
+        port_z = model.port_offsets()
         for start, end, uv, z, s_idx in model.pieces():
             ends_ids = [_port_nodes(mesh, faces, port, b, t, edge_node, cable, inner_ids,
                                     cable_fill) for port in (start, end)]
+            for port, ids in zip((start, end), ends_ids):
+                if port[0] != "inner":
+                    np.add.at(node_z, ids, port_z[port])
+                    np.add.at(node_n, ids, 1.0)
             n = len(uv)
             if n:
                 w = mean_value_coordinates(poly, square_to_reference(uv, b, t))     # (n, k)
@@ -244,6 +251,9 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
 
     face_pt, w_pt, off_pt, kind_pt = pts.finish()
     n_edge_nodes = int(edge_node[-1])
+    # an edge's node sits at the mean of the offsets its faces' models prefer there (the two
+    # faces of a knit-purl wale edge meet on the surface, two knits behind it)
+    off_rows = np.divide(node_z, node_n, out=np.zeros_like(node_z), where=node_n > 0)
     face_pt[:n_edge_nodes], w_pt[:n_edge_nodes] = face_rows, w_rows
     off_pt[:n_edge_nodes], kind_pt[:n_edge_nodes] = off_rows, kind_rows
     node_edge = np.concatenate([node_edge, np.full(len(face_pt) - n_edge_nodes, -1)])
@@ -271,11 +281,14 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
 
     order, reverse, yarn_off, closed = chain(starts.astype(np.int64), ends.astype(np.int64),
                                              len(face_pt))
-    seq, seq_yarn_off = _sequence(order, reverse, yarn_off, closed, starts, ends, p_first, p_n)
+    seq, seq_yarn_off, item_start = _sequence(order, reverse, yarn_off, closed, starts, ends,
+                                              p_first, p_n)
 
-    # loops run from one sinker (a wale crossing or an inner sinker) to the next
+    # loops run from one sinker (a wale crossing or an inner sinker) to the next; where the
+    # yarn turns at the border the two rows' end loops meet at the second wale crossing
     kind_seq = kind_pt[seq]
     boundary = (kind_seq == NODE_WALE) | (kind_seq == NODE_INNER)
+    boundary[item_start[p_kind[order] == PIECE_TURN]] = False
     loop = _loop_ids(boundary, seq_yarn_off, closed)
     y_kind, y_row = _yarn_kinds(mesh, order, yarn_off, closed, p_kind, p_face, seq,
                                 seq_yarn_off, kind_pt, node_edge)
@@ -581,7 +594,7 @@ def _sequence(order, reverse, yarn_off, closed, starts, ends, p_first, p_n):
     first = p_first[order][item]
     inner = np.where(reverse[item], first + ni - k, first + k - 1)
     seq = np.where(k == 0, entry[item], np.where(k <= ni, inner, exit_[item]))
-    return seq.astype(np.int64), item_off[yarn_off].astype(np.int64)
+    return seq.astype(np.int64), item_off[yarn_off].astype(np.int64), item_off[:-1]
 
 
 def _loop_ids(boundary: np.ndarray, yarn_off: np.ndarray, closed: np.ndarray) -> np.ndarray:

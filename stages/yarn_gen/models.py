@@ -17,8 +17,9 @@ The over/under order at every crossing, seen along the normal, follows from the 
 k loop is pulled through the heads below it from the back to the front, a p loop from the front
 to the back, a y loop lies in front of them; decreases stack their heads in the catalog's
 stacking order (first in front); twist +1 (-1) crosses the loop's left leg over (under) its
-right one. The z offsets follow from that order: +CROSSING_LIFT radii where a strand is over,
--CROSSING_LIFT where under, 0 at every edge crossing, linear in arc length between.
+right one. The z offsets follow from that order (assign_offsets): the smoothest offsets that
+are 0 at every edge crossing and keep the over strand 2 CROSSING_LIFT radii above the under one
+wherever two strands cross.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ WALE_FRACTION = 0.15             # wale crossing: fraction of the wale edge from
 WALE_FRACTION_NO_BOTTOM = 0.35   # ... on a face without bottom edges (its wale edges meet below)
 COURSE_FRACTIONS = (0.25, 0.75)  # the two crossings of a course edge, left to right
 SAMPLES = 12                     # curve samples per control-point interval (crossing search)
+TILE_WEIGHT = 10.0               # how hard a model's joined ports are pulled to one offset
 CAP_HEIGHT = 0.95                # bind-off: the loop turns inside the face, below its top
 
 # Templates in a unit column, after the closed-form stockinette of K. Crane (plain-knit-yarn),
@@ -49,8 +51,9 @@ PORT_NAMES = ("left", "right", "bottom", "top")
 
 @dataclass(frozen=True)
 class Crossing:
-    """Strand ``over`` passes over strand ``under`` (seen from the front) at unit-square
-    point (u, v)."""
+    """Strand ``over`` passes over strand ``under`` (seen from the front) at point (u, v) of
+    the reference face (reference_polygon: the unit square, or its triangle for a shape with
+    no bottom or no top edges), where the embedded curves cross."""
 
     over: int
     under: int
@@ -100,6 +103,14 @@ class YarnModel:
                 start = s.start if a == 0 else ("inner", int(s.inner[a]))
                 end = s.end if b == len(s.points) - 1 else ("inner", int(s.inner[b]))
                 out.append((start, end, s.points[a + 1:b], s.z[a + 1:b], s_idx))
+        return out
+
+    def port_offsets(self) -> dict[tuple, float]:
+        """port -> the normal offset (yarn radii) this model prefers at that edge crossing."""
+        out = {}
+        for s in self.strands:
+            out[s.start] = float(s.z[0])
+            out[s.end] = float(s.z[-1])
         return out
 
     def inner_nodes(self) -> dict[int, tuple[np.ndarray, float]]:
@@ -166,7 +177,7 @@ def _head_points(i: int, bottom: int, span: tuple[float, float], rank: int,
     lo, hi = span[0] + inset, span[1] - inset
     foot = (i + pts[:, 0]) / bottom
     arch = lo + pts[:, 0] * (hi - lo)
-    beta = _smoothstep(pts[:, 1] / 0.5)
+    beta = _smoothstep((pts[:, 1] - 0.15) / 0.4)   # up from the feet first, then over
     pts[:, 0] = (1 - beta) * foot + beta * arch
     pts[:, 1] *= scale * (1.0 - 0.1 * rank)
     return pts
@@ -390,8 +401,10 @@ def _over(action: str, ascending: bool, entering: bool) -> bool:
 
 
 def _declare(model: YarnModel, head_index, row_index, through, actions, twists, rank):
-    """The over/under order at every crossing of the model's strands, from the stitch type."""
-    geo = [sample_polyline(s.points) for s in model.strands]
+    """The over/under order at every crossing of the model's strands, from the stitch type;
+    crossings are found on the curves through the points mapped into the reference face."""
+    geo = [sample_polyline(square_to_reference(s.points, model.bottom, model.top))
+           for s in model.strands]
     out: list[Crossing] = []
 
     def add(over_strand, under_strand, p):
@@ -453,34 +466,112 @@ def _declare(model: YarnModel, head_index, row_index, through, actions, twists, 
     return out
 
 
+def _catmull_rom_row(n: int, param: float) -> tuple[np.ndarray, np.ndarray]:
+    """(indices (4,), weights (4,)) giving a strand's value at ``param`` (interval + t) from
+    its n point values, the end tangents reflected as sample_polyline does them."""
+    seg = min(int(np.floor(param)), n - 2)
+    t = param - seg
+    basis = 0.5 * np.array([-t + 2 * t * t - t ** 3, 2 - 5 * t * t + 3 * t ** 3,
+                            t + 4 * t * t - 3 * t ** 3, -t * t + t ** 3])
+    idx, w = [], []
+    for j, k in enumerate(range(seg - 1, seg + 3)):
+        if k < 0:                       # reflected: 2 P[0] - P[1]
+            idx += [0, 1]
+            w += [2 * basis[j], -basis[j]]
+        elif k > n - 1:                 # 2 P[n-1] - P[n-2]
+            idx += [n - 1, n - 2]
+            w += [2 * basis[j], -basis[j]]
+        else:
+            idx.append(k)
+            w.append(basis[j])
+    return np.array(idx), np.array(w)
+
+
 def assign_offsets(model: YarnModel, lift: float = CROSSING_LIFT) -> None:
-    """Set every strand's z from the declared crossings: +lift where it is over, -lift where it
-    is under, 0 at its ports, linear in arc length between (z given by hand stays)."""
-    geo = [sample_polyline(s.points) for s in model.strands]
-    anchors: list[list[tuple[float, float]]] = [[] for _ in model.strands]
+    """Set every strand's z (yarn radii) from the declared crossings: the smoothest offsets
+    (least squared second differences, plus a small pull to 0) that keep the values a hand
+    model gives and put the over strand at least 2 lift above the under one where the curves
+    cross. The z at a port is the model's preference there: the edge's node takes the mean of
+    its two faces' preferences (kernel). A small quadratic programme per model (SLSQP); a model whose
+    crossings cannot all be ordered so raises ValueError."""
+    from scipy.optimize import minimize
+
+    strands = model.strands
+    ref = [square_to_reference(s.points, model.bottom, model.top) for s in strands]
+    geo = [sample_polyline(r) for r in ref]
+    n_pts = [len(s.points) for s in strands]
+    base = np.concatenate([[0], np.cumsum(n_pts)])
+    total = int(base[-1])
+
+    def row(strand: int, param: float) -> np.ndarray:
+        idx, w = _catmull_rom_row(n_pts[strand], param)
+        out = np.zeros(total)
+        np.add.at(out, base[strand] + idx, w)
+        return out
+
+    rows = []
     for c in model.crossings:
-        for idx, sign in ((c.over, 1.0), (c.under, -1.0)):
+        pars = []
+        for idx in (c.over, c.under):
             samples, param = geo[idx]
-            k = int(np.argmin(np.hypot(samples[:, 0] - c.u, samples[:, 1] - c.v)))
-            anchors[idx].append((float(param[k]), sign * lift))
-    for s, anc in zip(model.strands, anchors):
-        n = len(s.points)
-        seg = np.linalg.norm(np.diff(s.points, axis=0), axis=1)
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
-
-        def arc_at(par):
-            k = min(int(np.floor(par)), n - 2)
-            return arc[k] + (par - k) * seg[k]
-
-        pos = [0.0, *[arc_at(p) for p, _ in anc], arc[-1]]
-        val = [0.0, *[z for _, z in anc], 0.0]
-        order = np.argsort(pos, kind="stable")
-        z = np.interp(arc, np.asarray(pos)[order], np.asarray(val)[order])
-        if s.z is not None:                 # a hand model's own offsets win
+            pars.append(float(param[int(np.argmin(np.hypot(samples[:, 0] - c.u,
+                                                           samples[:, 1] - c.v)))]))
+        rows.append(row(c.over, pars[0]) - row(c.under, pars[1]))
+    A = np.array(rows) if rows else np.zeros((0, total))
+    # second differences along each strand, ports included
+    diff = []
+    for k, n in enumerate(n_pts):
+        for j in range(1, n - 1):
+            r = np.zeros(total)
+            r[base[k] + j - 1], r[base[k] + j], r[base[k] + j + 1] = 1.0, -2.0, 1.0
+            diff.append(r)
+    # tiled by itself, the model meets its own copies: its right port joins its left one (and
+    # with as many top edges as bottom ones, top edge j's crossings join bottom edge j's), so
+    # those ports agree and the yarn bends smoothly through them
+    where = {}
+    for k, s in enumerate(strands):
+        where[s.start] = (base[k], base[k] + 1)
+        where[s.end] = (base[k + 1] - 1, base[k + 1] - 2)
+    links = [(("right",), ("left",))]
+    if model.bottom == model.top:
+        links += [(("top", j, c), ("bottom", j, c)) for j in range(model.top) for c in (0, 1)]
+    for a_port, b_port in links:
+        if a_port in where and b_port in where:
+            (a, a_in), (b, b_in) = where[a_port], where[b_port]
+            r = np.zeros(total)
+            r[a_in], r[a], r[b_in] = 1.0, -2.0, 1.0
+            diff.append(r)
+            e = np.zeros(total)
+            e[a], e[b] = TILE_WEIGHT, -TILE_WEIGHT        # a stiff pull, not a constraint
+            diff.append(e)
+    D = np.array(diff) if diff else np.zeros((0, total))
+    Q = D.T @ D + 0.02 * np.eye(total)
+    fixed = np.zeros(total, bool)
+    value = np.zeros(total)
+    for k, s in enumerate(strands):
+        if s.z is not None:
             given = ~np.isnan(s.z)
-            z[given] = s.z[given]
-        z[0] = z[-1] = 0.0
-        s.z = z
+            fixed[base[k]:base[k + 1]] |= given
+            value[base[k]:base[k + 1]][given] = s.z[given]
+    free = np.flatnonzero(~fixed)
+    x0 = np.zeros(len(free))
+    if len(A) and len(free):
+        Af, b_need = A[:, free], 2 * lift - A[:, fixed] @ value[fixed]
+        Qf = Q[np.ix_(free, free)]
+        q = Q[np.ix_(free, np.flatnonzero(fixed))] @ value[fixed]
+        x0 = np.linalg.lstsq(Af, b_need, rcond=None)[0]
+        constraints = [{"type": "ineq", "fun": lambda x: Af @ x - b_need, "jac": lambda x: Af}]
+        res = minimize(lambda x: x @ Qf @ x + 2 * q @ x, x0, jac=lambda x: 2 * (Qf @ x + q),
+                       constraints=constraints,
+                       method="SLSQP", options={"maxiter": 500, "ftol": 1e-10})
+        if not res.success or (Af @ res.x - b_need).min() < -1e-6:
+            raise ValueError(f"the crossings of the yarn model of {model.name} "
+                             f"({model.bottom}-{model.top}) cannot all be ordered as declared "
+                             f"({res.message})")
+        x0 = res.x
+    value[free] = x0
+    for k, s in enumerate(strands):
+        s.z = value[base[k]:base[k + 1]].copy()
 
 
 # ---- hand-written models (a stitch type's ``yarn`` table) -----------------------------------
@@ -554,7 +645,7 @@ def hand_model(st: StitchType, bottom: int, top: int) -> YarnModel:
                           element=f"{where}.over", fix="write over = [[1, 0], [0, 2, 1]]")
     model = YarnModel(st.name, bottom, top, strands, [],
                       WALE_FRACTION_NO_BOTTOM if bottom == 0 else WALE_FRACTION, generated=False)
-    geo = [sample_polyline(s.points)[0] for s in strands]
+    geo = [sample_polyline(square_to_reference(s.points, bottom, top))[0] for s in strands]
     for a in range(len(strands)):
         for b in range(a + 1, len(strands)):
             hits = sorted(polyline_crossings(geo[a], geo[b]), key=lambda c: c[0])

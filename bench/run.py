@@ -8,6 +8,9 @@ tessellate: garment-sized stitch meshes (the paper's sweater has 21,568 faces, i
 made from built-in inputs: faces, vertices, seconds of the kernel and of the whole stage with
 file input and output, against the same topology floor on the stitch mesh. Targets: a
 sweater-sized mesh (>= 20,000 faces) under 2 s, a dress-sized one (>= 65,000) under 6 s.
+
+mesh-relax (relax_bench.py) and yarn-gen (yarn_bench.py: a sweater-sized stitch mesh into yarn
+under 2 s, beside the time to write the same arrays to HDF5) follow.
 """
 
 from __future__ import annotations
@@ -152,6 +155,11 @@ def main() -> int:
     import relax_bench
 
     relax_bench.report(os.path.join("build", "bench"))
+    print()
+    sys.stdout.flush()
+    import yarn_bench
+
+    yarn_bench.report()
     return 0
 
 

@@ -355,3 +355,80 @@ def test_help_lists_the_parameters():
     assert res.returncode == 0
     for name in ("radius", "bcc", "obj", "samples", "stitch_types"):
         assert name in res.stdout
+
+
+def test_cable_faces_move_loops_by_their_shift_front_over_back(scenes):
+    """On the flat sheet (course along x, front +z): every cable piece carries the loop below a
+    cable edge to the head the edge's shift names (shift stitches to the right), and where a
+    loop crossing in front meets one crossing behind, the front one passes over."""
+    from stitchmesh.formats.schema import FLAG_CABLE, POINT_ROLE_NAMES
+
+    out, _ = scenes["sheet"]
+    sf = read_stage_file(out)
+    mesh, y = sf.mesh, sf.yarns
+    cable = np.flatnonzero((mesh.edge_flags & FLAG_CABLE) != 0)
+    assert len(cable) >= 8
+    mid = mesh.vertices[mesh.edges[cable]].mean(axis=1)
+    width = np.median(np.linalg.norm(np.diff(mesh.vertices[mesh.edges[cable]], axis=1)[:, 0], axis=1))
+    role = y.point_role == POINT_ROLE_NAMES.index("cable")
+    pieces = []              # (source edge, destination edge, points (n, 3))
+    off = y.yarn_offsets
+    for yy in range(y.n_yarns):
+        lo, hi = int(off[yy]), int(off[yy + 1])
+        r = role[lo:hi]
+        starts = np.flatnonzero(r & ~np.r_[False, r[:-1]])
+        for s0 in starts:
+            s1 = s0
+            while s1 + 1 < len(r) and r[s1 + 1]:
+                s1 += 1
+            before, after = y.point_position[lo + s0 - 1], y.point_position[lo + s1 + 1]
+            # the loop's ends: the cable edges nearest the points it leaves and reaches
+            src = cable[np.argmin(np.linalg.norm(mid[:, :2] - before[:2], axis=1))]
+            dst = cable[np.argmin(np.linalg.norm(mid[:, :2] - after[:2], axis=1))]
+            if before[1] > after[1]:            # traversed from above: swap
+                src, dst = dst, src
+            pieces.append((src, dst, y.point_position[lo + s0 - 1:lo + s1 + 2]))
+    assert len(pieces) == 2 * len(cable)        # two legs per loop
+    for src, dst, _ in pieces:
+        moved = (mesh.vertices[mesh.edges[dst]].mean(axis=0)[0]
+                 - mesh.vertices[mesh.edges[src]].mean(axis=0)[0]) / width
+        assert round(moved) == mesh.edge_cable_shift[src]
+    crossed = 0
+    for a in range(len(pieces)):
+        for b in range(a + 1, len(pieces)):
+            oa, ob = mesh.edge_cable_order[pieces[a][0]], mesh.edge_cable_order[pieces[b][0]]
+            if oa == ob:
+                continue
+            from yarn_checks import crossings_2d
+
+            pa, pb = pieces[a][2], pieces[b][2]
+            for k, t, m, s in crossings_2d(pa[:, :2], pb[:, :2]):
+                za = pa[k, 2] + t * (pa[k + 1, 2] - pa[k, 2])
+                zb = pb[m, 2] + s * (pb[m + 1, 2] - pb[m, 2])
+                assert (za > zb) == (oa > ob)
+                crossed += 1
+    assert crossed >= len(cable)
+
+
+def test_a_cable_repeat_cut_by_partial_tiling_is_made_plain(tmp_path):
+    """A flaring tube whose increases shift the braid's wales: where the tiling cuts a cable
+    repeat, pattern makes its cable edges plain (their loops would leave the run) and
+    yarn-gen runs."""
+    from stitchmesh.formats.schema import FLAG_CABLE
+    from stitchmesh.numerics.cables import broken_runs
+
+    config = ('[pipeline]\ndefault_scene = "s"\n[scenes.s]\n'
+              'input = { generator = "tapered_tube", radius_bottom = 0.04, radius_top = 0.05, '
+              'height = 0.08, segments = 8, rings = 3 }\n'
+              'units = "m"\nstitch_size = [0.005, 0.004]\n'
+              '[scenes.s.pattern]\nedits = [{ op = "pattern", pattern = "braid-cable", tiling = "partial" }]\n')
+    cfg, _, tess = label_and_tessellate(tmp_path, config)
+    pat = str(tmp_path / "pattern.h5")
+    res = run_tool("stitchmesh-pattern", tess, "--config", cfg, "-o", pat)
+    assert res.returncode == 0, res.stderr
+    mesh = read_stage_file(pat).mesh
+    cable = (mesh.edge_flags & FLAG_CABLE) != 0
+    assert cable.any() and not broken_runs(mesh, cable, mesh.edge_cable_shift)
+    assert "cut by the tiling" in res.stderr
+    res = run_tool("stitchmesh-yarn-gen", pat, "-o", str(tmp_path / "y.h5"))
+    assert res.returncode == 0, res.stderr

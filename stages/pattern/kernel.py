@@ -19,6 +19,7 @@ from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError, StitchMeshError
 from stitchmesh.formats.hdf5 import KIND_STITCH, StageFile, validate_stage_file
 from stitchmesh.formats.mesh import KnitMesh
+from stitchmesh.formats.schema import FLAG_CABLE
 from stitchmesh.stages.pattern import grid
 from stitchmesh.stages.pattern.edits import UNTYPED, Editor
 from stitchmesh.stages.pattern.sides import Faces, from_mesh, to_mesh
@@ -54,12 +55,31 @@ def check_types(fs: Faces, catalog: Catalog, path: str | None) -> None:
                                   " (edit types = [...] or a set_type edit)")
 
 
+def _drop_cut_cables(out: KnitMesh, note) -> None:
+    """A partial tiling can cut a cable repeat at a region's side, leaving a run of cable
+    edges whose loops would leave the run (4.5): those edges become plain course edges."""
+    from stitchmesh.numerics.cables import broken_runs
+
+    cable = (out.edge_flags & FLAG_CABLE) != 0
+    if not cable.any() or out.edge_cable_shift is None:
+        return
+    cut = broken_runs(out, cable, out.edge_cable_shift)
+    for edges, _ in cut:
+        out.edge_flags[edges] &= ~np.uint8(FLAG_CABLE)
+        out.edge_cable_shift[edges] = 0
+        out.edge_cable_order[edges] = 0
+    if cut and note is not None:
+        note(f"{len(cut)} cable run(s) cut by the tiling (loops would leave the run) made plain: "
+             f"edges {', '.join(str(e) for e in cut[0][0])}{' ...' if len(cut) > 1 else ''}")
+
+
 def _finish(fs: Faces, mesh: KnitMesh, input_mesh: KnitMesh, catalog: Catalog,
-            path: str | None) -> tuple[KnitMesh, KnitMesh]:
+            path: str | None, note=None) -> tuple[KnitMesh, KnitMesh]:
     check_types(fs, catalog, path)
     fs.resolve_weights(input_mesh)
     names = type_names(fs, mesh.stitch_type_names)
     out = to_mesh(fs, names, path)
+    _drop_cut_cables(out, note)
     out.stitch_type_colours = catalog.colours(names)
     new_input = input_mesh
     parent = out.edge_parent_edge
@@ -95,7 +115,7 @@ def run_edits(mesh: KnitMesh, input_mesh: KnitMesh, edits: list[dict], catalog: 
     for i, edit in enumerate(edits):
         notes.append(f"edit {i} ({edit['op']}): {editor.run(i, edit)}")
     try:
-        out, new_input = _finish(fs, mesh, input_mesh, catalog, path)
+        out, new_input = _finish(fs, mesh, input_mesh, catalog, path, notes.append)
     except StitchMeshError as err:
         if len(edits) > 1:
             _blame(mesh, input_mesh, edits, catalog, find_pattern, tags or {}, path, err, key)

@@ -22,6 +22,7 @@ from numba import njit
 from stitchmesh.errors import ConfigError, SchemaError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_WALE, FLAG_CABLE, FLAG_MISMATCH
+from stitchmesh.numerics.cables import cable_runs
 from stitchmesh.numerics.embedding import embed, vertex_normals
 from stitchmesh.numerics.mvc import mean_value_coordinates
 from stitchmesh.stages.yarn_gen.models import (YarnModel, model_for, port_position,
@@ -342,127 +343,91 @@ def _port_nodes(mesh: KnitMesh, faces, port, b, t, edge_node, cable, inner_ids,
     return node
 
 
-def _cable_runs(mesh: KnitMesh, cable: np.ndarray) -> list[list[tuple[int, int, int]]]:
-    """Runs of consecutive cable edges along the course, left to right seen from the row
-    below: lists of (edge, face below, slot in it)."""
-    off, fe = mesh.face_offsets, mesh.face_edges
-    sides = mesh.slot_sides()
-    faces = mesh.slot_faces()
-    top_slot = {}
-    for s in np.flatnonzero((sides == 2) & cable[fe]):
-        top_slot[int(fe[s])] = int(s)
-    b_all, sizes = mesh.face_bottom_count, np.diff(off)
-
-    def right_of(slot: int) -> int | None:
-        f = int(faces[slot])
-        if slot > off[f] + b_all[f] + 1:
-            return slot - 1
-        wale_e = fe[off[f] + b_all[f]]
-        other = [g for g in mesh.edge_faces[wale_e] if g >= 0 and g != f]
-        if not other:
-            return None
-        g = int(other[0])
-        t_g = sizes[g] - 2 - b_all[g]
-        return int(off[g] + sizes[g] - 2) if t_g > 0 else None
-
-    nxt = {}
-    for e, s in top_slot.items():
-        r = right_of(s)
-        if r is not None and int(fe[r]) in top_slot:
-            nxt[e] = int(fe[r])
-    has_left = set(nxt.values())
-    runs = []
-    for e in sorted(top_slot):
-        if e in has_left:
-            continue
-        run, cur, seen = [], e, set()
-        while cur is not None and cur not in seen:
-            seen.add(cur)
-            run.append((cur, int(faces[top_slot[cur]]), top_slot[cur]))
-            cur = nxt.get(cur)
-        runs.append(run)
-    return runs
-
-
 def _cable_pieces(mesh: KnitMesh, cable: np.ndarray, edge_node: np.ndarray, pts: _Points,
                   k_max: int) -> list:
-    """The cable face's pieces: each loop below a cable edge joined to its place above."""
+    """The cable face's pieces: each loop below a cable edge joined to its place above, three
+    points each (below the edge, on it, above it), batched by face shape."""
     if not cable.any():
         return []
     shift = mesh.edge_cable_shift.astype(np.int64)
     order = mesh.edge_cable_order.astype(np.int64)
-    fv = mesh.face_vertices
-    pts.cable_from = pts.count
-    starts, ends, faces, first, counts = [], [], [], [], []
-    for run in _cable_runs(mesh, cable):
+    off, fv, fe = mesh.face_offsets, mesh.face_vertices, mesh.face_edges
+    sides = mesh.slot_sides()
+    slot_face = mesh.slot_faces()
+    b_all = mesh.face_bottom_count.astype(np.int64)
+    t_all = mesh.face_top_count().astype(np.int64)
+    above = {}                       # cable edge -> the slot of the face above holding it
+    for slot in np.flatnonzero((sides == 0) & cable[fe]):
+        above[int(fe[slot])] = int(slot)
+    starts, ends, faces = [], [], []
+    band = []                        # (slot, frac from the left seen from below, side, z, edge)
+    for run in cable_runs(mesh, cable):
         edges = [e for e, _, _ in run]
-        group_rank = []          # place of each loop among neighbours moving the same way
-        for idx, (e, _, _) in enumerate(run):
-            same = idx > 0 and (shift[run[idx - 1][0]], order[run[idx - 1][0]]) == (shift[e], order[e])
-            group_rank.append(group_rank[-1] + 1 if same else 0)
+        rank = []                    # place among neighbours moving the same way
+        for idx, e in enumerate(edges):
+            same = idx > 0 and (shift[edges[idx - 1]], order[edges[idx - 1]]) == (shift[e], order[e])
+            rank.append(rank[-1] + 1 if same else 0)
         for idx, (e, f_low, slot) in enumerate(run):
             dst = idx + int(shift[e])
             if not 0 <= dst < len(run):
                 raise SchemaError(f"cable edge {e} moves its loop {shift[e]:+d} stitches, past the "
-                                  f"end of its run of {len(run)} cable edges",
+                                  f"end of its run of {len(run)} cable edges "
+                                  f"({', '.join(str(x) for x in edges)})",
                                   element=f"/mesh edge {e}",
-                                  fix="each run of consecutive cable edges must rearrange its own loops")
+                                  fix="each run of consecutive cable edges must rearrange its own "
+                                      "loops; re-run pattern (it now makes a cable repeat that a "
+                                      "partial tiling cuts plain)")
             e_dst = edges[dst]
-            for c in (0, 1):            # left and right leg, seen from the row below
-                src_node = edge_node[e] + _lower_index(mesh, slot, c)
-                up_face, up_slot = _upper_slot(mesh, e_dst)
-                dst_node = edge_node[e_dst] + 2 + _upper_index(mesh, up_slot, c)
+            if e_dst not in above:
+                raise SchemaError(f"cable edge {e_dst} has no row above it",
+                                  element=f"/mesh edge {e_dst}",
+                                  fix="cable edges lie between two rows")
+            # loops moving side by side alternate between two depths so that they never meet
+            lift = order[e] * CABLE_LIFT * (1.0 + 0.8 * (rank[idx] % 2))
+            for c in (0, 1):         # left and right leg, seen from the row below
+                starts.append(edge_node[e] + _lower_index(mesh, slot, c))
+                ends.append(edge_node[e_dst] + 2 + _upper_index(mesh, above[e_dst], c))
+                faces.append(f_low)
                 x0, x1 = idx + (0.25, 0.75)[c], dst + (0.25, 0.75)[c]
-                # across the band between the rows: below the edge, on it, above it; loops
-                # moving side by side alternate between two depths so that they never meet
-                lift = order[e] * CABLE_LIFT * (1.0 + 0.8 * (group_rank[idx] % 2))
-                face_ids, weights, offsets = [], [], []
-                for q, side, z in ((0.25, "below", 0.75 * lift), (0.5, "on", lift),
-                                   (0.75, "above", 0.75 * lift)):
+                for q, side, z in ((0.25, 0, 0.75 * lift), (0.5, 1, lift), (0.75, 2, 0.75 * lift)):
                     x = x0 + q * (x1 - x0)
                     k = min(int(np.floor(x)), len(run) - 1)
-                    f_k, w_k = _band_point(mesh, run[k], x - k, side)
-                    face_ids.append(f_k)
-                    weights.append(w_k)
-                    offsets.append(z)
-                w = np.zeros((3, k_max))
-                for r_, w_k in enumerate(weights):
-                    w[r_, :len(w_k)] = w_k
-                ids = pts.add(np.array(face_ids), w, np.array(offsets), NODE_POINT)
-                starts.append(src_node)
-                ends.append(dst_node)
-                faces.append(f_low)
-                first.append(ids[0])
-                counts.append(3)
-    n = len(starts)
+                    band.append((run[k][2], x - k, side, z, run[k][0]))
+    band = np.array(band, dtype=np.float64)
+    slot = band[:, 0].astype(np.int64)
+    frac, side, z = band[:, 1], band[:, 2].astype(np.int64), band[:, 3]
+    edge = band[:, 4].astype(np.int64)
+    n = len(band)
+    face = slot_face[slot].copy()
+    w = np.zeros((n, k_max))
+    on = side == 1
+    if on.any():                     # on the edge: its left end is the top slot's end vertex
+        s_on = slot[on]
+        nxt = np.where(s_on + 1 < off[face[on] + 1], s_on + 1, off[face[on]])
+        w[on] = _edge_weights(mesh, s_on, fv[nxt], frac[on])
+    uv = np.zeros((n, 2))
+    low = side == 0                  # inside the face below, half the inset from the edge
+    fl = face[low]
+    j = b_all[fl] + t_all[fl] - (slot[low] - off[fl])       # its top edge j, left to right
+    uv[low] = np.column_stack([(j + frac[low]) / t_all[fl], np.full(len(fl), 1 - CABLE_INSET / 2)])
+    high = side == 2                 # inside the face above
+    up_slot = np.array([above[int(x)] for x in edge[high]], dtype=np.int64)
+    face[high] = slot_face[up_slot]
+    fh = face[high]
+    uv[high] = np.column_stack([(up_slot - off[fh] + frac[high]) / np.maximum(b_all[fh], 1),
+                                np.full(len(fh), CABLE_INSET / 2)])
+    inside = ~on
+    shapes = np.stack([b_all[face], t_all[face]], axis=1)
+    for bt in np.unique(shapes[inside], axis=0):
+        sel = inside & (shapes[:, 0] == bt[0]) & (shapes[:, 1] == bt[1])
+        poly = reference_polygon(int(bt[0]), int(bt[1]))
+        ww = mean_value_coordinates(poly, square_to_reference(uv[sel], int(bt[0]), int(bt[1])))
+        w[sel, :ww.shape[1]] = ww
+    pts.cable_from = pts.count          # the cable pieces' points come last
+    ids = pts.add(face, w, z, NODE_POINT)
+    m = len(starts)
     return [(np.array(starts, np.int64), np.array(ends, np.int64), np.array(faces, np.int64),
-             np.full(n, PIECE_CABLE, np.int8), np.array(first, np.int64),
-             np.array(counts, np.int64))]
-
-
-def _band_point(mesh: KnitMesh, item: tuple[int, int, int], frac: float,
-                side: str) -> tuple[int, np.ndarray]:
-    """(face, weights over its corners) of the point at ``frac`` (from the left, seen from
-    below) along cable edge item = (edge, face below, its top slot): on the edge, or half the
-    cable inset into the face below or above it."""
-    e, f_low, slot = item
-    off, fv = mesh.face_offsets, mesh.face_vertices
-    b, size = int(mesh.face_bottom_count[f_low]), int(off[f_low + 1] - off[f_low])
-    t = size - 2 - b
-    if side == "on":
-        nxt = slot + 1 if slot + 1 < off[f_low + 1] else off[f_low]
-        w = _edge_weights(mesh, np.array([slot]), np.array([fv[nxt]]), np.array([frac]))[0]
-        return f_low, w[:size]
-    if side == "below":
-        j = b + t - int(slot - off[f_low])            # top edge j, left to right
-        uv, face, bb, tt = ((j + frac) / t, 1 - CABLE_INSET / 2), f_low, b, t
-    else:
-        face, up_slot = _upper_slot(mesh, e)
-        bb = int(mesh.face_bottom_count[face])
-        tt = int(off[face + 1] - off[face]) - 2 - bb
-        uv = ((int(up_slot - off[face]) + frac) / bb, CABLE_INSET / 2)
-    poly = reference_polygon(bb, tt)
-    return face, mean_value_coordinates(poly, square_to_reference(np.array([uv]), bb, tt))[0]
+             np.full(m, PIECE_CABLE, np.int8), ids[::3], np.full(m, 3, np.int64))]
 
 
 def _lower_index(mesh: KnitMesh, top_slot: int, c: int) -> int:
@@ -471,20 +436,6 @@ def _lower_index(mesh: KnitMesh, top_slot: int, c: int) -> int:
     e = mesh.face_edges[top_slot]
     forward = mesh.face_vertices[top_slot] == mesh.edges[e, 0]
     return 1 - c if forward else c
-
-
-def _upper_slot(mesh: KnitMesh, e: int) -> tuple[int, int]:
-    """(face, slot) of the face above cable edge e (the one for which it is a bottom edge)."""
-    sides = mesh.slot_sides()
-    for f in mesh.edge_faces[e]:
-        if f < 0:
-            continue
-        slots = np.arange(mesh.face_offsets[f], mesh.face_offsets[f + 1])
-        s = slots[(mesh.face_edges[slots] == e) & (sides[slots] == 0)]
-        if len(s):
-            return int(f), int(s[0])
-    raise SchemaError(f"cable edge {e} has no row above it", element=f"/mesh edge {e}",
-                      fix="cable edges lie between two rows")
 
 
 def _upper_index(mesh: KnitMesh, bottom_slot: int, c: int) -> int:

@@ -13,7 +13,7 @@ CONFIG ?= pipeline.toml
 BUILD ?= build
 SCENE ?=
 
-.PHONY: all scene scenes pictures docs test bench clean distclean venv help FORCE
+.PHONY: all scene scenes pictures atlas swatches docs test bench clean distclean venv help FORCE
 
 all: scene
 
@@ -44,8 +44,20 @@ scenes: $(addprefix scene-,$(ALL_SCENES))
 
 # PNG pictures (rendered off screen) of every scene whose outputs include "pictures": each
 # stage renders the pictures it declares (stitch meshes by face shape, patterns by stitch
-# type, relaxed meshes by stretch)
-pictures: $(PICTURES)
+# type, relaxed meshes by stretch, yarns as tubes); then the atlas of every stitch type's yarn
+# and a swatch in yarn of every built-in pattern (its own pipeline.toml, run by a sub-make)
+pictures: $(PICTURES) $(if $(SWATCH_RUN),,atlas swatches)
+
+ATLAS := $(BUILD)/pictures/stitch-atlas.png
+atlas: $(ATLAS)
+$(ATLAS): $(INSTALLED) $(wildcard stitch_types/*.toml) stages/yarn_gen/models.py
+	@mkdir -p $(@D)
+	$(PY) -m stitchmesh.stages.yarn_gen.atlas -o $@
+
+swatches: $(INSTALLED)
+	$(PY) -m stitchmesh.swatches -o $(BUILD)/swatches/pipeline.toml
+	@$(MAKE) --no-print-directory SWATCH_RUN=1 CONFIG=$(BUILD)/swatches/pipeline.toml \
+	  BUILD=$(BUILD)/swatches pictures
 
 # the parameter reference, generated from the stage declarations
 docs: $(INSTALLED)
@@ -66,7 +78,8 @@ distclean: clean
 help:
 	@echo "make                 build the default scene (creates .venv when missing)"
 	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe)"
-	@echo "make pictures        PNGs of the scenes with the pictures output (by shape, stitch type, stretch)"
+	@echo "make pictures        PNGs of the scenes with the pictures output (by shape, stitch type, stretch,"
+	@echo "                     yarn), the stitch-type atlas and a yarn swatch of every built-in pattern"
 	@echo "make STAGE=program   run another program for a stage (TESSELLATE=./mine, MESH_RELAX=...)"
 	@echo "make docs            regenerate docs/PARAMETERS.md from the stage declarations"
 	@echo "make test            run the test suite; make bench   run the benchmarks"

@@ -180,8 +180,9 @@ def _read_yarns(grp: h5py.Group, path: str) -> YarnSet:
     for name, expected in (("yarn_kind_names", YARN_KIND_NAMES),
                            ("point_role_names", POINT_ROLE_NAMES)):
         got = grp.attrs.get(name)
-        got = [_decode(x, f"{grp.name} attribute {name}", path) for x in got] if got is not None else None
-        if got is None or list(got) != list(expected):
+        got = ([_decode(x, f"{grp.name} attribute {name}", path) for x in got]
+               if isinstance(got, np.ndarray) and got.ndim == 1 else got)
+        if not isinstance(got, list) or got != list(expected):
             raise SchemaError(f"attribute {name} is {got!r}, expected {list(expected)}", path=path,
                               element=f"{grp.name} attribute {name}", fix=validate.REWRITE)
     if _decode(grp.attrs.get("curve", ""), f"{grp.name} attribute curve", path) != "catmull-rom-uniform":

@@ -257,10 +257,17 @@ def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = Fals
     if bad.size:
         _fail(f"control point {bad[0]} is not finite or lies beyond {MAX_COORDINATE:g} scene "
               "units", path, f"{g}/point_position[{bad[0]}]")
-    bad = np.flatnonzero(~(np.isfinite(y.point_radius) & (y.point_radius > 0)))
+    bad = np.flatnonzero(~(np.isfinite(y.point_radius) & (y.point_radius > 0)
+                           & (y.point_radius <= MAX_COORDINATE)))
     if bad.size:
         _fail(f"control point {bad[0]} has radius {y.point_radius[bad[0]]}; radii are positive "
-              "and finite", path, f"{g}/point_radius[{bad[0]}]")
+              f"and finite, at most {MAX_COORDINATE:g} scene units", path,
+              f"{g}/point_radius[{bad[0]}]")
+    rows = int(mesh.face_row.max()) + 1 if mesh.n_faces else 0
+    bad = np.flatnonzero((y.yarn_row < 0) | (y.yarn_row >= max(rows, 1)))
+    if bad.size:
+        _fail(f"yarn {bad[0]} names stitch row {y.yarn_row[bad[0]]}; the mesh has rows 0..{rows - 1}",
+              path, f"{g}/yarn_row[{bad[0]}]")
     bad = np.flatnonzero(~np.isfinite(y.point_offset) | (np.abs(y.point_offset) > MAX_OFFSET))
     if bad.size:
         _fail(f"control point {bad[0]} has normal offset {y.point_offset[bad[0]]} radii (at most "
@@ -309,9 +316,10 @@ def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = Fals
               f"{g}/point_weights")
     # loops: ids >= 0, each one contiguous run inside one yarn (a closed yarn's may wrap)
     loop = y.point_loop
-    if (loop < 0).any():
-        bad = int(np.flatnonzero(loop < 0)[0])
-        _fail(f"point_loop[{bad}] is negative", path, f"{g}/point_loop[{bad}]")
+    bad = np.flatnonzero((loop < 0) | (loop >= max(n, 1)))
+    if bad.size:
+        _fail(f"point_loop[{bad[0]}] is {loop[bad[0]]}; yarn-loop ids run from 0 to fewer than "
+              f"the {n} control points", path, f"{g}/point_loop[{bad[0]}]")
     if n:
         start = np.ones(n, bool)
         start[1:] = loop[1:] != loop[:-1]

@@ -17,25 +17,30 @@ from stitchmesh import registry
 from stitchmesh.catalog import load_catalog
 from stitchmesh.errors import SchemaError
 from stitchmesh.formats import StageFile, read_stage_file, write_stage_file
-from stitchmesh.formats.hdf5 import KIND_LABELLED, KIND_STITCH, OPTIONAL_DATASETS, provenance
+from stitchmesh.formats.hdf5 import (KIND_LABELLED, KIND_STITCH, KIND_YARN, OPTIONAL_DATASETS,
+                                     provenance)
 from stitchmesh.numerics import generators
 from stitchmesh.stages.label.kernel import label_mesh
 from stitchmesh.stages.mesh_relax.kernel import relax
 from stitchmesh.stages.pattern.kernel import run_edits
 from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.tessellate.kernel import tessellate
+from stitchmesh.stages.yarn_gen.cli import to_yarn_set
+from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
 ROOT_VALUES = {"schema": "other", "schema_version": "9.0.0", "kind": "quilt",
                "stage_parameters": "{not json", "units": "furlongs"}
 
 
 def build_files(folder) -> dict[str, str]:
-    """A labelled mesh, a patterned stitch mesh with cables, and a relaxed one."""
+    """A labelled mesh, a patterned stitch mesh with cables, a relaxed one, and the yarns of
+    the patterned one."""
     v, o, c = generators.sheet(0.6, 0.5, columns=3, rows=2)
     lm = label_mesh(v, o, c, registry.stage_defaults("label")).mesh
     files = {"labelled": os.path.join(folder, "label.h5"),
              "stitch": os.path.join(folder, "pattern.h5"),
-             "relaxed": os.path.join(folder, "mesh-relax.h5")}
+             "relaxed": os.path.join(folder, "mesh-relax.h5"),
+             "yarn": os.path.join(folder, "yarn-gen.h5")}
     write_stage_file(files["labelled"], StageFile(KIND_LABELLED, lm,
                                                   provenance("label", {}, "gen", "m")))
     res = tessellate(lm, (0.05, 0.05), registry.stage_defaults("tessellate"))
@@ -51,6 +56,10 @@ def build_files(folder) -> dict[str, str]:
     relaxed = out.relaxed_mesh(pat.mesh)
     write_stage_file(files["relaxed"], StageFile(KIND_STITCH, relaxed, provenance(
         "mesh-relax", {}, "p", "m", vertices_exact=False), pat.input_mesh))
+    models, face_model = face_models(pat.mesh, catalog)
+    yarns = to_yarn_set(generate(pat.mesh, models, face_model, 0.004))
+    attrs = dict(provenance("yarn-gen", {}, "p", "m"), yarn_embedding_exact=np.int32(1))
+    write_stage_file(files["yarn"], StageFile(KIND_YARN, pat.mesh, attrs, pat.input_mesh, yarns))
     return files
 
 
@@ -61,11 +70,12 @@ def mutations(path: str) -> list[tuple]:
         for key in fh.attrs:
             if key in ROOT_VALUES:
                 cases.append((key, "value"))
-            if key not in ("input_sha256", "scene", "vertex_parent_exact"):   # optional
+            if key not in ("input_sha256", "scene", "vertex_parent_exact",
+                           "yarn_embedding_exact"):   # optional
                 cases.append((key, "delete"))
-            if key != "vertex_parent_exact":
+            if key not in ("vertex_parent_exact", "yarn_embedding_exact"):
                 cases.append((key, "retype"))
-        for group in ("mesh", "input_mesh"):
+        for group in ("mesh", "input_mesh", "yarns"):
             if group not in fh:
                 continue
             for name, ds in fh[group].items():
@@ -145,7 +155,7 @@ def names_it(text: str, fragment: str) -> bool:
     return re.search(rf"(^|[\s:(]){re.escape(fragment)}([/ ,:)\[]|$)", text) is not None
 
 
-@pytest.mark.parametrize("kind", ["labelled", "stitch", "relaxed"])
+@pytest.mark.parametrize("kind", ["labelled", "stitch", "relaxed", "yarn"])
 def test_every_corruption_is_refused_naming_what_is_wrong(files, tmp_path, kind):
     path = files[kind]
     read_stage_file(path)                                  # the intact file reads
@@ -170,11 +180,13 @@ def test_every_corruption_is_refused_naming_what_is_wrong(files, tmp_path, kind)
 READERS = {"labelled": ["stitchmesh-info", "stitchmesh-export", "stitchmesh-tessellate"],
            "stitch": ["stitchmesh-info", "stitchmesh-export", "stitchmesh-pattern",
                       "stitchmesh-mesh-relax", "stitchmesh-render"],
-           "relaxed": ["stitchmesh-info", "stitchmesh-mesh-relax"]}
+           "relaxed": ["stitchmesh-info", "stitchmesh-mesh-relax"],
+           "yarn": ["stitchmesh-info", "stitchmesh-export", "stitchmesh-render"]}
 SAMPLE = {"labelled": [("/mesh/edge_label", "huge"), ("units", "value")],
           "stitch": [("/mesh/vertex_parent_weights", "nan"), ("stage_parameters", "value"),
                      ("/mesh/face_row", "delete")],
-          "relaxed": [("/mesh/face_stretch_area", "inf")]}
+          "relaxed": [("/mesh/face_stretch_area", "inf")],
+          "yarn": [("/yarns/point_position", "nan"), ("/yarns/point_loop", "huge")]}
 
 
 @pytest.mark.parametrize("kind", sorted(SAMPLE))
@@ -196,3 +208,17 @@ def test_every_tool_that_reads_the_kind_exits_2_naming_the_damage(files, tmp_pat
             assert bad in res.stderr and "Traceback" not in res.stderr, (tool, res.stderr)
             assert names_it(res.stderr, expected_fragment(case)), (tool, case, res.stderr)
             assert not os.path.exists(tmp_path / "out.h5") and not os.path.exists(tmp_path / "out.png")
+
+
+@pytest.mark.parametrize("attribute", ["curve", "yarn_kind_names", "point_role_names"])
+def test_damaged_yarn_group_attributes_are_refused(files, tmp_path, attribute):
+    for how in ("delete", "retype"):
+        bad = str(tmp_path / "bad.h5")
+        shutil.copyfile(files["yarn"], bad)
+        with h5py.File(bad, "r+") as fh:
+            if how == "delete":
+                del fh["yarns"].attrs[attribute]
+            else:
+                fh["yarns"].attrs[attribute] = np.float64(2.5)
+        with pytest.raises(SchemaError, match=f"/yarns attribute {attribute}"):
+            read_stage_file(bad)

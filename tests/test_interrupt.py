@@ -111,3 +111,23 @@ def test_a_signal_while_the_stage_starts_up_stops_it_cleanly(stitches, tmp_path)
         _, err = proc.communicate(timeout=120)
         assert proc.returncode == 130 and "Traceback" not in err, err
         assert not (tmp_path / "r.h5").exists()
+
+
+@pytest.mark.parametrize("delay", [0.3, 0.8, 1.3])
+def test_a_signal_during_yarn_gen_leaves_no_output(stitches, tmp_path, delay):
+    """SIGTERM while yarn-gen starts, builds its stitch models or writes: it exits 143 with a
+    message and leaves no yarn file, no BCC and no OBJ (or, if it finished first, all of them)."""
+    out = tmp_path / "y.h5"
+    proc = subprocess.Popen([tool("stitchmesh-yarn-gen"), str(stitches), "-o", str(out),
+                             "--set", "bcc=true", "--set", "obj=true"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert "Traceback" not in err, err
+    written = [p.exists() for p in (out, tmp_path / "y.bcc", tmp_path / "y.obj")]
+    if proc.returncode == 0:
+        assert all(written)
+    else:
+        assert proc.returncode == 143 and not any(written), err
+        assert not [p for p in os.listdir(tmp_path) if p.startswith(".")]   # no temporary files

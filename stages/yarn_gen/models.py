@@ -37,6 +37,8 @@ WALE_FRACTION_NO_BOTTOM = 0.35   # ... on a face without bottom edges (its wale 
 COURSE_FRACTIONS = (0.25, 0.75)  # the two crossings of a course edge, left to right
 SAMPLES = 12                     # curve samples per control-point interval (crossing search)
 TILE_WEIGHT = 10.0               # how hard a model's joined ports are pulled to one offset
+MAX_STRANDS = 32                 # a hand model's strands at most (checked before any work)
+MAX_STRAND_POINTS = 64           # interior points of one hand-made strand at most
 CAP_HEIGHT = 0.95                # bind-off: the loop turns inside the face, below its top
 
 # Templates in a unit column, after the closed-form stockinette of K. Crane (plain-knit-yarn),
@@ -561,10 +563,16 @@ def assign_offsets(model: YarnModel, lift: float = CROSSING_LIFT) -> None:
         q = Q[np.ix_(free, np.flatnonzero(fixed))] @ value[fixed]
         x0 = np.linalg.lstsq(Af, b_need, rcond=None)[0]
         constraints = [{"type": "ineq", "fun": lambda x: Af @ x - b_need, "jac": lambda x: Af}]
-        res = minimize(lambda x: x @ Qf @ x + 2 * q @ x, x0, jac=lambda x: 2 * (Qf @ x + q),
-                       constraints=constraints,
+        objective = (lambda x: x @ Qf @ x + 2 * q @ x, lambda x: 2 * (Qf @ x + q))
+        res = minimize(objective[0], x0, jac=objective[1], constraints=constraints,
                        method="SLSQP", options={"maxiter": 500, "ftol": 1e-10})
-        if not res.success or (Af @ res.x - b_need).min() < -1e-6:
+        if (Af @ res.x - b_need).min() < -1e-6:     # SLSQP stalled: the interior-point method
+            from scipy.optimize import LinearConstraint
+
+            res = minimize(objective[0], x0, jac=objective[1], method="trust-constr",
+                           constraints=[LinearConstraint(Af, b_need, np.inf)],
+                           options={"maxiter": 2000, "gtol": 1e-9})
+        if (Af @ res.x - b_need).min() < -1e-6:
             raise ValueError(f"the crossings of the yarn model of {model.name} "
                              f"({model.bottom}-{model.top}) cannot all be ordered as declared "
                              f"({res.message})")
@@ -602,10 +610,17 @@ def hand_model(st: StitchType, bottom: int, top: int) -> YarnModel:
     table = st.yarn
     path = st.source or None
     where = f"stitch {st.name} yarn"
+    unknown = set(table) - {"strands", "over"}
+    if unknown:
+        raise ConfigError(f"unknown key(s) {sorted(unknown)} in the yarn table", path=path,
+                          element=where, fix="a yarn table holds strands and over")
     strands_in = table.get("strands")
     if not isinstance(strands_in, list) or not strands_in:
         raise ConfigError("a yarn table needs strands = [{ from, to, points }, ...]", path=path,
                           element=where, fix="see stitch_types/README.md")
+    if len(strands_in) > MAX_STRANDS:
+        raise ConfigError(f"{len(strands_in)} strands; a yarn model has at most {MAX_STRANDS}",
+                          path=path, element=f"{where}.strands", fix="draw fewer strands")
     strands = []
     for k, item in enumerate(strands_in):
         w = f"{where}.strands[{k}]"
@@ -615,6 +630,9 @@ def hand_model(st: StitchType, bottom: int, top: int) -> YarnModel:
         start = parse_port(item.get("from"), bottom, top, f"{w}.from", path)
         end = parse_port(item.get("to"), bottom, top, f"{w}.to", path)
         pts = item.get("points", [])
+        if isinstance(pts, list) and len(pts) > MAX_STRAND_POINTS:
+            raise ConfigError(f"{len(pts)} points; a strand has at most {MAX_STRAND_POINTS}",
+                              path=path, element=f"{w}.points", fix="use fewer points")
         if not (isinstance(pts, list) and pts and all(
                 isinstance(p, list) and len(p) in (2, 3)
                 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
@@ -627,6 +645,9 @@ def hand_model(st: StitchType, bottom: int, top: int) -> YarnModel:
                               element=f"{w}.points", fix="give u and v from 0 to 1")
         z = np.array([p[2] if len(p) == 3 else np.nan for p in pts], dtype=np.float64)
         role = item.get("role", "row")
+        if role not in ("row", "head"):
+            raise ConfigError(f"role {role!r} is not row or head", path=path,
+                              element=f"{w}.role", fix="write role = \"head\" for a loop from below")
         n = len(uv)
         ref = np.concatenate([port_position(start, bottom, top)[None], uv,
                               port_position(end, bottom, top)[None]])
@@ -660,8 +681,13 @@ def hand_model(st: StitchType, bottom: int, top: int) -> YarnModel:
                                       fix=f"add [{a}, {b}, {n_hit}] or [{b}, {a}, {n_hit}]")
                 top_strand, bottom_strand = rules[0]
                 model.crossings.append(Crossing(top_strand, bottom_strand, float(p[0]), float(p[1])))
-    assign_offsets(model)
     _check_ports(model, path, where)
+    try:
+        assign_offsets(model)
+    except ValueError as err:
+        raise ConfigError(str(err), path=path, element=f"{where}.over",
+                          fix="a strand cannot be over and under at one place: check the orders "
+                              "of crossings that lie close together") from None
     return model
 
 

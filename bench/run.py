@@ -18,9 +18,9 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
-import time
 
-import numpy as np
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from timing import best_of  # noqa: E402
 
 from stitchmesh.registry import stage_defaults
 from stitchmesh.formats import StageFile, read_stage_file, write_stage_file
@@ -43,15 +43,6 @@ GARMENTS = {
     "fine input (1 stitch/face)": ("tube", dict(radius=0.3, height=1.0, segments=250, rings=200),
                                    [{"lowest": "y"}], (0.0075, 0.005), None),
 }
-
-
-def best_of(fn, repeats: int = 3):
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def bench_label(segments: int, rings: int, folder: str) -> dict:
@@ -151,7 +142,6 @@ def main() -> int:
         print(f"{name:<16} {f_in:>8} {f_out:>9} {t:>8.2f}")
     print()
     sys.stdout.flush()
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     import relax_bench
 
     relax_bench.report(os.path.join("build", "bench"))

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import os
 import tempfile
-import time
+
+import sys
 
 import h5py
 import numpy as np
@@ -22,6 +23,9 @@ from stitchmesh.stages.tessellate.kernel import tessellate
 from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
 from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from timing import best_of  # noqa: E402
+
 TARGET_S = 2.0
 
 
@@ -34,15 +38,6 @@ def sweater(pattern: str):
     edits = [{"op": "pattern", "pattern": pattern, "tiling": "partial"}]
     out = run_edits(res.mesh, res.input_mesh, edits, cat, PatternLibrary(cat))
     return out.mesh, out.input_mesh, cat
-
-
-def best_of(fn, repeats: int = 3):
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def raw_write(path: str, y) -> None:

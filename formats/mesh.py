@@ -3,7 +3,7 @@ derived views. Shapes: V vertices, F faces, C face corners (= face slots), E edg
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 

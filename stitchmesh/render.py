@@ -163,11 +163,16 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
         if focus == "all":
             pl.reset_camera()
         pl.camera.zoom(zoom)
+    save_screenshot(pl, output)
+    return output
+
+
+def save_screenshot(pl, output: str) -> None:
+    """Write a plotter's picture to ``output`` atomically and close the plotter."""
     with atomic_path(output) as tmp:
         pl.screenshot(tmp + ".png")
         os.replace(tmp + ".png", tmp)
     pl.close()
-    return output
 
 
 def main(argv: list[str] | None = None) -> int:

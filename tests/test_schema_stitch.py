@@ -10,7 +10,7 @@ import pytest
 
 from conftest import GENERATED, label_params
 from stitchmesh.errors import SchemaError
-from stitchmesh.formats import StageFile, YarnSet, read_stage_file, write_stage_file
+from stitchmesh.formats import StageFile, read_stage_file, write_stage_file
 from stitchmesh.formats.hdf5 import KIND_STITCH, KIND_YARN, provenance
 from stitchmesh.formats.vtk import faces_grid
 from stitchmesh.numerics.mvc import mean_value_coordinates, polygon_plane_coordinates

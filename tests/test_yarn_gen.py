@@ -432,3 +432,28 @@ def test_a_cable_repeat_cut_by_partial_tiling_is_made_plain(tmp_path):
     assert "cut by the tiling" in res.stderr
     res = run_tool("stitchmesh-yarn-gen", pat, "-o", str(tmp_path / "y.h5"))
     assert res.returncode == 0, res.stderr
+
+
+def test_mismatched_wale_directions_give_small_closed_pieces(tmp_path):
+    """A sheet knitted from both its bottom and its top, rows meeting head to head (paper 4.4,
+    Fig. 8): the row yarns stop at the seam and the yarn between two neighbouring stitches on
+    either side of it closes into a small piece of four faces."""
+    config = ('[pipeline]\ndefault_scene = "s"\n[scenes.s]\n'
+              'input = { generator = "sheet", width = 0.04, height = 0.04, columns = 2, rows = 4 }\n'
+              'units = "m"\nstitch_size = [0.005, 0.004]\n'
+              '[scenes.s.label]\nseeds = [{ lowest = "y" }, { lowest = "-y" }]\nauto_flip = false\n')
+    _, _, tess = label_and_tessellate(tmp_path, config)
+    out = str(tmp_path / "y.h5")
+    res = run_tool("stitchmesh-yarn-gen", tess, "-o", out)
+    assert res.returncode == 0, res.stderr
+    sf = read_stage_file(out)
+    mesh, y = sf.mesh, sf.yarns
+    seam = mesh.mismatched_edges()
+    assert len(seam) == 8
+    pieces = np.flatnonzero(y.yarn_kind == YARN_KIND_NAMES.index("mismatch"))
+    assert len(pieces) == len(seam) - 1 and y.yarn_closed[pieces].all()
+    beside = set(mesh.edge_faces[seam].ravel().tolist())
+    for k in pieces:
+        faces = set(y.point_face[y.yarn_offsets[k]:y.yarn_offsets[k + 1]].tolist())
+        assert faces <= beside and len(faces) == 4
+    assert closest_approach(y) >= CLEARANCE and tangent_jumps(y) < 1e-6

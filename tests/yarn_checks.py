@@ -165,7 +165,7 @@ def face_crossings(yarns, mesh, face: int, per_segment: int = 16):
     out = []
     for x in range(len(runs)):
         for z in range(x + 1, len(runs)):
-            (ida, a2, ha, a3), (idb, b2, hb, b3) = runs[x], runs[z]
+            (ida, a2, ha, a3), (idb, b2, hb, _) = runs[x], runs[z]
             for k, t, m, s in crossings_2d(a2, b2):
                 height_a = ha[k] + t * (ha[k + 1] - ha[k])
                 height_b = hb[m] + s * (hb[m + 1] - hb[m])

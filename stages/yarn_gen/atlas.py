@@ -8,7 +8,6 @@ examples:
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 import numpy as np
@@ -61,8 +60,8 @@ def render_atlas(output: str, catalog, columns: int = 8, panel: int = 260) -> st
     import pyvista as pv
     import vtk
 
-    from stitchmesh.formats.atomic import atomic_path
     from stitchmesh.formats.vtk import yarns_polydata
+    from stitchmesh.render import save_screenshot
     from stitchmesh.stages.yarn_gen.cli import to_yarn_set
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
@@ -91,10 +90,7 @@ def render_atlas(output: str, catalog, columns: int = 8, panel: int = 260) -> st
     pl.view_xy()
     pl.reset_camera(bounds=None)
     pl.camera.zoom(1.25)
-    with atomic_path(output) as tmp:
-        pl.screenshot(tmp + ".png")
-        os.replace(tmp + ".png", tmp)
-    pl.close()
+    save_screenshot(pl, output)
     return output
 
 

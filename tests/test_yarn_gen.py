@@ -222,9 +222,33 @@ def test_scene_yarns_are_whole_continuous_and_clear(scenes, name):
     lengths = np.linalg.norm(mesh.vertices[mesh.edges[:, 0]] - mesh.vertices[mesh.edges[:, 1]], axis=1)
     assert step < lengths.max()
     assert closest_approach(y) >= CLEARANCE
-    # every edge of the mesh is crossed: a wale edge by one yarn, a course edge by two (four
-    # points on a cable edge, its loops ending below it and starting above it)
+    # every wale edge is crossed by one yarn, every interior course edge by two (cable edges
+    # aside: their loops end below them and start above them)
+    crossings = edge_crossings(y, mesh)
+    from stitchmesh.formats.schema import EDGE_WALE, FLAG_CABLE
+
+    wale = mesh.edge_label == EDGE_WALE
+    interior_course = ~wale & (mesh.edge_faces[:, 1] >= 0) & ((mesh.edge_flags & FLAG_CABLE) == 0)
+    assert (crossings[wale] == 1).all()
+    assert (crossings[interior_course] == 2).all()
     assert sf.attrs["yarn_embedding_exact"] == 1
+
+
+def edge_crossings(y, mesh) -> np.ndarray:
+    """(E,) how many control points lie on each mesh edge (weights on its two ends only)."""
+    lookup = {(int(a), int(b)): e for e, (a, b) in enumerate(mesh.edges)}
+    count = np.zeros(mesh.n_edges, np.int64)
+    w_off = y.point_weight_offsets
+    for p in np.flatnonzero(y.point_face >= 0):
+        f = y.point_face[p]
+        w = y.point_weights[w_off[p]:w_off[p + 1]]
+        corners = mesh.face_vertices[mesh.face_offsets[f]:mesh.face_offsets[f + 1]]
+        on = corners[np.abs(w) > 1e-12]
+        if len(on) == 2:
+            e = lookup.get((int(min(on)), int(max(on))))
+            if e is not None:
+                count[e] += 1
+    return count
 
 
 def test_each_face_crosses_as_its_stitch_type_says(scenes):

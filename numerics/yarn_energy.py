@@ -1,0 +1,184 @@
+"""Energies of the yarn model of yarn-relax (paper 6.3; Kaldor et al. 2008), on the control
+points of the yarn curves. Lengths are in yarn radii (positions divided by the radius), so one
+set of stiffnesses works at any scale; energies are then dimensionless.
+
+X: (P, 3) float64 control points. Yarn topology is described by:
+- segments: (S, 2) int64 consecutive points of one yarn (closed yarns wrap), rest: (S,) rest
+  lengths;
+- triples: (B, 3) int64 points i-1, i, i+1 of one yarn, bend_rest: (B,) the mean rest length
+  of their two segments;
+- mass: (P,) the rest length each point carries (half its two segments).
+
+Terms (each with value, gradient (P, 3) and a sparse Hessian (3P, 3P)):
+- stretch: k_s / 2 (|e| - L)^2 / L per segment: stiff springs to a rest length per yarn loop;
+- bend: k_b / 2 |x_{i-1} - 2 x_i + x_{i+1}|^2 / L^3 per triple: isotropic, straight at rest
+  (a discrete squared curvature times length);
+- contact: the contact energy of Kaldor et al. 2008, k_c L_i L_j f(d), f(d) = 1/d^2 + d^2 - 2
+  for d < 1 (d = distance / yarn diameter), evaluated by a quadrature at the control points:
+  pairs of points of different yarns, or of one yarn more than ``exclusion`` radii of rest
+  length apart along it, closer than a diameter. Found with a k-d tree, never all pairs.
+
+Hessians come exact (``psd=False``, for tests) or projected to positive semi-definite blocks
+(``psd=True``: the solver's matrix), by dropping the negative part of each term's Hessian in
+its own direction (compressed springs, the tangential part of contact).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+DIAMETER = 2.0          # in yarn radii
+
+
+@dataclass(frozen=True)
+class YarnTopology:
+    """segments (S, 2), rest (S,); triples (B, 3), bend_rest (B,); mass (P,); yarn (P,) the yarn
+    of each point; arc (P,) rest arc length along its yarn; yarn_length (Y,); closed (Y,)."""
+
+    segments: np.ndarray
+    rest: np.ndarray
+    triples: np.ndarray
+    bend_rest: np.ndarray
+    mass: np.ndarray
+    yarn: np.ndarray
+    arc: np.ndarray
+    yarn_length: np.ndarray
+    closed: np.ndarray
+
+
+def topology(yarn_offsets: np.ndarray, closed: np.ndarray, rest_points: np.ndarray,
+             rest_scale: np.ndarray | float = 1.0) -> YarnTopology:
+    """The springs of yarns whose rest shape is ``rest_points`` (P, 3) in radii (rest lengths
+    are those segment lengths times ``rest_scale``, a scalar or one value per segment)."""
+    P = len(rest_points)
+    off = np.asarray(yarn_offsets, np.int64)
+    closed = np.asarray(closed, bool)
+    n = np.diff(off)
+    yarn = np.repeat(np.arange(len(n)), n)
+    local = np.arange(P) - off[yarn]
+    nxt = np.where(local + 1 < n[yarn], np.arange(P) + 1, off[yarn])   # next point, wrapping
+    prv = np.where(local > 0, np.arange(P) - 1, off[yarn] + n[yarn] - 1)
+    has_next = closed[yarn] | (local + 1 < n[yarn])
+    has_both = closed[yarn] | ((local > 0) & (local + 1 < n[yarn]))
+    # segment of point p: p -> next(p), numbered as the points that start one
+    starts = np.flatnonzero(has_next)
+    segments = np.stack([starts, nxt[starts]], axis=1)
+    seg_index = np.full(P, -1, np.int64)
+    seg_index[starts] = np.arange(len(starts))
+    length = np.linalg.norm(rest_points[segments[:, 1]] - rest_points[segments[:, 0]], axis=1)
+    rest = np.maximum(length * rest_scale, 1e-6)
+    mass = np.zeros(P)
+    np.add.at(mass, segments[:, 0], 0.5 * rest)
+    np.add.at(mass, segments[:, 1], 0.5 * rest)
+    mid = np.flatnonzero(has_both)
+    triples = np.stack([prv[mid], mid, nxt[mid]], axis=1)
+    bend_rest = 0.5 * (rest[seg_index[prv[mid]]] + rest[seg_index[mid]])
+    # rest arc length along each yarn (to keep a point's own neighbours out of contact)
+    step = np.zeros(P)
+    step[nxt[starts][local[nxt[starts]] > 0]] = rest[local[nxt[starts]] > 0]
+    arc = np.cumsum(step)
+    arc -= np.repeat(arc[off[:-1]] if len(off) > 1 else np.zeros(0), n)
+    ylen = np.bincount(yarn[starts], weights=rest, minlength=len(n))
+    return YarnTopology(segments, rest, triples, bend_rest, mass, yarn, arc, ylen, closed)
+
+
+def _blocks_to_sparse(rows: np.ndarray, cols: np.ndarray, blocks: np.ndarray, P: int):
+    """Sum 3x3 blocks (n, 3, 3) at point pairs (rows, cols) into a (3P, 3P) CSR matrix."""
+    r = (3 * rows[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
+    c = (3 * cols[:, None, None] + np.arange(3)[None, None, :]).repeat(3, axis=1)
+    return sp.csr_matrix((blocks.ravel(), (r.ravel(), c.ravel())), shape=(3 * P, 3 * P))
+
+
+def _pair_hessian(a: np.ndarray, b: np.ndarray, block: np.ndarray, P: int):
+    """The Hessian of a term of x_b - x_a with Hessian ``block`` (n, 3, 3) in that difference."""
+    rows = np.concatenate([a, b, a, b])
+    cols = np.concatenate([a, b, b, a])
+    return _blocks_to_sparse(rows, cols, np.concatenate([block, block, -block, -block]), P)
+
+
+def stretch(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True):
+    """(energy, gradient (P, 3), Hessian) of the length springs."""
+    a, b = topo.segments[:, 0], topo.segments[:, 1]
+    e = X[b] - X[a]
+    length = np.linalg.norm(e, axis=1)
+    L = topo.rest
+    u = e / np.maximum(length, 1e-300)[:, None]
+    energy = 0.5 * k * float(np.sum((length - L) ** 2 / L))
+    f = (k * (length - L) / L)[:, None] * u
+    grad = np.zeros_like(X)
+    np.add.at(grad, b, f)
+    np.add.at(grad, a, -f)
+    uu = u[:, :, None] * u[:, None, :]
+    tangential = (length - L) / np.maximum(length, 1e-300)
+    if psd:
+        tangential = np.maximum(tangential, 0.0)     # a compressed spring: no negative stiffness
+    block = (k / L)[:, None, None] * (uu + tangential[:, None, None] * (np.eye(3) - uu))
+    return energy, grad, _pair_hessian(a, b, block, len(X))
+
+
+def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True):
+    """(energy, gradient, Hessian) of the bending term (quadratic: its Hessian is constant)."""
+    del psd
+    t = topo.triples
+    if not len(t):
+        return 0.0, np.zeros_like(X), sp.csr_matrix((3 * len(X), 3 * len(X)))
+    w = k / topo.bend_rest ** 3
+    d = X[t[:, 0]] - 2 * X[t[:, 1]] + X[t[:, 2]]
+    energy = 0.5 * float(np.sum(w * np.einsum("ij,ij->i", d, d)))
+    grad = np.zeros_like(X)
+    for col, c in ((0, 1.0), (1, -2.0), (2, 1.0)):
+        np.add.at(grad, t[:, col], c * w[:, None] * d)
+    coef = np.array([1.0, -2.0, 1.0])
+    rows = np.repeat(t, 3, axis=1).ravel()
+    cols = np.tile(t, (1, 3)).ravel()
+    scale = (w[:, None] * np.outer(coef, coef).ravel()[None, :]).ravel()
+    blocks = scale[:, None, None] * np.eye(3)[None]
+    return energy, grad, _blocks_to_sparse(rows, cols, blocks, len(X))
+
+
+def contact_pairs(X: np.ndarray, topo: YarnTopology, exclusion: float) -> np.ndarray:
+    """(n, 2) int64 pairs of points closer than a yarn diameter, of different yarns or more
+    than ``exclusion`` radii of rest length apart along one yarn (k-d tree query)."""
+    pairs = cKDTree(X).query_pairs(DIAMETER, output_type="ndarray")
+    if not len(pairs):
+        return np.zeros((0, 2), np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    same = topo.yarn[i] == topo.yarn[j]
+    gap = np.abs(topo.arc[i] - topo.arc[j])
+    closed = topo.closed[topo.yarn[i]]
+    gap = np.where(closed, np.minimum(gap, topo.yarn_length[topo.yarn[i]] - gap), gap)
+    keep = ~same | (gap > exclusion)
+    return pairs[keep].astype(np.int64)
+
+
+def contact(X: np.ndarray, topo: YarnTopology, k: float, pairs: np.ndarray, psd: bool = True):
+    """(energy, gradient, Hessian) of the contact energy over ``pairs`` (contact_pairs)."""
+    P = len(X)
+    if not len(pairs):
+        return 0.0, np.zeros_like(X), sp.csr_matrix((3 * P, 3 * P))
+    i, j = pairs[:, 0], pairs[:, 1]
+    r = X[i] - X[j]
+    dist = np.linalg.norm(r, axis=1)
+    d = np.maximum(dist / DIAMETER, 1e-6)
+    inside = d < 1.0
+    w = k * topo.mass[i] * topo.mass[j] * inside
+    f = 1.0 / d ** 2 + d ** 2 - 2.0
+    f1 = -2.0 / d ** 3 + 2.0 * d                 # df/dd
+    f2 = 6.0 / d ** 4 + 2.0                      # d2f/dd2
+    energy = float(np.sum(w * f))
+    u = r / np.maximum(dist, 1e-300)[:, None]
+    g = (w * f1 / DIAMETER)[:, None] * u         # dE/dr
+    grad = np.zeros_like(X)
+    np.add.at(grad, i, g)
+    np.add.at(grad, j, -g)
+    uu = u[:, :, None] * u[:, None, :]
+    tangential = w * f1 / (DIAMETER * np.maximum(dist, 1e-300))
+    if psd:
+        tangential = np.maximum(tangential, 0.0)
+    block = (w * f2 / DIAMETER ** 2)[:, None, None] * uu \
+        + tangential[:, None, None] * (np.eye(3) - uu)
+    return energy, grad, _pair_hessian(j, i, block, P)

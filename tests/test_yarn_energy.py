@@ -1,0 +1,101 @@
+"""The yarn model's energies (numerics.yarn_energy): gradients and exact Hessians match
+finite differences; the solver's Hessians are positive semi-definite; contact pairs are found
+without all pairs and skip a point's own neighbours along its yarn."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stitchmesh.numerics import yarn_energy as ye
+
+
+def helix_pair(seed: int = 0):
+    """Two interleaved helices (radii units) with points jittered off their rest shape."""
+    t = np.linspace(0, 4 * np.pi, 24)
+    a = np.stack([np.cos(t) * 2.2, np.sin(t) * 2.2, 0.45 * t], axis=1)
+    b = a + [0.4, -0.3, 0.9]
+    rest = np.vstack([a, b])
+    rng = np.random.default_rng(seed)
+    X = rest + 0.15 * rng.normal(size=rest.shape)
+    topo = ye.topology(np.array([0, 24, 48]), np.array([False, True]), rest, 0.9)
+    return X, topo
+
+
+def fd_gradient(fun, X, h=1e-6):
+    g = np.zeros_like(X)
+    for p in range(X.shape[0]):
+        for c in range(3):
+            Xp, Xm = X.copy(), X.copy()
+            Xp[p, c] += h
+            Xm[p, c] -= h
+            g[p, c] = (fun(Xp) - fun(Xm)) / (2 * h)
+    return g
+
+
+TERMS = {
+    "stretch": lambda X, topo, pairs, psd: ye.stretch(X, topo, 30.0, psd),
+    "bend": lambda X, topo, pairs, psd: ye.bend(X, topo, 2.0, psd),
+    "contact": lambda X, topo, pairs, psd: ye.contact(X, topo, 5.0, pairs, psd),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TERMS))
+def test_gradient_and_hessian_match_finite_differences(name):
+    X, topo = helix_pair()
+    pairs = ye.contact_pairs(X, topo, exclusion=6.0)
+    if name == "contact":
+        assert len(pairs) > 5
+    term = TERMS[name]
+    energy, grad, hess = term(X, topo, pairs, False)
+    assert energy > 0
+    fd = fd_gradient(lambda Y: term(Y, topo, pairs, False)[0], X)
+    assert np.allclose(grad, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+    H = hess.toarray()
+    assert np.allclose(H, H.T, atol=1e-9 * np.abs(H).max())
+    cols = np.random.default_rng(1).choice(3 * len(X), 30, replace=False)
+    h = 1e-6
+    for col in cols:
+        Xp, Xm = X.copy(), X.copy()
+        Xp.flat[col] += h
+        Xm.flat[col] -= h
+        column = (term(Xp, topo, pairs, False)[1] - term(Xm, topo, pairs, False)[1]).ravel() / (2 * h)
+        assert np.allclose(H[:, col], column, rtol=1e-4, atol=1e-5 * np.abs(H).max())
+
+
+@pytest.mark.parametrize("name", sorted(TERMS))
+def test_solver_hessians_are_positive_semidefinite(name):
+    X, topo = helix_pair(3)
+    X *= 0.8                                  # compressed springs, deep contacts
+    pairs = ye.contact_pairs(X, topo, exclusion=6.0)
+    H = TERMS[name](X, topo, pairs, True)[2].toarray()
+    assert np.linalg.eigvalsh(0.5 * (H + H.T)).min() > -1e-9 * max(1.0, np.abs(H).max())
+
+
+def test_contact_pairs_skip_neighbours_along_the_yarn_and_find_the_close_ones():
+    X, topo = helix_pair()
+    pairs = ye.contact_pairs(X, topo, exclusion=6.0)
+    d = np.linalg.norm(X[pairs[:, 0]] - X[pairs[:, 1]], axis=1)
+    assert (d < ye.DIAMETER).all()
+    same = topo.yarn[pairs[:, 0]] == topo.yarn[pairs[:, 1]]
+    gap = np.abs(topo.arc[pairs[:, 0]] - topo.arc[pairs[:, 1]])
+    assert (gap[same] > 6.0).all()
+    # every close pair of different yarns is found (brute force on this small case)
+    i, j = np.triu_indices(len(X), 1)
+    close = (np.linalg.norm(X[i] - X[j], axis=1) < ye.DIAMETER) & (topo.yarn[i] != topo.yarn[j])
+    found = {tuple(p) for p in pairs[~same].tolist()}
+    assert found == {(a, b) for a, b in zip(i[close], j[close])}
+
+
+def test_contact_energy_is_the_kaldor_profile():
+    """Two points of different yarns at distance d diameters: k L_i L_j (1/d^2 + d^2 - 2),
+    zero from one diameter on."""
+    rest = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 5, 0], [1, 5, 0], [2, 5, 0.0]])
+    topo = ye.topology(np.array([0, 3, 6]), np.array([False, False]), rest)
+    for d in (0.3, 0.6, 0.99, 1.2):
+        X = rest.copy()
+        X[4] = X[1] + [0, d * ye.DIAMETER, 0]
+        pairs = np.array([[1, 4]])
+        e = ye.contact(X, topo, 1.0, pairs)[0]
+        want = topo.mass[1] * topo.mass[4] * (1 / d ** 2 + d ** 2 - 2) if d < 1 else 0.0
+        assert e == pytest.approx(want, rel=1e-12, abs=1e-15)

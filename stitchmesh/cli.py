@@ -63,7 +63,8 @@ def stage_epilog(spec) -> str:
         lines += textwrap.wrap(body, width=92, initial_indent="      ", subsequent_indent="      ")
     if spec.views:
         lines.append("views (--vtk, or the scene's vtk output): "
-                     + ", ".join(f"<output>{v}.vtu" for v in spec.views))
+                     + ", ".join(f"<output>{v if v.endswith(('.vtp', '.vtu')) else v + '.vtu'}"
+                                 for v in spec.views))
     for side in spec.side_outputs:
         when = f" (with {side.when} = true)" if side.when else ""
         lines += textwrap.wrap(f"<output stem>{side.suffix}{when}: {side.doc}", width=92)

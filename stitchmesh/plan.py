@@ -93,6 +93,8 @@ def _command_line(pipe: Pipeline, scene: Scene, spec: StageSpec, source: str, ou
         return make_escape(scene.commands[spec.name].format(**quoted))
     args = [source] if source else []
     args += ["--config", pipe.path, "--scene", scene.name, "--output", output]
+    if spec.resume_argument:          # an interrupted run continues from its checkpoint
+        args.append(spec.resume_argument)
     return f"$({spec.make_variable}) " + " ".join(make_escape(shlex.quote(a)) for a in args)
 
 

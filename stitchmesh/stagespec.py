@@ -206,7 +206,9 @@ class StageSpec:
     views: suffixes of the VTK files stitchmesh-export writes from its output ("" is
     ``<stage>.vtu``); side_outputs, pictures, history: see those classes; depends(params,
     base): files its parameters name beyond ``file`` and ``folders`` parameters (e.g. patterns
-    named by name), paths absolute or relative to ``base`` (pipeline.toml's folder).
+    named by name), paths absolute or relative to ``base`` (pipeline.toml's folder);
+    resume_argument: the flag the Make rule passes so that a run after an interruption
+    continues from its checkpoint ("" for stages without checkpoints).
     """
 
     name: str
@@ -225,6 +227,7 @@ class StageSpec:
     history: dict[str, HistoryVariable] = field(default_factory=dict)
     default: bool = True
     depends: Callable[[dict, str], list[str]] | None = None
+    resume_argument: str = ""
 
     def __post_init__(self) -> None:
         bad = [k for k in (*self.reads, self.writes) if k not in FILE_KINDS]

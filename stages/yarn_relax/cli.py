@@ -1,0 +1,261 @@
+"""stitchmesh-yarn-relax: relax the yarns of a yarn-model file (paper 6.3).
+
+Reads a yarn-model file (from yarn-gen) and the [yarn-relax] parameters, and relaxes the yarns
+in implicit, heavily damped steps: stiff length springs (rest length per yarn loop:
+rest_scale times its generated length), isotropic bending with a straight rest shape and
+yarn-yarn contact (Kaldor et al. 2008), no gravity, every border yarn loop holding the sum of
+its points (Eq. 5), no point moving more than tau yarn radii in a step. It stops when no point
+moves more than `tolerance` radii in a step, or at max_steps, and says which. Writes the relaxed
+yarns (same schema; yarn_embedding_exact = 0) and, with history = true, <output>-history.nc.
+
+Long runs: a checkpoint (<output>-checkpoint.h5) every checkpoint_every steps and
+checkpoint_minutes minutes, and on SIGINT or SIGTERM, which then end the run (exit 130 or
+143) saying how to resume. --resume continues from the checkpoint and refuses one written for
+other settings or another input; --auto-resume (what make passes) continues from a matching
+checkpoint and otherwise starts afresh.
+
+examples:
+  stitchmesh-yarn-relax build/sheet/yarn-gen.h5 --config pipeline.toml --scene sheet -o relaxed.h5
+  stitchmesh-yarn-relax yarns.h5 -o relaxed.h5 --set max_steps=500 --resume
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import sys
+import time
+
+import h5py
+import numpy as np
+
+from stitchmesh import cli, interrupt
+from stitchmesh.errors import RelaxError, SchemaError
+from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenance,
+                                     read_stage_file, write_stage_file)
+from stitchmesh.formats.history import HistoryWriter
+from stitchmesh.stages.yarn_relax.spec import STAGE
+
+PROG = "stitchmesh-yarn-relax"
+RUN_KEYS_IGNORED = ("checkpoint_every", "checkpoint_minutes", "history")  # do not change results
+
+
+def fingerprint(input_sha: str, params: dict) -> str:
+    """What a checkpoint must match: the input file and every setting that changes results
+    (max_steps only caps the run, so a run may be continued with a larger one)."""
+    keep = {k: v for k, v in params.items() if k not in (*RUN_KEYS_IGNORED, "max_steps")}
+    return hashlib.sha256(json.dumps([input_sha, keep], sort_keys=True).encode()).hexdigest()
+
+
+def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: str) -> None:
+    """The relaxation's state, atomically: positions (radii), steps made, history records."""
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w", libver=("earliest", "v110")) as fh:
+            fh.attrs["fingerprint"] = print_
+            fh.attrs["step"] = np.int64(step)
+            fh.attrs["records"] = np.int64(records)
+            fh.create_dataset("positions", data=X)
+
+
+def read_checkpoint(path: str, n_points: int) -> dict:
+    try:
+        with h5py.File(path, "r") as fh:
+            X = fh["positions"][()]
+            out = {"fingerprint": str(fh.attrs["fingerprint"]), "step": int(fh.attrs["step"]),
+                   "records": int(fh.attrs["records"]), "X": X}
+    except (OSError, KeyError, ValueError) as exc:
+        raise SchemaError(f"not a readable yarn-relax checkpoint ({exc})", path=path,
+                          fix="remove it and run again without --resume") from None
+    if out["X"].shape != (n_points, 3) or not np.isfinite(out["X"]).all():
+        raise SchemaError(f"the checkpoint holds {out['X'].shape} positions; the input has "
+                          f"{n_points} control points", path=path,
+                          fix="remove it and run again without --resume")
+    return out
+
+
+def _body(args) -> int:
+    log = cli.setup_logging(PROG, args.quiet, args.verbose)
+    run = cli.resolve_stage(args, "yarn-relax")
+    source, params, output = run.source, run.params, run.output
+    history_path = cli.sibling(output, "-history.nc")
+    checkpoint_path = cli.sibling(output, "-checkpoint.h5")
+    sf = read_stage_file(source, expect=(KIND_YARN,))
+    sha = file_sha256(source)
+    print_ = fingerprint(sha, params)
+    ck = None
+    if os.path.exists(checkpoint_path) and (args.resume or args.auto_resume):
+        ck = read_checkpoint(checkpoint_path, sf.yarns.n_points)
+        if ck["fingerprint"] != print_:
+            if args.resume:
+                raise SchemaError("the checkpoint was written for other settings or another "
+                                  "input file", path=checkpoint_path,
+                                  fix="run with the settings and input it was made with, or "
+                                      "without --resume to start afresh")
+            log.info("the checkpoint %s is of other settings or another input: starting afresh",
+                     checkpoint_path)
+            ck = None
+    elif args.resume:
+        raise SchemaError("there is no checkpoint to resume", path=checkpoint_path,
+                          fix="run without --resume")
+    if ck is None:
+        for path in (checkpoint_path, history_path):
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(path)
+    try:
+        _relax(log, sf, source, sha, params, args.vtk, output, history_path, checkpoint_path,
+               print_, ck)
+    except interrupt.Interrupted:
+        raise
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(output)
+        raise
+    return 0
+
+
+def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_path, print_, ck):
+    from stitchmesh.numerics import yarn_energy as ye
+    from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, relax
+
+    y, mesh = sf.yarns, sf.mesh
+    radius = float(np.median(y.point_radius))
+    X_gen = y.point_position / radius
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X_gen, params["rest_scale"])
+    border_faces = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
+    groups = (border_groups(y.point_loop, y.point_face, border_faces)
+              if params["border_constraint"] and len(border_faces) else [])
+    constraint = Constraint(groups)
+    X0 = ck["X"] if ck else X_gen
+    start = ck["step"] if ck else 0
+    log.info("input %s: %d yarns, %d control points, radius %.4g %s; %d border loops held "
+             "(Eq. 5)%s", source, y.n_yarns, y.n_points, radius, sf.attrs.get("units", ""),
+             len(groups), f"; resuming at step {start} from {checkpoint_path}" if ck else "")
+    history = None
+    if params["history"]:
+        history = HistoryWriter(history_path, STAGE.history, {
+            "title": "stitchmesh yarn-relax history", "source": source,
+            "units": "yarn radii"}, resume=ck is not None)
+        if ck is not None and len(history) != ck["records"]:
+            history.close()
+            _truncate_history(history.partial, ck["records"])
+            history = HistoryWriter(history_path, STAGE.history, resume=True)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=int(params["max_steps"]), initial=start, desc="yarn-relax",
+                   file=sys.stderr, leave=False)
+    last_save = [time.monotonic()]
+    state = {"X": X0, "step": start}
+
+    def save():
+        write_checkpoint(checkpoint_path, state["X"], state["step"],
+                         len(history) if history is not None else 0, print_)
+        last_save[0] = time.monotonic()
+
+    def on_step(step, record, X):
+        state["X"], state["step"] = X, step
+        if history is not None:
+            history.append(record)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(residual=f"{record['residual']:.2e}",
+                            motion=f"{record['max_motion']:.2e}")
+        every = params["checkpoint_every"]
+        if (every and step % every == 0) or \
+                time.monotonic() - last_save[0] > 60 * params["checkpoint_minutes"]:
+            save()
+        if interrupt.pending() is not None:    # a signal: keep the state, then stop
+            save()
+            if history is not None:
+                history.close()
+            log.warning("%s at step %d: checkpoint %s written; run again with --resume (make "
+                        "does) to continue", interrupt.pending_name(), step, checkpoint_path)
+            interrupt.check()
+
+    t0 = time.perf_counter()
+    try:
+        result = relax(X0, topo, params, constraint, start_step=start, on_step=on_step)
+    except RelaxError as err:
+        if not err.path:
+            err.path = source
+        if history is not None:
+            history.close()
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    h = result.history
+    n = len(h["step"])
+    if n:
+        log.info("%d steps in %.2f s (%.0f ms per step), residual %.3g -> %.3g, energy %.6g -> "
+                 "%.6g, CG %.1f iterations per step, %d contacts at the end", n,
+                 time.perf_counter() - t0, 1e3 * (time.perf_counter() - t0) / n,
+                 h["residual"][0], h["residual"][-1], h["energy"][0], h["energy"][-1],
+                 h["cg_iterations"].mean(), h["contacts"][-1])
+    (log.info if result.converged else log.warning)(result.stop_reason)
+    yarns = _moved(y, result.X * radius)
+    recorded = dict(params, converged=result.converged, stop_reason=result.stop_reason,
+                    steps=result.steps, border_loops=len(groups))
+    attrs = provenance("yarn-relax", recorded, source, sf.attrs.get("units", "unitless"),
+                       sf.attrs.get("scene", ""), sha,
+                       vertices_exact=bool(sf.attrs.get("vertex_parent_exact", 1)))
+    attrs["yarn_embedding_exact"] = np.int32(0)
+    interrupt.check()
+    write_stage_file(output, StageFile(KIND_YARN, mesh, attrs, sf.input_mesh, yarns))
+    if history is not None:
+        history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,
+                        "steps": int(result.steps)})
+        log.info("wrote %s", history_path)
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(checkpoint_path)
+    log.info("wrote %s", output)
+    if vtk:
+        cli.write_views(output, log)
+
+
+def _moved(y, positions):
+    import dataclasses
+
+    return dataclasses.replace(y, point_position=positions)
+
+
+def _truncate_history(partial: str, records: int) -> None:
+    """Keep the first ``records`` records of a partial history (those the checkpoint has)."""
+    import netCDF4
+
+    from stitchmesh.formats.history import read_history
+
+    data, attrs = read_history(partial)
+    os.remove(partial)
+    with netCDF4.Dataset(partial, "w", format="NETCDF3_64BIT_OFFSET") as ds:
+        for k, v in attrs.items():
+            ds.setncattr(k, v)
+        ds.createDimension("iteration", None)
+        for name, values in data.items():
+            var = ds.createVariable(name, values.dtype, ("iteration",))
+            var[:] = values[:records]
+            spec = STAGE.history.get(name)
+            if spec is not None:
+                var.units, var.long_name = spec.units, spec.long_name
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = cli.stage_parser("yarn-relax", __doc__, "yarn-model file (default: the scene's "
+                              "yarn-gen output)")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--resume", action="store_true",
+                       help="continue from <output>-checkpoint.h5 (refused if it was written "
+                            "for other settings or another input)")
+    group.add_argument("--auto-resume", action="store_true",
+                       help="continue from a checkpoint of the same settings and input if there "
+                            "is one, else start afresh (what make passes)")
+    args = parser.parse_args(argv)
+    return cli.run(PROG, lambda: _body(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,81 @@
+"""The yarn-relax stage's declaration (registered as ``yarn-relax``)."""
+
+from __future__ import annotations
+
+from stitchmesh.stagespec import HistoryVariable, Parameter, Picture, SideOutput, StageSpec
+
+HISTORY = {
+    "wall_time": HistoryVariable("s", "wall-clock time since the run (or its first part) began"),
+    "step": HistoryVariable("1", "step number", "i4"),
+    "residual": HistoryVariable("1", "RMS force on the constrained motions (dimensionless; "
+                                     "lengths in yarn radii)"),
+    "energy": HistoryVariable("1", "total energy"),
+    "energy_stretch": HistoryVariable("1", "energy of the length springs"),
+    "energy_bend": HistoryVariable("1", "bending energy"),
+    "energy_contact": HistoryVariable("1", "yarn-yarn contact energy"),
+    "max_motion": HistoryVariable("1", "largest motion of a control point in the step, in yarn "
+                                       "radii"),
+    "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step", "i4"),
+    "contacts": HistoryVariable("1", "pairs of control points in contact", "i4"),
+    "length_drift": HistoryVariable("1", "largest relative difference of a segment's length "
+                                         "from its rest length"),
+    "deepest_penetration": HistoryVariable("1", "1 - the smallest contact distance, in yarn "
+                                                "diameters (0: no overlap)"),
+    "step_fraction": HistoryVariable("1", "fraction of the solved step taken (line search)"),
+}
+
+STAGE = StageSpec(
+    name="yarn-relax",
+    summary="relax the yarns: stiff length springs, bending, yarn-yarn contact and heavy "
+            "damping in implicit steps, the border loops held by the constraint of Eq. 5",
+    paper="6.3",
+    order=60,
+    reads=("yarn-model",),
+    writes="yarn-model",
+    main="stitchmesh.stages.yarn_relax.cli:main",
+    command="stitchmesh-yarn-relax",
+    parameters=(
+        Parameter("rest_scale", 1.0, "rest length of every segment, as a fraction of its length "
+                  "in the generated yarn (per yarn loop: the loop's length times this)",
+                  kind="float", low=0.1, high=2.0),
+        Parameter("k_stretch", 100.0, "stiffness of the length springs", kind="float", low=0.0,
+                  low_open=True, high=1e8),
+        Parameter("k_bend", 1.0, "bending stiffness (isotropic, straight at rest)", kind="float",
+                  low=0.0, high=1e8),
+        Parameter("k_contact", 1.0, "yarn-yarn contact stiffness (Kaldor et al. 2008)",
+                  kind="float", low=0.0, high=1e8),
+        Parameter("contact_exclusion", 6.0, "points of one yarn closer than this along it "
+                  "(rest length) do not touch each other", kind="float", low=0.0, high=1000.0,
+                  unit="yarn radii"),
+        Parameter("step", 1.0, "backward Euler time step h", kind="float", low=0.0,
+                  low_open=True, high=1e6),
+        Parameter("damping", 1.0, "mass-proportional damping alpha", kind="float", low=0.0,
+                  high=1e6),
+        Parameter("tau", 0.25, "rate limit: the most any control point moves in one step",
+                  kind="float", low=0.0, low_open=True, high=10.0, unit="yarn radii"),
+        Parameter("cg_tolerance", 1e-2, "relative residual of each step's conjugate gradient "
+                  "solve", kind="float", low=0.0, high=1.0, low_open=True),
+        Parameter("cg_max_iterations", 200, "conjugate gradient iterations per step at most",
+                  kind="int", low=1, high=100_000),
+        Parameter("line_search", True, "halve a step while it would raise the energy",
+                  kind="bool"),
+        Parameter("border_constraint", True, "hold every border yarn loop's sum of points "
+                  "(Eq. 5; only where the mesh has a border)", kind="bool"),
+        Parameter("tolerance", 1e-3, "stop when no control point moves more than this in a step",
+                  kind="float", low=0.0, low_open=True, unit="yarn radii"),
+        Parameter("max_steps", 200, "or after this many steps (reported as not converged)",
+                  kind="int", low=1, high=10_000_000),
+        Parameter("checkpoint_every", 20, "write a checkpoint every this many steps (0: only "
+                  "on a signal)", kind="int", low=0, high=10_000_000),
+        Parameter("checkpoint_minutes", 5.0, "and at least this often", kind="float", low=0.0,
+                  high=1e6, unit="minutes"),
+        Parameter("history", True, "write <output>-history.nc (netCDF, one record per step)",
+                  kind="bool"),
+    ),
+    views=("", ".vtp"),
+    side_outputs=(SideOutput("-history.nc", "relaxation history: one record per step (netCDF, "
+                             "CF conventions)", when="history"),),
+    pictures=(Picture("", "yarn", "iso,front", "the relaxed yarns as tubes"),),
+    history=HISTORY,
+    resume_argument="--auto-resume",
+)

@@ -33,7 +33,6 @@ import numpy as np
 
 from stitchmesh import cli, interrupt
 from stitchmesh.errors import RelaxError, SchemaError
-from stitchmesh.formats.atomic import atomic_path
 from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.formats.history import HistoryWriter
@@ -51,13 +50,20 @@ def fingerprint(input_sha: str, params: dict) -> str:
 
 
 def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: str) -> None:
-    """The relaxation's state, atomically: positions (radii), steps made, history records."""
-    with atomic_path(path) as tmp:
+    """The relaxation's state: positions (radii), steps made, history records. Written to a
+    temporary file and renamed, even with a signal pending (the checkpoint is what a signal
+    asks for), so a checkpoint on disk is always whole."""
+    tmp = f"{path}.{os.getpid()}.tmp"
+    try:
         with h5py.File(tmp, "w", libver=("earliest", "v110")) as fh:
             fh.attrs["fingerprint"] = print_
             fh.attrs["step"] = np.int64(step)
             fh.attrs["records"] = np.int64(records)
             fh.create_dataset("positions", data=X)
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)
 
 
 def read_checkpoint(path: str, n_points: int) -> dict:

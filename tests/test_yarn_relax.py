@@ -1,0 +1,186 @@
+"""yarn-relax: a stretched yarn returns to its rest length; the border constraint of Eq. 5
+holds at every step; the energy does not grow at small steps; no point moves more than tau;
+stiff and extreme cases stay finite; an interrupted and resumed run ends where an
+uninterrupted one does; bad input is refused."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from conftest import label_and_tessellate, run_tool, tool
+from stitchmesh.errors import RelaxError
+from stitchmesh.formats.hdf5 import read_stage_file
+from stitchmesh.numerics import yarn_energy as ye
+from stitchmesh.registry import stage_defaults
+from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, relax
+
+LENGTH_TOLERANCE = 1e-3     # a relaxed spring's relative length error (documented)
+
+
+def params(**kw) -> dict:
+    out = dict(stage_defaults("yarn-relax"))
+    out.update(kw)
+    return out
+
+
+@pytest.fixture(scope="module")
+def swatch(tmp_path_factory):
+    """A small stockinette sheet made into yarn by the stage commands."""
+    folder = tmp_path_factory.mktemp("swatch")
+    config = ('[pipeline]\ndefault_scene = "s"\n[scenes.s]\n'
+              'input = { generator = "sheet", width = 0.03, height = 0.024, columns = 2, rows = 2 }\n'
+              'units = "m"\nstitch_size = [0.005, 0.004]\n')
+    cfg, _, tess = label_and_tessellate(folder, config)
+    out = str(folder / "yarn-gen.h5")
+    res = run_tool("stitchmesh-yarn-gen", tess, "-o", out)
+    assert res.returncode == 0, res.stderr
+    return cfg, out
+
+
+def load(path):
+    sf = read_stage_file(path)
+    y = sf.yarns
+    r = float(np.median(y.point_radius))
+    X = y.point_position / r
+    return sf, X, r
+
+
+def test_a_stretched_yarn_returns_to_its_rest_length():
+    rest = np.column_stack([np.arange(12) * 1.5, np.zeros(12), np.zeros(12)])
+    topo = ye.topology(np.array([0, 12]), np.array([False]), rest)
+    X0 = rest * 1.2
+    res = relax(X0, topo, params(k_bend=0.0, k_contact=0.0, step=10.0, tau=0.5, max_steps=400,
+                                 tolerance=1e-6), Constraint([]))
+    assert res.converged
+    length = np.linalg.norm(np.diff(res.X, axis=0), axis=1)
+    assert np.abs(length / 1.5 - 1).max() < LENGTH_TOLERANCE
+
+
+def test_the_border_constraint_holds_at_every_step_and_no_point_moves_more_than_tau(swatch):
+    sf, X, _ = load(swatch[1])
+    y, mesh = sf.yarns, sf.mesh
+    border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
+    groups = border_groups(y.point_loop, y.point_face, border)
+    assert len(groups) > 10
+    c = Constraint(groups)
+    start = c.sums(X)
+    scale = np.abs(start).max()
+    worst, moved = [0.0], [0.0]
+    last = [X]
+    p = params(rest_scale=0.85, step=5.0, tau=0.2, max_steps=12)
+
+    def check(step, record, Xs):
+        worst[0] = max(worst[0], np.abs(c.sums(Xs) - start).max() / scale)
+        moved[0] = max(moved[0], np.linalg.norm(Xs - last[0], axis=1).max())
+        last[0] = Xs.copy()
+
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
+    relax(X, topo, p, c, on_step=check)
+    assert worst[0] < 1e-9
+    assert moved[0] <= p["tau"] * (1 + 1e-12)
+
+
+def test_energy_does_not_grow_at_small_steps(swatch):
+    sf, X, _ = load(swatch[1])
+    y = sf.yarns
+    p = params(rest_scale=0.85, step=0.05, line_search=False, max_steps=8)
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
+    res = relax(X, topo, p, Constraint([]))
+    e = res.history["energy"]
+    assert (np.diff(e) <= 1e-9 * np.abs(e[:-1])).all()
+
+
+@pytest.mark.parametrize("case", ["stiff 1e2", "stiff 1e6", "deep overlap", "huge radius",
+                                  "step 0.01", "step 100"])
+def test_stiff_and_extreme_cases_stay_finite(swatch, case):
+    sf, X, _ = load(swatch[1])
+    y = sf.yarns
+    p = params(max_steps=6)
+    if case.startswith("stiff"):
+        p["k_stretch"] = float(case.split()[1])
+    elif case == "deep overlap":        # two copies of the yarns, centre lines 0.3 diameters apart
+        X = np.vstack([X, X + [0.0, 0.0, 0.3 * ye.DIAMETER]])
+        off = np.concatenate([y.yarn_offsets, y.yarn_offsets[1:] + len(y.point_position)])
+        closed = np.concatenate([y.yarn_closed, y.yarn_closed])
+        topo = ye.topology(off, closed, X)
+        res = relax(X, topo, dict(p, k_contact=10.0), Constraint([]))
+        assert np.isfinite(res.X).all() and res.history["deepest_penetration"][0] > 0.6
+        return
+    elif case == "huge radius":         # every neighbour overlaps: the yarn 4 times thicker
+        X = X / 4.0
+    else:
+        p["step"] = float(case.split()[1])
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
+    try:
+        res = relax(X, topo, p, Constraint([]))
+    except RelaxError as err:           # allowed: a clear stop, never NaN
+        assert "step" in str(err)
+        return
+    assert np.isfinite(res.X).all() and np.isfinite(res.history["energy"]).all()
+    if case == "huge radius":
+        assert res.history["contacts"][0] > len(X)
+
+
+def test_an_interrupted_and_resumed_run_ends_where_an_uninterrupted_one_does(swatch, tmp_path):
+    _, src = swatch
+    settings = ["--set", "max_steps=40", "--set", "checkpoint_every=5", "--set", "rest_scale=0.9"]
+    whole = tmp_path / "whole.h5"
+    res = run_tool("stitchmesh-yarn-relax", src, "-o", str(whole), *settings)
+    assert res.returncode == 0, res.stderr
+    part = tmp_path / "part.h5"
+    proc = subprocess.Popen([tool("stitchmesh-yarn-relax"), src, "-o", str(part), *settings],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ck = tmp_path / "part-checkpoint.h5"
+    deadline = time.time() + 120
+    while not ck.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the run ended before the signal arrived")
+    assert proc.returncode == 130 and "--resume" in err, err
+    assert not part.exists() and ck.exists()
+    res = run_tool("stitchmesh-yarn-relax", src, "-o", str(part), *settings, "--resume")
+    assert res.returncode == 0, res.stderr
+    a = read_stage_file(str(whole)).yarns.point_position
+    b = read_stage_file(str(part)).yarns.point_position
+    assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
+    assert not ck.exists()
+    from stitchmesh.formats.history import read_history
+
+    h, _ = read_history(str(tmp_path / "part-history.nc"))
+    assert list(h["step"]) == list(range(1, len(h["step"]) + 1))
+
+
+def test_bad_input_is_refused_and_nothing_is_overwritten(swatch, tmp_path):
+    cfg, src = swatch
+    stitch = os.path.join(os.path.dirname(src), "tessellate.h5")
+    out = tmp_path / "r.h5"
+    res = run_tool("stitchmesh-yarn-relax", stitch, "-o", str(out))
+    assert res.returncode == 2 and "stitch-mesh file; expected yarn-model" in res.stderr
+    assert not out.exists()
+    # a checkpoint of other settings is refused with --resume, and the old output stays
+    out.write_bytes(b"old output")
+    res = run_tool("stitchmesh-yarn-relax", src, "-o", str(out), "--set", "max_steps=3")
+    assert res.returncode == 0, res.stderr
+    kept = out.read_bytes()
+    shutil.copy(str(out), str(tmp_path / "r-checkpoint.h5"))   # not a checkpoint at all
+    res = run_tool("stitchmesh-yarn-relax", src, "-o", str(out), "--resume")
+    assert res.returncode == 2 and "checkpoint" in res.stderr and out.read_bytes() == kept
+    from stitchmesh.stages.yarn_relax.cli import write_checkpoint
+
+    sf = read_stage_file(src)
+    write_checkpoint(str(tmp_path / "r-checkpoint.h5"), sf.yarns.point_position, 2, 0, "other")
+    res = run_tool("stitchmesh-yarn-relax", src, "-o", str(out), "--resume")
+    assert res.returncode == 2 and "other settings or another input" in res.stderr
+    assert out.read_bytes() == kept
+    res = run_tool("stitchmesh-yarn-relax", src, "-o", str(out), "--set", "max_steps=2",
+                   "--auto-resume")                       # make: starts afresh instead
+    assert res.returncode == 0 and "starting afresh" in res.stderr, res.stderr

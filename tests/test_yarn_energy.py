@@ -99,3 +99,40 @@ def test_contact_energy_is_the_kaldor_profile():
         e = ye.contact(X, topo, 1.0, pairs)[0]
         want = topo.mass[1] * topo.mass[4] * (1 / d ** 2 + d ** 2 - 2) if d < 1 else 0.0
         assert e == pytest.approx(want, rel=1e-12, abs=1e-15)
+
+
+def test_patch_forces_match_finite_differences_on_both_sides_of_the_threshold():
+    """Eq. 6 and 7: gradient and the Hessian J^T D J (applied, not assembled) against finite
+    differences, with patches moved less and more than the biphasic threshold."""
+    import scipy.sparse as sp
+
+    from stitchmesh.numerics import yarn_patches as yp
+
+    rng = np.random.default_rng(4)
+    P, F = 40, 6
+    point_loop = np.repeat(np.arange(8), 5)
+    point_face = np.repeat(np.arange(8) % F, 5)
+    loop_face = np.arange(8) % F
+    edges = [(k, k + 1) for k in range(F - 1)]
+    a, b = np.array(edges).T
+    adjacency = sp.csr_matrix((np.ones(2 * len(a)), (np.r_[a, b], np.r_[b, a])), shape=(F, F))
+    normal = rng.normal(size=(F, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    patches = yp.build_patches(point_loop, point_face, loop_face, adjacency, normal, ring=1)
+    X0 = rng.normal(size=(P, 3))
+    for size in (0.01, 3.0):                 # inside and beyond the threshold
+        X = X0 + size * rng.normal(size=(P, 3))
+        args = (X0, patches, 1.5, 20.0, 0.4, 0.3)
+        e, g, D = yp.patch_energy(X, *args)
+        fd = fd_gradient(lambda Y: yp.patch_energy(Y, *args)[0], X)
+        assert np.allclose(g, fd, rtol=1e-5, atol=1e-7 * max(1.0, np.abs(fd).max()))
+        V = rng.normal(size=(P, 3))
+        h = 1e-6
+        directional = (yp.patch_energy(X + h * V, *args)[1] - yp.patch_energy(X - h * V, *args)[1]) / (2 * h)
+        assert np.allclose(yp.apply_hessian(patches, D, V), directional, rtol=1e-4, atol=1e-6)
+        # the diagonal the preconditioner uses is the operator's own
+        diag = yp.hessian_diagonal(patches, D)
+        for col in rng.choice(3 * P, 6, replace=False):
+            unit = np.zeros(3 * P)
+            unit[col] = 1.0
+            assert yp.apply_hessian(patches, D, unit.reshape(P, 3)).ravel()[col] == pytest.approx(diag[col])

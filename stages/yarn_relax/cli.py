@@ -134,6 +134,7 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     groups = (border_groups(y.point_loop, y.point_face, border_faces)
               if params["border_constraint"] and len(border_faces) else [])
     constraint = Constraint(groups)
+    shape = make_shape(y, mesh, X_gen, params) if params["patches"] else None
     X0 = ck["X"] if ck else X_gen
     start = ck["step"] if ck else 0
     log.info("input %s: %d yarns, %d control points, radius %.4g %s; %d border loops held "
@@ -184,7 +185,8 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
 
     t0 = time.perf_counter()
     try:
-        result = relax(X0, topo, params, constraint, start_step=start, on_step=on_step)
+        result = relax(X0, topo, params, constraint, start_step=start, on_step=on_step,
+                       shape=shape)
     except RelaxError as err:
         if not err.path:
             err.path = source
@@ -221,6 +223,25 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     log.info("wrote %s", output)
     if vtk:
         cli.write_views(output, log)
+
+
+def make_shape(y, mesh, X_gen: np.ndarray, params: dict):
+    """The patch forces of Eq. 6 and 7 on this yarn file's loops (kernel.Shape)."""
+    import scipy.sparse as sp
+
+    from stitchmesh.numerics import yarn_patches as yp
+    from stitchmesh.numerics.face_quality import vector_areas
+    from stitchmesh.stages.yarn_relax.kernel import Shape, loop_faces
+
+    inner = mesh.edge_faces[:, 1] >= 0
+    a, b = mesh.edge_faces[inner, 0], mesh.edge_faces[inner, 1]
+    F = mesh.n_faces
+    adjacency = sp.csr_matrix((np.ones(2 * len(a)), (np.r_[a, b], np.r_[b, a])), shape=(F, F))
+    areas = vector_areas(mesh.vertices, mesh.face_offsets, mesh.face_vertices)
+    normal = areas / np.maximum(np.linalg.norm(areas, axis=1, keepdims=True), 1e-300)
+    patches = yp.build_patches(y.point_loop, y.point_face, loop_faces(y.point_loop, y.point_face),
+                               adjacency, normal, int(params["patch_ring"]))
+    return Shape(patches, X_gen)
 
 
 def _moved(y, positions):

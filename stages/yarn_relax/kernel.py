@@ -25,6 +25,7 @@ from scipy.sparse.linalg import LinearOperator, cg
 
 from stitchmesh.errors import RelaxError
 from stitchmesh.numerics import yarn_energy as ye
+from stitchmesh.numerics import yarn_patches as yp
 
 
 @dataclass
@@ -46,6 +47,20 @@ class Constraint:
 
 
 @dataclass
+class Shape:
+    """The soft patch forces of Eq. 6 and 7: patches (numerics.yarn_patches) and the points at
+    the start of the relaxation X0 (P, 3) radii (a resumed run keeps the first run's)."""
+
+    patches: yp.Patches
+    X0: np.ndarray
+
+    def terms(self, X: np.ndarray, params: dict):
+        return yp.patch_energy(X, self.X0, self.patches, params["k_patch_normal"],
+                               params["k_patch_normal_stiff"], params["patch_threshold"],
+                               params["k_patch_tangent"])
+
+
+@dataclass
 class RelaxResult:
     X: np.ndarray
     steps: int
@@ -55,7 +70,7 @@ class RelaxResult:
 
 
 HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "energy_bend",
-                "energy_contact", "max_motion", "cg_iterations", "contacts", "length_drift",
+                "energy_contact", "energy_patch", "max_motion", "cg_iterations", "contacts", "length_drift",
                 "deepest_penetration", "step_fraction")
 
 
@@ -68,19 +83,29 @@ def energies(X: np.ndarray, topo: ye.YarnTopology, params: dict, pairs=None):
             "contact": ye.contact(X, topo, params["k_contact"], pairs)}, pairs
 
 
-def total_energy(X, topo, params) -> float:
+def total_energy(X, topo, params, shape: Shape | None = None) -> float:
     terms, _ = energies(X, topo, params)
-    return float(sum(t[0] for t in terms.values()))
+    patch = shape.terms(X, params)[0] if shape is not None else 0.0
+    return float(sum(t[0] for t in terms.values())) + patch
 
 
 def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: float,
-               maxiter: int) -> tuple[np.ndarray, int]:
-    """(dx (P, 3), CG iterations): A dx = rhs on the constrained motions."""
+               maxiter: int, extra=None, extra_diag=None) -> tuple[np.ndarray, int]:
+    """(dx (P, 3), CG iterations): (A + extra) dx = rhs on the constrained motions; extra
+    (optional) applies a further symmetric PSD operator to (P, 3) motions, extra_diag (3P,)
+    its diagonal."""
     P = rhs.shape[0]
-    diag = A.diagonal()
+    diag = A.diagonal() + (extra_diag if extra_diag is not None else 0.0)
     proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
         else (lambda v: v)
-    op = LinearOperator(A.shape, matvec=lambda v: proj(A @ proj(v)), dtype=np.float64)
+
+    def product(v):
+        out = A @ v
+        if extra is not None:
+            out = out + extra(v.reshape(P, 3)).ravel()
+        return out
+
+    op = LinearOperator(A.shape, matvec=lambda v: proj(product(proj(v))), dtype=np.float64)
     pre = LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
     count = [0]
 
@@ -93,17 +118,25 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
 
 
 def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
-              limit_step=None) -> tuple[np.ndarray, dict]:
+              limit_step=None, shape: Shape | None = None) -> tuple[np.ndarray, dict]:
     """One step from X: (new X, the history record's quantities)."""
     terms, pairs = energies(X, topo, params)
     energy = float(sum(t[0] for t in terms.values()))
     grad = sum(t[1] for t in terms.values())
     K = sum(t[2] for t in terms.values())
+    extra = extra_diag = None
+    e_patch = 0.0
+    if shape is not None:
+        e_patch, g_patch, D = shape.terms(X, params)
+        energy += e_patch
+        grad = grad + g_patch
+        extra = lambda V: yp.apply_hessian(shape.patches, D, V)          # noqa: E731
+        extra_diag = yp.hessian_diagonal(shape.patches, D)
     h, alpha = params["step"], params["damping"]
     m = np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3)
     A = (K + sp.diags(m)).tocsr()
     dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
-                           params["cg_max_iterations"])
+                           params["cg_max_iterations"], extra, extra_diag)
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")
@@ -115,7 +148,7 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
     fraction = 1.0
     if params["line_search"]:
         for _ in range(12):
-            if total_energy(X + fraction * dx, topo, params) <= energy + 1e-12 * abs(energy):
+            if total_energy(X + fraction * dx, topo, params, shape) <= energy + 1e-12 * abs(energy):
                 break
             fraction *= 0.5
     X_new = X + fraction * dx
@@ -126,6 +159,7 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
     record = {"residual": float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1)))),
               "energy": energy, "energy_stretch": terms["stretch"][0],
               "energy_bend": terms["bend"][0], "energy_contact": terms["contact"][0],
+              "energy_patch": e_patch,
               "max_motion": float(fraction * np.linalg.norm(dx, axis=1).max()),
               "cg_iterations": iters, "contacts": int(len(pairs)),
               "length_drift": float(np.abs(seg / topo.rest - 1).max()),
@@ -135,7 +169,8 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
 
 
 def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
-          start_step: int = 0, on_step=None, limit_step=None) -> RelaxResult:
+          start_step: int = 0, on_step=None, limit_step=None,
+          shape: Shape | None = None) -> RelaxResult:
     """Steps from X0 (radii) until the largest motion of a step is under ``tolerance`` radii
     (converged) or ``max_steps`` steps have been made in all (start_step counts those of an
     earlier run). on_step(step, record, X) is called after every step (history, checkpoints,
@@ -147,7 +182,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
     lowest = np.inf
     converged, reason = False, ""
     while step < params["max_steps"]:
-        X, record = step_once(X, topo, params, constraint, limit_step)
+        X, record = step_once(X, topo, params, constraint, limit_step, shape)
         step += 1
         record["step"] = step
         record["wall_time"] = time.perf_counter() - t0
@@ -172,6 +207,20 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "
                   f"motion of the last step {history['max_motion'][-1] if history['max_motion'] else float('nan'):.3g} radii)")
     return RelaxResult(X, step, converged, reason, {k: np.array(v) for k, v in history.items()})
+
+
+def loop_faces(point_loop: np.ndarray, point_face: np.ndarray) -> np.ndarray:
+    """(L,) the face holding most points of each yarn loop (-1 for a loop without faces)."""
+    ok = point_face >= 0
+    n_loops = int(point_loop.max()) + 1 if len(point_loop) else 0
+    out = np.full(n_loops, -1, np.int64)
+    pairs, counts = np.unique(np.stack([point_loop[ok], point_face[ok]], axis=1), axis=0,
+                              return_counts=True)
+    order = np.lexsort((-counts, pairs[:, 0]))         # per loop, the most points first
+    pairs = pairs[order]
+    first = np.r_[True, pairs[1:, 0] != pairs[:-1, 0]]
+    out[pairs[first, 0]] = pairs[first, 1]
+    return out
 
 
 def border_groups(point_loop: np.ndarray, point_face: np.ndarray, border_faces: np.ndarray) -> list:

@@ -13,6 +13,7 @@ HISTORY = {
     "energy_stretch": HistoryVariable("1", "energy of the length springs"),
     "energy_bend": HistoryVariable("1", "bending energy"),
     "energy_contact": HistoryVariable("1", "yarn-yarn contact energy"),
+    "energy_patch": HistoryVariable("1", "energy of the shape-preserving patch forces (Eq. 6)"),
     "max_motion": HistoryVariable("1", "largest motion of a control point in the step, in yarn "
                                        "radii"),
     "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step", "i4"),
@@ -61,6 +62,19 @@ STAGE = StageSpec(
                   kind="bool"),
         Parameter("border_constraint", True, "hold every border yarn loop's sum of points "
                   "(Eq. 5; only where the mesh has a border)", kind="bool"),
+        Parameter("patches", True, "the soft shape-preserving patch forces of Eq. 6 and 7",
+                  kind="bool"),
+        Parameter("patch_ring", 1, "a patch holds the yarn loops within this many rings of faces "
+                  "of its centre loop's face (tent weights fall off with the ring)", kind="int",
+                  low=0, high=8),
+        Parameter("k_patch_normal", 1.0, "a patch's stiffness along the surface normal",
+                  kind="float", low=0.0, high=1e8),
+        Parameter("k_patch_normal_stiff", 10.0, "extra normal stiffness beyond patch_threshold "
+                  "(the biphasic stiffness of Eq. 6)", kind="float", low=0.0, high=1e8),
+        Parameter("patch_threshold", 0.5, "normal motion of a patch beyond which it stiffens",
+                  kind="float", low=0.0, high=1e6, unit="yarn radii"),
+        Parameter("k_patch_tangent", 0.1, "a patch's stiffness along the surface",
+                  kind="float", low=0.0, high=1e8),
         Parameter("tolerance", 1e-3, "stop when no control point moves more than this in a step",
                   kind="float", low=0.0, low_open=True, unit="yarn radii"),
         Parameter("max_steps", 200, "or after this many steps (reported as not converged)",

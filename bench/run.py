@@ -150,6 +150,11 @@ def main() -> int:
     import yarn_bench
 
     yarn_bench.report()
+    print()
+    sys.stdout.flush()
+    import yarn_relax_bench
+
+    yarn_relax_bench.report(os.path.join("build", "bench"))
     return 0
 
 

@@ -184,3 +184,52 @@ def test_bad_input_is_refused_and_nothing_is_overwritten(swatch, tmp_path):
     res = run_tool("stitchmesh-yarn-relax", src, "-o", str(out), "--set", "max_steps=2",
                    "--auto-resume")                       # make: starts afresh instead
     assert res.returncode == 0 and "starting afresh" in res.stderr, res.stderr
+
+
+def _relaxed(pattern: str | None, generator: str, **kw):
+    """Relax a small swatch made by the stage kernels; (result, yarns before, topology)."""
+    from stitchmesh.catalog import load_catalog
+    from stitchmesh.numerics import generators
+    from stitchmesh.stages.label.kernel import label_mesh
+    from stitchmesh.stages.pattern.kernel import run_edits
+    from stitchmesh.stages.pattern.library import PatternLibrary
+    from stitchmesh.stages.tessellate.kernel import tessellate
+    from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
+    from stitchmesh.stages.yarn_gen.kernel import face_models, generate
+    from stitchmesh.stages.yarn_relax.cli import make_shape
+
+    v, o, c = generators.GENERATORS[generator](**kw)
+    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
+    res = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate"))
+    mesh = res.mesh
+    cat = load_catalog()
+    if pattern:
+        mesh = run_edits(mesh, res.input_mesh, [{"op": "pattern", "pattern": pattern,
+                                                 "tiling": "partial"}], cat,
+                         PatternLibrary(cat)).mesh
+    models, fm = face_models(mesh, cat)
+    y = to_yarn_set(generate(mesh, models, fm, auto_radius(mesh)))
+    X = y.point_position / float(np.median(y.point_radius))
+    p = params(max_steps=300)
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
+    border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
+    c = Constraint(border_groups(y.point_loop, y.point_face, border) if len(border) else [])
+    return relax(X, topo, p, c, shape=make_shape(y, mesh, X, p)), y, topo
+
+
+@pytest.mark.parametrize("name, pattern, generator, kw", [
+    ("stockinette", None, "sheet", dict(width=0.03, height=0.024, columns=2, rows=2)),
+    ("2x2 rib", "rib-2x2", "sheet", dict(width=0.04, height=0.024, columns=2, rows=2)),
+    ("braid cable", "braid-cable", "sheet", dict(width=0.05, height=0.032, columns=2, rows=2)),
+    ("decreases", None, "tapered_tube", dict(radius_bottom=0.016, radius_top=0.011, height=0.024,
+                                             segments=6, rings=2)),
+])
+def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, generator, kw):
+    res, y, topo = _relaxed(pattern, generator, **kw)
+    assert res.converged, res.stop_reason
+    assert np.isfinite(res.X).all()
+    # the yarns stay whole: every segment near its rest length, no deep overlap
+    seg = np.linalg.norm(res.X[topo.segments[:, 1]] - res.X[topo.segments[:, 0]], axis=1)
+    assert np.abs(seg / topo.rest - 1).max() < 0.15
+    assert res.history["deepest_penetration"][-1] < 0.5
+    assert res.history["energy"][-1] < res.history["energy"][0]

@@ -70,7 +70,7 @@ class RelaxResult:
 
 
 HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "energy_bend",
-                "energy_contact", "energy_patch", "max_motion", "cg_iterations", "contacts", "length_drift",
+                "energy_contact", "energy_patch", "max_motion", "rms_motion", "cg_iterations", "contacts", "length_drift",
                 "deepest_penetration", "step_fraction")
 
 
@@ -90,7 +90,8 @@ def total_energy(X, topo, params, shape: Shape | None = None) -> float:
 
 
 def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: float,
-               maxiter: int, extra=None, extra_diag=None) -> tuple[np.ndarray, int]:
+               maxiter: int, extra=None, extra_diag=None,
+               preconditioner: str = "jacobi") -> tuple[np.ndarray, int]:
     """(dx (P, 3), CG iterations): (A + extra) dx = rhs on the constrained motions; extra
     (optional) applies a further symmetric PSD operator to (P, 3) motions, extra_diag (3P,)
     its diagonal."""
@@ -106,7 +107,8 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
         return out
 
     op = LinearOperator(A.shape, matvec=lambda v: proj(product(proj(v))), dtype=np.float64)
-    pre = LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
+    pre = (LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
+           if preconditioner == "jacobi" else None)
     count = [0]
 
     def tick(_):
@@ -136,7 +138,8 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
     m = np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3)
     A = (K + sp.diags(m)).tocsr()
     dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
-                           params["cg_max_iterations"], extra, extra_diag)
+                           params["cg_max_iterations"], extra, extra_diag,
+                           params.get("preconditioner", "jacobi"))
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")
@@ -161,6 +164,7 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
               "energy_bend": terms["bend"][0], "energy_contact": terms["contact"][0],
               "energy_patch": e_patch,
               "max_motion": float(fraction * np.linalg.norm(dx, axis=1).max()),
+              "rms_motion": float(fraction * np.sqrt(np.mean(np.sum(dx ** 2, axis=1)))),
               "cg_iterations": iters, "contacts": int(len(pairs)),
               "length_drift": float(np.abs(seg / topo.rest - 1).max()),
               "deepest_penetration": float(max(0.0, 1.0 - d.min())),
@@ -171,8 +175,8 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
 def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
           start_step: int = 0, on_step=None, limit_step=None,
           shape: Shape | None = None) -> RelaxResult:
-    """Steps from X0 (radii) until the largest motion of a step is under ``tolerance`` radii
-    (converged) or ``max_steps`` steps have been made in all (start_step counts those of an
+    """Steps from X0 (radii) until the motion of a step (its RMS over the points, or with
+    stop_on = "max" its largest) is under ``tolerance`` radii (converged) or ``max_steps`` steps have been made in all (start_step counts those of an
     earlier run). on_step(step, record, X) is called after every step (history, checkpoints,
     signals). Raises RelaxError on NaN or divergence."""
     X = np.array(X0, dtype=np.float64)
@@ -198,10 +202,13 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
                              fix="lower the step or tau, or turn line_search on")
         if on_step is not None:
             on_step(step, record, X)
-        if record["max_motion"] < params["tolerance"]:
+        measure = "max_motion" if params["stop_on"] == "max" else "rms_motion"
+        if record[measure] < params["tolerance"]:
             converged = True
-            reason = (f"converged at step {step}: no point moved more than "
-                      f"{params['tolerance']:g} yarn radii")
+            reason = (f"converged at step {step}: "
+                      + ("no point moved" if measure == "max_motion"
+                         else "the points moved by an RMS of")
+                      + f" less than {params['tolerance']:g} yarn radii")
             break
     if not converged:
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "

@@ -16,6 +16,8 @@ HISTORY = {
     "energy_patch": HistoryVariable("1", "energy of the shape-preserving patch forces (Eq. 6)"),
     "max_motion": HistoryVariable("1", "largest motion of a control point in the step, in yarn "
                                        "radii"),
+    "rms_motion": HistoryVariable("1", "RMS of the control points' motions in the step, in yarn "
+                                       "radii (the change of the garment's shape)"),
     "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step", "i4"),
     "contacts": HistoryVariable("1", "pairs of control points in contact", "i4"),
     "length_drift": HistoryVariable("1", "largest relative difference of a segment's length "
@@ -48,7 +50,7 @@ STAGE = StageSpec(
         Parameter("contact_exclusion", 6.0, "points of one yarn closer than this along it "
                   "(rest length) do not touch each other", kind="float", low=0.0, high=1000.0,
                   unit="yarn radii"),
-        Parameter("step", 1.0, "backward Euler time step h", kind="float", low=0.0,
+        Parameter("step", 30.0, "backward Euler time step h", kind="float", low=0.0,
                   low_open=True, high=1e6),
         Parameter("damping", 1.0, "mass-proportional damping alpha", kind="float", low=0.0,
                   high=1e6),
@@ -58,6 +60,8 @@ STAGE = StageSpec(
                   "solve", kind="float", low=0.0, high=1.0, low_open=True),
         Parameter("cg_max_iterations", 200, "conjugate gradient iterations per step at most",
                   kind="int", low=1, high=100_000),
+        Parameter("preconditioner", "jacobi", "of the conjugate gradient: \"jacobi\" (the "
+                  "diagonal) or \"none\"", kind="choice", choices=("jacobi", "none")),
         Parameter("line_search", True, "halve a step while it would raise the energy",
                   kind="bool"),
         Parameter("border_constraint", True, "hold every border yarn loop's sum of points "
@@ -75,8 +79,12 @@ STAGE = StageSpec(
                   kind="float", low=0.0, high=1e6, unit="yarn radii"),
         Parameter("k_patch_tangent", 0.1, "a patch's stiffness along the surface",
                   kind="float", low=0.0, high=1e8),
-        Parameter("tolerance", 1e-3, "stop when no control point moves more than this in a step",
-                  kind="float", low=0.0, low_open=True, unit="yarn radii"),
+        Parameter("tolerance", 2e-3, "stop when the RMS motion of the control points in a step "
+                  "(stop_on = \"rms\": the change of the garment's shape) or the largest one "
+                  "(\"max\") falls below this", kind="float", low=0.0, low_open=True,
+                  unit="yarn radii"),
+        Parameter("stop_on", "rms", "\"rms\" or \"max\" motion of a step", kind="choice",
+                  choices=("rms", "max")),
         Parameter("max_steps", 200, "or after this many steps (reported as not converged)",
                   kind="int", low=1, high=10_000_000),
         Parameter("checkpoint_every", 20, "write a checkpoint every this many steps (0: only "

@@ -1,0 +1,163 @@
+"""yarn-relax benchmarks: error against run time on a small stockinette swatch (the residual
+and the RMS distance to a tightly converged reference, in yarn radii, against wall-clock time,
+one curve per setting of step, CG tolerance, tau and preconditioner), as a table and a PNG; and
+the relaxed stockinette's stitch width-to-height ratio beside the relaxed periodic tile of
+../shared/data/madypg-yarn-patterns (Sperl et al. 2021)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+
+from stitchmesh.catalog import load_catalog
+from stitchmesh.numerics import generators
+from stitchmesh.numerics import yarn_energy as ye
+from stitchmesh.registry import stage_defaults
+from stitchmesh.stages.label.kernel import label_mesh
+from stitchmesh.stages.tessellate.kernel import tessellate
+from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
+from stitchmesh.stages.yarn_gen.kernel import face_models, generate
+from stitchmesh.stages.yarn_relax.cli import make_shape
+from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, loop_faces, relax
+
+TILE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "madypg-yarn-patterns",
+                    "pyp", "model_stock_9.pyp")
+SETTINGS = [dict(step=s, cg_tolerance=c, tau=t, preconditioner=p)
+            for s in (10.0, 30.0, 100.0) for c in (1e-1, 1e-2) for t in (0.25,)
+            for p in ("jacobi",)] + [dict(step=30.0, cg_tolerance=1e-2, tau=0.1,
+                                          preconditioner="jacobi"),
+                                     dict(step=30.0, cg_tolerance=1e-2, tau=0.25,
+                                          preconditioner="none")]
+
+
+def swatch(columns: int = 2, rows: int = 2, size=(0.04, 0.032)):
+    """A stockinette sheet made into yarn: (yarns, mesh, radius)."""
+    v, o, c = generators.sheet(size[0], size[1], columns=columns, rows=rows)
+    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
+    sm = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate")).mesh
+    models, face_model = face_models(sm, load_catalog())
+    radius = auto_radius(sm)
+    return to_yarn_set(generate(sm, models, face_model, radius)), sm, radius
+
+
+def setup(y, mesh, params):
+    X0 = y.point_position / float(np.median(y.point_radius))
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X0, params["rest_scale"])
+    border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
+    c = Constraint(border_groups(y.point_loop, y.point_face, border))
+    return X0, topo, c, make_shape(y, mesh, X0, params)
+
+
+def run(y, mesh, params, reference=None):
+    X0, topo, c, shape = setup(y, mesh, params)
+    trace = []
+    t0 = time.perf_counter()
+
+    def on_step(step, record, X):
+        dist = (float(np.sqrt(np.mean(np.sum((X - reference) ** 2, axis=1))))
+                if reference is not None else np.nan)
+        trace.append((time.perf_counter() - t0, record["residual"], dist))
+
+    res = relax(X0, topo, params, c, on_step=on_step, shape=shape)
+    return res, np.array(trace)
+
+
+def stitch_ratio(y, mesh, X) -> float:
+    """Stitch width / height of a flat stockinette: the spacing of interior loops' centres
+    along a row over the spacing of rows (sheet: course along x, wale along y)."""
+    home = loop_faces(y.point_loop, y.point_face)
+    n_loops = len(home)
+    centre = np.zeros((n_loops, 3))
+    for k in range(3):
+        centre[:, k] = np.bincount(y.point_loop, weights=X[:, k], minlength=n_loops)
+    centre /= np.maximum(np.bincount(y.point_loop, minlength=n_loops), 1)[:, None]
+    border = set(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0].tolist())
+    rows = mesh.face_row
+    widths, heights = [], []
+    by_row = {}
+    for j, f in enumerate(home):
+        if f >= 0 and f not in border and mesh.face_stitch_type[f] == mesh.stitch_type_names.index("k"):
+            by_row.setdefault(int(rows[f]), []).append(centre[j])
+    keys = sorted(by_row)
+    for r in keys:
+        xs = np.sort([c[0] for c in by_row[r]])
+        widths += list(np.diff(xs))
+    means = [np.mean([c[1] for c in by_row[r]]) for r in keys]
+    heights = list(np.diff(means))
+    return float(np.median(widths) / np.median(np.abs(heights)))
+
+
+def tile_ratio() -> float | None:
+    """The relaxed periodic stockinette tile: 2 wales across px (two maxima of y along its first
+    yarn), 1 row along py."""
+    if not os.path.exists(TILE):
+        return None
+    lines = open(TILE).read().splitlines()
+    px, py = (float(v) for v in lines[1].split()[:2])
+    return (px / 2) / py
+
+
+def report(folder: str) -> None:
+    base = dict(stage_defaults("yarn-relax"), history=False)
+    y, mesh, _ = swatch()
+    print(f"yarn-relax error against run time: a stockinette swatch ({mesh.n_faces} faces, "
+          f"{y.n_points} control points); reference: step 30, CG 1e-3, 600 steps")
+    ref_params = dict(base, step=30.0, cg_tolerance=1e-3, tolerance=1e-9, max_steps=600)
+    ref, _ = run(y, mesh, ref_params)
+    print(f"reference: {ref.steps} steps, RMS motion of its last step "
+          f"{ref.history['rms_motion'][-1]:.2e} radii")
+    print(f"{'step':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} {'steps':>6} {'seconds':>8} "
+          f"{'dist end':>9} {'t(d<0.3)':>9} {'t(d<0.1)':>9}  stop")
+    curves = []
+    for s in SETTINGS:
+        params = dict(base, **s)
+        res, trace = run(y, mesh, params, ref.X)
+        curves.append((s, trace))
+
+        def first(limit):
+            hit = np.flatnonzero(trace[:, 2] < limit)
+            return f"{trace[hit[0], 0]:.2f}" if len(hit) else "-"
+
+        print(f"{s['step']:>6g} {s['cg_tolerance']:>7g} {s['tau']:>5g} {s['preconditioner']:>8} "
+              f"{res.steps:>6} {trace[-1, 0]:>8.2f} {trace[-1, 2]:>9.3f} {first(0.3):>9} "
+              f"{first(0.1):>9}  {'converged' if res.converged else 'cap'}")
+        sys.stdout.flush()
+    _plot(curves, os.path.join(folder, "yarn-relax-error-vs-time.png"))
+    print(f"wrote {os.path.join(folder, 'yarn-relax-error-vs-time.png')}")
+    ours = stitch_ratio(y, mesh, ref.X)
+    generated = stitch_ratio(y, mesh, y.point_position / float(np.median(y.point_radius)))
+    tile = tile_ratio()
+    print(f"stockinette stitch width / height: relaxed {ours:.3f} (generated {generated:.3f}); "
+          + (f"relaxed tile of madypg-yarn-patterns {tile:.3f}: difference "
+             f"{100 * (ours - tile) / tile:+.1f} %" if tile else "(shared tile absent)"))
+
+
+def _plot(curves, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    colours = plt.cm.tab10.colors
+    for k, (s, trace) in enumerate(curves):
+        label = f"h={s['step']:g} cg={s['cg_tolerance']:g} tau={s['tau']:g} {s['preconditioner']}"
+        style = "-" if s["preconditioner"] == "jacobi" else ":"
+        axes[0].loglog(trace[:, 0], trace[:, 2], style, color=colours[k % 10], label=label)
+        axes[1].loglog(trace[:, 0], trace[:, 1], style, color=colours[k % 10], label=label)
+    axes[0].set_xlabel("wall-clock time (s)")
+    axes[0].set_ylabel("RMS distance to the reference (yarn radii)")
+    axes[1].set_xlabel("wall-clock time (s)")
+    axes[1].set_ylabel("residual (RMS constrained force)")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    report(os.path.join("build", "bench"))

@@ -107,7 +107,7 @@ def test_parameters_resolve_in_order_and_stamps_track_them():
     (BASE + "stages = [\"label\", \"pattern\"]\n", ["reads stitch-mesh", "'label', which writes a labelled-mesh"]),
     (BASE + "stages = [\"tessellate\", \"label\"]\n", ["comes before 'tessellate'"]),
     (BASE + "stages = [\"tessellate\"]\n", ["the scene's input mesh", "such as label"]),
-    (BASE + "[scenes.a.yarn-relax]\nsteps = 1\n", ["no stage named 'yarn-relax' is installed",
+    (BASE + "[scenes.a.knot-tie]\nsteps = 1\n", ["no stage named 'knot-tie' is installed",
                                                    "installed stages: label, tessellate"]),
     (BASE + "commands = { label = \"x {out}\" }\n", ["unknown field {out}", "{output}"]),
 ])

@@ -233,3 +233,40 @@ def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, 
     assert np.abs(seg / topo.rest - 1).max() < 0.15
     assert res.history["deepest_penetration"][-1] < 0.5
     assert res.history["energy"][-1] < res.history["energy"][0]
+
+
+def test_relaxing_a_tube_keeps_the_linking_numbers_of_its_rows():
+    """The Gauss linking number of consecutive closed row yarns is a topological invariant: a
+    yarn pulled through another changes it (../shared/NOTES.md). With the default contact
+    stiffness a small tube's rows keep theirs through 120 steps (with k_contact = 1 the first
+    pair's changed from 0 to 6)."""
+    from stitchmesh.catalog import load_catalog
+    from stitchmesh.numerics import generators
+    from stitchmesh.numerics.linking import linking_number
+    from stitchmesh.stages.label.kernel import label_mesh
+    from stitchmesh.stages.tessellate.kernel import tessellate
+    from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
+    from stitchmesh.stages.yarn_gen.kernel import face_models, generate
+    from stitchmesh.stages.yarn_relax.cli import make_shape
+
+    v, o, c = generators.tube(0.015, 0.016, segments=6, rings=2)
+    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
+    mesh = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate")).mesh
+    models, fm = face_models(mesh, load_catalog())
+    y = to_yarn_set(generate(mesh, models, fm, auto_radius(mesh)))
+    assert y.yarn_closed.all() and y.n_yarns >= 4
+    X = y.point_position / float(np.median(y.point_radius))
+    off = y.yarn_offsets
+
+    def links(P):
+        return [linking_number(P[off[k]:off[k + 1]], P[off[k + 1]:off[k + 2]])
+                for k in range(y.n_yarns - 1)]
+
+    before = np.round(links(X))
+    p = params(max_steps=120, tolerance=1e-9)
+    topo = ye.topology(off, y.yarn_closed, X, p["rest_scale"])
+    border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
+    res = relax(X, topo, p, Constraint(border_groups(y.point_loop, y.point_face, border)),
+                shape=make_shape(y, mesh, X, p))
+    after = np.array(links(res.X))
+    assert np.allclose(after, before, atol=1e-3), (before, after)

@@ -45,7 +45,8 @@ STAGE = StageSpec(
                   low_open=True, high=1e8),
         Parameter("k_bend", 1.0, "bending stiffness (isotropic, straight at rest)", kind="float",
                   low=0.0, high=1e8),
-        Parameter("k_contact", 1.0, "yarn-yarn contact stiffness (Kaldor et al. 2008)",
+        Parameter("k_contact", 10.0, "yarn-yarn contact stiffness (Kaldor et al. 2008; 1 let "
+                  "rows of a tube pull through each other, 10 kept their linking numbers)",
                   kind="float", low=0.0, high=1e8),
         Parameter("contact_exclusion", 6.0, "points of one yarn closer than this along it "
                   "(rest length) do not touch each other", kind="float", low=0.0, high=1000.0,

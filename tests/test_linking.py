@@ -19,8 +19,8 @@ def ring(n=64, centre=(0, 0, 0), normal="z", radius=1.0):
 
 def test_the_hopf_link_links_once_and_orientation_flips_the_sign():
     a, b = ring(), ring(centre=(1, 0, 0), normal="y")
-    assert linking_number(a, b) == pytest.approx(1.0, abs=1e-6) or \
-        linking_number(a, b) == pytest.approx(-1.0, abs=1e-6)
+    # these two rings, both counter-clockwise about +z and +y, link with number -1
+    assert linking_number(a, b) == pytest.approx(-1.0, abs=1e-6)
     assert linking_number(a, b) == pytest.approx(-linking_number(a, b[::-1]), abs=1e-9)
     assert linking_number(a, b) == pytest.approx(linking_number(b, a), abs=1e-9)
 

@@ -130,7 +130,10 @@ def test_stiff_and_extreme_cases_stay_finite(swatch, case):
 
 def test_an_interrupted_and_resumed_run_ends_where_an_uninterrupted_one_does(swatch, tmp_path):
     _, src = swatch
-    settings = ["--set", "max_steps=40", "--set", "checkpoint_every=5", "--set", "rest_scale=0.9"]
+    # 80 steps and a checkpoint every 5: the signal, sent once the first checkpoint exists,
+    # always arrives with most of the run still to go
+    settings = ["--set", "max_steps=80", "--set", "checkpoint_every=5", "--set", "rest_scale=0.9",
+                "--set", "tolerance=1e-9"]
     whole = tmp_path / "whole.h5"
     res = run_tool("stitchmesh-yarn-relax", src, "-o", str(whole), *settings)
     assert res.returncode == 0, res.stderr
@@ -143,8 +146,6 @@ def test_an_interrupted_and_resumed_run_ends_where_an_uninterrupted_one_does(swa
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run ended before the signal arrived")
     assert proc.returncode == 130 and "--resume" in err, err
     assert not part.exists() and ck.exists()
     res = run_tool("stitchmesh-yarn-relax", src, "-o", str(part), *settings, "--resume")

@@ -97,6 +97,28 @@ class HistoryWriter:
         n = len(self)
         return {name: self.ds.variables[name][n - 1].item() for name in self.fields} if n else {}
 
+    def truncate(self, records: int) -> None:
+        """Keep the first ``records`` records (those a resumed run's checkpoint has): the
+        classic format cannot shrink its record dimension, so the partial file is rewritten."""
+        import netCDF4
+
+        if records >= len(self):
+            return
+        attrs = {k: self.ds.getncattr(k) for k in self.ds.ncattrs()}
+        data = {name: np.asarray(self.ds.variables[name][:records]) for name in self.fields}
+        self.ds.close()
+        os.remove(self.partial)
+        self.ds = netCDF4.Dataset(self.partial, "w", format=FORMAT)
+        for key, value in attrs.items():
+            self.ds.setncattr(key, value)
+        self.ds.createDimension(DIMENSION, None)
+        for name, (units, long_name, dtype) in self.fields.items():
+            var = self.ds.createVariable(name, dtype, (DIMENSION,))
+            var.units = units
+            var.long_name = long_name
+            var[:] = data[name]
+        self.ds.sync()
+
     def append(self, record: Mapping) -> None:
         """Write one record (name -> number; a variable left out is stored as its fill value)
         and flush it to disk."""

@@ -100,8 +100,9 @@ def _pair_hessian(a: np.ndarray, b: np.ndarray, block: np.ndarray, P: int):
     return _blocks_to_sparse(rows, cols, np.concatenate([block, block, -block, -block]), P)
 
 
-def stretch(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True):
-    """(energy, gradient (P, 3), Hessian) of the length springs."""
+def stretch(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True,
+            hessian: bool = True):
+    """(energy, gradient (P, 3), Hessian, or None with hessian=False) of the length springs."""
     a, b = topo.segments[:, 0], topo.segments[:, 1]
     e = X[b] - X[a]
     length = np.linalg.norm(e, axis=1)
@@ -112,6 +113,8 @@ def stretch(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True):
     grad = np.zeros_like(X)
     np.add.at(grad, b, f)
     np.add.at(grad, a, -f)
+    if not hessian:
+        return energy, grad, None
     uu = u[:, :, None] * u[:, None, :]
     tangential = (length - L) / np.maximum(length, 1e-300)
     if psd:
@@ -120,8 +123,9 @@ def stretch(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True):
     return energy, grad, _pair_hessian(a, b, block, len(X))
 
 
-def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True):
-    """(energy, gradient, Hessian) of the bending term (quadratic: its Hessian is constant)."""
+def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True, hessian: bool = True):
+    """(energy, gradient, Hessian or None) of the bending term (quadratic: its Hessian is
+    constant)."""
     del psd
     t = topo.triples
     if not len(t):
@@ -132,6 +136,8 @@ def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True):
     grad = np.zeros_like(X)
     for col, c in ((0, 1.0), (1, -2.0), (2, 1.0)):
         np.add.at(grad, t[:, col], c * w[:, None] * d)
+    if not hessian:
+        return energy, grad, None
     coef = np.array([1.0, -2.0, 1.0])
     rows = np.repeat(t, 3, axis=1).ravel()
     cols = np.tile(t, (1, 3)).ravel()
@@ -155,8 +161,10 @@ def contact_pairs(X: np.ndarray, topo: YarnTopology, exclusion: float) -> np.nda
     return pairs[keep].astype(np.int64)
 
 
-def contact(X: np.ndarray, topo: YarnTopology, k: float, pairs: np.ndarray, psd: bool = True):
-    """(energy, gradient, Hessian) of the contact energy over ``pairs`` (contact_pairs)."""
+def contact(X: np.ndarray, topo: YarnTopology, k: float, pairs: np.ndarray, psd: bool = True,
+            hessian: bool = True):
+    """(energy, gradient, Hessian or None) of the contact energy over ``pairs``
+    (contact_pairs)."""
     P = len(X)
     if not len(pairs):
         return 0.0, np.zeros_like(X), sp.csr_matrix((3 * P, 3 * P))
@@ -175,6 +183,8 @@ def contact(X: np.ndarray, topo: YarnTopology, k: float, pairs: np.ndarray, psd:
     grad = np.zeros_like(X)
     np.add.at(grad, i, g)
     np.add.at(grad, j, -g)
+    if not hessian:
+        return energy, grad, None
     uu = u[:, :, None] * u[:, None, :]
     tangential = w * f1 / (DIAMETER * np.maximum(dist, 1e-300))
     if psd:

@@ -97,3 +97,22 @@ def test_a_killed_writer_leaves_every_flushed_record(tmp_path):
     data, _ = read_history(partial_path(path))
     steps = data["step"]
     assert len(steps) >= 20 and (steps == np.arange(1, len(steps) + 1)).all()
+
+
+def test_truncate_keeps_the_first_records_for_a_resumed_run(tmp_path):
+    from stitchmesh.formats.history import HistoryWriter, read_history
+    from stitchmesh.stagespec import HistoryVariable
+
+    variables = {"step": HistoryVariable("1", "step", "i4"), "x": HistoryVariable("m", "x")}
+    path = str(tmp_path / "h.nc")
+    w = HistoryWriter(path, variables, {"title": "t"})
+    for k in range(5):
+        w.append({"step": k + 1, "x": 0.5 * k})
+    w.close()
+    w = HistoryWriter(path, variables, resume=True)
+    w.truncate(3)
+    w.append({"step": 4, "x": 9.0})
+    w.commit()
+    data, attrs = read_history(path)
+    assert list(data["step"]) == [1, 2, 3, 4] and list(data["x"]) == [0.0, 0.5, 1.0, 9.0]
+    assert attrs["title"] == "t" and data["x"].dtype.kind == "f"

@@ -145,10 +145,8 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
         history = HistoryWriter(history_path, STAGE.history, {
             "title": "stitchmesh yarn-relax history", "source": source,
             "units": "yarn radii"}, resume=ck is not None)
-        if ck is not None and len(history) != ck["records"]:
-            history.close()
-            _truncate_history(history.partial, ck["records"])
-            history = HistoryWriter(history_path, STAGE.history, resume=True)
+        if ck is not None:
+            history.truncate(ck["records"])
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
@@ -248,26 +246,6 @@ def _moved(y, positions):
     import dataclasses
 
     return dataclasses.replace(y, point_position=positions)
-
-
-def _truncate_history(partial: str, records: int) -> None:
-    """Keep the first ``records`` records of a partial history (those the checkpoint has)."""
-    import netCDF4
-
-    from stitchmesh.formats.history import read_history
-
-    data, attrs = read_history(partial)
-    os.remove(partial)
-    with netCDF4.Dataset(partial, "w", format="NETCDF3_64BIT_OFFSET") as ds:
-        for k, v in attrs.items():
-            ds.setncattr(k, v)
-        ds.createDimension("iteration", None)
-        for name, values in data.items():
-            var = ds.createVariable(name, values.dtype, ("iteration",))
-            var[:] = values[:records]
-            spec = STAGE.history.get(name)
-            if spec is not None:
-                var.units, var.long_name = spec.units, spec.long_name
 
 
 def main(argv: list[str] | None = None) -> int:

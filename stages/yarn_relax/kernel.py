@@ -74,17 +74,20 @@ HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "en
                 "deepest_penetration", "step_fraction")
 
 
-def energies(X: np.ndarray, topo: ye.YarnTopology, params: dict, pairs=None):
-    """{term: (energy, gradient, Hessian)} with the contact pairs at X (or those given)."""
+def energies(X: np.ndarray, topo: ye.YarnTopology, params: dict, pairs=None,
+             hessian: bool = True):
+    """{term: (energy, gradient, Hessian or None)} with the contact pairs at X (or those
+    given)."""
     if pairs is None:
         pairs = ye.contact_pairs(X, topo, params["contact_exclusion"])
-    return {"stretch": ye.stretch(X, topo, params["k_stretch"]),
-            "bend": ye.bend(X, topo, params["k_bend"]),
-            "contact": ye.contact(X, topo, params["k_contact"], pairs)}, pairs
+    return {"stretch": ye.stretch(X, topo, params["k_stretch"], hessian=hessian),
+            "bend": ye.bend(X, topo, params["k_bend"], hessian=hessian),
+            "contact": ye.contact(X, topo, params["k_contact"], pairs, hessian=hessian)}, pairs
 
 
 def total_energy(X, topo, params, shape: Shape | None = None) -> float:
-    terms, _ = energies(X, topo, params)
+    """The energy alone (line search trials: no Hessian is built)."""
+    terms, _ = energies(X, topo, params, hessian=False)
     patch = shape.terms(X, params)[0] if shape is not None else 0.0
     return float(sum(t[0] for t in terms.values())) + patch
 

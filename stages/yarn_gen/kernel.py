@@ -92,8 +92,10 @@ def face_models(mesh: KnitMesh, catalog, path: str | None = None):
         try:
             models.append(model_for(st, int(b[f]), int(t[f])))
         except ConfigError as err:
-            raise SchemaError(f"face {f} (stitch type {name!r}, {b[f]}-{t[f]}): {err.message}",
-                              path=path, element=f"/mesh face {f}", fix=err.fix) from None
+            where = f" ({err.path}, {err.element})" if err.path else ""
+            raise SchemaError(f"face {f} (stitch type {name!r}, {b[f]}-{t[f]}): {err.message}"
+                              f"{where}", path=path, element=f"/mesh face {f}",
+                              fix=err.fix) from None
     return models, inverse.reshape(-1).astype(np.int64)
 
 

@@ -17,7 +17,7 @@ STAGE = StageSpec(
     parameters=(
         Parameter("radius", 0.0, "yarn radius; 0: a twelfth of the median course-edge length "
                   "(the proportion of K. Crane's closed-form stockinette)", kind="float",
-                  low=0.0, unit="scene units"),
+                  low=0.0, high=1e6, unit="scene units"),
         Parameter("bcc", False, "also write <output>.bcc (Cem Yuksel's binary curve collection, "
                   "C0 curves)", kind="bool"),
         Parameter("obj", False, "also write <output>.obj (the sampled centre lines as OBJ "

@@ -20,7 +20,7 @@ from stitchmesh.stages.label.kernel import label_mesh
 from stitchmesh.stages.pattern.kernel import run_edits
 from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.tessellate.kernel import tessellate
-from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
+from stitchmesh.stages.yarn_gen.cli import auto_radius
 from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -66,13 +66,13 @@ def report() -> None:
 
             t_kernel, (y, n_models) = best_of(run)
             path = os.path.join(folder, "yarn.h5")
-            t_write, _ = best_of(lambda: raw_write(path, to_yarn_set(y)))
+            t_write, _ = best_of(lambda: raw_write(path, y))
             sf = StageFile(KIND_YARN, mesh, dict(provenance("yarn-gen", {}, "bench", "m"),
                                                  yarn_embedding_exact=np.int32(1)),
-                           input_mesh, to_yarn_set(y))
+                           input_mesh, y)
             t_file, _ = best_of(lambda: write_stage_file(os.path.join(folder, "file.h5"), sf), 1)
             ok = "yes" if t_kernel < TARGET_S else "NO"
-            print(f"{pattern:<16} {mesh.n_faces:>7} {len(y.positions):>8} {y.n_yarns:>6} "
+            print(f"{pattern:<16} {mesh.n_faces:>7} {y.n_points:>8} {y.n_yarns:>6} "
                   f"{n_models:>7} {t_kernel:>7.3f} {t_write:>7.3f} {t_kernel / t_write:>12.2f} "
                   f"{t_file:>7.2f}  < {TARGET_S:.0f} s: {ok}")
     print("(file = the whole yarn-model file written by the stage, validation included)")

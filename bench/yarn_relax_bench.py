@@ -18,7 +18,7 @@ from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.label.kernel import label_mesh
 from stitchmesh.stages.tessellate.kernel import tessellate
-from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
+from stitchmesh.stages.yarn_gen.cli import auto_radius
 from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 from stitchmesh.stages.yarn_relax.cli import make_shape
 from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, loop_faces, relax
@@ -40,7 +40,7 @@ def swatch(columns: int = 2, rows: int = 2, size=(0.04, 0.032)):
     sm = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate")).mesh
     models, face_model = face_models(sm, load_catalog())
     radius = auto_radius(sm)
-    return to_yarn_set(generate(sm, models, face_model, radius)), sm, radius
+    return generate(sm, models, face_model, radius), sm, radius
 
 
 def setup(y, mesh, params):

@@ -25,7 +25,6 @@ from stitchmesh.stages.mesh_relax.kernel import relax
 from stitchmesh.stages.pattern.kernel import run_edits
 from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.tessellate.kernel import tessellate
-from stitchmesh.stages.yarn_gen.cli import to_yarn_set
 from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
 ROOT_VALUES = {"schema": "other", "schema_version": "9.0.0", "kind": "quilt",
@@ -57,7 +56,7 @@ def build_files(folder) -> dict[str, str]:
     write_stage_file(files["relaxed"], StageFile(KIND_STITCH, relaxed, provenance(
         "mesh-relax", {}, "p", "m", vertices_exact=False), pat.input_mesh))
     models, face_model = face_models(pat.mesh, catalog)
-    yarns = to_yarn_set(generate(pat.mesh, models, face_model, 0.004))
+    yarns = generate(pat.mesh, models, face_model, 0.004)
     attrs = dict(provenance("yarn-gen", {}, "p", "m"), yarn_embedding_exact=np.int32(1))
     write_stage_file(files["yarn"], StageFile(KIND_YARN, pat.mesh, attrs, pat.input_mesh, yarns))
     return files

@@ -41,11 +41,10 @@ def stitch_file(with_yarns: bool = False) -> StageFile:
     attrs = provenance("test", {}, "t", "m")
     if with_yarns:                      # the yarns yarn-gen makes on it, embedding checked
         from stitchmesh.catalog import load_catalog
-        from stitchmesh.stages.yarn_gen.cli import to_yarn_set
         from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
         models, face_model = face_models(s, load_catalog())
-        yarns = to_yarn_set(generate(s, models, face_model, 0.01))
+        yarns = generate(s, models, face_model, 0.01)
         attrs["yarn_embedding_exact"] = np.int32(1)
     kind = KIND_YARN if with_yarns else KIND_STITCH
     return StageFile(kind, s, attrs, input_mesh=m, yarns=yarns)

@@ -17,7 +17,6 @@ from stitchmesh.formats.bcc import curves_from_yarns, read_bcc, write_bcc
 from stitchmesh.formats.hdf5 import read_stage_file
 from stitchmesh.formats.schema import YARN_KIND_NAMES
 from stitchmesh.stages.yarn_gen.atlas import FACE_SIZE, atlas_entries, single_face_mesh
-from stitchmesh.stages.yarn_gen.cli import to_yarn_set
 from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 from stitchmesh.stages.yarn_gen.models import (model_for, port_position, reference_polygon,
                                                square_to_reference)
@@ -60,7 +59,7 @@ def check_one_face(name: str, b: int, t: int, catalog=CATALOG) -> dict:
     are C1 and pass through the edge crossings; pieces keep their clearance."""
     mesh = single_face_mesh(name, b, t)
     models, face_model = face_models(mesh, catalog)
-    yarns = to_yarn_set(generate(mesh, models, face_model, 1.0))
+    yarns = generate(mesh, models, face_model, 1.0)
     model = model_for(catalog.get(name), b, t)
     # every edge crossing of the face is reached by exactly one yarn end (one face only)
     ends = []

@@ -195,7 +195,7 @@ def _relaxed(pattern: str | None, generator: str, **kw):
     from stitchmesh.stages.pattern.kernel import run_edits
     from stitchmesh.stages.pattern.library import PatternLibrary
     from stitchmesh.stages.tessellate.kernel import tessellate
-    from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
+    from stitchmesh.stages.yarn_gen.cli import auto_radius
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
     from stitchmesh.stages.yarn_relax.cli import make_shape
 
@@ -209,7 +209,7 @@ def _relaxed(pattern: str | None, generator: str, **kw):
                                                  "tiling": "partial"}], cat,
                          PatternLibrary(cat)).mesh
     models, fm = face_models(mesh, cat)
-    y = to_yarn_set(generate(mesh, models, fm, auto_radius(mesh)))
+    y = generate(mesh, models, fm, auto_radius(mesh))
     X = y.point_position / float(np.median(y.point_radius))
     p = params(max_steps=300)
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
@@ -246,7 +246,7 @@ def test_relaxing_a_tube_keeps_the_linking_numbers_of_its_rows():
     from stitchmesh.numerics.linking import linking_number
     from stitchmesh.stages.label.kernel import label_mesh
     from stitchmesh.stages.tessellate.kernel import tessellate
-    from stitchmesh.stages.yarn_gen.cli import auto_radius, to_yarn_set
+    from stitchmesh.stages.yarn_gen.cli import auto_radius
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
     from stitchmesh.stages.yarn_relax.cli import make_shape
 
@@ -254,7 +254,7 @@ def test_relaxing_a_tube_keeps_the_linking_numbers_of_its_rows():
     lm = label_mesh(v, o, c, stage_defaults("label")).mesh
     mesh = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate")).mesh
     models, fm = face_models(mesh, load_catalog())
-    y = to_yarn_set(generate(mesh, models, fm, auto_radius(mesh)))
+    y = generate(mesh, models, fm, auto_radius(mesh))
     assert y.yarn_closed.all() and y.n_yarns >= 4
     X = y.point_position / float(np.median(y.point_radius))
     off = y.yarn_offsets

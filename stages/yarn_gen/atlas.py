@@ -62,7 +62,6 @@ def render_atlas(output: str, catalog, columns: int = 8, panel: int = 260) -> st
 
     from stitchmesh.formats.vtk import yarns_polydata
     from stitchmesh.render import save_screenshot
-    from stitchmesh.stages.yarn_gen.cli import to_yarn_set
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
     vtk.vtkObject.GlobalWarningDisplayOff()
@@ -76,7 +75,7 @@ def render_atlas(output: str, catalog, columns: int = 8, panel: int = 260) -> st
         origin = np.array([i % columns, i // columns]) * step
         mesh = single_face_mesh(name, b, t, origin=origin)
         models, face_model = face_models(mesh, catalog)
-        yarns = to_yarn_set(generate(mesh, models, face_model, 1.0))
+        yarns = generate(mesh, models, face_model, 1.0)
         lines = pv.wrap(yarns_polydata(yarns, 6))
         pl.add_mesh(lines.tube(radius=1.0, n_sides=10), scalars="yarn_id", cmap="tab10",
                     show_scalar_bar=False, smooth_shading=True)

@@ -27,7 +27,6 @@ from stitchmesh import cli, interrupt
 from stitchmesh.catalog import load_catalog
 from stitchmesh.formats.hdf5 import (KIND_STITCH, KIND_YARN, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
-from stitchmesh.formats.mesh import YarnSet
 
 PROG = "stitchmesh-yarn-gen"
 RADIUS_PER_COURSE = 1.0 / 12.0     # auto radius: this fraction of the median course edge
@@ -51,15 +50,6 @@ def auto_radius(mesh) -> float:
     return float(np.median(lengths)) * RADIUS_PER_COURSE
 
 
-def to_yarn_set(y) -> YarnSet:
-    """The kernel's arrays as the schema's yarn group."""
-    return YarnSet(point_position=y.positions, point_radius=y.radius, point_face=y.face,
-                   point_weight_offsets=y.weight_offsets, point_weights=y.weights,
-                   point_offset=y.offset, point_loop=y.loop, point_role=y.role,
-                   yarn_offsets=y.yarn_offsets, yarn_closed=y.yarn_closed, yarn_kind=y.yarn_kind,
-                   yarn_row=y.yarn_row)
-
-
 def generate_file(source: str, params: dict, base: str, log) -> tuple[StageFile, dict]:
     """(the yarn-model file's content, figures for the log) from a stitch-mesh file."""
     from stitchmesh.catalog import check_mesh_types
@@ -81,11 +71,11 @@ def generate_file(source: str, params: dict, base: str, log) -> tuple[StageFile,
     t0 = time.perf_counter()
     y = generate(mesh, models, face_model, radius)
     seconds = time.perf_counter() - t0
-    yarns = to_yarn_set(y)
+    yarns = y
     kinds = {KIND_NAMES[k]: int(np.count_nonzero(y.yarn_kind == k)) for k in np.unique(y.yarn_kind)}
     figures = {"faces": mesh.n_faces, "models": len(models), "yarns": y.n_yarns,
-               "closed": int(np.count_nonzero(y.yarn_closed)), "control_points": len(y.positions),
-               "loops": int(y.loop.max()) + 1 if len(y.loop) else 0, "kinds": kinds,
+               "closed": int(np.count_nonzero(y.yarn_closed)), "control_points": y.n_points,
+               "loops": int(y.point_loop.max()) + 1 if len(y.point_loop) else 0, "kinds": kinds,
                "radius": radius, "seconds": seconds}
     recorded = dict(params, radius_used=radius, yarns=y.n_yarns,
                     closed_yarns=figures["closed"], control_points=figures["control_points"])

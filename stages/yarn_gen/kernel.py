@@ -14,13 +14,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
 
 import numpy as np
 from numba import njit
 
 from stitchmesh.errors import ConfigError, SchemaError
-from stitchmesh.formats.mesh import KnitMesh
+from stitchmesh.formats.mesh import KnitMesh, YarnSet
 from stitchmesh.formats.schema import EDGE_WALE, FLAG_CABLE, FLAG_MISMATCH
 from stitchmesh.numerics.cables import cable_runs
 from stitchmesh.numerics.embedding import embed, vertex_normals
@@ -34,34 +34,6 @@ ROLE_NAMES = ("stitch", "cable", "end")          # per control point
 KIND_NAMES = ("row", "cable", "tied", "mismatch")   # per yarn
 CABLE_INSET = 0.12       # a cable edge's loops end this far (of the face's height) from it
 CABLE_LIFT = 2.5         # |z| in the middle of a cable piece, yarn radii (order +1: in front)
-
-
-@dataclass
-class YarnArrays:
-    """Generated yarns (schema group ``/yarns``): P control points, Y yarns, W weights.
-
-    positions (P, 3) float64 scene units; yarn_offsets (Y+1,) int64; yarn_closed (Y,) bool;
-    yarn_kind (Y,) int8 into KIND_NAMES; yarn_row (Y,) int32 lowest stitch row; face (P,) int64
-    (-1: end tangent point); weight_offsets (P+1,) int64, weights (W,) float64 over the face's
-    corners; offset (P,) float64 normal offset in radii; loop (P,) int64 yarn-loop id; role (P,)
-    int8 into ROLE_NAMES; radius (P,) float64 scene units."""
-
-    positions: np.ndarray
-    yarn_offsets: np.ndarray
-    yarn_closed: np.ndarray
-    yarn_kind: np.ndarray
-    yarn_row: np.ndarray
-    face: np.ndarray
-    weight_offsets: np.ndarray
-    weights: np.ndarray
-    offset: np.ndarray
-    loop: np.ndarray
-    role: np.ndarray
-    radius: np.ndarray
-
-    @property
-    def n_yarns(self) -> int:
-        return len(self.yarn_offsets) - 1
 
 
 def face_models(mesh: KnitMesh, catalog, path: str | None = None):
@@ -159,7 +131,7 @@ def _edge_weights(mesh: KnitMesh, slot: np.ndarray, start_vertex: np.ndarray,
 
 
 def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
-             radius: float) -> YarnArrays:
+             radius: float) -> YarnSet:
     """All yarns of a stitch mesh. mesh: stitch mesh (face_stitch_type set); models and
     face_model: from face_models; radius: yarn radius in scene units."""
     off, fv, fe = mesh.face_offsets, mesh.face_vertices, mesh.face_edges
@@ -307,8 +279,11 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
     pos = embed(mesh.vertices, normals, off, fv, face, w_off, weights, offset, rad)
     role = np.where(kind_seq == NODE_CABLE, 1, 0).astype(np.int8)
     role[(kind_seq == NODE_POINT) & _cable_point_mask(pts, seq)] = 1
-    return _with_end_points(YarnArrays(pos, seq_yarn_off, closed.astype(bool), y_kind, y_row,
-                                       face, w_off, weights, offset, loop, role, rad))
+    return _with_end_points(YarnSet(
+        point_position=pos, point_radius=rad, point_face=face, point_weight_offsets=w_off,
+        point_weights=weights, point_offset=offset, point_loop=loop, point_role=role,
+        yarn_offsets=seq_yarn_off, yarn_closed=closed.astype(bool), yarn_kind=y_kind,
+        yarn_row=y_row))
 
 
 def _cable_point_mask(pts: _Points, seq: np.ndarray) -> np.ndarray:
@@ -594,7 +569,7 @@ def _yarn_kinds(mesh, order, yarn_off, closed, p_kind, p_face, seq, seq_yarn_off
     return kind, row.astype(np.int32)
 
 
-def _with_end_points(y: YarnArrays) -> YarnArrays:
+def _with_end_points(y: YarnSet) -> YarnSet:
     """Open yarns get an end tangent point at each end (2 P[1] - P[2], 2 P[n-2] - P[n-3]):
     the phantom points of an open Catmull-Rom curve, so the curve reaches the tied ends."""
     off = y.yarn_offsets
@@ -602,25 +577,24 @@ def _with_end_points(y: YarnArrays) -> YarnArrays:
     if not len(open_y):
         return y
     lo, hi = off[:-1][open_y], off[1:][open_y]
-    start_pt = 2 * y.positions[lo] - y.positions[lo + 1]
-    end_pt = 2 * y.positions[hi - 1] - y.positions[hi - 2]
+    P = y.point_position
+    start_pt = 2 * P[lo] - P[lo + 1]
+    end_pt = 2 * P[hi - 1] - P[hi - 2]
     # an end point of yarn y and the start point of yarn y + 1 share an index: end first
     where = np.concatenate([hi, lo])
     order = np.argsort(where, kind="stable")
     where = where[order]
     new_pos = np.concatenate([end_pt, start_pt])[order]
-    new_loop = np.concatenate([y.loop[hi - 1], y.loop[lo]])[order]
-    positions = np.insert(y.positions, where, new_pos, axis=0)
-    face = np.insert(y.face, where, -1)
-    offset = np.insert(y.offset, where, 0.0)
-    loop = np.insert(y.loop, where, new_loop)
-    role = np.insert(y.role, where, ROLE_NAMES.index("end"))
-    radius = np.insert(y.radius, where, y.radius[lo[0]] if len(lo) else 0.0)
-    counts = np.diff(y.weight_offsets)
-    counts = np.insert(counts, where, 0)
-    w_off = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    new_loop = np.concatenate([y.point_loop[hi - 1], y.point_loop[lo]])[order]
+    counts = np.insert(np.diff(y.point_weight_offsets), where, 0)
     added = np.zeros(y.n_yarns, np.int64)
     added[open_y] = 2
-    yarn_off = np.concatenate([[0], np.cumsum(np.diff(off) + added)]).astype(np.int64)
-    return YarnArrays(positions, yarn_off, y.yarn_closed, y.yarn_kind, y.yarn_row, face, w_off,
-                      y.weights, offset, loop, role, radius)
+    return dataclasses.replace(
+        y, point_position=np.insert(P, where, new_pos, axis=0),
+        point_face=np.insert(y.point_face, where, -1),
+        point_offset=np.insert(y.point_offset, where, 0.0),
+        point_loop=np.insert(y.point_loop, where, new_loop),
+        point_role=np.insert(y.point_role, where, ROLE_NAMES.index("end")),
+        point_radius=np.insert(y.point_radius, where, y.point_radius[lo[0]]),
+        point_weight_offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+        yarn_offsets=np.concatenate([[0], np.cumsum(np.diff(off) + added)]).astype(np.int64))

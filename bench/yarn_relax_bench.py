@@ -25,12 +25,14 @@ from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, loop_
 
 TILE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "madypg-yarn-patterns",
                     "pyp", "model_stock_9.pyp")
-SETTINGS = [dict(step=s, cg_tolerance=c, tau=t, preconditioner=p)
-            for s in (10.0, 30.0, 100.0) for c in (1e-1, 1e-2) for t in (0.25,)
-            for p in ("jacobi",)] + [dict(step=30.0, cg_tolerance=1e-2, tau=0.1,
-                                          preconditioner="jacobi"),
-                                     dict(step=30.0, cg_tolerance=1e-2, tau=0.25,
-                                          preconditioner="none")]
+DEFAULT = dict(step=30.0, damping=1.0, cg_tolerance=1e-2, tau=0.25, preconditioner="jacobi")
+SETTINGS = [DEFAULT] + [dict(DEFAULT, **change) for change in (
+    dict(step=10.0), dict(step=100.0), dict(cg_tolerance=1e-1), dict(tau=0.1),
+    dict(preconditioner="none"), dict(preconditioner="yarn"),
+    dict(step=100.0, damping=0.1), dict(step=1000.0, damping=0.01))]
+# the reference: lightly damped, tight CG, long (lowest energy of the settings tried)
+REFERENCE = dict(DEFAULT, step=100.0, damping=0.1, cg_tolerance=1e-3, tolerance=1e-9,
+                 max_steps=600)
 
 
 def swatch(columns: int = 2, rows: int = 2, size=(0.04, 0.032)):
@@ -47,8 +49,9 @@ def setup(y, mesh, params):
     X0 = y.point_position / float(np.median(y.point_radius))
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X0, params["rest_scale"])
     border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
-    c = Constraint(border_groups(y.point_loop, y.point_face, border))
-    return X0, topo, c, make_shape(y, mesh, X0, params)
+    c = Constraint(border_groups(y.point_loop, y.point_face, border)
+                   if params["border_constraint"] else [])
+    return X0, topo, c, make_shape(y, mesh, X0, params) if params["patches"] else None
 
 
 def run(y, mesh, params, reference=None):
@@ -104,13 +107,13 @@ def report(folder: str) -> None:
     base = dict(stage_defaults("yarn-relax"), history=False)
     y, mesh, _ = swatch()
     print(f"yarn-relax error against run time: a stockinette swatch ({mesh.n_faces} faces, "
-          f"{y.n_points} control points); reference: step 30, CG 1e-3, 600 steps")
-    ref_params = dict(base, step=30.0, cg_tolerance=1e-3, tolerance=1e-9, max_steps=600)
-    ref, _ = run(y, mesh, ref_params)
+          f"{y.n_points} control points); reference: {REFERENCE}")
+    ref, _ = run(y, mesh, dict(base, **REFERENCE))
     print(f"reference: {ref.steps} steps, RMS motion of its last step "
-          f"{ref.history['rms_motion'][-1]:.2e} radii")
-    print(f"{'step':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} {'steps':>6} {'seconds':>8} "
-          f"{'dist end':>9} {'t(d<0.3)':>9} {'t(d<0.1)':>9}  stop")
+          f"{ref.history['rms_motion'][-1]:.2e} radii, energy {ref.history['energy'][-1]:.4f}")
+    print(f"{'step':>6} {'alpha':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} {'steps':>6} "
+          f"{'seconds':>8} {'CG/step':>7} {'energy':>8} {'dist end':>9} {'t(d<1)':>7} "
+          f"{'t(d<0.3)':>9}  stop")
     curves = []
     for s in SETTINGS:
         params = dict(base, **s)
@@ -121,18 +124,25 @@ def report(folder: str) -> None:
             hit = np.flatnonzero(trace[:, 2] < limit)
             return f"{trace[hit[0], 0]:.2f}" if len(hit) else "-"
 
-        print(f"{s['step']:>6g} {s['cg_tolerance']:>7g} {s['tau']:>5g} {s['preconditioner']:>8} "
-              f"{res.steps:>6} {trace[-1, 0]:>8.2f} {trace[-1, 2]:>9.3f} {first(0.3):>9} "
-              f"{first(0.1):>9}  {'converged' if res.converged else 'cap'}")
+        print(f"{s['step']:>6g} {s['damping']:>6g} {s['cg_tolerance']:>7g} {s['tau']:>5g} "
+              f"{s['preconditioner']:>8} {res.steps:>6} {trace[-1, 0]:>8.2f} "
+              f"{res.history['cg_iterations'].mean():>7.1f} {res.history['energy'][-1]:>8.3f} "
+              f"{trace[-1, 2]:>9.3f} {first(1.0):>7} {first(0.3):>9}  "
+              f"{'converged' if res.converged else 'cap'}")
         sys.stdout.flush()
     _plot(curves, os.path.join(folder, "yarn-relax-error-vs-time.png"))
     print(f"wrote {os.path.join(folder, 'yarn-relax-error-vs-time.png')}")
     ours = stitch_ratio(y, mesh, ref.X)
     generated = stitch_ratio(y, mesh, y.point_position / float(np.median(y.point_radius)))
+    free, _ = run(y, mesh, dict(base, patches=False, border_constraint=False, max_steps=300))
+    loose = stitch_ratio(y, mesh, free.X)
     tile = tile_ratio()
-    print(f"stockinette stitch width / height: relaxed {ours:.3f} (generated {generated:.3f}); "
-          + (f"relaxed tile of madypg-yarn-patterns {tile:.3f}: difference "
-             f"{100 * (ours - tile) / tile:+.1f} %" if tile else "(shared tile absent)"))
+    for label, value in (("shape-preserving (defaults)", ours),
+                         (f"free: no Eq. 5, no patches ({free.steps} steps)", loose)):
+        print(f"stockinette stitch width / height, {label}: {value:.3f} (generated "
+              f"{generated:.3f}); " + (f"relaxed tile of madypg-yarn-patterns {tile:.3f}: "
+                                       f"difference {100 * (value - tile) / tile:+.1f} %"
+                                       if tile else "(shared tile absent)"))
 
 
 def _plot(curves, path: str) -> None:
@@ -145,8 +155,9 @@ def _plot(curves, path: str) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
     colours = plt.cm.tab10.colors
     for k, (s, trace) in enumerate(curves):
-        label = f"h={s['step']:g} cg={s['cg_tolerance']:g} tau={s['tau']:g} {s['preconditioner']}"
-        style = "-" if s["preconditioner"] == "jacobi" else ":"
+        label = (f"h={s['step']:g} alpha={s['damping']:g} cg={s['cg_tolerance']:g} "
+                 f"tau={s['tau']:g} {s['preconditioner']}")
+        style = {"jacobi": "-", "yarn": "--"}.get(s["preconditioner"], ":")
         axes[0].loglog(trace[:, 0], trace[:, 2], style, color=colours[k % 10], label=label)
         axes[1].loglog(trace[:, 0], trace[:, 1], style, color=colours[k % 10], label=label)
     axes[0].set_xlabel("wall-clock time (s)")

@@ -13,14 +13,11 @@ Terms (each with value, gradient (P, 3) and a sparse Hessian (3P, 3P)):
 - stretch: k_s / 2 (|e| - L)^2 / L per segment: stiff springs to a rest length per yarn loop;
 - bend: k_b / 2 |x_{i-1} - 2 x_i + x_{i+1}|^2 / L^3 per triple: isotropic, straight at rest
   (a discrete squared curvature times length);
-- contact: the contact energy of Kaldor et al. 2008, k_c L_i L_j f(d), f(d) = 1/d^2 + d^2 - 2
-  for d < 1 (d = distance / yarn diameter), evaluated by a quadrature at the control points:
-  pairs of points of different yarns, or of one yarn more than ``exclusion`` radii of rest
-  length apart along it, closer than a diameter. Found with a k-d tree, never all pairs.
+(Yarn-yarn contact, along the curves, is numerics.yarn_contact.)
 
 Hessians come exact (``psd=False``, for tests) or projected to positive semi-definite blocks
 (``psd=True``: the solver's matrix), by dropping the negative part of each term's Hessian in
-its own direction (compressed springs, the tangential part of contact).
+its own direction (compressed springs).
 """
 
 from __future__ import annotations
@@ -29,7 +26,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 DIAMETER = 2.0          # in yarn radii
 
@@ -144,51 +140,3 @@ def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True, hessian:
     scale = (w[:, None] * np.outer(coef, coef).ravel()[None, :]).ravel()
     blocks = scale[:, None, None] * np.eye(3)[None]
     return energy, grad, _blocks_to_sparse(rows, cols, blocks, len(X))
-
-
-def contact_pairs(X: np.ndarray, topo: YarnTopology, exclusion: float) -> np.ndarray:
-    """(n, 2) int64 pairs of points closer than a yarn diameter, of different yarns or more
-    than ``exclusion`` radii of rest length apart along one yarn (k-d tree query)."""
-    pairs = cKDTree(X).query_pairs(DIAMETER, output_type="ndarray")
-    if not len(pairs):
-        return np.zeros((0, 2), np.int64)
-    i, j = pairs[:, 0], pairs[:, 1]
-    same = topo.yarn[i] == topo.yarn[j]
-    gap = np.abs(topo.arc[i] - topo.arc[j])
-    closed = topo.closed[topo.yarn[i]]
-    gap = np.where(closed, np.minimum(gap, topo.yarn_length[topo.yarn[i]] - gap), gap)
-    keep = ~same | (gap > exclusion)
-    return pairs[keep].astype(np.int64)
-
-
-def contact(X: np.ndarray, topo: YarnTopology, k: float, pairs: np.ndarray, psd: bool = True,
-            hessian: bool = True):
-    """(energy, gradient, Hessian or None) of the contact energy over ``pairs``
-    (contact_pairs)."""
-    P = len(X)
-    if not len(pairs):
-        return 0.0, np.zeros_like(X), sp.csr_matrix((3 * P, 3 * P))
-    i, j = pairs[:, 0], pairs[:, 1]
-    r = X[i] - X[j]
-    dist = np.linalg.norm(r, axis=1)
-    d = np.maximum(dist / DIAMETER, 1e-6)
-    inside = d < 1.0
-    w = k * topo.mass[i] * topo.mass[j] * inside
-    f = 1.0 / d ** 2 + d ** 2 - 2.0
-    f1 = -2.0 / d ** 3 + 2.0 * d                 # df/dd
-    f2 = 6.0 / d ** 4 + 2.0                      # d2f/dd2
-    energy = float(np.sum(w * f))
-    u = r / np.maximum(dist, 1e-300)[:, None]
-    g = (w * f1 / DIAMETER)[:, None] * u         # dE/dr
-    grad = np.zeros_like(X)
-    np.add.at(grad, i, g)
-    np.add.at(grad, j, -g)
-    if not hessian:
-        return energy, grad, None
-    uu = u[:, :, None] * u[:, None, :]
-    tangential = w * f1 / (DIAMETER * np.maximum(dist, 1e-300))
-    if psd:
-        tangential = np.maximum(tangential, 0.0)
-    block = (w * f2 / DIAMETER ** 2)[:, None, None] * uu \
-        + tangential[:, None, None] * (np.eye(3) - uu)
-    return energy, grad, _pair_hessian(j, i, block, P)

@@ -74,3 +74,63 @@ def test_named_scene_outputs_and_failure(tmp_path):
     assert bad.returncode != 0 and "exactly two wale edges" in bad.stderr
     assert not (tmp_path / "build" / "bad" / "label.h5").exists()
     assert (tmp_path / "build" / "bad" / "label-error.vtu").exists()
+
+
+RELAX_CONFIG = """
+[pipeline]
+default_scene = "relax"
+
+[scenes.relax]
+input = { generator = "sheet", width = 0.03, height = 0.024, columns = 2, rows = 2 }
+units = "m"
+stitch_size = [0.005, 0.004]
+stages = ["label", "tessellate", "yarn-gen", "yarn-relax"]
+outputs = []
+
+[scenes.relax.yarn-relax]
+max_steps = 80
+tolerance = 1e-12
+checkpoint_every = 1
+"""
+
+
+def test_make_after_an_interrupted_relaxation_resumes_it(tmp_path):
+    """Ctrl-C (SIGINT to make's process group) while yarn-relax runs leaves a checkpoint and
+    no output; the next make continues from the checkpoint instead of starting over, and the
+    history runs on without a gap."""
+    import signal
+    import time
+
+    import netCDF4
+
+    from stitchmesh.formats import read_stage_file
+
+    (tmp_path / "pipeline.toml").write_text(RELAX_CONFIG)
+    out = tmp_path / "build" / "relax"
+    checkpoint = out / "yarn-relax-checkpoint.h5"
+    venv = os.path.join(ROOT, ".venv")
+    if not os.path.isdir(venv):
+        pytest.skip("needs the project's .venv (run make once)")
+    proc = subprocess.Popen(["make", "-C", ROOT, f"CONFIG={tmp_path / 'pipeline.toml'}",
+                             f"BUILD={tmp_path / 'build'}", "scene"], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not checkpoint.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert checkpoint.exists(), "yarn-relax wrote no checkpoint"
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode != 0, "the run ended before the signal"
+    assert "--resume" in err and checkpoint.exists()
+    assert not (out / "yarn-relax.h5").exists()
+
+    res = make(tmp_path, "scene")
+    assert res.returncode == 0, res.stderr
+    assert "resuming at step" in res.stderr
+    assert "stitchmesh-label" not in res.stdout          # the finished stages are not redone
+    assert not checkpoint.exists()
+    params = read_stage_file(str(out / "yarn-relax.h5")).stage_parameters
+    with netCDF4.Dataset(str(out / "yarn-relax-history.nc")) as nc:
+        steps = nc["step"][:].tolist()
+    assert steps == list(range(1, 81))
+    assert params["steps"] == 80 and params["converged"] is False

@@ -1,6 +1,6 @@
 """The yarn model's energies (numerics.yarn_energy): gradients and exact Hessians match
-finite differences; the solver's Hessians are positive semi-definite; contact pairs are found
-without all pairs and skip a point's own neighbours along its yarn."""
+finite differences; the solver's Hessians are positive semi-definite (contact:
+test_yarn_contact.py)."""
 
 from __future__ import annotations
 
@@ -36,16 +36,13 @@ def fd_gradient(fun, X, h=1e-6):
 TERMS = {
     "stretch": lambda X, topo, pairs, psd: ye.stretch(X, topo, 30.0, psd),
     "bend": lambda X, topo, pairs, psd: ye.bend(X, topo, 2.0, psd),
-    "contact": lambda X, topo, pairs, psd: ye.contact(X, topo, 5.0, pairs, psd),
 }
 
 
 @pytest.mark.parametrize("name", sorted(TERMS))
 def test_gradient_and_hessian_match_finite_differences(name):
     X, topo = helix_pair()
-    pairs = ye.contact_pairs(X, topo, exclusion=6.0)
-    if name == "contact":
-        assert len(pairs) > 5
+    pairs = None
     term = TERMS[name]
     energy, grad, hess = term(X, topo, pairs, False)
     assert energy > 0
@@ -67,38 +64,9 @@ def test_gradient_and_hessian_match_finite_differences(name):
 def test_solver_hessians_are_positive_semidefinite(name):
     X, topo = helix_pair(3)
     X *= 0.8                                  # compressed springs, deep contacts
-    pairs = ye.contact_pairs(X, topo, exclusion=6.0)
+    pairs = None
     H = TERMS[name](X, topo, pairs, True)[2].toarray()
     assert np.linalg.eigvalsh(0.5 * (H + H.T)).min() > -1e-9 * max(1.0, np.abs(H).max())
-
-
-def test_contact_pairs_skip_neighbours_along_the_yarn_and_find_the_close_ones():
-    X, topo = helix_pair()
-    pairs = ye.contact_pairs(X, topo, exclusion=6.0)
-    d = np.linalg.norm(X[pairs[:, 0]] - X[pairs[:, 1]], axis=1)
-    assert (d < ye.DIAMETER).all()
-    same = topo.yarn[pairs[:, 0]] == topo.yarn[pairs[:, 1]]
-    gap = np.abs(topo.arc[pairs[:, 0]] - topo.arc[pairs[:, 1]])
-    assert (gap[same] > 6.0).all()
-    # every close pair of different yarns is found (brute force on this small case)
-    i, j = np.triu_indices(len(X), 1)
-    close = (np.linalg.norm(X[i] - X[j], axis=1) < ye.DIAMETER) & (topo.yarn[i] != topo.yarn[j])
-    found = {tuple(p) for p in pairs[~same].tolist()}
-    assert found == {(a, b) for a, b in zip(i[close], j[close])}
-
-
-def test_contact_energy_is_the_kaldor_profile():
-    """Two points of different yarns at distance d diameters: k L_i L_j (1/d^2 + d^2 - 2),
-    zero from one diameter on."""
-    rest = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 5, 0], [1, 5, 0], [2, 5, 0.0]])
-    topo = ye.topology(np.array([0, 3, 6]), np.array([False, False]), rest)
-    for d in (0.3, 0.6, 0.99, 1.2):
-        X = rest.copy()
-        X[4] = X[1] + [0, d * ye.DIAMETER, 0]
-        pairs = np.array([[1, 4]])
-        e = ye.contact(X, topo, 1.0, pairs)[0]
-        want = topo.mass[1] * topo.mass[4] * (1 / d ** 2 + d ** 2 - 2) if d < 1 else 0.0
-        assert e == pytest.approx(want, rel=1e-12, abs=1e-15)
 
 
 def test_patch_forces_match_finite_differences_on_both_sides_of_the_threshold():

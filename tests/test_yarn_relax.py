@@ -187,8 +187,8 @@ def test_bad_input_is_refused_and_nothing_is_overwritten(swatch, tmp_path):
     assert res.returncode == 0 and "starting afresh" in res.stderr, res.stderr
 
 
-def _relaxed(pattern: str | None, generator: str, **kw):
-    """Relax a small swatch made by the stage kernels; (result, yarns before, topology)."""
+def _swatch(pattern: str | None, generator: str, **kw):
+    """A small swatch made into yarn by the stage kernels: (yarns, stitch mesh)."""
     from stitchmesh.catalog import load_catalog
     from stitchmesh.numerics import generators
     from stitchmesh.stages.label.kernel import label_mesh
@@ -197,7 +197,6 @@ def _relaxed(pattern: str | None, generator: str, **kw):
     from stitchmesh.stages.tessellate.kernel import tessellate
     from stitchmesh.stages.yarn_gen.cli import auto_radius
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
-    from stitchmesh.stages.yarn_relax.cli import make_shape
 
     v, o, c = generators.GENERATORS[generator](**kw)
     lm = label_mesh(v, o, c, stage_defaults("label")).mesh
@@ -209,13 +208,26 @@ def _relaxed(pattern: str | None, generator: str, **kw):
                                                  "tiling": "partial"}], cat,
                          PatternLibrary(cat)).mesh
     models, fm = face_models(mesh, cat)
-    y = generate(mesh, models, fm, auto_radius(mesh))
+    return generate(mesh, models, fm, auto_radius(mesh)), mesh
+
+
+def _relax_swatch(y, mesh, on_step=None):
+    """Relax a swatch's yarns with the defaults (300 steps at most): (result, topology)."""
+    from stitchmesh.stages.yarn_relax.cli import make_shape
+
     X = y.point_position / float(np.median(y.point_radius))
     p = params(max_steps=300)
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
     border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
     c = Constraint(border_groups(y.point_loop, y.point_face, border) if len(border) else [])
-    return relax(X, topo, p, c, shape=make_shape(y, mesh, X, p)), y, topo
+    return relax(X, topo, p, c, on_step=on_step, shape=make_shape(y, mesh, X, p)), topo
+
+
+def _relaxed(pattern: str | None, generator: str, **kw):
+    """Relax a small swatch made by the stage kernels; (result, yarns before, topology)."""
+    y, mesh = _swatch(pattern, generator, **kw)
+    res, topo = _relax_swatch(y, mesh)
+    return res, y, topo
 
 
 @pytest.mark.parametrize("name, pattern, generator, kw", [
@@ -224,10 +236,31 @@ def _relaxed(pattern: str | None, generator: str, **kw):
     ("braid cable", "braid-cable", "sheet", dict(width=0.05, height=0.032, columns=2, rows=2)),
     ("decreases", None, "tapered_tube", dict(radius_bottom=0.016, radius_top=0.011, height=0.024,
                                              segments=6, rings=2)),
+    ("flame ribbing", "flame-ribbing", "sheet", dict(width=0.04, height=0.032, columns=2,
+                                                     rows=2)),
 ])
 def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, generator, kw):
-    res, y, topo = _relaxed(pattern, generator, **kw)
+    """Each converges by the default rule, its yarns stay whole and apart, and the independent
+    sign check (pullthrough_checks) sees no pull-through between any two consecutive steps."""
+    from pullthrough_checks import chords, polylines, sign_flips
+
+    y, mesh = _swatch(pattern, generator, **kw)
+    radius = float(np.median(y.point_radius))
+    lines, offsets = polylines(y.point_position / radius, y.yarn_offsets, y.yarn_closed)
+    segs = chords(offsets, y.yarn_closed)
+    state = {"lines": lines}
+    flips = [0, 0]
+
+    def on_step(step, record, X):
+        lines = polylines(X, y.yarn_offsets, y.yarn_closed)[0]
+        checked, flipped = sign_flips(state["lines"], lines, segs, ye.DIAMETER)
+        flips[0] += checked
+        flips[1] += flipped
+        state["lines"] = lines
+
+    res, topo = _relax_swatch(y, mesh, on_step)
     assert res.converged, res.stop_reason
+    assert flips[0] > 100 and flips[1] == 0, flips
     assert np.isfinite(res.X).all()
     # the yarns stay whole: every segment near its rest length, no deep overlap
     seg = np.linalg.norm(res.X[topo.segments[:, 1]] - res.X[topo.segments[:, 0]], axis=1)

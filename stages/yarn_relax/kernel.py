@@ -6,12 +6,12 @@ large mass-proportional damping alpha, which is what relaxation needs):
 
     (M (1/h^2 + alpha/h) + K) dx = f,   M = diag(point masses), K = the PSD Hessian, f = -grad E
 
-solved by a Jacobi-preconditioned conjugate gradient restricted to the motions that keep the
-hard constraints of Eq. 5 (every border yarn loop keeps the sum of its points: the projector
+solved by a preconditioned conjugate gradient restricted to the motions that keep the hard
+constraints of Eq. 5 (every border yarn loop keeps the sum of its points: the projector
 subtracts each such loop's mean motion), then limited so that no point moves more than tau,
-then halved while the energy would grow (line search). The step is where issue 13's
-pull-through detector plugs in (``limit_step``), and the contact pairs of each step are those
-it tests.
+then cut where a yarn would pull through another (guard.PullThroughGuard, section 6.3), then
+halved while the energy would grow (line search). Contact is integrated along the curves
+(numerics.yarn_contact).
 """
 
 from __future__ import annotations
@@ -21,29 +21,45 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import LinearOperator, cg
+from scipy.sparse.linalg import LinearOperator, cg, splu
 
 from stitchmesh.errors import RelaxError
+from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.numerics import yarn_patches as yp
+from stitchmesh.stages.yarn_relax.guard import GuardReport, PullThroughGuard
 
 
 @dataclass
 class Constraint:
-    """Eq. 5: groups (list of (n_k,) int64 point ids), each keeping the sum of its points."""
+    """Eq. 5: groups (list of (n_k,) int64 point ids, disjoint), each keeping the sum of its
+    points."""
 
     groups: list
+
+    def __post_init__(self):
+        self._points = (np.concatenate(self.groups).astype(np.int64) if self.groups
+                        else np.zeros(0, np.int64))
+        self._group = np.repeat(np.arange(len(self.groups)), [len(g) for g in self.groups])
+        self._count = np.array([len(g) for g in self.groups], dtype=np.float64)
 
     def project(self, v: np.ndarray) -> np.ndarray:
         """(P, 3) motion with every group's mean motion removed."""
         out = v.copy()
-        for g in self.groups:
-            out[g] -= out[g].mean(axis=0)
+        if not self.groups:
+            return out
+        G = len(self.groups)
+        for k in range(3):
+            mean = np.bincount(self._group, weights=v[self._points, k], minlength=G) / self._count
+            out[self._points, k] -= mean[self._group]
         return out
 
     def sums(self, X: np.ndarray) -> np.ndarray:
         """(G, 3) the sum of each group's points."""
-        return np.array([X[g].sum(axis=0) for g in self.groups]) if self.groups else np.zeros((0, 3))
+        if not self.groups:
+            return np.zeros((0, 3))
+        return np.stack([np.bincount(self._group, weights=X[self._points, k],
+                                     minlength=len(self.groups)) for k in range(3)], axis=1)
 
 
 @dataclass
@@ -70,48 +86,70 @@ class RelaxResult:
 
 
 HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "energy_bend",
-                "energy_contact", "energy_patch", "max_motion", "rms_motion", "cg_iterations", "contacts", "length_drift",
-                "deepest_penetration", "step_fraction")
+                "energy_contact", "energy_patch", "max_motion", "rms_motion", "cg_iterations",
+                "contacts", "length_drift", "deepest_penetration", "step_fraction",
+                "pullthrough_candidates", "pullthrough_tested", "pullthrough_skipped",
+                "pullthrough_sphere_tests", "pullthrough_hits", "pullthrough_fraction")
 
 
-def energies(X: np.ndarray, topo: ye.YarnTopology, params: dict, pairs=None,
-             hessian: bool = True):
-    """{term: (energy, gradient, Hessian or None)} with the contact pairs at X (or those
-    given)."""
+def contact_samples(topo: ye.YarnTopology, params: dict) -> yc.CurveSamples:
+    """The curve samples that carry contact (params["contact_spacing"] radii apart at most)."""
+    return yc.curve_samples(topo, float(params["contact_spacing"]))
+
+
+def energies(X: np.ndarray, topo: ye.YarnTopology, params: dict, samples: yc.CurveSamples,
+             pairs=None, hessian: bool = True):
+    """({term: (energy, gradient, Hessian or None)}, contact sample pairs) at X, with the
+    contact pairs found at X (or those given). Stretch and bend Hessians are sparse matrices,
+    contact's a yarn_contact.ContactHessian."""
     if pairs is None:
-        pairs = ye.contact_pairs(X, topo, params["contact_exclusion"])
+        pairs = yc.contact_pairs(X, topo, samples, params["contact_exclusion"])
     return {"stretch": ye.stretch(X, topo, params["k_stretch"], hessian=hessian),
             "bend": ye.bend(X, topo, params["k_bend"], hessian=hessian),
-            "contact": ye.contact(X, topo, params["k_contact"], pairs, hessian=hessian)}, pairs
+            "contact": yc.contact(X, samples, params["k_contact"], pairs, hessian=hessian)}, pairs
 
 
-def total_energy(X, topo, params, shape: Shape | None = None) -> float:
+def total_energy(X, topo, params, samples, shape: Shape | None = None) -> float:
     """The energy alone (line search trials: no Hessian is built)."""
-    terms, _ = energies(X, topo, params, hessian=False)
+    terms, _ = energies(X, topo, params, samples, hessian=False)
     patch = shape.terms(X, params)[0] if shape is not None else 0.0
     return float(sum(t[0] for t in terms.values())) + patch
 
 
+@dataclass(frozen=True)
+class Operator:
+    """A symmetric PSD operator on (P, 3) motions: matvec(V) -> (P, 3), diagonal (3P,)."""
+
+    matvec: object
+    diagonal: np.ndarray
+
+
 def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: float,
-               maxiter: int, extra=None, extra_diag=None,
+               maxiter: int, operators: tuple = (),
                preconditioner: str = "jacobi") -> tuple[np.ndarray, int]:
-    """(dx (P, 3), CG iterations): (A + extra) dx = rhs on the constrained motions; extra
-    (optional) applies a further symmetric PSD operator to (P, 3) motions, extra_diag (3P,)
-    its diagonal."""
+    """(dx (P, 3), CG iterations): (A + sum of operators) dx = rhs on the constrained
+    motions."""
     P = rhs.shape[0]
-    diag = A.diagonal() + (extra_diag if extra_diag is not None else 0.0)
+    diag = A.diagonal() + sum((o.diagonal for o in operators), np.zeros(3 * P))
     proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
         else (lambda v: v)
 
     def product(v):
         out = A @ v
-        if extra is not None:
-            out = out + extra(v.reshape(P, 3)).ravel()
+        for o in operators:
+            out = out + o.matvec(v.reshape(P, 3)).ravel()
         return out
 
     op = LinearOperator(A.shape, matvec=lambda v: proj(product(proj(v))), dtype=np.float64)
-    pre = (LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
-           if preconditioner == "jacobi" else None)
+    pre = None
+    if preconditioner == "jacobi":
+        pre = LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
+    elif preconditioner == "yarn":
+        # along each yarn exact (springs, bending and mass are banded per yarn), contact and
+        # patches by their diagonals: one sparse LU with the yarns' natural order
+        band = (A + sp.diags(diag - A.diagonal())).tocsc()
+        lu = splu(band, permc_spec="NATURAL")
+        pre = LinearOperator(A.shape, matvec=lambda v: proj(lu.solve(v)), dtype=np.float64)
     count = [0]
 
     def tick(_):
@@ -123,25 +161,27 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
 
 
 def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
-              limit_step=None, shape: Shape | None = None) -> tuple[np.ndarray, dict]:
+              samples: yc.CurveSamples, guard: PullThroughGuard | None = None,
+              shape: Shape | None = None) -> tuple[np.ndarray, dict]:
     """One step from X: (new X, the history record's quantities)."""
-    terms, pairs = energies(X, topo, params)
+    terms, pairs = energies(X, topo, params, samples)
     energy = float(sum(t[0] for t in terms.values()))
     grad = sum(t[1] for t in terms.values())
-    K = sum(t[2] for t in terms.values())
-    extra = extra_diag = None
+    K = terms["stretch"][2] + terms["bend"][2]
+    H_contact = terms["contact"][2]
+    operators = [Operator(H_contact.matvec, H_contact.diagonal())]
     e_patch = 0.0
     if shape is not None:
         e_patch, g_patch, D = shape.terms(X, params)
         energy += e_patch
         grad = grad + g_patch
-        extra = lambda V: yp.apply_hessian(shape.patches, D, V)          # noqa: E731
-        extra_diag = yp.hessian_diagonal(shape.patches, D)
+        operators.append(Operator(lambda V: yp.apply_hessian(shape.patches, D, V),
+                                  yp.hessian_diagonal(shape.patches, D)))
     h, alpha = params["step"], params["damping"]
     m = np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3)
     A = (K + sp.diags(m)).tocsr()
     dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
-                           params["cg_max_iterations"], extra, extra_diag,
+                           params["cg_max_iterations"], tuple(operators),
                            params.get("preconditioner", "jacobi"))
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
@@ -149,18 +189,21 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
     motion = np.linalg.norm(dx, axis=1)
     if motion.max() > params["tau"]:             # the rate limit of section 6.3
         dx *= params["tau"] / motion.max()
-    if limit_step is not None:                   # issue 13: pull-through detection
-        dx = limit_step(X, dx, pairs)
+    report = GuardReport()
+    if guard is not None:                        # pull-through detection (section 6.3)
+        dx, report = guard.limit(X, dx)
     fraction = 1.0
     if params["line_search"]:
         for _ in range(12):
-            if total_energy(X + fraction * dx, topo, params, shape) <= energy + 1e-12 * abs(energy):
+            trial = total_energy(X + fraction * dx, topo, params, samples, shape)
+            if trial <= energy + 1e-12 * abs(energy):
                 break
             fraction *= 0.5
     X_new = X + fraction * dx
+    if guard is not None:
+        guard.commit(fraction * report.fraction)
     residual = constraint.project(grad) if constraint.groups else grad
-    d = (np.linalg.norm(X[pairs[:, 0]] - X[pairs[:, 1]], axis=1) / ye.DIAMETER
-         if len(pairs) else np.ones(1))
+    d = (yc.pair_distances(X, samples, pairs) / ye.DIAMETER if len(pairs) else np.ones(1))
     seg = np.linalg.norm(X_new[topo.segments[:, 1]] - X_new[topo.segments[:, 0]], axis=1)
     record = {"residual": float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1)))),
               "energy": energy, "energy_stretch": terms["stretch"][0],
@@ -171,25 +214,32 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
               "cg_iterations": iters, "contacts": int(len(pairs)),
               "length_drift": float(np.abs(seg / topo.rest - 1).max()),
               "deepest_penetration": float(max(0.0, 1.0 - d.min())),
-              "step_fraction": fraction}
+              "step_fraction": fraction * report.fraction,
+              "pullthrough_candidates": report.candidates, "pullthrough_tested": report.tested,
+              "pullthrough_skipped": report.skipped,
+              "pullthrough_sphere_tests": report.sphere_tests,
+              "pullthrough_hits": report.hits, "pullthrough_fraction": report.fraction}
     return X_new, record
 
 
 def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
-          start_step: int = 0, on_step=None, limit_step=None,
-          shape: Shape | None = None) -> RelaxResult:
-    """Steps from X0 (radii) until the motion of a step (its RMS over the points, or with
-    stop_on = "max" its largest) is under ``tolerance`` radii (converged) or ``max_steps`` steps have been made in all (start_step counts those of an
-    earlier run). on_step(step, record, X) is called after every step (history, checkpoints,
+          start_step: int = 0, on_step=None, shape: Shape | None = None) -> RelaxResult:
+    """Steps from X0 (radii) until the motion of a full step (one the line search did not
+    shorten: its RMS over the points, or with stop_on = "max" its largest) is under
+    ``tolerance`` radii (converged) or ``max_steps`` steps have been made in all (start_step
+    counts those of an earlier run). on_step(step, record, X) is called after every step (history, checkpoints,
     signals). Raises RelaxError on NaN or divergence."""
     X = np.array(X0, dtype=np.float64)
+    samples = contact_samples(topo, params)
+    guard = (PullThroughGuard.for_yarns(topo, samples, params)
+             if params.get("pullthrough", True) else None)
     t0 = time.perf_counter()
     history = {k: [] for k in HISTORY_KEYS}
     step = start_step
     lowest = np.inf
     converged, reason = False, ""
     while step < params["max_steps"]:
-        X, record = step_once(X, topo, params, constraint, limit_step, shape)
+        X, record = step_once(X, topo, params, constraint, samples, guard, shape)
         step += 1
         record["step"] = step
         record["wall_time"] = time.perf_counter() - t0
@@ -206,7 +256,8 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         if on_step is not None:
             on_step(step, record, X)
         measure = "max_motion" if params["stop_on"] == "max" else "rms_motion"
-        if record[measure] < params["tolerance"]:
+        # a step the line search shortened says nothing about rest: only full steps count
+        if record[measure] < params["tolerance"] and record["step_fraction"] == 1.0:
             converged = True
             reason = (f"converged at step {step}: "
                       + ("no point moved" if measure == "max_motion"

@@ -19,12 +19,24 @@ HISTORY = {
     "rms_motion": HistoryVariable("1", "RMS of the control points' motions in the step, in yarn "
                                        "radii (the change of the garment's shape)"),
     "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step", "i4"),
-    "contacts": HistoryVariable("1", "pairs of control points in contact", "i4"),
+    "contacts": HistoryVariable("1", "pairs of curve samples in contact", "i4"),
     "length_drift": HistoryVariable("1", "largest relative difference of a segment's length "
                                          "from its rest length"),
     "deepest_penetration": HistoryVariable("1", "1 - the smallest contact distance, in yarn "
                                                 "diameters (0: no overlap)"),
-    "step_fraction": HistoryVariable("1", "fraction of the solved step taken (line search)"),
+    "step_fraction": HistoryVariable("1", "fraction of the solved step taken (pull-through "
+                                          "cut times line search)"),
+    "pullthrough_candidates": HistoryVariable("1", "segment pairs whose centre lines could meet "
+                                                   "in the step", "i4"),
+    "pullthrough_tested": HistoryVariable("1", "of them, pairs tested with bounding spheres",
+                                          "i4"),
+    "pullthrough_skipped": HistoryVariable("1", "of them, pairs skipped: their safe bounds "
+                                                "(Eq. 8 to 10) held", "i4"),
+    "pullthrough_sphere_tests": HistoryVariable("1", "sphere pairs tested in the step", "i4"),
+    "pullthrough_hits": HistoryVariable("1", "segment pairs that would have pulled through",
+                                        "i4"),
+    "pullthrough_fraction": HistoryVariable("1", "fraction of the step the pull-through "
+                                                 "detector allowed (1: not cut)"),
 }
 
 STAGE = StageSpec(
@@ -48,9 +60,21 @@ STAGE = StageSpec(
         Parameter("k_contact", 10.0, "yarn-yarn contact stiffness (Kaldor et al. 2008; 1 let "
                   "rows of a tube pull through each other, 10 kept their linking numbers)",
                   kind="float", low=0.0, high=1e8),
+        Parameter("contact_spacing", 0.75, "contact is integrated along the curves by samples "
+                  "this far apart at most (midpoint rule; the generated control points lie 3 to "
+                  "10 radii apart, wider than a yarn diameter)", kind="float", low=0.05,
+                  high=100.0, unit="yarn radii"),
         Parameter("contact_exclusion", 6.0, "points of one yarn closer than this along it "
                   "(rest length) do not touch each other", kind="float", low=0.0, high=1000.0,
                   unit="yarn radii"),
+        Parameter("pullthrough", True, "detect yarn pull-through (section 6.3) and cut a step "
+                  "that would make one", kind="bool"),
+        Parameter("pullthrough_resolution", 0.02, "bounding spheres smaller than this that still "
+                  "meet count as a pull-through (centre lines that close are taken to cross)",
+                  kind="float", low=1e-6, high=1.0, unit="yarn radii"),
+        Parameter("safe_bounds", True, "skip the pull-through test of a pair while its control "
+                  "points stay within the safe bounds of Eq. 8 to 10 from its last test",
+                  kind="bool"),
         Parameter("step", 30.0, "backward Euler time step h", kind="float", low=0.0,
                   low_open=True, high=1e6),
         Parameter("damping", 1.0, "mass-proportional damping alpha", kind="float", low=0.0,
@@ -61,8 +85,10 @@ STAGE = StageSpec(
                   "solve", kind="float", low=0.0, high=1.0, low_open=True),
         Parameter("cg_max_iterations", 200, "conjugate gradient iterations per step at most",
                   kind="int", low=1, high=100_000),
-        Parameter("preconditioner", "jacobi", "of the conjugate gradient: \"jacobi\" (the "
-                  "diagonal) or \"none\"", kind="choice", choices=("jacobi", "none")),
+        Parameter("preconditioner", "jacobi", "of the conjugate gradient: \"yarn\" (springs, "
+                  "bending and mass exact along each yarn, contact and patches by their diagonal; "
+                  "one banded LU per step), \"jacobi\" (the diagonal) or \"none\"",
+                  kind="choice", choices=("yarn", "jacobi", "none")),
         Parameter("line_search", True, "halve a step while it would raise the energy",
                   kind="bool"),
         Parameter("border_constraint", True, "hold every border yarn loop's sum of points "
@@ -80,7 +106,7 @@ STAGE = StageSpec(
                   kind="float", low=0.0, high=1e6, unit="yarn radii"),
         Parameter("k_patch_tangent", 0.1, "a patch's stiffness along the surface",
                   kind="float", low=0.0, high=1e8),
-        Parameter("tolerance", 2e-3, "stop when the RMS motion of the control points in a step "
+        Parameter("tolerance", 1e-2, "stop when the RMS motion of the control points in a step "
                   "(stop_on = \"rms\": the change of the garment's shape) or the largest one "
                   "(\"max\") falls below this", kind="float", low=0.0, low_open=True,
                   unit="yarn radii"),

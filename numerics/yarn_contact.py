@@ -1,0 +1,203 @@
+"""Yarn-yarn contact along the Catmull-Rom curves (Kaldor et al. 2008), not only at their
+control points. Lengths in yarn radii.
+
+The contact energy of two yarn curves is the double integral over their arc lengths of
+k_c f(d), f(d) = 1/d^2 + d^2 - 2 for d < 1 (d = distance / yarn diameter), zero beyond. It is
+evaluated by the midpoint rule: a curve segment of rest length L carries n = ceil(L / spacing)
+samples at t = (j + 1/2) / n, each a fixed combination of the segment's four control points
+(the Catmull-Rom basis) and each carrying L / n of rest length. Pairs of
+samples closer than a diameter are found with a k-d tree (never all pairs); samples of one yarn
+closer than ``exclusion`` radii of rest length along it do not touch.
+
+Because every sample is linear in the control points, a pair's difference is r = G x with G a
+sparse row of 8 weights, so the gradient is G^T g and the Hessian G^T B G: it is applied
+matrix-free (``ContactHessian``), with its exact diagonal for the preconditioner.
+
+Control points of the yarn-gen models lie about 3 radii apart (up to 10 at the turns of flat
+pieces), wider than a yarn diameter, so contact at the control points alone, or a fixed count
+per segment, lets crossings sink into each other between the samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from stitchmesh.numerics.yarn_energy import DIAMETER, YarnTopology
+
+MAX_SAMPLES_PER_SEGMENT = 16
+
+
+def catmull_rom_basis(t: np.ndarray) -> np.ndarray:
+    """(n, 4) weights of P[i-1], P[i], P[i+1], P[i+2] at parameters t (n,) of segment i."""
+    t = np.asarray(t, dtype=np.float64)[:, None]
+    return 0.5 * np.hstack([-t + 2 * t ** 2 - t ** 3, 2 - 5 * t ** 2 + 3 * t ** 3,
+                            t + 4 * t ** 2 - 3 * t ** 3, -t ** 2 + t ** 3])
+
+
+@dataclass(frozen=True)
+class CurveSamples:
+    """Q samples of the C curve segments.
+
+    segment_controls: (C, 4) int64 control points of each curve segment (P[i-1] .. P[i+2]);
+    segment_rest: (C,) rest length of each segment's chord; segment: (Q,) the segment of each
+    sample; basis: (Q, 4) its Catmull-Rom weights; weight: (Q,) the rest length it carries;
+    yarn: (Q,); arc: (Q,) rest arc length along its yarn; matrix: (Q, P) CSR, samples = matrix @ X;
+    spacing: the largest rest length between samples (radii), unless a segment hit the cap.
+    """
+
+    segment_controls: np.ndarray
+    segment_rest: np.ndarray
+    segment: np.ndarray
+    basis: np.ndarray
+    weight: np.ndarray
+    yarn: np.ndarray
+    arc: np.ndarray
+    matrix: sp.csr_matrix
+    spacing: float
+
+    @property
+    def controls(self) -> np.ndarray:
+        """(Q, 4) control points of each sample's segment."""
+        return self.segment_controls[self.segment]
+
+
+def curve_segments(topo: YarnTopology) -> tuple[np.ndarray, np.ndarray]:
+    """((C, 4) control points, (C,) rest chord length) of every curve segment: a closed yarn
+    of n points has n, an open one n - 3 (its end points are phantom tangent points)."""
+    a, b = topo.segments[:, 0], topo.segments[:, 1]
+    nxt = np.full(len(topo.mass), -1, np.int64)
+    nxt[a] = b
+    prv = np.full(len(topo.mass), -1, np.int64)
+    prv[b] = a
+    rest_from = np.zeros(len(topo.mass))
+    rest_from[a] = topo.rest
+    ok = (prv[a] >= 0) & (nxt[b] >= 0)          # the segment has both neighbours
+    a, b = a[ok], b[ok]
+    controls = np.stack([prv[a], a, b, nxt[b]], axis=1)
+    return controls, rest_from[a]
+
+
+def curve_samples(topo: YarnTopology, spacing: float) -> CurveSamples:
+    """The contact samples of these yarns (see the module docstring): each segment gets
+    ceil(rest length / spacing) samples (1 to MAX_SAMPLES_PER_SEGMENT), spacing in radii."""
+    if not spacing > 0:
+        raise ValueError(f"the contact sample spacing must be positive, not {spacing}")
+    controls, rest = curve_segments(topo)
+    C = len(controls)
+    counts = np.clip(np.ceil(rest / spacing), 1, MAX_SAMPLES_PER_SEGMENT).astype(np.int64)
+    segment = np.repeat(np.arange(C), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    local = np.arange(len(segment)) - first[segment]
+    tt = (local + 0.5) / counts[segment]
+    basis = catmull_rom_basis(tt)
+    weight = rest[segment] / counts[segment]
+    start = controls[segment, 1]
+    yarn = topo.yarn[start]
+    arc = topo.arc[start] + tt * rest[segment]
+    P = len(topo.mass)
+    matrix = sp.csr_matrix((basis.ravel(), (np.repeat(np.arange(len(segment)), 4),
+                                            controls[segment].ravel())), shape=(len(segment), P))
+    return CurveSamples(controls, rest, segment, basis, weight, yarn, arc, matrix, float(spacing))
+
+
+def sample_positions(X: np.ndarray, samples: CurveSamples) -> np.ndarray:
+    """(Q, 3) the samples' positions for control points X (P, 3)."""
+    return samples.matrix @ X
+
+
+def contact_pairs(X: np.ndarray, topo: YarnTopology, samples: CurveSamples,
+                  exclusion: float) -> np.ndarray:
+    """(n, 2) int64 pairs of samples closer than a yarn diameter, of different yarns or more
+    than ``exclusion`` radii of rest length apart along one yarn (k-d tree query)."""
+    S = sample_positions(X, samples)
+    pairs = cKDTree(S).query_pairs(DIAMETER, output_type="ndarray")
+    if not len(pairs):
+        return np.zeros((0, 2), np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    yi = samples.yarn[i]
+    same = yi == samples.yarn[j]
+    gap = np.abs(samples.arc[i] - samples.arc[j])
+    gap = np.where(topo.closed[yi], np.minimum(gap, topo.yarn_length[yi] - gap), gap)
+    return pairs[~same | (gap > exclusion)].astype(np.int64)
+
+
+@dataclass(frozen=True)
+class ContactHessian:
+    """G^T B G: G (n, P) CSR, the pairs' differences in control points; B (n, 3, 3) the
+    Hessian of each pair's energy in its difference."""
+
+    G: sp.csr_matrix
+    B: np.ndarray
+
+    def matvec(self, V: np.ndarray) -> np.ndarray:
+        """(P, 3) the Hessian applied to motions V (P, 3)."""
+        if not len(self.B):
+            return np.zeros_like(V)
+        r = self.G @ V
+        return self.G.T @ np.einsum("nij,nj->ni", self.B, r)
+
+    def diagonal(self) -> np.ndarray:
+        """(3P,) its diagonal (the Jacobi preconditioner's share)."""
+        if not len(self.B):
+            return np.zeros(3 * self.G.shape[1])
+        diag = self.G.multiply(self.G).T @ np.einsum("nii->ni", self.B)
+        return np.asarray(diag).ravel()
+
+    def to_sparse(self) -> sp.csr_matrix:
+        """(3P, 3P) assembled (tests and small cases)."""
+        n, P = self.G.shape
+        G3 = sp.kron(self.G, sp.identity(3), format="csr")
+        B = sp.block_diag(list(self.B), format="csr") if n else sp.csr_matrix((0, 0))
+        return (G3.T @ B @ G3).tocsr() if n else sp.csr_matrix((3 * P, 3 * P))
+
+
+def pair_matrix(samples: CurveSamples, pairs: np.ndarray) -> sp.csr_matrix:
+    """(n, P) CSR: row k is sample pairs[k, 0] minus sample pairs[k, 1] in control points."""
+    n = len(pairs)
+    a, b = pairs[:, 0], pairs[:, 1]
+    ctrl = samples.segment_controls[samples.segment]
+    cols = np.hstack([ctrl[a], ctrl[b]])
+    vals = np.hstack([samples.basis[a], -samples.basis[b]])
+    return sp.csr_matrix((vals.ravel(), (np.repeat(np.arange(n), 8), cols.ravel())),
+                         shape=(n, samples.matrix.shape[1]))
+
+
+def pair_distances(X: np.ndarray, samples: CurveSamples, pairs: np.ndarray) -> np.ndarray:
+    """(n,) distances of the sample pairs, in radii."""
+    S = sample_positions(X, samples)
+    return np.linalg.norm(S[pairs[:, 0]] - S[pairs[:, 1]], axis=1)
+
+
+def contact(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray,
+            psd: bool = True, hessian: bool = True):
+    """(energy, gradient (P, 3), ContactHessian or None) of the contact energy over the sample
+    ``pairs`` (contact_pairs). psd=True drops the negative tangential stiffness."""
+    P = len(X)
+    if not len(pairs):
+        empty = ContactHessian(sp.csr_matrix((0, P)), np.zeros((0, 3, 3)))
+        return 0.0, np.zeros_like(X), (empty if hessian else None)
+    G = pair_matrix(samples, pairs)
+    r = G @ X
+    dist = np.linalg.norm(r, axis=1)
+    d = np.maximum(dist / DIAMETER, 1e-6)
+    inside = d < 1.0
+    w = k * samples.weight[pairs[:, 0]] * samples.weight[pairs[:, 1]] * inside
+    f = 1.0 / d ** 2 + d ** 2 - 2.0
+    f1 = -2.0 / d ** 3 + 2.0 * d                 # df/dd
+    f2 = 6.0 / d ** 4 + 2.0                      # d2f/dd2
+    energy = float(np.sum(w * f))
+    u = r / np.maximum(dist, 1e-300)[:, None]
+    g = (w * f1 / DIAMETER)[:, None] * u         # dE/dr
+    grad = np.asarray(G.T @ g)
+    if not hessian:
+        return energy, grad, None
+    uu = u[:, :, None] * u[:, None, :]
+    tangential = w * f1 / (DIAMETER * np.maximum(dist, 1e-300))
+    if psd:
+        tangential = np.maximum(tangential, 0.0)
+    B = (w * f2 / DIAMETER ** 2)[:, None, None] * uu + tangential[:, None, None] * (np.eye(3) - uu)
+    return energy, grad, ContactHessian(G, B)

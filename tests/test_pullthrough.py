@@ -1,0 +1,154 @@
+"""The pull-through detector of section 6.3 (numerics.pullthrough, the yarn-relax guard):
+centre lines that meet within a step are always caught, a reported hit is never farther off
+than the resolution allows, safe bounds keep segments apart, and a yarn driven through another
+is stopped (and goes through with the detector off). The independent sign check of
+pullthrough_checks confirms both outcomes."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pullthrough_checks import chords, polylines, sign_flips
+from stitchmesh.numerics import pullthrough as pt
+from stitchmesh.registry import stage_defaults
+from stitchmesh.stages.yarn_relax.kernel import Constraint, relax
+from stitchmesh.numerics import yarn_energy as ye
+
+RES = 0.02
+CONTROLS = np.array([[0, 1, 2, 3], [4, 5, 6, 7]])
+
+
+def curve(P: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(n, 3) points of the Catmull-Rom segment of P (4, 3) at s (n,) (the formula of
+    numerics.splines' docstring, written out here)."""
+    t = np.asarray(s)[:, None]
+    p0, p1, p2, p3 = P
+    return 0.5 * (2 * p1 + (p2 - p0) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t ** 2
+                  + (3 * p1 - p0 - 3 * p2 + p3) * t ** 3)
+
+
+def min_distance(X, dX, times=97, params=129) -> tuple[float, float]:
+    """(smallest distance of the two segments' curves over the step, densely sampled; how far
+    above the true smallest distance that sampling can be)."""
+    s = np.linspace(0, 1, params)
+    best, slack = np.inf, 0.0
+    for t in np.linspace(0, 1, times):
+        Y = X + t * dX
+        a, b = curve(Y[:4], s), curve(Y[4:], s)
+        best = min(best, float(np.linalg.norm(a[:, None] - b[None], axis=2).min()))
+        for c in (a, b):
+            slack = max(slack, float(np.linalg.norm(np.diff(c, axis=0), axis=1).max()))
+    motion = np.abs(curve(dX[:4], s)).max() + np.abs(curve(dX[4:], s)).max()
+    return best, slack + 2 * float(motion) * np.sqrt(3) / (times - 1)
+
+
+coords = st.floats(-3.0, 3.0, allow_nan=False)
+points = st.lists(st.tuples(coords, coords, coords), min_size=8, max_size=8)
+
+
+@settings(max_examples=60, deadline=None)
+@given(points, points, st.floats(0.05, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
+def test_centre_lines_that_meet_in_the_step_are_caught(X, dX, t_meet, sa, sb):
+    """Move B by a translation that brings its point at sb onto A's point at sa at t_meet:
+    the detector must report a hit no later than t_meet."""
+    X = np.array(X) * [3.0, 1.0, 1.0]
+    dX = 0.3 * np.array(dX)
+    A = curve(X[:4] + t_meet * dX[:4], np.array([sa]))[0]
+    B = curve(X[4:] + t_meet * dX[4:], np.array([sb]))[0]
+    dX[4:] += (A - B) / t_meet
+    hit, t_hit, *_ = pt.test_pairs(X, dX, CONTROLS, np.array([[0, 1]]), RES)
+    assert hit[0]
+    assert t_hit[0] <= t_meet + 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(points, points)
+def test_a_hit_is_never_farther_than_the_resolution_and_a_miss_keeps_them_apart(X, dX):
+    X = np.array(X) * [3.0, 1.0, 1.0]
+    dX = 0.5 * np.array(dX)
+    hit, _, ba, bb, _ = pt.test_pairs(X, dX, CONTROLS, np.array([[0, 1]]), RES)
+    d, slack = min_distance(X, dX)
+    if hit[0]:
+        assert d <= 2 * RES + slack
+    else:
+        assert d > 0.0
+        assert ba[0] > 0 and bb[0] > 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(points, points, st.floats(0.0, 1.0), st.integers(0, 2 ** 31))
+def test_motions_within_the_safe_bounds_keep_the_segments_apart(X, dX, fraction, seed):
+    """Eq. 8 to 10: after a step without a hit, from any fraction of it, control points that
+    move by less than their bounds cannot bring the curves together."""
+    X = np.array(X) * [3.0, 1.0, 1.0]
+    dX = 0.5 * np.array(dX)
+    hit, _, ba, bb, _ = pt.test_pairs(X, dX, CONTROLS, np.array([[0, 1]]), RES)
+    if hit[0]:
+        return                                  # nothing is promised after a hit
+    rng = np.random.default_rng(seed)
+    move = rng.normal(size=(8, 3))
+    move /= np.linalg.norm(move, axis=1, keepdims=True)
+    move *= np.r_[np.full(4, ba[0]), np.full(4, bb[0])][:, None] * rng.uniform(0, 1, (8, 1))
+    assert min_distance(X + fraction * dX, move)[0] > 0.0
+
+
+def _through(pullthrough: bool, steps: int = 150):
+    """A V-shaped yarn A (ends held) over a straight yarn B (ends held) with rest lengths so
+    short that A's tension pulls it straight, down through B. No contact forces: only the
+    detector stands in the way. Returns (result, states)."""
+    n = 21
+    x = np.linspace(-12, 12, n)
+    A = np.stack([x, np.zeros(n), 2.0 - 0.6 * np.abs(x)], axis=1)   # apex above B at z = 2
+    B = np.stack([np.full(n, 0.37), x + 0.37, np.full(n, -1.0)], axis=1)   # off the samples
+    X = np.vstack([A, B])
+    topo = ye.topology(np.array([0, n, 2 * n]), np.array([False, False]), X,
+                       np.r_[np.full(n - 1, 0.7), np.ones(n - 1)])
+    ends = Constraint([np.array([i]) for i in (0, 1, n - 2, n - 1, n, n + 1, 2 * n - 2,
+                                               2 * n - 1)])
+    params = dict(stage_defaults("yarn-relax"), k_contact=0.0, k_bend=0.1, tau=0.25,
+                  max_steps=steps, tolerance=1e-9, pullthrough=pullthrough)
+    states = [X.copy()]
+    res = relax(X, topo, params, ends, on_step=lambda s, r, Y: states.append(Y.copy()))
+    return res, states, topo
+
+
+def test_a_yarn_driven_through_another_is_stopped_by_the_detector():
+    for pullthrough in (True, False):
+        res, states, topo = _through(pullthrough)
+        offsets, closed = np.array([0, 21, 42]), np.array([False, False])
+        lines = [polylines(Y, offsets, closed)[0] for Y in states]
+        segs = chords(polylines(states[0], offsets, closed)[1], closed)
+        flips = sum(sign_flips(a, b, segs, ye.DIAMETER)[1] for a, b in zip(lines, lines[1:]))
+        apex = res.X[10, 2]
+        if pullthrough:
+            assert res.history["pullthrough_hits"].sum() > 0
+            assert res.history["pullthrough_fraction"].min() < 1.0
+            assert flips == 0
+            assert apex > -1.0                  # A's apex still above B
+        else:
+            assert flips > 0                    # the same case without the detector goes through
+            assert apex < -1.0
+
+
+def test_safe_bounds_skip_tests_without_changing_the_result():
+    """The stopped V case with and without safe bounds: the same states (a skipped pair is one
+    the test would have passed), fewer pairs tested."""
+    from stitchmesh.stages.yarn_relax import kernel
+
+    res_b, states_b, _ = _through(True, steps=60)
+    original = kernel.PullThroughGuard.for_yarns
+
+    def no_bounds(topo, samples, params):
+        return original(topo, samples, dict(params, safe_bounds=False))
+
+    kernel.PullThroughGuard.for_yarns = staticmethod(no_bounds)
+    try:
+        res_n, states_n, _ = _through(True, steps=60)
+    finally:
+        kernel.PullThroughGuard.for_yarns = original
+    assert res_b.history["pullthrough_skipped"].sum() > 0
+    assert res_n.history["pullthrough_skipped"].sum() == 0
+    assert res_b.history["pullthrough_tested"].sum() < res_n.history["pullthrough_tested"].sum()
+    assert np.allclose(res_b.X, res_n.X, rtol=0, atol=1e-9)

@@ -66,7 +66,12 @@ docs: $(INSTALLED)
 test: $(INSTALLED)
 	$(PY) -m pytest -q tests
 
-bench: $(INSTALLED)
+BENCH_INSTALLED := $(VENV)/.bench-installed
+$(BENCH_INSTALLED): $(INSTALLED)
+	$(PY) -m pip install --quiet -e '.[test,bench]'
+	@touch $@
+
+bench: $(BENCH_INSTALLED)
 	$(PY) bench/run.py
 
 clean:

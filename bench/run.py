@@ -9,8 +9,10 @@ made from built-in inputs: faces, vertices, seconds of the kernel and of the who
 file input and output, against the same topology floor on the stitch mesh. Targets: a
 sweater-sized mesh (>= 20,000 faces) under 2 s, a dress-sized one (>= 65,000) under 6 s.
 
-mesh-relax (relax_bench.py) and yarn-gen (yarn_bench.py: a sweater-sized stitch mesh into yarn
-under 2 s, beside the time to write the same arrays to HDF5) follow.
+mesh-relax (relax_bench.py), yarn-gen (yarn_bench.py: a sweater-sized stitch mesh into yarn
+under 2 s, beside the time to write the same arrays to HDF5), yarn-relax (yarn_relax_bench.py:
+error against run time) and its pull-through detection (pullthrough_bench.py: against ipctk,
+and the safe bounds) follow.
 """
 
 from __future__ import annotations
@@ -155,6 +157,11 @@ def main() -> int:
     import yarn_relax_bench
 
     yarn_relax_bench.report(os.path.join("build", "bench"))
+    print()
+    sys.stdout.flush()
+    import pullthrough_bench
+
+    pullthrough_bench.report()
     return 0
 
 

@@ -35,6 +35,25 @@ REFERENCE = dict(DEFAULT, step=100.0, damping=0.1, cg_tolerance=1e-3, tolerance=
                  max_steps=600)
 
 
+def made_into_yarn(generator: str, kw: dict, pattern: str | None = None):
+    """A built-in mesh tessellated (5 x 4 mm stitches), patterned and made into yarn:
+    (yarns, stitch mesh)."""
+    from stitchmesh.stages.pattern.kernel import run_edits
+    from stitchmesh.stages.pattern.library import PatternLibrary
+
+    v, o, c = generators.GENERATORS[generator](**kw)
+    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
+    res = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate"))
+    cat = load_catalog()
+    mesh = res.mesh
+    if pattern:
+        mesh = run_edits(mesh, res.input_mesh, [{"op": "pattern", "pattern": pattern,
+                                                 "tiling": "partial"}], cat,
+                         PatternLibrary(cat)).mesh
+    models, face_model = face_models(mesh, cat)
+    return generate(mesh, models, face_model, auto_radius(mesh)), mesh
+
+
 def swatch(columns: int = 2, rows: int = 2, size=(0.04, 0.032)):
     """A stockinette sheet made into yarn: (yarns, mesh, radius)."""
     v, o, c = generators.sheet(size[0], size[1], columns=columns, rows=rows)

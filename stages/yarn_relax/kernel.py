@@ -89,7 +89,9 @@ HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "en
                 "energy_contact", "energy_patch", "max_motion", "rms_motion", "cg_iterations",
                 "contacts", "length_drift", "deepest_penetration", "step_fraction",
                 "pullthrough_candidates", "pullthrough_tested", "pullthrough_skipped",
-                "pullthrough_sphere_tests", "pullthrough_hits", "pullthrough_fraction")
+                "pullthrough_sphere_tests", "pullthrough_hits", "pullthrough_fraction",
+                "seconds_contacts", "seconds_assembly", "seconds_solve", "seconds_detection",
+                "seconds_line_search")
 
 
 def contact_samples(topo: ye.YarnTopology, params: dict) -> yc.CurveSamples:
@@ -163,8 +165,13 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
 def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
               samples: yc.CurveSamples, guard: PullThroughGuard | None = None,
               shape: Shape | None = None) -> tuple[np.ndarray, dict]:
-    """One step from X: (new X, the history record's quantities)."""
-    terms, pairs = energies(X, topo, params, samples)
+    """One step from X: (new X, the history record's quantities, with the seconds of each
+    part: contact search, assembly, solve, pull-through detection, line search)."""
+    clock = time.perf_counter
+    t0 = clock()
+    pairs = yc.contact_pairs(X, topo, samples, params["contact_exclusion"])
+    t_contacts = clock()
+    terms, _ = energies(X, topo, params, samples, pairs)
     energy = float(sum(t[0] for t in terms.values()))
     grad = sum(t[1] for t in terms.values())
     K = terms["stretch"][2] + terms["bend"][2]
@@ -180,18 +187,21 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
     h, alpha = params["step"], params["damping"]
     m = np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3)
     A = (K + sp.diags(m)).tocsr()
+    t_assembly = clock()
     dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
                            params["cg_max_iterations"], tuple(operators),
                            params.get("preconditioner", "jacobi"))
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")
+    t_solve = clock()
     motion = np.linalg.norm(dx, axis=1)
     if motion.max() > params["tau"]:             # the rate limit of section 6.3
         dx *= params["tau"] / motion.max()
     report = GuardReport()
     if guard is not None:                        # pull-through detection (section 6.3)
         dx, report = guard.limit(X, dx)
+    t_detect = clock()
     fraction = 1.0
     if params["line_search"]:
         for _ in range(12):
@@ -202,6 +212,7 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
     X_new = X + fraction * dx
     if guard is not None:
         guard.commit(fraction * report.fraction)
+    t_search = clock()
     residual = constraint.project(grad) if constraint.groups else grad
     d = (yc.pair_distances(X, samples, pairs) / ye.DIAMETER if len(pairs) else np.ones(1))
     seg = np.linalg.norm(X_new[topo.segments[:, 1]] - X_new[topo.segments[:, 0]], axis=1)
@@ -218,7 +229,10 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
               "pullthrough_candidates": report.candidates, "pullthrough_tested": report.tested,
               "pullthrough_skipped": report.skipped,
               "pullthrough_sphere_tests": report.sphere_tests,
-              "pullthrough_hits": report.hits, "pullthrough_fraction": report.fraction}
+              "pullthrough_hits": report.hits, "pullthrough_fraction": report.fraction,
+              "seconds_contacts": t_contacts - t0, "seconds_assembly": t_assembly - t_contacts,
+              "seconds_solve": t_solve - t_assembly, "seconds_detection": t_detect - t_solve,
+              "seconds_line_search": t_search - t_detect}
     return X_new, record
 
 

@@ -37,6 +37,11 @@ HISTORY = {
                                         "i4"),
     "pullthrough_fraction": HistoryVariable("1", "fraction of the step the pull-through "
                                                  "detector allowed (1: not cut)"),
+    "seconds_contacts": HistoryVariable("s", "wall-clock time of the step's contact search"),
+    "seconds_assembly": HistoryVariable("s", "of its energies, forces and matrices"),
+    "seconds_solve": HistoryVariable("s", "of its conjugate gradient solve"),
+    "seconds_detection": HistoryVariable("s", "of its pull-through detection"),
+    "seconds_line_search": HistoryVariable("s", "of its line search"),
 }
 
 STAGE = StageSpec(

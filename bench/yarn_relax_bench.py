@@ -29,6 +29,7 @@ DEFAULT = dict(step=30.0, damping=1.0, cg_tolerance=1e-2, tau=0.25, precondition
 SETTINGS = [DEFAULT] + [dict(DEFAULT, **change) for change in (
     dict(step=10.0), dict(step=100.0), dict(cg_tolerance=1e-1), dict(tau=0.1),
     dict(preconditioner="none"), dict(preconditioner="yarn"),
+    dict(cg_tolerance=1e-1, preconditioner="yarn"),
     dict(step=100.0, damping=0.1), dict(step=1000.0, damping=0.01))]
 # the reference: lightly damped, tight CG, long (lowest energy of the settings tried)
 REFERENCE = dict(DEFAULT, step=100.0, damping=0.1, cg_tolerance=1e-3, tolerance=1e-9,
@@ -122,22 +123,23 @@ def tile_ratio() -> float | None:
     return (px / 2) / py
 
 
-def report(folder: str) -> None:
+def error_table(label: str, y, mesh, settings: list, png: str) -> dict:
+    """Relax with each setting; print residual and distance to the reference against time;
+    plot them. Returns {index of the setting: its result}."""
     base = dict(stage_defaults("yarn-relax"), history=False)
-    y, mesh, _ = swatch()
-    print(f"yarn-relax error against run time: a stockinette swatch ({mesh.n_faces} faces, "
-          f"{y.n_points} control points); reference: {REFERENCE}")
+    print(f"yarn-relax error against run time: {label} ({mesh.n_faces} faces, {y.n_points} "
+          f"control points); reference: {REFERENCE}")
     ref, _ = run(y, mesh, dict(base, **REFERENCE))
     print(f"reference: {ref.steps} steps, RMS motion of its last step "
           f"{ref.history['rms_motion'][-1]:.2e} radii, energy {ref.history['energy'][-1]:.4f}")
     print(f"{'step':>6} {'alpha':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} {'steps':>6} "
-          f"{'seconds':>8} {'CG/step':>7} {'energy':>8} {'dist end':>9} {'t(d<1)':>7} "
-          f"{'t(d<0.3)':>9}  stop")
-    curves = []
-    for s in SETTINGS:
-        params = dict(base, **s)
-        res, trace = run(y, mesh, params, ref.X)
+          f"{'seconds':>8} {'CG/step':>7} {'energy':>8} {'dist end':>9} {'t(d<5)':>7} "
+          f"{'t(d<4.5)':>9}  stop")
+    curves, results = [], {}
+    for k, s in enumerate(settings):
+        res, trace = run(y, mesh, dict(base, **s), ref.X)
         curves.append((s, trace))
+        results[k] = res
 
         def first(limit):
             hit = np.flatnonzero(trace[:, 2] < limit)
@@ -146,12 +148,20 @@ def report(folder: str) -> None:
         print(f"{s['step']:>6g} {s['damping']:>6g} {s['cg_tolerance']:>7g} {s['tau']:>5g} "
               f"{s['preconditioner']:>8} {res.steps:>6} {trace[-1, 0]:>8.2f} "
               f"{res.history['cg_iterations'].mean():>7.1f} {res.history['energy'][-1]:>8.3f} "
-              f"{trace[-1, 2]:>9.3f} {first(1.0):>7} {first(0.3):>9}  "
+              f"{trace[-1, 2]:>9.3f} {first(5.0):>7} {first(4.5):>9}  "
               f"{'converged' if res.converged else 'cap'}")
         sys.stdout.flush()
-    _plot(curves, os.path.join(folder, "yarn-relax-error-vs-time.png"))
-    print(f"wrote {os.path.join(folder, 'yarn-relax-error-vs-time.png')}")
-    ours = stitch_ratio(y, mesh, ref.X)
+    _plot(curves, png)
+    print(f"wrote {png}")
+    return results
+
+
+def report(folder: str) -> None:
+    base = dict(stage_defaults("yarn-relax"), history=False)
+    y, mesh, _ = swatch()
+    results = error_table("a stockinette swatch", y, mesh, SETTINGS,
+                          os.path.join(folder, "yarn-relax-error-vs-time.png"))
+    ours = stitch_ratio(y, mesh, results[0].X)
     generated = stitch_ratio(y, mesh, y.point_position / float(np.median(y.point_radius)))
     free, _ = run(y, mesh, dict(base, patches=False, border_constraint=False, max_steps=300))
     loose = stitch_ratio(y, mesh, free.X)
@@ -162,6 +172,14 @@ def report(folder: str) -> None:
               f"{generated:.3f}); " + (f"relaxed tile of madypg-yarn-patterns {tile:.3f}: "
                                        f"difference {100 * (value - tile) / tile:+.1f} %"
                                        if tile else "(shared tile absent)"))
+    print()
+    y, mesh = made_into_yarn("sheet", dict(width=0.05, height=0.032, columns=2, rows=2),
+                             "braid-cable")
+    error_table("the braid cable swatch", y, mesh,
+                [DEFAULT, dict(DEFAULT, cg_tolerance=1e-1),
+                 dict(DEFAULT, preconditioner="yarn"),
+                 dict(DEFAULT, cg_tolerance=1e-1, preconditioner="yarn")],
+                os.path.join(folder, "yarn-relax-error-vs-time-braid.png"))
 
 
 def _plot(curves, path: str) -> None:

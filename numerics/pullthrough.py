@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-INITIAL_SPHERES = 4          # spheres per segment at the top of the hierarchy
+INITIAL_SPHERES = 2          # spheres per segment at the top of the hierarchy
 MAX_DEPTH = 24               # halvings of an interval at most (2^-24 of a segment)
 
 
@@ -36,12 +36,6 @@ MAX_DEPTH = 24               # halvings of an interval at most (2^-24 of a segme
 def _basis(t):
     return (0.5 * (-t + 2 * t * t - t ** 3), 0.5 * (2 - 5 * t * t + 3 * t ** 3),
             0.5 * (t + 4 * t * t - 3 * t ** 3), 0.5 * (-t * t + t ** 3))
-
-
-@njit(cache=True)
-def _dbasis(t):
-    return (0.5 * (-1 + 4 * t - 3 * t * t), 0.5 * (-10 * t + 9 * t * t),
-            0.5 * (1 + 8 * t - 9 * t * t), 0.5 * (-2 * t + 3 * t * t))
 
 
 # parameters inside [0, 1] where a basis function has an extreme
@@ -63,67 +57,62 @@ def _max_abs_basis(s1, s2, out):
 
 
 @njit(cache=True)
-def _curve(P, s, out):
-    """out (3,) = the curve point at s of the segment with control points P (4, 3)."""
-    b = _basis(s)
+def _coefficients(P, out):
+    """out (4, 3): the segment of control points P (4, 3) as c0 + c1 s + c2 s^2 + c3 s^3."""
     for k in range(3):
-        out[k] = b[0] * P[0, k] + b[1] * P[1, k] + b[2] * P[2, k] + b[3] * P[3, k]
-
-
-@njit(cache=True)
-def _bezier(P, s1, s2, out):
-    """out (4, 3) = the Bezier points of the curve over [s1, s2] (its convex hull holds it)."""
-    h = (s2 - s1) / 3.0
-    b1 = _basis(s1)
-    b2 = _basis(s2)
-    d1 = _dbasis(s1)
-    d2 = _dbasis(s2)
-    for k in range(3):
-        p1 = b1[0] * P[0, k] + b1[1] * P[1, k] + b1[2] * P[2, k] + b1[3] * P[3, k]
-        p2 = b2[0] * P[0, k] + b2[1] * P[1, k] + b2[2] * P[2, k] + b2[3] * P[3, k]
-        v1 = d1[0] * P[0, k] + d1[1] * P[1, k] + d1[2] * P[2, k] + d1[3] * P[3, k]
-        v2 = d2[0] * P[0, k] + d2[1] * P[1, k] + d2[2] * P[2, k] + d2[3] * P[3, k]
+        p0, p1, p2, p3 = P[0, k], P[1, k], P[2, k], P[3, k]
         out[0, k] = p1
-        out[1, k] = p1 + h * v1
-        out[2, k] = p2 - h * v2
-        out[3, k] = p2
+        out[1, k] = 0.5 * (p2 - p0)
+        out[2, k] = 0.5 * (2 * p0 - 5 * p1 + 4 * p2 - p3)
+        out[3, k] = 0.5 * (3 * p1 - p0 - 3 * p2 + p3)
 
 
 @njit(cache=True)
-def _sphere(P0, P1, s1, s2, c0, v, work, mid):
+def _sphere(coef, base, s1, s2, c0, v):
     """The sphere that bounds the curve over [s1, s2] through the whole step: its centre at
-    t = 0 into c0 (3,), the centre's velocity into v (3,); returns its radius. P0, P1 (4, 3)
-    are the control points at the step's start and end. The curve at any t lies in the hull
-    of its Bezier points, which move linearly like the centre, so their largest distance from
-    the centre at either end of the step bounds it for the whole step."""
+    t = 0 into c0 (3,), the centre's velocity into v (3,); returns its radius. coef[base] and
+    coef[base + 1] (4, 3) are the segment's cubic coefficients (_coefficients) at the step's
+    start and end. The
+    curve at any t lies in the hull of its four Bezier points over the interval, which move
+    linearly like the centre, so their largest distance from the centre at either end of the
+    step bounds it for the whole step."""
     m = 0.5 * (s1 + s2)
-    radius = 0.0
+    h = (s2 - s1) / 3.0
+    r2 = 0.0
     for end in range(2):
-        P = P0 if end == 0 else P1
-        _curve(P, m, mid)
-        if end == 0:
-            for k in range(3):
-                c0[k] = mid[k]
-        else:
-            for k in range(3):
-                v[k] = mid[k] - c0[k]
-        _bezier(P, s1, s2, work)
-        for i in range(4):
-            d = 0.0
-            for k in range(3):
-                d += (work[i, k] - mid[k]) ** 2
-            radius = max(radius, np.sqrt(d))
-    return radius
+        e0 = e1 = e2 = e3 = 0.0
+        for k in range(3):
+            a = coef[base + end, 0, k]
+            b = coef[base + end, 1, k]
+            c = coef[base + end, 2, k]
+            d = coef[base + end, 3, k]
+            centre = a + m * (b + m * (c + m * d))
+            p1 = a + s1 * (b + s1 * (c + s1 * d))
+            p2 = a + s2 * (b + s2 * (c + s2 * d))
+            q1 = p1 + h * (b + s1 * (2 * c + 3 * s1 * d))
+            q2 = p2 - h * (b + s2 * (2 * c + 3 * s2 * d))
+            e0 += (p1 - centre) * (p1 - centre)
+            e1 += (q1 - centre) * (q1 - centre)
+            e2 += (q2 - centre) * (q2 - centre)
+            e3 += (p2 - centre) * (p2 - centre)
+            if end == 0:
+                c0[k] = centre
+            else:
+                v[k] = centre - c0[k]
+        r2 = max(r2, e0, e1, e2, e3)
+    return np.sqrt(r2)
 
 
 @njit(cache=True)
 def _closest_in_step(r0, w):
-    """(smallest |r0 + t w| over t in [0, 1], the t where it is)."""
-    ww = np.dot(w, w)
+    """(smallest |r0 + t w| over t in [0, 1], the t where it is); r0, w (3,)."""
+    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    rw = r0[0] * w[0] + r0[1] * w[1] + r0[2] * w[2]
     t = 0.0
     if ww > 0.0:
-        t = min(1.0, max(0.0, -np.dot(r0, w) / ww))
-    return np.sqrt(np.sum((r0 + t * w) ** 2)), t
+        t = min(1.0, max(0.0, -rw / ww))
+    x, y, z = r0[0] + t * w[0], r0[1] + t * w[1], r0[2] + t * w[2]
+    return np.sqrt(x * x + y * y + z * z), t
 
 
 @njit(cache=True)
@@ -140,21 +129,20 @@ def _first_meet(r0, w, R):
     return max(0.0, min(1.0, (-b - np.sqrt(disc)) / (2 * a)))
 
 
+STACK = INITIAL_SPHERES * INITIAL_SPHERES + 8 * MAX_DEPTH + 8     # depth-first descent
+
+
 @njit(cache=True)
-def _test_pair(A0, A1, B0, B1, resolution):
+def _test_pair(A0, A1, B0, B1, resolution, coef, vec, ba, stack):
     """(hit, first meeting time of the finest spheres that meet, bound for A's control
-    points, bound for B's, sphere pairs tested)."""
-    work = np.empty((4, 3))
-    mid = np.empty(3)
-    ca = np.empty(3)
-    va = np.empty(3)
-    cb = np.empty(3)
-    vb = np.empty(3)
-    r0 = np.empty(3)
-    w = np.empty(3)
-    ba = np.zeros(4)
-    cap = INITIAL_SPHERES * INITIAL_SPHERES + 8 * MAX_DEPTH + 8     # depth-first
-    stack = np.empty((cap, 4))
+    points, bound for B's, sphere pairs tested). coef (4, 4, 3), vec (6, 3), ba (4,) and
+    stack (STACK, 4) are scratch."""
+    ca, va, cb, vb, r0, w = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5]
+    _coefficients(A0, coef[0])
+    _coefficients(A1, coef[1])
+    _coefficients(B0, coef[2])
+    _coefficients(B1, coef[3])
+    cap = stack.shape[0]
     top = 0
     for i in range(INITIAL_SPHERES):
         for j in range(INITIAL_SPHERES):
@@ -172,8 +160,8 @@ def _test_pair(A0, A1, B0, B1, resolution):
     while top > 0:
         top -= 1
         s1, s2, s3, s4 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
-        ra = _sphere(A0, A1, s1, s2, ca, va, work, mid)
-        rb = _sphere(B0, B1, s3, s4, cb, vb, work, mid)
+        ra = _sphere(coef, 0, s1, s2, ca, va)
+        rb = _sphere(coef, 2, s3, s4, cb, vb)
         tests += 1
         for k in range(3):
             r0[k] = ca[k] - cb[k]
@@ -219,25 +207,31 @@ def _test_pairs(X, dX, controls, pairs, resolution):
     bound_a = np.zeros(n)
     bound_b = np.zeros(n)
     tests = np.zeros(n, np.int64)
-    for k in prange(n):
-        ia = controls[pairs[k, 0]]
-        ib = controls[pairs[k, 1]]
+    chunks = min(n, 64)
+    for chunk in prange(chunks):             # scratch allocated once per chunk, not per pair
         A0 = np.empty((4, 3))
         A1 = np.empty((4, 3))
         B0 = np.empty((4, 3))
         B1 = np.empty((4, 3))
-        for i in range(4):
-            for c in range(3):
-                A0[i, c] = X[ia[i], c]
-                A1[i, c] = X[ia[i], c] + dX[ia[i], c]
-                B0[i, c] = X[ib[i], c]
-                B1[i, c] = X[ib[i], c] + dX[ib[i], c]
-        h, t, ea, eb, nt = _test_pair(A0, A1, B0, B1, resolution)
-        hit[k] = h
-        t_hit[k] = t
-        bound_a[k] = ea
-        bound_b[k] = eb
-        tests[k] = nt
+        coef = np.empty((4, 4, 3))
+        vec = np.empty((6, 3))
+        ba = np.empty(4)
+        stack = np.empty((STACK, 4))
+        for k in range(chunk * n // chunks, (chunk + 1) * n // chunks):
+            ia = controls[pairs[k, 0]]
+            ib = controls[pairs[k, 1]]
+            for i in range(4):
+                for c in range(3):
+                    A0[i, c] = X[ia[i], c]
+                    A1[i, c] = X[ia[i], c] + dX[ia[i], c]
+                    B0[i, c] = X[ib[i], c]
+                    B1[i, c] = X[ib[i], c] + dX[ib[i], c]
+            h, t, ea, eb, nt = _test_pair(A0, A1, B0, B1, resolution, coef, vec, ba, stack)
+            hit[k] = h
+            t_hit[k] = t
+            bound_a[k] = ea
+            bound_b[k] = eb
+            tests[k] = nt
     return hit, t_hit, bound_a, bound_b, tests
 
 

@@ -109,12 +109,19 @@ def sample_positions(X: np.ndarray, samples: CurveSamples) -> np.ndarray:
     return samples.matrix @ X
 
 
+# the largest sum of |Catmull-Rom basis| over a segment: a sample moves at most this times the
+# largest motion of its control points
+BASIS_ABS_SUM = 1.25
+
+
 def contact_pairs(X: np.ndarray, topo: YarnTopology, samples: CurveSamples,
-                  exclusion: float) -> np.ndarray:
-    """(n, 2) int64 pairs of samples closer than a yarn diameter, of different yarns or more
-    than ``exclusion`` radii of rest length apart along one yarn (k-d tree query)."""
+                  exclusion: float, margin: float = 0.0) -> np.ndarray:
+    """(n, 2) int64 pairs of samples closer than a yarn diameter + ``margin``, of different
+    yarns or more than ``exclusion`` radii of rest length apart along one yarn (k-d tree
+    query). A margin of 2 * BASIS_ABS_SUM * (largest control point motion) keeps every pair
+    that can come into contact within a step."""
     S = sample_positions(X, samples)
-    pairs = cKDTree(S).query_pairs(DIAMETER, output_type="ndarray")
+    pairs = cKDTree(S).query_pairs(DIAMETER + margin, output_type="ndarray")
     if not len(pairs):
         return np.zeros((0, 2), np.int64)
     i, j = pairs[:, 0], pairs[:, 1]

@@ -140,3 +140,55 @@ def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True, hessian:
     scale = (w[:, None] * np.outer(coef, coef).ravel()[None, :]).ravel()
     blocks = scale[:, None, None] * np.eye(3)[None]
     return energy, grad, _blocks_to_sparse(rows, cols, blocks, len(X))
+
+
+class AlongYarnHessian:
+    """The solver's matrix of the along-yarn terms, assembled fast every step: the stretch
+    springs' PSD Hessian (changes with X), the bending Hessian (constant, computed once) and
+    a diagonal (mass and damping), all in one CSR pattern fixed by the topology, so a step
+    only scatters the springs' 3x3 blocks into known slots (no COO to CSR conversion)."""
+
+    def __init__(self, topo: YarnTopology, k_bend: float):
+        P = len(topo.mass)
+        self.P = P
+        self.topo = topo
+        a, b = topo.segments[:, 0], topo.segments[:, 1]
+        n = len(a)
+        # the springs' entries: blocks aa, bb, ab, ba (rows, cols) of 3x3 each
+        prow = np.concatenate([a, b, a, b])
+        pcol = np.concatenate([a, b, b, a])
+        r = (3 * prow[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2).ravel()
+        c = (3 * pcol[:, None, None] + np.arange(3)[None, None, :]).repeat(3, axis=1).ravel()
+        bend_matrix = bend(np.zeros((P, 3)), topo, k_bend)[2].tocoo()
+        diag = np.arange(3 * P)
+        rows = np.concatenate([r, bend_matrix.row, diag])
+        cols = np.concatenate([c, bend_matrix.col, diag])
+        keys = rows.astype(np.int64) * (3 * P) + cols
+        unique, slot = np.unique(keys, return_inverse=True)
+        self.indices = (unique % (3 * P)).astype(np.int32)
+        self.indptr = np.searchsorted(unique // (3 * P), np.arange(3 * P + 1)).astype(np.int32)
+        self.nnz = len(unique)
+        ns = len(r)
+        self.spring_slot = slot[:ns]
+        self.diag_slot = slot[ns + len(bend_matrix.row):]
+        self.bend_data = np.bincount(slot[ns:ns + len(bend_matrix.row)],
+                                     weights=bend_matrix.data, minlength=self.nnz)
+        self.signs = np.concatenate([np.ones(2 * n), -np.ones(2 * n)])
+
+    def matrix(self, X: np.ndarray, k_stretch: float, diagonal: np.ndarray) -> sp.csr_matrix:
+        """(3P, 3P) CSR: the springs' PSD Hessian at X (P, 3) + bending + diag(diagonal)."""
+        topo = self.topo
+        a, b = topo.segments[:, 0], topo.segments[:, 1]
+        e = X[b] - X[a]
+        length = np.linalg.norm(e, axis=1)
+        L = topo.rest
+        u = e / np.maximum(length, 1e-300)[:, None]
+        uu = u[:, :, None] * u[:, None, :]
+        tangential = np.maximum((length - L) / np.maximum(length, 1e-300), 0.0)
+        block = (k_stretch / L)[:, None, None] * (uu + tangential[:, None, None]
+                                                  * (np.eye(3) - uu))
+        values = (np.concatenate([block, block, block, block]) * self.signs[:, None, None])
+        data = self.bend_data + np.bincount(self.spring_slot, weights=values.ravel(),
+                                            minlength=self.nnz)
+        data[self.diag_slot] += diagonal
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(3 * self.P, 3 * self.P))

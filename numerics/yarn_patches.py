@@ -25,11 +25,17 @@ import scipy.sparse as sp
 
 @dataclass(frozen=True)
 class Patches:
-    """J: (K, P) CSR weights of each patch's points; W: (K,) normalisers; normal: (K, 3)."""
+    """J: (K, P) CSR weights of each patch's points; W: (K,) normalisers; normal: (K, 3);
+    JT and J2T: J^T and (J * J)^T as CSR, made once (a transpose every CG iteration costs
+    more than the product)."""
 
     J: sp.csr_matrix
     W: np.ndarray
     normal: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "JT", self.J.T.tocsr())
+        object.__setattr__(self, "J2T", self.J.multiply(self.J).T.tocsr())
 
 
 def face_rings(face_adjacency: sp.csr_matrix, centres: np.ndarray, ring: int) -> list[dict]:
@@ -97,7 +103,7 @@ def patch_energy(X: np.ndarray, X0: np.ndarray, patches: Patches, k_normal: floa
                            + k_tangent * np.einsum("ki,ki->k", t, t)) / W))
     ds = (2 * k_normal * s + 2 * k_normal_stiff * over * np.sign(s)) / W   # dE/ds
     dv = ds[:, None] * n + (2 * k_tangent / W)[:, None] * t               # dE/dv
-    grad = np.asarray(patches.J.T @ dv)
+    grad = np.asarray(patches.JT @ dv)
     stiff = np.where(np.abs(s) > threshold, k_normal_stiff, 0.0)
     nn = n[:, :, None] * n[:, None, :]
     D = ((2 * (k_normal + stiff) / W)[:, None, None] * nn
@@ -108,11 +114,10 @@ def patch_energy(X: np.ndarray, X0: np.ndarray, patches: Patches, k_normal: floa
 def apply_hessian(patches: Patches, D: np.ndarray, V: np.ndarray) -> np.ndarray:
     """(P, 3) J^T D J V for motions V (P, 3)."""
     jv = patches.J @ V
-    return np.asarray(patches.J.T @ np.einsum("kij,kj->ki", D, jv))
+    return np.asarray(patches.JT @ np.einsum("kij,kj->ki", D, jv))
 
 
 def hessian_diagonal(patches: Patches, D: np.ndarray) -> np.ndarray:
     """(3P,) the diagonal of J^T D J (for the Jacobi preconditioner)."""
-    J2 = patches.J.multiply(patches.J).tocsc()                 # w^2 per (patch, point)
-    diag = np.stack([J2.T @ D[:, c, c] for c in range(3)], axis=1)
+    diag = patches.J2T @ np.einsum("kii->ki", D)                # w^2 per (patch, point)
     return np.asarray(diag).ravel()

@@ -133,22 +133,16 @@ def test_a_yarn_driven_through_another_is_stopped_by_the_detector():
 
 
 def test_safe_bounds_skip_tests_without_changing_the_result():
-    """The stopped V case with and without safe bounds: the same states (a skipped pair is one
-    the test would have passed), fewer pairs tested."""
-    from stitchmesh.stages.yarn_relax import kernel
+    """Thirty steps of a stockinette swatch with and without safe bounds: the same states (no
+    pair the bounds let through would have been cut), and far fewer pairs tested."""
+    import swatch_builder
 
-    res_b, states_b, _ = _through(True, steps=60)
-    original = kernel.PullThroughGuard.for_yarns
-
-    def no_bounds(topo, samples, params):
-        return original(topo, samples, dict(params, safe_bounds=False))
-
-    kernel.PullThroughGuard.for_yarns = staticmethod(no_bounds)
-    try:
-        res_n, states_n, _ = _through(True, steps=60)
-    finally:
-        kernel.PullThroughGuard.for_yarns = original
-    assert res_b.history["pullthrough_skipped"].sum() > 0
-    assert res_n.history["pullthrough_skipped"].sum() == 0
-    assert res_b.history["pullthrough_tested"].sum() < res_n.history["pullthrough_tested"].sum()
-    assert np.allclose(res_b.X, res_n.X, rtol=0, atol=1e-9)
+    y, mesh = swatch_builder.swatch(None, "sheet", width=0.03, height=0.024, columns=2, rows=2)
+    runs = {bounds: swatch_builder.relax_swatch(y, mesh, safe_bounds=bounds, max_steps=30,
+                                                tolerance=1e-9)[0]
+            for bounds in (True, False)}
+    with_bounds, without = runs[True].history, runs[False].history
+    assert without["pullthrough_skipped"].sum() == 0
+    assert with_bounds["pullthrough_skipped"].sum() > 0.5 * with_bounds["pullthrough_candidates"].sum()
+    assert with_bounds["pullthrough_tested"].sum() < 0.5 * without["pullthrough_tested"].sum()
+    assert np.array_equal(runs[True].X, runs[False].X)

@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 
+import swatch_builder
 from conftest import label_and_tessellate, run_tool, tool
 from stitchmesh.errors import RelaxError
 from stitchmesh.formats.hdf5 import read_stage_file
@@ -187,46 +188,10 @@ def test_bad_input_is_refused_and_nothing_is_overwritten(swatch, tmp_path):
     assert res.returncode == 0 and "starting afresh" in res.stderr, res.stderr
 
 
-def _swatch(pattern: str | None, generator: str, **kw):
-    """A small swatch made into yarn by the stage kernels: (yarns, stitch mesh)."""
-    from stitchmesh.catalog import load_catalog
-    from stitchmesh.numerics import generators
-    from stitchmesh.stages.label.kernel import label_mesh
-    from stitchmesh.stages.pattern.kernel import run_edits
-    from stitchmesh.stages.pattern.library import PatternLibrary
-    from stitchmesh.stages.tessellate.kernel import tessellate
-    from stitchmesh.stages.yarn_gen.cli import auto_radius
-    from stitchmesh.stages.yarn_gen.kernel import face_models, generate
-
-    v, o, c = generators.GENERATORS[generator](**kw)
-    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
-    res = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate"))
-    mesh = res.mesh
-    cat = load_catalog()
-    if pattern:
-        mesh = run_edits(mesh, res.input_mesh, [{"op": "pattern", "pattern": pattern,
-                                                 "tiling": "partial"}], cat,
-                         PatternLibrary(cat)).mesh
-    models, fm = face_models(mesh, cat)
-    return generate(mesh, models, fm, auto_radius(mesh)), mesh
-
-
-def _relax_swatch(y, mesh, on_step=None):
-    """Relax a swatch's yarns with the defaults (300 steps at most): (result, topology)."""
-    from stitchmesh.stages.yarn_relax.cli import make_shape
-
-    X = y.point_position / float(np.median(y.point_radius))
-    p = params(max_steps=300)
-    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
-    border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
-    c = Constraint(border_groups(y.point_loop, y.point_face, border) if len(border) else [])
-    return relax(X, topo, p, c, on_step=on_step, shape=make_shape(y, mesh, X, p)), topo
-
-
 def _relaxed(pattern: str | None, generator: str, **kw):
     """Relax a small swatch made by the stage kernels; (result, yarns before, topology)."""
-    y, mesh = _swatch(pattern, generator, **kw)
-    res, topo = _relax_swatch(y, mesh)
+    y, mesh = swatch_builder.swatch(pattern, generator, **kw)
+    res, topo = swatch_builder.relax_swatch(y, mesh, max_steps=600)
     return res, y, topo
 
 
@@ -244,7 +209,7 @@ def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, 
     sign check (pullthrough_checks) sees no pull-through between any two consecutive steps."""
     from pullthrough_checks import chords, polylines, sign_flips
 
-    y, mesh = _swatch(pattern, generator, **kw)
+    y, mesh = swatch_builder.swatch(pattern, generator, **kw)
     radius = float(np.median(y.point_radius))
     lines, offsets = polylines(y.point_position / radius, y.yarn_offsets, y.yarn_closed)
     segs = chords(offsets, y.yarn_closed)
@@ -258,7 +223,7 @@ def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, 
         flips[1] += flipped
         state["lines"] = lines
 
-    res, topo = _relax_swatch(y, mesh, on_step)
+    res, topo = swatch_builder.relax_swatch(y, mesh, on_step, max_steps=600)
     assert res.converged, res.stop_reason
     assert flips[0] > 100 and flips[1] == 0, flips
     assert np.isfinite(res.X).all()

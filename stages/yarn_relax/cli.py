@@ -124,6 +124,7 @@ def _body(args) -> int:
 
 def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_path, print_, ck):
     from stitchmesh.numerics import yarn_energy as ye
+    from stitchmesh.numerics.threads import use_free_cores
     from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, relax
 
     y, mesh = sf.yarns, sf.mesh
@@ -138,8 +139,10 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     X0 = ck["X"] if ck else X_gen
     start = ck["step"] if ck else 0
     log.info("input %s: %d yarns, %d control points, radius %.4g %s; %d border loops held "
-             "(Eq. 5)%s", source, y.n_yarns, y.n_points, radius, sf.attrs.get("units", ""),
-             len(groups), f"; resuming at step {start} from {checkpoint_path}" if ck else "")
+             "(Eq. 5)%s; %d threads for compiled kernels", source, y.n_yarns, y.n_points,
+             radius, sf.attrs.get("units", ""), len(groups),
+             f"; resuming at step {start} from {checkpoint_path}" if ck else "",
+             use_free_cores())
     history = None
     if params["history"]:
         history = HistoryWriter(history_path, STAGE.history, {

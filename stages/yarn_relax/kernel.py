@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import LinearOperator, cg, splu
+from scipy.sparse.linalg import LinearOperator, cg
 
 from stitchmesh.errors import RelaxError
 from stitchmesh.numerics import yarn_contact as yc
@@ -99,23 +99,44 @@ def contact_samples(topo: ye.YarnTopology, params: dict) -> yc.CurveSamples:
     return yc.curve_samples(topo, float(params["contact_spacing"]))
 
 
-def energies(X: np.ndarray, topo: ye.YarnTopology, params: dict, samples: yc.CurveSamples,
-             pairs=None, hessian: bool = True):
-    """({term: (energy, gradient, Hessian or None)}, contact sample pairs) at X, with the
-    contact pairs found at X (or those given). Stretch and bend Hessians are sparse matrices,
-    contact's a yarn_contact.ContactHessian."""
-    if pairs is None:
-        pairs = yc.contact_pairs(X, topo, samples, params["contact_exclusion"])
-    return {"stretch": ye.stretch(X, topo, params["k_stretch"], hessian=hessian),
-            "bend": ye.bend(X, topo, params["k_bend"], hessian=hessian),
-            "contact": yc.contact(X, samples, params["k_contact"], pairs, hessian=hessian)}, pairs
+@dataclass
+class Model:
+    """What a relaxation keeps from step to step: the topology and settings, the Eq. 5
+    constraint, the contact samples, the along-yarn matrix pattern, the pull-through guard
+    (None: off) and the patch forces (None: off)."""
+
+    topo: ye.YarnTopology
+    params: dict
+    constraint: Constraint
+    samples: yc.CurveSamples
+    along: ye.AlongYarnHessian
+    guard: PullThroughGuard | None
+    shape: Shape | None
+
+    @classmethod
+    def build(cls, topo, params, constraint, shape=None):
+        samples = contact_samples(topo, params)
+        guard = (PullThroughGuard.for_yarns(topo, samples, params)
+                 if params.get("pullthrough", True) else None)
+        return cls(topo, params, constraint, samples,
+                   ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape)
 
 
-def total_energy(X, topo, params, samples, shape: Shape | None = None) -> float:
+def energy_terms(X: np.ndarray, model: Model, pairs: np.ndarray) -> dict:
+    """{term: (energy, gradient (P, 3))} at X, contact over the sample ``pairs`` (those
+    farther than a diameter count nothing)."""
+    p = model.params
+    out = {"stretch": ye.stretch(X, model.topo, p["k_stretch"], hessian=False)[:2],
+           "bend": ye.bend(X, model.topo, p["k_bend"], hessian=False)[:2],
+           "contact": yc.contact(X, model.samples, p["k_contact"], pairs, hessian=False)[:2]}
+    out["patch"] = (model.shape.terms(X, p)[:2] if model.shape is not None
+                    else (0.0, np.zeros_like(X)))
+    return out
+
+
+def total_energy(X: np.ndarray, model: Model, pairs: np.ndarray) -> float:
     """The energy alone (line search trials: no Hessian is built)."""
-    terms, _ = energies(X, topo, params, samples, hessian=False)
-    patch = shape.terms(X, params)[0] if shape is not None else 0.0
-    return float(sum(t[0] for t in terms.values())) + patch
+    return float(sum(e for e, _ in energy_terms(X, model, pairs).values()))
 
 
 @dataclass(frozen=True)
@@ -124,6 +145,30 @@ class Operator:
 
     matvec: object
     diagonal: np.ndarray
+
+
+YARN_BAND = 8          # dofs: bending couples points two apart along a yarn (3 * 2 + 2)
+
+
+def yarn_band_solver(A: sp.csr_matrix, diag: np.ndarray):
+    """The "yarn" preconditioner: A's band of half-width YARN_BAND (springs, bending and mass
+    along every yarn, whose points are consecutive; only a closed yarn's wrap-around
+    couplings fall outside it) with ``diag`` (3P,) on its diagonal (contact and patches by
+    their diagonals), factored by a banded Cholesky: O(P) work and memory. Returns v -> the
+    solve, or None if the band is not positive definite."""
+    from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+
+    n = A.shape[0]
+    coo = A.tocoo()
+    keep = (coo.col >= coo.row) & (coo.col - coo.row <= YARN_BAND) & (coo.row != coo.col)
+    band = np.zeros((YARN_BAND + 1, n))
+    np.add.at(band, (YARN_BAND + coo.row[keep] - coo.col[keep], coo.col[keep]), coo.data[keep])
+    band[YARN_BAND] = diag
+    try:
+        factor = cholesky_banded(band, lower=False, check_finite=False)
+    except LinAlgError:
+        return None
+    return lambda v: cho_solve_banded((factor, False), v, check_finite=False)
 
 
 def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: float,
@@ -147,11 +192,11 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
     if preconditioner == "jacobi":
         pre = LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
     elif preconditioner == "yarn":
-        # along each yarn exact (springs, bending and mass are banded per yarn), contact and
-        # patches by their diagonals: one sparse LU with the yarns' natural order
-        band = (A + sp.diags(diag - A.diagonal())).tocsc()
-        lu = splu(band, permc_spec="NATURAL")
-        pre = LinearOperator(A.shape, matvec=lambda v: proj(lu.solve(v)), dtype=np.float64)
+        solve = yarn_band_solver(A, diag)
+        if solve is None:                        # the band was not positive definite
+            pre = LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
+        else:
+            pre = LinearOperator(A.shape, matvec=lambda v: proj(solve(v)), dtype=np.float64)
     count = [0]
 
     def tick(_):
@@ -162,31 +207,31 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
     return proj(x).reshape(P, 3), count[0]
 
 
-def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
-              samples: yc.CurveSamples, guard: PullThroughGuard | None = None,
-              shape: Shape | None = None) -> tuple[np.ndarray, dict]:
+def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     """One step from X: (new X, the history record's quantities, with the seconds of each
     part: contact search, assembly, solve, pull-through detection, line search)."""
+    params, topo, samples, constraint = model.params, model.topo, model.samples, model.constraint
     clock = time.perf_counter
     t0 = clock()
-    pairs = yc.contact_pairs(X, topo, samples, params["contact_exclusion"])
+    # every pair that can touch within the step (motion <= tau), for the line search too
+    reach = 2 * yc.BASIS_ABS_SUM * params["tau"]
+    near = yc.contact_pairs(X, topo, samples, params["contact_exclusion"], margin=reach)
+    dist = yc.pair_distances(X, samples, near)
+    pairs = near[dist < ye.DIAMETER]
     t_contacts = clock()
-    terms, _ = energies(X, topo, params, samples, pairs)
-    energy = float(sum(t[0] for t in terms.values()))
-    grad = sum(t[1] for t in terms.values())
-    K = terms["stretch"][2] + terms["bend"][2]
-    H_contact = terms["contact"][2]
+    terms = energy_terms(X, model, pairs)
+    energy = float(sum(e for e, _ in terms.values()))
+    grad = sum(g for _, g in terms.values())
+    H_contact = yc.contact(X, samples, params["k_contact"], pairs)[2]
     operators = [Operator(H_contact.matvec, H_contact.diagonal())]
-    e_patch = 0.0
-    if shape is not None:
-        e_patch, g_patch, D = shape.terms(X, params)
-        energy += e_patch
-        grad = grad + g_patch
-        operators.append(Operator(lambda V: yp.apply_hessian(shape.patches, D, V),
-                                  yp.hessian_diagonal(shape.patches, D)))
+    if model.shape is not None:
+        D = model.shape.terms(X, params)[2]
+        patches = model.shape.patches
+        operators.append(Operator(lambda V: yp.apply_hessian(patches, D, V),
+                                  yp.hessian_diagonal(patches, D)))
     h, alpha = params["step"], params["damping"]
-    m = np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3)
-    A = (K + sp.diags(m)).tocsr()
+    A = model.along.matrix(X, params["k_stretch"],
+                           np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3))
     t_assembly = clock()
     dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
                            params["cg_max_iterations"], tuple(operators),
@@ -199,27 +244,27 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
     if motion.max() > params["tau"]:             # the rate limit of section 6.3
         dx *= params["tau"] / motion.max()
     report = GuardReport()
-    if guard is not None:                        # pull-through detection (section 6.3)
-        dx, report = guard.limit(X, dx)
+    if model.guard is not None:                  # pull-through detection (section 6.3)
+        dx, report = model.guard.limit(X, dx)
     t_detect = clock()
     fraction = 1.0
     if params["line_search"]:
         for _ in range(12):
-            trial = total_energy(X + fraction * dx, topo, params, samples, shape)
+            trial = total_energy(X + fraction * dx, model, near)
             if trial <= energy + 1e-12 * abs(energy):
                 break
             fraction *= 0.5
     X_new = X + fraction * dx
-    if guard is not None:
-        guard.commit(fraction * report.fraction)
+    if model.guard is not None:
+        model.guard.commit(fraction * report.fraction)
     t_search = clock()
     residual = constraint.project(grad) if constraint.groups else grad
-    d = (yc.pair_distances(X, samples, pairs) / ye.DIAMETER if len(pairs) else np.ones(1))
+    d = dist[dist < ye.DIAMETER] / ye.DIAMETER if len(pairs) else np.ones(1)
     seg = np.linalg.norm(X_new[topo.segments[:, 1]] - X_new[topo.segments[:, 0]], axis=1)
     record = {"residual": float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1)))),
               "energy": energy, "energy_stretch": terms["stretch"][0],
               "energy_bend": terms["bend"][0], "energy_contact": terms["contact"][0],
-              "energy_patch": e_patch,
+              "energy_patch": terms["patch"][0],
               "max_motion": float(fraction * np.linalg.norm(dx, axis=1).max()),
               "rms_motion": float(fraction * np.sqrt(np.mean(np.sum(dx ** 2, axis=1)))),
               "cg_iterations": iters, "contacts": int(len(pairs)),
@@ -238,22 +283,21 @@ def step_once(X: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Co
 
 def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
           start_step: int = 0, on_step=None, shape: Shape | None = None) -> RelaxResult:
-    """Steps from X0 (radii) until the motion of a full step (one the line search did not
-    shorten: its RMS over the points, or with stop_on = "max" its largest) is under
-    ``tolerance`` radii (converged) or ``max_steps`` steps have been made in all (start_step
+    """Steps from X0 (radii) until the motion of ``patience`` full steps in a row (steps
+    nothing shortened: the RMS of the points' motions, or with stop_on = "max" the largest)
+    is under ``tolerance`` radii (converged) or ``max_steps`` steps have been made in all (start_step
     counts those of an earlier run). on_step(step, record, X) is called after every step (history, checkpoints,
     signals). Raises RelaxError on NaN or divergence."""
     X = np.array(X0, dtype=np.float64)
-    samples = contact_samples(topo, params)
-    guard = (PullThroughGuard.for_yarns(topo, samples, params)
-             if params.get("pullthrough", True) else None)
+    model = Model.build(topo, params, constraint, shape)
     t0 = time.perf_counter()
     history = {k: [] for k in HISTORY_KEYS}
     step = start_step
     lowest = np.inf
+    quiet = 0
     converged, reason = False, ""
     while step < params["max_steps"]:
-        X, record = step_once(X, topo, params, constraint, samples, guard, shape)
+        X, record = step_once(X, model)
         step += 1
         record["step"] = step
         record["wall_time"] = time.perf_counter() - t0
@@ -270,13 +314,17 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         if on_step is not None:
             on_step(step, record, X)
         measure = "max_motion" if params["stop_on"] == "max" else "rms_motion"
-        # a step the line search shortened says nothing about rest: only full steps count
-        if record[measure] < params["tolerance"] and record["step_fraction"] == 1.0:
+        # a step the line search shortened says nothing about rest: only full steps count,
+        # and ``patience`` of them in a row (one small inexact solve is not rest either)
+        quiet = quiet + 1 if (record[measure] < params["tolerance"]
+                              and record["step_fraction"] == 1.0) else 0
+        if quiet >= params.get("patience", 1):
             converged = True
             reason = (f"converged at step {step}: "
                       + ("no point moved" if measure == "max_motion"
                          else "the points moved by an RMS of")
-                      + f" less than {params['tolerance']:g} yarn radii")
+                      + f" less than {params['tolerance']:g} yarn radii in "
+                      + f"{params.get('patience', 1)} full steps in a row")
             break
     if not converged:
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "

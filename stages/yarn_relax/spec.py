@@ -115,6 +115,9 @@ STAGE = StageSpec(
                   "(stop_on = \"rms\": the change of the garment's shape) or the largest one "
                   "(\"max\") falls below this", kind="float", low=0.0, low_open=True,
                   unit="yarn radii"),
+        Parameter("patience", 3, "that many full steps in a row (steps neither the line "
+                  "search nor the pull-through detector shortened)", kind="int", low=1,
+                  high=1000),
         Parameter("stop_on", "rms", "\"rms\" or \"max\" motion of a step", kind="choice",
                   choices=("rms", "max")),
         Parameter("max_steps", 200, "or after this many steps (reported as not converged)",

@@ -25,12 +25,12 @@ from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, loop_
 
 TILE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "madypg-yarn-patterns",
                     "pyp", "model_stock_9.pyp")
-DEFAULT = dict(step=30.0, damping=1.0, cg_tolerance=1e-2, tau=0.25, preconditioner="jacobi")
+DEFAULT = dict(step=30.0, damping=1.0, cg_tolerance=1e-1, tau=0.25, preconditioner="yarn")
 SETTINGS = [DEFAULT] + [dict(DEFAULT, **change) for change in (
-    dict(step=10.0), dict(step=100.0), dict(cg_tolerance=1e-1), dict(tau=0.1),
-    dict(preconditioner="none"), dict(preconditioner="yarn"),
-    dict(cg_tolerance=1e-1, preconditioner="yarn"),
-    dict(step=100.0, damping=0.1), dict(step=1000.0, damping=0.01))]
+    dict(step=10.0), dict(step=100.0), dict(cg_tolerance=1e-2), dict(tau=0.1),
+    dict(preconditioner="jacobi"), dict(preconditioner="jacobi", cg_tolerance=1e-2),
+    dict(preconditioner="none"), dict(step=100.0, damping=0.1),
+    dict(step=1000.0, damping=0.01))]
 # the reference: lightly damped, tight CG, long (lowest energy of the settings tried)
 REFERENCE = dict(DEFAULT, step=100.0, damping=0.1, cg_tolerance=1e-3, tolerance=1e-9,
                  max_steps=600)
@@ -176,9 +176,9 @@ def report(folder: str) -> None:
     y, mesh = made_into_yarn("sheet", dict(width=0.05, height=0.032, columns=2, rows=2),
                              "braid-cable")
     error_table("the braid cable swatch", y, mesh,
-                [DEFAULT, dict(DEFAULT, cg_tolerance=1e-1),
-                 dict(DEFAULT, preconditioner="yarn"),
-                 dict(DEFAULT, cg_tolerance=1e-1, preconditioner="yarn")],
+                [DEFAULT, dict(DEFAULT, cg_tolerance=1e-2),
+                 dict(DEFAULT, preconditioner="jacobi"),
+                 dict(DEFAULT, preconditioner="jacobi", cg_tolerance=1e-2)],
                 os.path.join(folder, "yarn-relax-error-vs-time-braid.png"))
 
 

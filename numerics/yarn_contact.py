@@ -208,3 +208,45 @@ def contact(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray,
         tangential = np.maximum(tangential, 0.0)
     B = (w * f2 / DIAMETER ** 2)[:, None, None] * uu + tangential[:, None, None] * (np.eye(3) - uu)
     return energy, grad, ContactHessian(G, B)
+
+
+class NeighbourList:
+    """A Verlet list of sample pairs: pairs closer than a diameter + ``skin`` when it was
+    built, kept while no sample has moved more than half of what the skin leaves beyond the
+    reach asked for, so the k-d tree is rebuilt only every few steps. ``near`` always returns
+    exactly the pairs within a diameter + reach, in sorted order (so the result does not
+    depend on when the list was built: a resumed run finds the same pairs)."""
+
+    def __init__(self, topo: YarnTopology, samples: CurveSamples, exclusion: float,
+                 skin: float):
+        self.topo, self.samples, self.exclusion, self.skin = topo, samples, exclusion, skin
+        self.pairs = np.zeros((0, 2), np.int64)
+        self.reference: np.ndarray | None = None
+        self.builds = 0
+
+    def near(self, X: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """((n, 2) sample pairs within a diameter + reach at X, (n,) their distances)."""
+        S = sample_positions(X, self.samples)
+        moved = (np.inf if self.reference is None
+                 else float(np.sqrt(np.max(np.sum((S - self.reference) ** 2, axis=1)))))
+        if 2 * moved + reach > self.skin or reach > self.skin:
+            p = contact_pairs(X, self.topo, self.samples, self.exclusion,
+                              margin=max(self.skin, reach))
+            self.pairs = p[np.lexsort((p[:, 1], p[:, 0]))]
+            self.reference = S
+            self.builds += 1
+        p = self.pairs
+        diff = S[p[:, 0]] - S[p[:, 1]]
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        keep = dist < DIAMETER + reach
+        return p[keep], dist[keep]
+
+
+def contact_energy(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray) -> float:
+    """The contact energy alone over the sample ``pairs`` (line search trials)."""
+    if not len(pairs):
+        return 0.0
+    S = sample_positions(X, samples)
+    d = np.maximum(np.linalg.norm(S[pairs[:, 0]] - S[pairs[:, 1]], axis=1) / DIAMETER, 1e-6)
+    w = k * samples.weight[pairs[:, 0]] * samples.weight[pairs[:, 1]] * (d < 1.0)
+    return float(np.sum(w * (1.0 / d ** 2 + d ** 2 - 2.0)))

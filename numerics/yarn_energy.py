@@ -192,3 +192,18 @@ class AlongYarnHessian:
                                             minlength=self.nnz)
         data[self.diag_slot] += diagonal
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(3 * self.P, 3 * self.P))
+
+
+def stretch_energy(X: np.ndarray, topo: YarnTopology, k: float) -> float:
+    """The springs' energy alone (line search trials)."""
+    length = np.linalg.norm(X[topo.segments[:, 1]] - X[topo.segments[:, 0]], axis=1)
+    return 0.5 * k * float(np.sum((length - topo.rest) ** 2 / topo.rest))
+
+
+def bend_energy(X: np.ndarray, topo: YarnTopology, k: float) -> float:
+    """The bending energy alone (line search trials)."""
+    t = topo.triples
+    if not len(t):
+        return 0.0
+    d = X[t[:, 0]] - 2 * X[t[:, 1]] + X[t[:, 2]]
+    return 0.5 * float(np.sum(k / topo.bend_rest ** 3 * np.einsum("ij,ij->i", d, d)))

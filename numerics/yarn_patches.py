@@ -121,3 +121,14 @@ def hessian_diagonal(patches: Patches, D: np.ndarray) -> np.ndarray:
     """(3P,) the diagonal of J^T D J (for the Jacobi preconditioner)."""
     diag = patches.J2T @ np.einsum("kii->ki", D)                # w^2 per (patch, point)
     return np.asarray(diag).ravel()
+
+
+def patch_energy_value(X: np.ndarray, X0: np.ndarray, patches: Patches, k_normal: float,
+                       k_normal_stiff: float, threshold: float, k_tangent: float) -> float:
+    """The patch energy alone (line search trials)."""
+    v = patches.J @ (X - X0)
+    s = np.einsum("ki,ki->k", v, patches.normal)
+    t = v - s[:, None] * patches.normal
+    over = np.maximum(np.abs(s) - threshold, 0.0)
+    return float(np.sum((k_normal * s ** 2 + k_normal_stiff * over ** 2
+                         + k_tangent * np.einsum("ki,ki->k", t, t)) / patches.W))

@@ -70,6 +70,11 @@ class Shape:
     patches: yp.Patches
     X0: np.ndarray
 
+    def energy(self, X: np.ndarray, params: dict) -> float:
+        return yp.patch_energy_value(X, self.X0, self.patches, params["k_patch_normal"],
+                                     params["k_patch_normal_stiff"], params["patch_threshold"],
+                                     params["k_patch_tangent"])
+
     def terms(self, X: np.ndarray, params: dict):
         return yp.patch_energy(X, self.X0, self.patches, params["k_patch_normal"],
                                params["k_patch_normal_stiff"], params["patch_threshold"],
@@ -99,6 +104,9 @@ def contact_samples(topo: ye.YarnTopology, params: dict) -> yc.CurveSamples:
     return yc.curve_samples(topo, float(params["contact_spacing"]))
 
 
+NEIGHBOUR_SKIN = 1.0    # radii beyond a diameter that the contact pair list covers
+
+
 @dataclass
 class Model:
     """What a relaxation keeps from step to step: the topology and settings, the Eq. 5
@@ -112,14 +120,17 @@ class Model:
     along: ye.AlongYarnHessian
     guard: PullThroughGuard | None
     shape: Shape | None
+    neighbours: yc.NeighbourList
 
     @classmethod
     def build(cls, topo, params, constraint, shape=None):
         samples = contact_samples(topo, params)
         guard = (PullThroughGuard.for_yarns(topo, samples, params)
                  if params.get("pullthrough", True) else None)
+        neighbours = yc.NeighbourList(topo, samples, params["contact_exclusion"],
+                                      NEIGHBOUR_SKIN)
         return cls(topo, params, constraint, samples,
-                   ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape)
+                   ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape, neighbours)
 
 
 def energy_terms(X: np.ndarray, model: Model, pairs: np.ndarray) -> dict:
@@ -135,8 +146,13 @@ def energy_terms(X: np.ndarray, model: Model, pairs: np.ndarray) -> dict:
 
 
 def total_energy(X: np.ndarray, model: Model, pairs: np.ndarray) -> float:
-    """The energy alone (line search trials: no Hessian is built)."""
-    return float(sum(e for e, _ in energy_terms(X, model, pairs).values()))
+    """The energy alone (line search trials: no gradient, no Hessian)."""
+    p, topo = model.params, model.topo
+    energy = (ye.stretch_energy(X, topo, p["k_stretch"]) + ye.bend_energy(X, topo, p["k_bend"])
+              + yc.contact_energy(X, model.samples, p["k_contact"], pairs))
+    if model.shape is not None:
+        energy += model.shape.energy(X, p)
+    return energy
 
 
 @dataclass(frozen=True)
@@ -215,8 +231,7 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     t0 = clock()
     # every pair that can touch within the step (motion <= tau), for the line search too
     reach = 2 * yc.BASIS_ABS_SUM * params["tau"]
-    near = yc.contact_pairs(X, topo, samples, params["contact_exclusion"], margin=reach)
-    dist = yc.pair_distances(X, samples, near)
+    near, dist = model.neighbours.near(X, reach)
     pairs = near[dist < ye.DIAMETER]
     t_contacts = clock()
     terms = energy_terms(X, model, pairs)

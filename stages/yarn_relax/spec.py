@@ -86,11 +86,11 @@ STAGE = StageSpec(
                   high=1e6),
         Parameter("tau", 0.25, "rate limit: the most any control point moves in one step",
                   kind="float", low=0.0, low_open=True, high=10.0, unit="yarn radii"),
-        Parameter("cg_tolerance", 1e-2, "relative residual of each step's conjugate gradient "
+        Parameter("cg_tolerance", 1e-1, "relative residual of each step's conjugate gradient "
                   "solve", kind="float", low=0.0, high=1.0, low_open=True),
         Parameter("cg_max_iterations", 200, "conjugate gradient iterations per step at most",
                   kind="int", low=1, high=100_000),
-        Parameter("preconditioner", "jacobi", "of the conjugate gradient: \"yarn\" (springs, "
+        Parameter("preconditioner", "yarn", "of the conjugate gradient: \"yarn\" (springs, "
                   "bending and mass exact along each yarn, contact and patches by their diagonal; "
                   "one banded LU per step), \"jacobi\" (the diagonal) or \"none\"",
                   kind="choice", choices=("yarn", "jacobi", "none")),
@@ -120,7 +120,7 @@ STAGE = StageSpec(
                   high=1000),
         Parameter("stop_on", "rms", "\"rms\" or \"max\" motion of a step", kind="choice",
                   choices=("rms", "max")),
-        Parameter("max_steps", 200, "or after this many steps (reported as not converged)",
+        Parameter("max_steps", 500, "or after this many steps (reported as not converged)",
                   kind="int", low=1, high=10_000_000),
         Parameter("checkpoint_every", 20, "write a checkpoint every this many steps (0: only "
                   "on a signal)", kind="int", low=0, high=10_000_000),

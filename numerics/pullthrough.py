@@ -283,6 +283,8 @@ def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: n
     centre, radius = segment_spheres(X, controls)
     motion = np.linalg.norm(dX, axis=1)[controls].max(axis=1)
     reach = radius + motion
+    # a k-d tree, not the grid: the reach is set by the longest segments (the turns of flat
+    # pieces are 10 radii long), too coarse a cell for the rest
     pairs = cKDTree(centre).query_pairs(2 * float(reach.max()), output_type="ndarray")
     if not len(pairs):
         return np.zeros((0, 2), np.int64)

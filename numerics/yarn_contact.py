@@ -6,7 +6,7 @@ k_c f(d), f(d) = 1/d^2 + d^2 - 2 for d < 1 (d = distance / yarn diameter), zero 
 evaluated by the midpoint rule: a curve segment of rest length L carries n = ceil(L / spacing)
 samples at t = (j + 1/2) / n, each a fixed combination of the segment's four control points
 (the Catmull-Rom basis) and each carrying L / n of rest length. Pairs of
-samples closer than a diameter are found with a k-d tree (never all pairs); samples of one yarn
+samples closer than a diameter are found with a spatial grid (never all pairs); samples of one yarn
 closer than ``exclusion`` radii of rest length along it do not touch.
 
 Because every sample is linear in the control points, a pair's difference is r = G x with G a
@@ -24,8 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
-
+from stitchmesh.numerics.spatial_grid import pairs_within
 from stitchmesh.numerics.yarn_energy import DIAMETER, YarnTopology
 
 MAX_SAMPLES_PER_SEGMENT = 16
@@ -117,11 +116,11 @@ BASIS_ABS_SUM = 1.25
 def contact_pairs(X: np.ndarray, topo: YarnTopology, samples: CurveSamples,
                   exclusion: float, margin: float = 0.0) -> np.ndarray:
     """(n, 2) int64 pairs of samples closer than a yarn diameter + ``margin``, of different
-    yarns or more than ``exclusion`` radii of rest length apart along one yarn (k-d tree
-    query). A margin of 2 * BASIS_ABS_SUM * (largest control point motion) keeps every pair
+    yarns or more than ``exclusion`` radii of rest length apart along one yarn (a spatial
+    grid, numerics.spatial_grid). A margin of 2 * BASIS_ABS_SUM * (largest control point motion) keeps every pair
     that can come into contact within a step."""
     S = sample_positions(X, samples)
-    pairs = cKDTree(S).query_pairs(DIAMETER + margin, output_type="ndarray")
+    pairs = pairs_within(S, DIAMETER + margin)
     if not len(pairs):
         return np.zeros((0, 2), np.int64)
     i, j = pairs[:, 0], pairs[:, 1]
@@ -213,7 +212,7 @@ def contact(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray,
 class NeighbourList:
     """A Verlet list of sample pairs: pairs closer than a diameter + ``skin`` when it was
     built, kept while no sample has moved more than half of what the skin leaves beyond the
-    reach asked for, so the k-d tree is rebuilt only every few steps. ``near`` always returns
+    reach asked for, so the grid search is redone only every few steps. ``near`` always returns
     exactly the pairs within a diameter + reach, in sorted order (so the result does not
     depend on when the list was built: a resumed run finds the same pairs)."""
 

@@ -24,6 +24,7 @@ from timing import best_of  # noqa: E402
 
 from stitchmesh.numerics import pullthrough as pt
 from stitchmesh.numerics import yarn_energy as ye
+from stitchmesh.numerics.yarn_energy import DIAMETER
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.yarn_relax import kernel
 from stitchmesh.stages.yarn_relax.guard import PullThroughGuard
@@ -31,7 +32,8 @@ from stitchmesh.stages.yarn_relax.guard import PullThroughGuard
 POLY = 8                       # straight edges per Catmull-Rom segment given to ipctk
 IPCTK_TOLERANCE = 1e-3         # NOTES.md: 1e-6 costs 35 ms per colliding pair
 AMPLIFY = 40.0
-RANDOM_MOTION = 1.5            # RMS of random control point motions (radii): crossings happen
+RANDOM_MOTION = 3.0            # RMS of random control point motions (radii): crossings happen
+IPCTK_MAX_PAIRS = 30_000       # ipctk tests every candidate pair up to this many
 
 
 def captured_step(y, mesh, steps: int, params: dict):
@@ -112,10 +114,11 @@ def compare_with_ipctk(y, mesh, resolution: float) -> None:
     for label, D in (("real step", dX), (f"{AMPLIFY:g}x the step", AMPLIFY * dX),
                      (f"random {RANDOM_MOTION:g} r", jolt)):
         pairs = pt.candidate_pairs(X, D, guard.controls, guard.seg_yarn, guard.seg_arc,
-                                   guard.yarn_length, guard.closed, guard.exclusion)
+                                   guard.yarn_length, guard.closed, guard.exclusion,
+                                   DIAMETER)
         ours_s, (hit, *_rest) = best_of(lambda: pt.test_pairs(X, D, guard.controls, pairs,
                                                                resolution), repeats=3)
-        limit = min(len(pairs), 600)
+        limit = min(len(pairs), IPCTK_MAX_PAIRS)
         theirs, ipctk_s = ipctk_pairs(X, D, guard.controls, pairs, limit)
         missed = np.flatnonzero(theirs & ~hit[:limit])
         ours_rate = len(pairs) / ours_s
@@ -139,17 +142,24 @@ def safe_bounds_speedup(y, mesh, steps: int) -> None:
                           if len(border) else [])
     shape = make_shape(y, mesh, X0, base)
     rows = {}
-    for bounds in (True, False):
-        res = kernel.relax(X0, topo, dict(base, safe_bounds=bounds), c, shape=shape)
+    for pairs, bounds in (("contact", True), ("contact", False), ("reach", True)):
+        res = kernel.relax(X0, topo, dict(base, safe_bounds=bounds, pullthrough_pairs=pairs), c,
+                           shape=shape)
         h = res.history
-        rows[bounds] = (h["pullthrough_candidates"].sum(), h["pullthrough_skipped"].sum(),
-                        h["pullthrough_sphere_tests"].sum(), h["seconds_detection"][1:].mean(),
-                        h["seconds_detection"][1:].sum() / max(h["wall_time"][-1], 1e-9))
-    on, off = rows[True], rows[False]
-    print(f"safe bounds over {steps} steps of a {y.n_points}-point tube: {100 * on[1] / on[0]:.1f} "
-          f"% of {on[0] // steps} candidate pairs per step skipped; sphere tests {on[2]:.0f} vs "
-          f"{off[2]:.0f} without; detection {1e3 * on[3]:.1f} ms vs {1e3 * off[3]:.1f} ms per step "
-          f"({off[3] / on[3]:.1f}x faster; {100 * on[4]:.0f} % vs {100 * off[4]:.0f} % of the step)")
+        rows[pairs, bounds] = (h["pullthrough_candidates"].sum(), h["pullthrough_skipped"].sum(),
+                               h["pullthrough_sphere_tests"].sum(),
+                               h["seconds_detection"][1:].mean(),
+                               h["seconds_detection"][1:].sum() / max(h["wall_time"][-1], 1e-9))
+    on, off, ours = rows["contact", True], rows["contact", False], rows["reach", True]
+    print(f"safe bounds over {steps} steps of a {y.n_points}-point tube, the paper's broad phase "
+          f"(every pair in contact): {100 * on[1] / max(on[0], 1):.1f} % of {on[0] // steps} "
+          f"candidate pairs per step skipped; sphere tests {on[2]:.0f} vs {off[2]:.0f} without; "
+          f"detection {1e3 * on[3]:.1f} ms vs {1e3 * off[3]:.1f} ms per step "
+          f"({off[3] / on[3]:.1f}x faster; {100 * on[4]:.0f} % vs {100 * off[4]:.0f} % of the "
+          f"step)")
+    print(f"our broad phase (pairs whose centre lines could meet within the step's motion): "
+          f"{ours[0] / steps:.0f} candidate pairs per step, {ours[2]:.0f} sphere tests, "
+          f"detection {1e3 * ours[3]:.1f} ms per step ({100 * ours[4]:.0f} % of the step)")
 
 
 def report() -> None:

@@ -266,32 +266,71 @@ def segment_spheres(X: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np
     return centre, radius
 
 
+SUB_RADIUS = 1.0            # radii: segments are covered by spheres about this small
+
+
+def sub_spheres(X: np.ndarray, controls: np.ndarray, target: float = SUB_RADIUS):
+    """(segment (m,), centres (m, 3), radii (m,)) of spheres covering every segment, each
+    holding a sub-interval of it (centred at its middle, through its farthest Bezier point);
+    a segment gets ceil(its whole sphere's radius / target) of them, 1 to 16."""
+    _, whole = segment_spheres(X, controls)
+    count = np.clip(np.ceil(whole / target), 1, 16).astype(np.int64)
+    seg = np.repeat(np.arange(len(controls)), count)
+    first = np.r_[0, np.cumsum(count)[:-1]]
+    k = np.arange(len(seg)) - first[seg]
+    s1, s2 = k / count[seg], (k + 1) / count[seg]
+    P0, P1, P2, P3 = (X[controls[seg, i]] for i in range(4))
+    q = (P1, 0.5 * (P2 - P0), 0.5 * (2 * P0 - 5 * P1 + 4 * P2 - P3),
+         0.5 * (3 * P1 - P0 - 3 * P2 + P3))
+
+    def at(t):
+        t = t[:, None]
+        return q[0] + t * (q[1] + t * (q[2] + t * q[3]))
+
+    def slope(t):
+        t = t[:, None]
+        return q[1] + t * (2 * q[2] + 3 * t * q[3])
+
+    h = ((s2 - s1) / 3.0)[:, None]
+    a, b = at(s1), at(s2)
+    centre = at(0.5 * (s1 + s2))
+    radius = np.max([np.linalg.norm(p - centre, axis=1)
+                     for p in (a, a + h * slope(s1), b - h * slope(s2), b)], axis=0)
+    return seg, centre, radius
+
+
 def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: np.ndarray,
                     arc: np.ndarray, yarn_length: np.ndarray, closed: np.ndarray,
-                    exclusion: float) -> np.ndarray:
+                    exclusion: float, margin: float = 0.0) -> np.ndarray:
     """(n, 2) int64 segment pairs (first < second) whose centre lines could meet in the step:
-    their spheres (segment_spheres) come within the largest motion of their control points.
-    Consecutive segments (they meet at a joint) and segments of one yarn less than
+    spheres covering them (sub_spheres) come within 1.25 times the largest motion of their
+    control points (how far a curve point can move) plus ``margin`` (radii; a yarn diameter
+    gives the paper's broad phase: every pair in contact at the start of the step). Consecutive segments (they meet at a joint) and segments of one yarn less than
     ``exclusion`` radii of rest length apart (``arc``: (C,) rest arc length at each segment's
-    start, per yarn) are left out. A k-d tree, never all pairs.
+    start, per yarn) are left out. A spatial grid over the small spheres, never all pairs.
 
     yarn: (C,) int64 each segment's yarn; yarn_length: (Y,); closed: (Y,) bool."""
-    from scipy.spatial import cKDTree
+    from stitchmesh.numerics.spatial_grid import pairs_within
 
     if not len(controls):
         return np.zeros((0, 2), np.int64)
-    centre, radius = segment_spheres(X, controls)
-    motion = np.linalg.norm(dX, axis=1)[controls].max(axis=1)
-    reach = radius + motion
-    # a k-d tree, not the grid: the reach is set by the longest segments (the turns of flat
-    # pieces are 10 radii long), too coarse a cell for the rest
-    pairs = cKDTree(centre).query_pairs(2 * float(reach.max()), output_type="ndarray")
+    seg, centre, radius = sub_spheres(X, controls)
+    # a curve point moves at most 1.25 (the largest sum of |basis|) times its segment's
+    # largest control point motion
+    motion = 1.25 * np.linalg.norm(dX, axis=1)[controls].max(axis=1)
+    reach = radius + motion[seg] + 0.5 * margin
+    pairs = pairs_within(centre, 2 * float(reach.max()))
     if not len(pairs):
         return np.zeros((0, 2), np.int64)
-    a, b = pairs[:, 0], pairs[:, 1]
-    near = np.linalg.norm(centre[a] - centre[b], axis=1) <= reach[a] + reach[b]
+    i, j = pairs[:, 0], pairs[:, 1]
+    near = np.linalg.norm(centre[i] - centre[j], axis=1) <= reach[i] + reach[j]
+    a, b = seg[i[near]], seg[j[near]]
+    C = len(controls)
+    key = np.unique(np.minimum(a, b) * C + np.maximum(a, b))
+    a, b = key // C, key % C
+    ab = np.stack([a, b], axis=1)
     gap = np.abs(arc[a] - arc[b])
     gap = np.where(closed[yarn[a]], np.minimum(gap, yarn_length[yarn[a]] - gap), gap)
-    joined = (controls[a, 2] == controls[b, 1]) | (controls[b, 2] == controls[a, 1])
-    keep = near & ~joined & ((yarn[a] != yarn[b]) | (gap >= exclusion))
-    return np.sort(pairs[keep], axis=1).astype(np.int64)
+    joined = (a == b) | (controls[a, 2] == controls[b, 1]) | (controls[b, 2] == controls[a, 1])
+    keep = ~joined & ((yarn[a] != yarn[b]) | (gap >= exclusion))
+    return ab[keep].astype(np.int64)

@@ -82,6 +82,13 @@ def topology(yarn_offsets: np.ndarray, closed: np.ndarray, rest_points: np.ndarr
     return YarnTopology(segments, rest, triples, bend_rest, mass, yarn, arc, ylen, closed)
 
 
+def scatter_rows(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3): row index[k] += values[k] (bincount per column: several times faster than
+    np.add.at)."""
+    return np.stack([np.bincount(index, weights=values[:, c], minlength=n) for c in range(3)],
+                    axis=1)
+
+
 def _blocks_to_sparse(rows: np.ndarray, cols: np.ndarray, blocks: np.ndarray, P: int):
     """Sum 3x3 blocks (n, 3, 3) at point pairs (rows, cols) into a (3P, 3P) CSR matrix."""
     r = (3 * rows[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
@@ -106,9 +113,7 @@ def stretch(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True,
     u = e / np.maximum(length, 1e-300)[:, None]
     energy = 0.5 * k * float(np.sum((length - L) ** 2 / L))
     f = (k * (length - L) / L)[:, None] * u
-    grad = np.zeros_like(X)
-    np.add.at(grad, b, f)
-    np.add.at(grad, a, -f)
+    grad = scatter_rows(np.concatenate([b, a]), np.concatenate([f, -f]), len(X))
     if not hessian:
         return energy, grad, None
     uu = u[:, :, None] * u[:, None, :]
@@ -129,9 +134,8 @@ def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True, hessian:
     w = k / topo.bend_rest ** 3
     d = X[t[:, 0]] - 2 * X[t[:, 1]] + X[t[:, 2]]
     energy = 0.5 * float(np.sum(w * np.einsum("ij,ij->i", d, d)))
-    grad = np.zeros_like(X)
-    for col, c in ((0, 1.0), (1, -2.0), (2, 1.0)):
-        np.add.at(grad, t[:, col], c * w[:, None] * d)
+    wd = w[:, None] * d
+    grad = scatter_rows(t.T.ravel(), np.concatenate([wd, -2.0 * wd, wd]), len(X))
     if not hessian:
         return energy, grad, None
     coef = np.array([1.0, -2.0, 1.0])

@@ -133,13 +133,14 @@ def test_a_yarn_driven_through_another_is_stopped_by_the_detector():
 
 
 def test_safe_bounds_skip_tests_without_changing_the_result():
-    """Thirty steps of a stockinette swatch with and without safe bounds: the same states (no
-    pair the bounds let through would have been cut), and far fewer pairs tested."""
+    """Thirty steps of a stockinette swatch, the detector testing every pair in contact (the
+    paper's broad phase), with and without safe bounds: the same states (no pair the bounds
+    let through would have been cut), and far fewer pairs tested."""
     import swatch_builder
 
     y, mesh = swatch_builder.swatch(None, "sheet", width=0.03, height=0.024, columns=2, rows=2)
     runs = {bounds: swatch_builder.relax_swatch(y, mesh, safe_bounds=bounds, max_steps=30,
-                                                tolerance=1e-9)[0]
+                                                tolerance=1e-9, pullthrough_pairs="contact")[0]
             for bounds in (True, False)}
     with_bounds, without = runs[True].history, runs[False].history
     assert without["pullthrough_skipped"].sum() == 0

@@ -11,7 +11,7 @@ import numpy as np
 
 from stitchmesh.numerics import pullthrough as pt
 from stitchmesh.numerics.yarn_contact import CurveSamples
-from stitchmesh.numerics.yarn_energy import YarnTopology
+from stitchmesh.numerics.yarn_energy import DIAMETER, YarnTopology
 
 
 @dataclass
@@ -31,7 +31,9 @@ class GuardReport:
 class PullThroughGuard:
     """controls (C, 4) the curve segments' control points; seg_yarn, seg_arc (C,); the yarn
     lengths and closed flags of the topology; resolution and exclusion in radii; safe_bounds:
-    skip pairs whose bounds hold. Keeps, per pair tested, the motion its two segments may
+    skip pairs whose bounds hold; margin: added to the broad phase's reach (0: pairs whose
+    centre lines could meet in the step; a diameter: also every pair in contact, as the
+    paper tests). Keeps, per pair tested, the motion its two segments may
     still make (budgets), keyed by first * C + second."""
 
     controls: np.ndarray
@@ -42,6 +44,7 @@ class PullThroughGuard:
     resolution: float
     exclusion: float
     safe_bounds: bool = True
+    margin: float = 0.0
     keys: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     budget_a: np.ndarray = field(default_factory=lambda: np.zeros(0))
     budget_b: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -51,16 +54,18 @@ class PullThroughGuard:
     def for_yarns(cls, topo: YarnTopology, samples: CurveSamples, params: dict):
         controls = samples.segment_controls
         start = controls[:, 1]
+        margin = DIAMETER if params.get("pullthrough_pairs", "reach") == "contact" else 0.0
         return cls(controls, topo.yarn[start], topo.arc[start], topo.yarn_length, topo.closed,
                    float(params["pullthrough_resolution"]), float(params["contact_exclusion"]),
-                   bool(params["safe_bounds"]))
+                   bool(params["safe_bounds"]), margin)
 
     def limit(self, X: np.ndarray, dX: np.ndarray) -> tuple[np.ndarray, GuardReport]:
         """(the step dX (P, 3) cut where a pair would pull through, its report). Call
         commit() with the fraction of it finally taken."""
         C = len(self.controls)
         pairs = pt.candidate_pairs(X, dX, self.controls, self.seg_yarn, self.seg_arc,
-                                   self.yarn_length, self.closed, self.exclusion)
+                                   self.yarn_length, self.closed, self.exclusion,
+                                   self.margin)
         keys = pairs[:, 0] * C + pairs[:, 1]
         motion = np.linalg.norm(dX, axis=1)[self.controls].max(axis=1)       # (C,)
         budget_a = np.full(len(pairs), -1.0)

@@ -77,6 +77,11 @@ STAGE = StageSpec(
         Parameter("pullthrough_resolution", 0.02, "bounding spheres smaller than this that still "
                   "meet count as a pull-through (centre lines that close are taken to cross)",
                   kind="float", low=1e-6, high=1.0, unit="yarn radii"),
+        Parameter("pullthrough_pairs", "reach", "which segment pairs the detector tests: "
+                  "\"reach\" those whose centre lines could meet within the step's motion, "
+                  "\"contact\" also every pair in contact at its start (the paper's choice; "
+                  "more tests, which the safe bounds then skip)", kind="choice",
+                  choices=("reach", "contact")),
         Parameter("safe_bounds", True, "skip the pull-through test of a pair while its control "
                   "points stay within the safe bounds of Eq. 8 to 10 from its last test",
                   kind="bool"),

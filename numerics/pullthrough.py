@@ -319,7 +319,12 @@ def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: n
     # largest control point motion
     motion = 1.25 * np.linalg.norm(dX, axis=1)[controls].max(axis=1)
     reach = radius + motion[seg] + 0.5 * margin
-    pairs = pairs_within(centre, 2 * float(reach.max()))
+    # sub-spheres of one yarn closer than the exclusion along it never make a pair: leave
+    # them out in the search (they are most of the near pairs)
+    period = np.where(closed, yarn_length, 0.0)
+    start_arc = arc[seg]
+    pairs = pairs_within(centre, 2 * float(reach.max()), yarn[seg], start_arc, period,
+                         max(exclusion * (1 - 1e-9), 1e-12))
     if not len(pairs):
         return np.zeros((0, 2), np.int64)
     i, j = pairs[:, 0], pairs[:, 1]

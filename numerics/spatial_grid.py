@@ -16,14 +16,23 @@ _FORWARD = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for 
 
 
 @njit(cache=True)
-def _cell_pairs(points, order, start, end, i_cell, j_cell, same, r2, out, at):
+def _cell_pairs(points, order, start, end, i_cell, j_cell, same, r2, group, along, period,
+                exclusion, out, at):
     """Write (or with out empty, count) the pairs of cells i_cell, j_cell closer than
-    sqrt(r2); returns the new write position."""
+    sqrt(r2), leaving out points of one group closer than ``exclusion`` along it; returns the
+    new write position."""
     for a in range(start[i_cell], end[i_cell]):
         p = order[a]
         b0 = a + 1 if same else start[j_cell]
         for b in range(b0, end[j_cell]):
             q = order[b]
+            if exclusion > 0.0 and group[p] == group[q]:
+                gap = abs(along[p] - along[q])
+                length = period[group[p]]
+                if length > 0.0:
+                    gap = min(gap, length - gap)
+                if gap <= exclusion:
+                    continue
             dx = points[p, 0] - points[q, 0]
             dy = points[p, 1] - points[q, 1]
             dz = points[p, 2] - points[q, 2]
@@ -36,7 +45,8 @@ def _cell_pairs(points, order, start, end, i_cell, j_cell, same, r2, out, at):
 
 
 @njit(cache=True, parallel=True)
-def _grid_pairs(points, order, cells, start, end, coords, dims, radius, counts, offsets, out):
+def _grid_pairs(points, order, cells, start, end, coords, dims, radius, group, along, period,
+                exclusion, counts, offsets, out):
     r2 = radius * radius
     n_cells = len(cells)
     for c in prange(n_cells):
@@ -54,13 +64,18 @@ def _grid_pairs(points, order, cells, start, end, coords, dims, radius, counts, 
                 j = np.int64(np.searchsorted(cells, key))
                 if j >= n_cells or cells[j] != key:
                     continue
-            at = _cell_pairs(points, order, start, end, np.int64(c), j, k == 0, r2, out, at)
+            at = _cell_pairs(points, order, start, end, np.int64(c), j, k == 0, r2, group,
+                             along, period, exclusion, out, at)
         counts[c] = at - at0
 
 
-def pairs_within(points: np.ndarray, radius: float) -> np.ndarray:
+def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = None,
+                 along: np.ndarray | None = None, period: np.ndarray | None = None,
+                 exclusion: float = 0.0) -> np.ndarray:
     """(m, 2) int64 pairs (i < j) of rows of ``points`` (n, 3) closer than ``radius``, in no
-    particular order."""
+    particular order. With ``exclusion`` > 0, pairs of one ``group`` (n,) int64 whose
+    ``along`` (n,) positions differ by at most ``exclusion`` are left out (the distance
+    wraps around where ``period`` (groups,) is positive: a closed yarn's length)."""
     P = np.ascontiguousarray(points, dtype=np.float64)
     if len(P) < 2:
         return np.zeros((0, 2), np.int64)
@@ -74,16 +89,23 @@ def pairs_within(points: np.ndarray, radius: float) -> np.ndarray:
     grid = np.floor((P - lo) / radius).astype(np.int64)
     dims = grid.max(axis=0) + 1
     keys = (grid[:, 0] * dims[1] + grid[:, 1]) * dims[2] + grid[:, 2]
-    order = np.argsort(keys, kind="stable")
+    order = np.argsort(keys)
     sorted_keys = keys[order]
-    cells, start = np.unique(sorted_keys, return_index=True)
+    start = np.r_[0, np.flatnonzero(np.diff(sorted_keys)) + 1]     # sorted: no second sort
+    cells = sorted_keys[start]
     end = np.r_[start[1:], len(P)]
     coords = grid[order[start]]
+    if exclusion > 0.0:
+        g = np.ascontiguousarray(group, np.int64)
+        s = np.ascontiguousarray(along, np.float64)
+        T = np.ascontiguousarray(period, np.float64)
+    else:
+        g, s, T = np.zeros(1, np.int64), np.zeros(1), np.zeros(1)
     counts = np.zeros(len(cells), np.int64)
     none = np.zeros((0, 2), np.int64)
-    _grid_pairs(P, order, cells, start, end, coords, dims, float(radius), counts,
-                np.zeros(len(cells), np.int64), none)
+    args = (P, order, cells, start, end, coords, dims, float(radius), g, s, T, float(exclusion))
+    _grid_pairs(*args, counts, np.zeros(len(cells), np.int64), none)
     offsets = np.r_[0, np.cumsum(counts)[:-1]]
     out = np.empty((int(counts.sum()), 2), np.int64)
-    _grid_pairs(P, order, cells, start, end, coords, dims, float(radius), counts, offsets, out)
+    _grid_pairs(*args, counts, offsets, out)
     return out

@@ -120,15 +120,9 @@ def contact_pairs(X: np.ndarray, topo: YarnTopology, samples: CurveSamples,
     grid, numerics.spatial_grid). A margin of 2 * BASIS_ABS_SUM * (largest control point motion) keeps every pair
     that can come into contact within a step."""
     S = sample_positions(X, samples)
-    pairs = pairs_within(S, DIAMETER + margin)
-    if not len(pairs):
-        return np.zeros((0, 2), np.int64)
-    i, j = pairs[:, 0], pairs[:, 1]
-    yi = samples.yarn[i]
-    same = yi == samples.yarn[j]
-    gap = np.abs(samples.arc[i] - samples.arc[j])
-    gap = np.where(topo.closed[yi], np.minimum(gap, topo.yarn_length[yi] - gap), gap)
-    return pairs[~same | (gap > exclusion)].astype(np.int64)
+    period = np.where(topo.closed, topo.yarn_length, 0.0)
+    return pairs_within(S, DIAMETER + margin, samples.yarn, samples.arc, period,
+                        max(exclusion, 1e-12))
 
 
 @dataclass(frozen=True)

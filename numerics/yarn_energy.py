@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 DIAMETER = 2.0          # in yarn radii
 
@@ -146,41 +147,75 @@ def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True, hessian:
     return energy, grad, _blocks_to_sparse(rows, cols, blocks, len(X))
 
 
+@njit(cache=True)
+def _scatter_spring_blocks(data, slot, block):
+    """data[slot[k]] += +-block[k % n] for the springs' entries aa, bb (+) and ab, ba (-)."""
+    n = len(block)
+    for k in range(len(slot)):
+        sign = 1.0 if k < 2 * n else -1.0
+        s = slot[k]
+        b = k % n
+        for r in range(3):
+            for c in range(3):
+                data[s, r, c] += sign * block[b, r, c]
+
+
 class AlongYarnHessian:
     """The solver's matrix of the along-yarn terms, assembled fast every step: the stretch
     springs' PSD Hessian (changes with X), the bending Hessian (constant, computed once) and
-    a diagonal (mass and damping), all in one CSR pattern fixed by the topology, so a step
-    only scatters the springs' 3x3 blocks into known slots (no COO to CSR conversion)."""
+    a diagonal (mass and damping), in one block-sparse (3 x 3 blocks, BSR) pattern fixed by
+    the topology: points two apart along a yarn at most. A step only scatters the springs'
+    blocks into known slots."""
 
     def __init__(self, topo: YarnTopology, k_bend: float):
         P = len(topo.mass)
         self.P = P
         self.topo = topo
         a, b = topo.segments[:, 0], topo.segments[:, 1]
-        n = len(a)
-        # the springs' entries: blocks aa, bb, ab, ba (rows, cols) of 3x3 each
-        prow = np.concatenate([a, b, a, b])
-        pcol = np.concatenate([a, b, b, a])
-        r = (3 * prow[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2).ravel()
-        c = (3 * pcol[:, None, None] + np.arange(3)[None, None, :]).repeat(3, axis=1).ravel()
-        bend_matrix = bend(np.zeros((P, 3)), topo, k_bend)[2].tocoo()
-        diag = np.arange(3 * P)
-        rows = np.concatenate([r, bend_matrix.row, diag])
-        cols = np.concatenate([c, bend_matrix.col, diag])
-        keys = rows.astype(np.int64) * (3 * P) + cols
+        t = topo.triples
+        spring_rows = np.concatenate([a, b, a, b])
+        spring_cols = np.concatenate([a, b, b, a])
+        bend_rows = np.repeat(t, 3, axis=1).ravel()
+        bend_cols = np.tile(t, (1, 3)).ravel()
+        diag = np.arange(P)
+        rows = np.concatenate([spring_rows, bend_rows, diag])
+        cols = np.concatenate([spring_cols, bend_cols, diag])
+        keys = rows.astype(np.int64) * P + cols
         unique, slot = np.unique(keys, return_inverse=True)
-        self.indices = (unique % (3 * P)).astype(np.int32)
-        self.indptr = np.searchsorted(unique // (3 * P), np.arange(3 * P + 1)).astype(np.int32)
-        self.nnz = len(unique)
-        ns = len(r)
+        self.indices = (unique % P).astype(np.int32)
+        self.indptr = np.searchsorted(unique // P, np.arange(P + 1)).astype(np.int32)
+        self.blocks = len(unique)
+        ns, nb = len(spring_rows), len(bend_rows)
         self.spring_slot = slot[:ns]
-        self.diag_slot = slot[ns + len(bend_matrix.row):]
-        self.bend_data = np.bincount(slot[ns:ns + len(bend_matrix.row)],
-                                     weights=bend_matrix.data, minlength=self.nnz)
-        self.signs = np.concatenate([np.ones(2 * n), -np.ones(2 * n)])
+        self.diag_slot = slot[ns + nb:]
+        coef = np.array([1.0, -2.0, 1.0])
+        w = k_bend / topo.bend_rest ** 3 if len(t) else np.zeros(0)
+        bend_scalar = (w[:, None] * np.outer(coef, coef).ravel()[None, :]).ravel()
+        self.bend_scalar = np.bincount(slot[ns:ns + nb], weights=bend_scalar,
+                                       minlength=self.blocks)
+        # the scalar CSR of the blocks, and where each block entry goes in its data
+        bptr = self.indptr.astype(np.int64)
+        count = np.diff(bptr)
+        block_row = np.repeat(np.arange(P), count)
+        k = np.arange(self.blocks)
+        r = np.arange(3)[None, :, None]
+        c = np.arange(3)[None, None, :]
+        pos = (9 * bptr[block_row][:, None, None] + 3 * r * count[block_row][:, None, None]
+               + 3 * (k - bptr[block_row])[:, None, None] + c)
+        self.perm = np.empty(9 * self.blocks, np.int64)
+        self.perm[pos.ravel()] = np.arange(9 * self.blocks)
+        csr_indices = np.empty(9 * self.blocks, np.int32)
+        csr_indices[pos.ravel()] = np.broadcast_to(3 * self.indices.astype(np.int64)[:, None, None]
+                                                   + c, pos.shape).ravel()
+        self.csr_indices = csr_indices
+        self.csr_indptr = np.empty(3 * P + 1, np.int64)
+        self.csr_indptr[:-1] = (9 * bptr[:-1, None] + 3 * np.arange(3)[None, :] * count[:, None]).ravel()
+        self.csr_indptr[-1] = 9 * self.blocks
 
     def matrix(self, X: np.ndarray, k_stretch: float, diagonal: np.ndarray) -> sp.csr_matrix:
-        """(3P, 3P) CSR: the springs' PSD Hessian at X (P, 3) + bending + diag(diagonal)."""
+        """(3P, 3P) CSR: the springs' PSD Hessian at X (P, 3) + bending + diag(diagonal)
+        (assembled as blocks, then gathered into the fixed scalar CSR: scipy's CSR product
+        is the faster)."""
         topo = self.topo
         a, b = topo.segments[:, 0], topo.segments[:, 1]
         e = X[b] - X[a]
@@ -191,11 +226,13 @@ class AlongYarnHessian:
         tangential = np.maximum((length - L) / np.maximum(length, 1e-300), 0.0)
         block = (k_stretch / L)[:, None, None] * (uu + tangential[:, None, None]
                                                   * (np.eye(3) - uu))
-        values = (np.concatenate([block, block, block, block]) * self.signs[:, None, None])
-        data = self.bend_data + np.bincount(self.spring_slot, weights=values.ravel(),
-                                            minlength=self.nnz)
-        data[self.diag_slot] += diagonal
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(3 * self.P, 3 * self.P))
+        data = self.bend_scalar[:, None, None] * np.eye(3)
+        _scatter_spring_blocks(data, self.spring_slot, block)
+        d = diagonal.reshape(self.P, 3)
+        for k in range(3):
+            data[self.diag_slot, k, k] += d[:, k]
+        return sp.csr_matrix((data.ravel()[self.perm], self.csr_indices, self.csr_indptr),
+                             shape=(3 * self.P, 3 * self.P))
 
 
 def stretch_energy(X: np.ndarray, topo: YarnTopology, k: float) -> float:

@@ -104,3 +104,22 @@ def test_patch_forces_match_finite_differences_on_both_sides_of_the_threshold():
             unit = np.zeros(3 * P)
             unit[col] = 1.0
             assert yp.apply_hessian(patches, D, unit.reshape(P, 3)).ravel()[col] == pytest.approx(diag[col])
+
+
+def test_the_solvers_along_yarn_matrix_is_the_sum_of_its_terms():
+    """AlongYarnHessian (fixed block pattern, assembled every step) equals the springs' PSD
+    Hessian + the bending Hessian + the diagonal, on compressed and stretched springs."""
+    X, topo = helix_pair(5)
+    along = ye.AlongYarnHessian(topo, 2.0)
+    for scale in (0.8, 1.2):
+        d = np.random.default_rng(1).random(3 * len(X))
+        got = along.matrix(X * scale, 30.0, d).toarray()
+        want = (ye.stretch(X * scale, topo, 30.0)[2] + ye.bend(X * scale, topo, 2.0)[2]).toarray()
+        assert np.allclose(got, want + np.diag(d), rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+def test_value_only_energies_match_the_full_terms():
+    X, topo = helix_pair(2)
+    assert ye.stretch_energy(X, topo, 30.0) == pytest.approx(ye.stretch(X, topo, 30.0)[0],
+                                                             rel=1e-12)
+    assert ye.bend_energy(X, topo, 2.0) == pytest.approx(ye.bend(X, topo, 2.0)[0], rel=1e-12)

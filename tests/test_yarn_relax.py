@@ -186,6 +186,7 @@ def test_bad_input_is_refused_and_nothing_is_overwritten(swatch, tmp_path):
     res = run_tool("stitchmesh-yarn-relax", src, "-o", str(out), "--set", "max_steps=2",
                    "--auto-resume")                       # make: starts afresh instead
     assert res.returncode == 0 and "starting afresh" in res.stderr, res.stderr
+    assert "pull-through detection: " in res.stderr and "skipped through safe bounds" in res.stderr
 
 
 def _relaxed(pattern: str | None, generator: str, **kw):

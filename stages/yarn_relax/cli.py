@@ -168,6 +168,12 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
         state["X"], state["step"] = X, step
         if history is not None:
             history.append(record)
+        log.debug("step %d: RMS motion %.3g, energy %.6g, CG %d; pull-through: %d candidate "
+                  "pairs, %d tested, %d skipped (safe bounds), %d hits, step fraction %.3g",
+                  step, record["rms_motion"], record["energy"], record["cg_iterations"],
+                  record["pullthrough_candidates"], record["pullthrough_tested"],
+                  record["pullthrough_skipped"], record["pullthrough_hits"],
+                  record["pullthrough_fraction"])
         if bar is not None:
             bar.update(1)
             bar.set_postfix(residual=f"{record['residual']:.2e}",
@@ -205,6 +211,11 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
                  time.perf_counter() - t0, 1e3 * (time.perf_counter() - t0) / n,
                  h["residual"][0], h["residual"][-1], h["energy"][0], h["energy"][-1],
                  h["cg_iterations"].mean(), h["contacts"][-1])
+        if params["pullthrough"]:
+            log.info("pull-through detection: %d segment pairs tested, %d skipped through safe "
+                     "bounds, %d steps cut (%d pairs would have pulled through)",
+                     h["pullthrough_tested"].sum(), h["pullthrough_skipped"].sum(),
+                     int((h["pullthrough_fraction"] < 1).sum()), h["pullthrough_hits"].sum())
     (log.info if result.converged else log.warning)(result.stop_reason)
     yarns = _moved(y, result.X * radius)
     recorded = dict(params, converged=result.converged, stop_reason=result.stop_reason,

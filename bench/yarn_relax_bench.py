@@ -21,6 +21,7 @@ from stitchmesh.stages.tessellate.kernel import tessellate
 from stitchmesh.stages.yarn_gen.cli import auto_radius
 from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 from stitchmesh.stages.yarn_relax.cli import make_shape
+from stitchmesh.swatches import yarn_swatch
 from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, loop_faces, relax
 
 TILE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "madypg-yarn-patterns",
@@ -39,20 +40,7 @@ REFERENCE = dict(DEFAULT, step=100.0, damping=0.1, cg_tolerance=1e-3, tolerance=
 def made_into_yarn(generator: str, kw: dict, pattern: str | None = None):
     """A built-in mesh tessellated (5 x 4 mm stitches), patterned and made into yarn:
     (yarns, stitch mesh)."""
-    from stitchmesh.stages.pattern.kernel import run_edits
-    from stitchmesh.stages.pattern.library import PatternLibrary
-
-    v, o, c = generators.GENERATORS[generator](**kw)
-    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
-    res = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate"))
-    cat = load_catalog()
-    mesh = res.mesh
-    if pattern:
-        mesh = run_edits(mesh, res.input_mesh, [{"op": "pattern", "pattern": pattern,
-                                                 "tiling": "partial"}], cat,
-                         PatternLibrary(cat)).mesh
-    models, face_model = face_models(mesh, cat)
-    return generate(mesh, models, face_model, auto_radius(mesh)), mesh
+    return yarn_swatch(generator, kw, pattern)
 
 
 def swatch(columns: int = 2, rows: int = 2, size=(0.04, 0.032)):

@@ -16,6 +16,32 @@ from importlib import resources
 SIZE = {"width": 0.1, "height": 0.096, "columns": 4, "rows": 4}   # 20 stitches by 24 rows
 
 
+def yarn_swatch(generator: str, kw: dict, pattern: str | None = None,
+                stitch_size=(0.005, 0.004)):
+    """A built-in mesh (numerics.generators) labelled, tessellated, patterned (partial tiling)
+    and made into yarn by the stage kernels, for tests and benchmarks: (yarns, stitch mesh)."""
+    from stitchmesh.catalog import load_catalog
+    from stitchmesh.numerics import generators
+    from stitchmesh.registry import stage_defaults
+    from stitchmesh.stages.label.kernel import label_mesh
+    from stitchmesh.stages.pattern.kernel import run_edits
+    from stitchmesh.stages.pattern.library import PatternLibrary
+    from stitchmesh.stages.tessellate.kernel import tessellate
+    from stitchmesh.stages.yarn_gen.cli import auto_radius
+    from stitchmesh.stages.yarn_gen.kernel import face_models, generate
+
+    v, o, c = generators.GENERATORS[generator](**kw)
+    labelled = label_mesh(v, o, c, stage_defaults("label")).mesh
+    res = tessellate(labelled, tuple(stitch_size), stage_defaults("tessellate"))
+    mesh, cat = res.mesh, load_catalog()
+    if pattern:
+        mesh = run_edits(mesh, res.input_mesh, [{"op": "pattern", "pattern": pattern,
+                                                 "tiling": "partial"}], cat,
+                         PatternLibrary(cat)).mesh
+    models, face_model = face_models(mesh, cat)
+    return generate(mesh, models, face_model, auto_radius(mesh)), mesh
+
+
 def pattern_names() -> list[str]:
     """The built-in library's pattern names (file stems)."""
     folder = resources.files("stitchmesh.patterns")

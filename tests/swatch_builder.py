@@ -8,30 +8,12 @@ import numpy as np
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, relax
+from stitchmesh.swatches import yarn_swatch
 
 
 def swatch(pattern: str | None, generator: str, **kw):
     """A small swatch made into yarn by the stage kernels: (yarns, stitch mesh)."""
-    from stitchmesh.catalog import load_catalog
-    from stitchmesh.numerics import generators
-    from stitchmesh.stages.label.kernel import label_mesh
-    from stitchmesh.stages.pattern.kernel import run_edits
-    from stitchmesh.stages.pattern.library import PatternLibrary
-    from stitchmesh.stages.tessellate.kernel import tessellate
-    from stitchmesh.stages.yarn_gen.cli import auto_radius
-    from stitchmesh.stages.yarn_gen.kernel import face_models, generate
-
-    v, o, c = generators.GENERATORS[generator](**kw)
-    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
-    res = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate"))
-    mesh = res.mesh
-    cat = load_catalog()
-    if pattern:
-        mesh = run_edits(mesh, res.input_mesh, [{"op": "pattern", "pattern": pattern,
-                                                 "tiling": "partial"}], cat,
-                         PatternLibrary(cat)).mesh
-    models, fm = face_models(mesh, cat)
-    return generate(mesh, models, fm, auto_radius(mesh)), mesh
+    return yarn_swatch(generator, kw, pattern)
 
 
 def relax_swatch(y, mesh, on_step=None, **settings):

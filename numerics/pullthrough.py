@@ -269,6 +269,27 @@ def segment_spheres(X: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np
 SUB_RADIUS = 1.0            # radii: segments are covered by spheres about this small
 
 
+@njit(cache=True, parallel=True)
+def _sub_spheres(X, controls, first, count, centre, radius):
+    """Fill centre (m, 3) and radius (m,) with the static spheres of each segment's count[c]
+    equal sub-intervals, from row first[c] on."""
+    for c in prange(len(controls)):
+        local = np.empty((2, 4, 3))
+        P = np.empty((4, 3))
+        for i in range(4):
+            for k in range(3):
+                P[i, k] = X[controls[c, i], k]
+        _coefficients(P, local[0])
+        local[1] = local[0]                       # a static sphere: both ends alike
+        c0 = np.empty(3)
+        v = np.empty(3)
+        n = count[c]
+        for j in range(n):
+            radius[first[c] + j] = _sphere(local, 0, j / n, (j + 1) / n, c0, v)
+            for k in range(3):
+                centre[first[c] + j, k] = c0[k]
+
+
 def sub_spheres(X: np.ndarray, controls: np.ndarray, target: float = SUB_RADIUS):
     """(segment (m,), centres (m, 3), radii (m,)) of spheres covering every segment, each
     holding a sub-interval of it (centred at its middle, through its farthest Bezier point);
@@ -276,26 +297,11 @@ def sub_spheres(X: np.ndarray, controls: np.ndarray, target: float = SUB_RADIUS)
     _, whole = segment_spheres(X, controls)
     count = np.clip(np.ceil(whole / target), 1, 16).astype(np.int64)
     seg = np.repeat(np.arange(len(controls)), count)
-    first = np.r_[0, np.cumsum(count)[:-1]]
-    k = np.arange(len(seg)) - first[seg]
-    s1, s2 = k / count[seg], (k + 1) / count[seg]
-    P0, P1, P2, P3 = (X[controls[seg, i]] for i in range(4))
-    q = (P1, 0.5 * (P2 - P0), 0.5 * (2 * P0 - 5 * P1 + 4 * P2 - P3),
-         0.5 * (3 * P1 - P0 - 3 * P2 + P3))
-
-    def at(t):
-        t = t[:, None]
-        return q[0] + t * (q[1] + t * (q[2] + t * q[3]))
-
-    def slope(t):
-        t = t[:, None]
-        return q[1] + t * (2 * q[2] + 3 * t * q[3])
-
-    h = ((s2 - s1) / 3.0)[:, None]
-    a, b = at(s1), at(s2)
-    centre = at(0.5 * (s1 + s2))
-    radius = np.max([np.linalg.norm(p - centre, axis=1)
-                     for p in (a, a + h * slope(s1), b - h * slope(s2), b)], axis=0)
+    first = np.r_[0, np.cumsum(count)[:-1]].astype(np.int64)
+    centre = np.empty((len(seg), 3))
+    radius = np.empty(len(seg))
+    _sub_spheres(np.ascontiguousarray(X, np.float64), np.ascontiguousarray(controls, np.int64),
+                 first, count, centre, radius)
     return seg, centre, radius
 
 

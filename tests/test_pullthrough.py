@@ -147,3 +147,17 @@ def test_safe_bounds_skip_tests_without_changing_the_result():
     assert with_bounds["pullthrough_skipped"].sum() > 0.5 * with_bounds["pullthrough_candidates"].sum()
     assert with_bounds["pullthrough_tested"].sum() < 0.5 * without["pullthrough_tested"].sum()
     assert np.array_equal(runs[True].X, runs[False].X)
+
+
+def test_the_broad_phase_spheres_hold_their_segments():
+    """Every point of a densely sampled curve lies in one of its segment's small spheres (the
+    broad phase's cover), on a random 400-point yarn."""
+    X = np.cumsum(np.random.default_rng(0).normal(size=(400, 3)) * 2, axis=0)
+    controls = np.stack([np.arange(396) + k for k in range(4)], axis=1)
+    seg, centre, radius = pt.sub_spheres(X, controls)
+    s = np.linspace(0, 1, 201)
+    for c in range(len(controls)):
+        pts = curve(X[controls[c]], s)
+        mine = seg == c
+        excess = np.linalg.norm(pts[:, None] - centre[mine][None], axis=2) - radius[mine][None]
+        assert excess.min(axis=1).max() < 1e-9

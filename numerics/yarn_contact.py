@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from stitchmesh.numerics.spatial_grid import pairs_within
 from stitchmesh.numerics.yarn_energy import DIAMETER, YarnTopology
 
@@ -203,6 +204,32 @@ def contact(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray,
     return energy, grad, ContactHessian(G, B)
 
 
+@njit(cache=True)
+def _within(S, pairs, limit):
+    """(pairs (k, 2), distances (k,)) of ``pairs`` whose samples S are closer than limit."""
+    n = len(pairs)
+    dist = np.empty(n)
+    keep = np.zeros(n, np.bool_)
+    count = 0
+    for k in range(n):
+        a, b = pairs[k, 0], pairs[k, 1]
+        d = np.sqrt((S[a, 0] - S[b, 0]) ** 2 + (S[a, 1] - S[b, 1]) ** 2 + (S[a, 2] - S[b, 2]) ** 2)
+        dist[k] = d
+        if d < limit:
+            keep[k] = True
+            count += 1
+    out = np.empty((count, 2), np.int64)
+    out_d = np.empty(count)
+    j = 0
+    for k in range(n):
+        if keep[k]:
+            out[j, 0] = pairs[k, 0]
+            out[j, 1] = pairs[k, 1]
+            out_d[j] = dist[k]
+            j += 1
+    return out, out_d
+
+
 class NeighbourList:
     """A Verlet list of sample pairs: pairs closer than a diameter + ``skin`` when it was
     built, kept while no sample has moved more than half of what the skin leaves beyond the
@@ -225,14 +252,10 @@ class NeighbourList:
         if 2 * moved + reach > self.skin or reach > self.skin:
             p = contact_pairs(X, self.topo, self.samples, self.exclusion,
                               margin=max(self.skin, reach))
-            self.pairs = p[np.lexsort((p[:, 1], p[:, 0]))]
+            self.pairs = p[np.argsort(p[:, 0] * len(S) + p[:, 1])]     # a canonical order
             self.reference = S
             self.builds += 1
-        p = self.pairs
-        diff = S[p[:, 0]] - S[p[:, 1]]
-        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-        keep = dist < DIAMETER + reach
-        return p[keep], dist[keep]
+        return _within(S, self.pairs, DIAMETER + reach)           # keeps the order
 
 
 def contact_energy(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray) -> float:

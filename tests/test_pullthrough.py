@@ -7,7 +7,7 @@ pullthrough_checks confirms both outcomes."""
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from pullthrough_checks import chords, polylines, sign_flips
@@ -85,8 +85,7 @@ def test_motions_within_the_safe_bounds_keep_the_segments_apart(X, dX, fraction,
     X = np.array(X) * [3.0, 1.0, 1.0]
     dX = 0.5 * np.array(dX)
     hit, _, ba, bb, _ = pt.test_pairs(X, dX, CONTROLS, np.array([[0, 1]]), RES)
-    if hit[0]:
-        return                                  # nothing is promised after a hit
+    assume(not hit[0])                          # nothing is promised after a hit
     rng = np.random.default_rng(seed)
     move = rng.normal(size=(8, 3))
     move /= np.linalg.norm(move, axis=1, keepdims=True)

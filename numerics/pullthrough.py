@@ -321,9 +321,9 @@ def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: n
     if not len(controls):
         return np.zeros((0, 2), np.int64)
     seg, centre, radius = sub_spheres(X, controls)
-    # a curve point moves at most 1.25 (the largest sum of |basis|) times its segment's
-    # largest control point motion
-    motion = 1.25 * np.linalg.norm(dX, axis=1)[controls].max(axis=1)
+    from stitchmesh.numerics.splines import BASIS_ABS_SUM
+
+    motion = BASIS_ABS_SUM * np.linalg.norm(dX, axis=1)[controls].max(axis=1)
     reach = radius + motion[seg] + 0.5 * margin
     # sub-spheres of one yarn closer than the exclusion along it never make a pair: leave
     # them out in the search (they are most of the near pairs)

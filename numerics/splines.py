@@ -13,6 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 MIN_OPEN_POINTS = 4
+# the largest sum of |basis weight| over a segment (at t = 1/2): a curve point moves at most
+# this times the largest motion of its segment's control points
+BASIS_ABS_SUM = 1.25
 
 
 def segment_count(n: int, closed: bool) -> int:

@@ -109,16 +109,11 @@ def sample_positions(X: np.ndarray, samples: CurveSamples) -> np.ndarray:
     return samples.matrix @ X
 
 
-# the largest sum of |Catmull-Rom basis| over a segment: a sample moves at most this times the
-# largest motion of its control points
-BASIS_ABS_SUM = 1.25
-
-
 def contact_pairs(X: np.ndarray, topo: YarnTopology, samples: CurveSamples,
                   exclusion: float, margin: float = 0.0) -> np.ndarray:
     """(n, 2) int64 pairs of samples closer than a yarn diameter + ``margin``, of different
     yarns or more than ``exclusion`` radii of rest length apart along one yarn (a spatial
-    grid, numerics.spatial_grid). A margin of 2 * BASIS_ABS_SUM * (largest control point motion) keeps every pair
+    grid, numerics.spatial_grid). A margin of 2 * splines.BASIS_ABS_SUM * (largest control point motion) keeps every pair
     that can come into contact within a step."""
     S = sample_positions(X, samples)
     period = np.where(topo.closed, topo.yarn_length, 0.0)
@@ -165,12 +160,6 @@ def pair_matrix(samples: CurveSamples, pairs: np.ndarray) -> sp.csr_matrix:
     vals = np.hstack([samples.basis[a], -samples.basis[b]])
     return sp.csr_matrix((vals.ravel(), (np.repeat(np.arange(n), 8), cols.ravel())),
                          shape=(n, samples.matrix.shape[1]))
-
-
-def pair_distances(X: np.ndarray, samples: CurveSamples, pairs: np.ndarray) -> np.ndarray:
-    """(n,) distances of the sample pairs, in radii."""
-    S = sample_positions(X, samples)
-    return np.linalg.norm(S[pairs[:, 0]] - S[pairs[:, 1]], axis=1)
 
 
 def contact(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray,

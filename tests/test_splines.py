@@ -42,3 +42,14 @@ def test_a_straight_line_stays_straight_and_evenly_paced():
 def test_too_short_curves_are_refused():
     with pytest.raises(ValueError, match="at least 4"):
         sample(circle(3), False, 4)
+
+
+def test_basis_abs_sum_bounds_how_far_a_curve_point_moves():
+    """BASIS_ABS_SUM is the largest sum of |Catmull-Rom weight| over a segment: moving every
+    control point by at most 1 moves a curve point by at most that, and by that at t = 1/2."""
+    from stitchmesh.numerics.splines import BASIS_ABS_SUM
+
+    t = np.linspace(0, 1, 10001)
+    w = 0.5 * np.abs(np.stack([-t + 2 * t ** 2 - t ** 3, 2 - 5 * t ** 2 + 3 * t ** 3,
+                               t + 4 * t ** 2 - 3 * t ** 3, -t ** 2 + t ** 3]))
+    assert w.sum(axis=0).max() == pytest.approx(BASIS_ABS_SUM, abs=1e-12)

@@ -27,6 +27,7 @@ from stitchmesh.errors import RelaxError
 from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.numerics import yarn_patches as yp
+from stitchmesh.numerics.splines import BASIS_ABS_SUM
 from stitchmesh.stages.yarn_relax.guard import GuardReport, PullThroughGuard
 
 
@@ -133,16 +134,22 @@ class Model:
                    ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape, neighbours)
 
 
-def energy_terms(X: np.ndarray, model: Model, pairs: np.ndarray) -> dict:
-    """{term: (energy, gradient (P, 3))} at X, contact over the sample ``pairs`` (those
-    farther than a diameter count nothing)."""
+def energy_terms(X: np.ndarray, model: Model, pairs: np.ndarray) -> tuple[dict, object, object]:
+    """({term: (energy, gradient (P, 3))}, contact Hessian, patch blocks D or None) at X, each
+    term evaluated once; contact over the sample ``pairs`` (those farther than a diameter
+    count nothing)."""
     p = model.params
+    e_c, g_c, H_contact = yc.contact(X, model.samples, p["k_contact"], pairs)
     out = {"stretch": ye.stretch(X, model.topo, p["k_stretch"], hessian=False)[:2],
            "bend": ye.bend(X, model.topo, p["k_bend"], hessian=False)[:2],
-           "contact": yc.contact(X, model.samples, p["k_contact"], pairs, hessian=False)[:2]}
-    out["patch"] = (model.shape.terms(X, p)[:2] if model.shape is not None
-                    else (0.0, np.zeros_like(X)))
-    return out
+           "contact": (e_c, g_c)}
+    D = None
+    if model.shape is not None:
+        e_p, g_p, D = model.shape.terms(X, p)
+        out["patch"] = (e_p, g_p)
+    else:
+        out["patch"] = (0.0, np.zeros_like(X))
+    return out, H_contact, D
 
 
 def total_energy(X: np.ndarray, model: Model, pairs: np.ndarray) -> float:
@@ -226,21 +233,19 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
 def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     """One step from X: (new X, the history record's quantities, with the seconds of each
     part: contact search, assembly, solve, pull-through detection, line search)."""
-    params, topo, samples, constraint = model.params, model.topo, model.samples, model.constraint
+    params, topo, constraint = model.params, model.topo, model.constraint
     clock = time.perf_counter
     t0 = clock()
     # every pair that can touch within the step (motion <= tau), for the line search too
-    reach = 2 * yc.BASIS_ABS_SUM * params["tau"]
+    reach = 2 * BASIS_ABS_SUM * params["tau"]
     near, dist = model.neighbours.near(X, reach)
     pairs = near[dist < ye.DIAMETER]
     t_contacts = clock()
-    terms = energy_terms(X, model, pairs)
+    terms, H_contact, D = energy_terms(X, model, pairs)
     energy = float(sum(e for e, _ in terms.values()))
     grad = sum(g for _, g in terms.values())
-    H_contact = yc.contact(X, samples, params["k_contact"], pairs)[2]
     operators = [Operator(H_contact.matvec, H_contact.diagonal())]
     if model.shape is not None:
-        D = model.shape.terms(X, params)[2]
         patches = model.shape.patches
         operators.append(Operator(lambda V: yp.apply_hessian(patches, D, V),
                                   yp.hessian_diagonal(patches, D)))

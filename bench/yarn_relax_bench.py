@@ -12,14 +12,8 @@ import time
 
 import numpy as np
 
-from stitchmesh.catalog import load_catalog
-from stitchmesh.numerics import generators
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.registry import stage_defaults
-from stitchmesh.stages.label.kernel import label_mesh
-from stitchmesh.stages.tessellate.kernel import tessellate
-from stitchmesh.stages.yarn_gen.cli import auto_radius
-from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 from stitchmesh.stages.yarn_relax.cli import make_shape
 from stitchmesh.swatches import yarn_swatch
 from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, loop_faces, relax
@@ -45,12 +39,9 @@ def made_into_yarn(generator: str, kw: dict, pattern: str | None = None):
 
 def swatch(columns: int = 2, rows: int = 2, size=(0.04, 0.032)):
     """A stockinette sheet made into yarn: (yarns, mesh, radius)."""
-    v, o, c = generators.sheet(size[0], size[1], columns=columns, rows=rows)
-    lm = label_mesh(v, o, c, stage_defaults("label")).mesh
-    sm = tessellate(lm, (0.005, 0.004), stage_defaults("tessellate")).mesh
-    models, face_model = face_models(sm, load_catalog())
-    radius = auto_radius(sm)
-    return generate(sm, models, face_model, radius), sm, radius
+    y, mesh = yarn_swatch("sheet", dict(width=size[0], height=size[1], columns=columns,
+                                         rows=rows))
+    return y, mesh, float(np.median(y.point_radius))
 
 
 def setup(y, mesh, params):

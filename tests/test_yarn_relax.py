@@ -129,12 +129,14 @@ def test_stiff_and_extreme_cases_stay_finite(swatch, case):
         assert res.history["contacts"][0] > len(X)
 
 
-def test_an_interrupted_and_resumed_run_ends_where_an_uninterrupted_one_does(swatch, tmp_path):
+@pytest.mark.parametrize("solver", ["implicit", "lbfgs"])
+def test_an_interrupted_and_resumed_run_ends_where_an_uninterrupted_one_does(swatch, tmp_path,
+                                                                             solver):
     _, src = swatch
     # 80 steps and a checkpoint every 5: the signal, sent once the first checkpoint exists,
-    # always arrives with most of the run still to go
+    # always arrives with most of the run still to go (L-BFGS: the checkpoint carries its memory)
     settings = ["--set", "max_steps=80", "--set", "checkpoint_every=5", "--set", "rest_scale=0.9",
-                "--set", "tolerance=1e-9"]
+                "--set", "tolerance=1e-9", "--set", f"solver={solver}"]
     whole = tmp_path / "whole.h5"
     res = run_tool("stitchmesh-yarn-relax", src, "-o", str(whole), *settings)
     assert res.returncode == 0, res.stderr

@@ -49,8 +49,11 @@ def fingerprint(input_sha: str, params: dict) -> str:
     return hashlib.sha256(json.dumps([input_sha, keep], sort_keys=True).encode()).hexdigest()
 
 
-def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: str) -> None:
-    """The relaxation's state: positions (radii), steps made, history records. Written to a
+def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: str,
+                     memory: dict | None = None) -> None:
+    """The relaxation's state: positions (radii), steps made, history records and (solver =
+    "lbfgs") the L-BFGS memory's arrays, so a resumed run takes the steps the uninterrupted one
+    would have. Written to a
     temporary file and renamed, even with a signal pending (the checkpoint is what a signal
     asks for), so a checkpoint on disk is always whole."""
     tmp = f"{path}.{os.getpid()}.tmp"
@@ -60,6 +63,10 @@ def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: 
             fh.attrs["step"] = np.int64(step)
             fh.attrs["records"] = np.int64(records)
             fh.create_dataset("positions", data=X)
+            if memory is not None:
+                group = fh.create_group("lbfgs")
+                for key, value in memory.items():
+                    group.create_dataset(key, data=value)
         os.replace(tmp, path)
     finally:
         with contextlib.suppress(FileNotFoundError):
@@ -71,10 +78,22 @@ def read_checkpoint(path: str, n_points: int) -> dict:
         with h5py.File(path, "r") as fh:
             X = fh["positions"][()]
             out = {"fingerprint": str(fh.attrs["fingerprint"]), "step": int(fh.attrs["step"]),
-                   "records": int(fh.attrs["records"]), "X": X}
+                   "records": int(fh.attrs["records"]), "X": X,
+                   "lbfgs": ({k: fh["lbfgs"][k][()] for k in ("s", "y", "last_x", "last_g")}
+                             if "lbfgs" in fh else None)}
     except (OSError, KeyError, ValueError) as exc:
         raise SchemaError(f"not a readable yarn-relax checkpoint ({exc})", path=path,
                           fix="remove it and run again without --resume") from None
+    memory = out["lbfgs"]
+    if memory is not None and not (
+            memory["s"].shape == memory["y"].shape and memory["s"].ndim == 2
+            and memory["s"].shape[1] in (0, 3 * n_points)
+            and memory["last_x"].shape == memory["last_g"].shape
+            and memory["last_x"].shape in ((0,), (3 * n_points,))
+            and all(np.isfinite(v).all() for v in memory.values())
+            and (np.einsum("ij,ij->i", memory["s"], memory["y"]) > 0).all()):
+        raise SchemaError("the checkpoint's L-BFGS memory does not fit its positions", path=path,
+                          fix="remove it and run again without --resume")
     if out["X"].shape != (n_points, 3) or not np.isfinite(out["X"]).all():
         raise SchemaError(f"the checkpoint holds {out['X'].shape} positions; the input has "
                           f"{n_points} control points", path=path,
@@ -125,6 +144,7 @@ def _body(args) -> int:
 def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_path, print_, ck):
     from stitchmesh.numerics import yarn_energy as ye
     from stitchmesh.numerics.threads import use_free_cores
+    from stitchmesh.numerics.lbfgs import LbfgsMemory
     from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, relax
 
     y, mesh = sf.yarns, sf.mesh
@@ -158,10 +178,15 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
                    file=sys.stderr, leave=False)
     last_save = [time.monotonic()]
     state = {"X": X0, "step": start}
+    memory = None
+    if params["solver"] == "lbfgs":
+        memory = (LbfgsMemory.from_state(params["lbfgs_memory"], ck["lbfgs"])
+                  if ck and ck["lbfgs"] is not None else LbfgsMemory(params["lbfgs_memory"]))
 
     def save():
         write_checkpoint(checkpoint_path, state["X"], state["step"],
-                         len(history) if history is not None else 0, print_)
+                         len(history) if history is not None else 0, print_,
+                         memory.state() if memory is not None else None)
         last_save[0] = time.monotonic()
 
     def on_step(step, record, X):
@@ -193,7 +218,7 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     t0 = time.perf_counter()
     try:
         result = relax(X0, topo, params, constraint, start_step=start, on_step=on_step,
-                       shape=shape)
+                       shape=shape, memory=memory)
     except RelaxError as err:
         if not err.path:
             err.path = source

@@ -24,6 +24,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, cg
 
 from stitchmesh.errors import RelaxError
+from stitchmesh.numerics.lbfgs import LbfgsMemory
 from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.numerics import yarn_patches as yp
@@ -122,16 +123,22 @@ class Model:
     guard: PullThroughGuard | None
     shape: Shape | None
     neighbours: yc.NeighbourList
+    memory: LbfgsMemory | None = None
 
     @classmethod
-    def build(cls, topo, params, constraint, shape=None):
+    def build(cls, topo, params, constraint, shape=None, memory: LbfgsMemory | None = None):
+        """``memory``: the L-BFGS pairs to continue from (solver = "lbfgs"; a resumed run
+        passes the checkpoint's), else a fresh memory of ``lbfgs_memory`` pairs."""
         samples = contact_samples(topo, params)
         guard = (PullThroughGuard.for_yarns(topo, samples, params)
                  if params.get("pullthrough", True) else None)
         neighbours = yc.NeighbourList(topo, samples, params["contact_exclusion"],
                                       NEIGHBOUR_SKIN)
+        if params.get("solver", "implicit") == "lbfgs" and memory is None:
+            memory = LbfgsMemory(int(params.get("lbfgs_memory", 10)))
         return cls(topo, params, constraint, samples,
-                   ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape, neighbours)
+                   ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape, neighbours,
+                   memory)
 
 
 def energy_terms(X: np.ndarray, model: Model, pairs: np.ndarray) -> tuple[dict, object, object]:
@@ -194,6 +201,18 @@ def yarn_band_solver(A: sp.csr_matrix, diag: np.ndarray):
     return lambda v: cho_solve_banded((factor, False), v, check_finite=False)
 
 
+def preconditioner_apply(A: sp.csr_matrix, diag: np.ndarray, kind: str, proj):
+    """v (3P,) -> proj(M^-1 v) for the preconditioner ``kind`` ("yarn": yarn_band_solver,
+    falling back to Jacobi where the band is not positive definite; "jacobi"; "none": None)."""
+    if kind == "none":
+        return None
+    if kind == "yarn":
+        solve = yarn_band_solver(A, diag)
+        if solve is not None:
+            return lambda v: proj(solve(v))
+    return lambda v: proj(v / diag)
+
+
 def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: float,
                maxiter: int, operators: tuple = (),
                preconditioner: str = "jacobi") -> tuple[np.ndarray, int]:
@@ -211,15 +230,9 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
         return out
 
     op = LinearOperator(A.shape, matvec=lambda v: proj(product(proj(v))), dtype=np.float64)
-    pre = None
-    if preconditioner == "jacobi":
-        pre = LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
-    elif preconditioner == "yarn":
-        solve = yarn_band_solver(A, diag)
-        if solve is None:                        # the band was not positive definite
-            pre = LinearOperator(A.shape, matvec=lambda v: proj(v / diag), dtype=np.float64)
-        else:
-            pre = LinearOperator(A.shape, matvec=lambda v: proj(solve(v)), dtype=np.float64)
+    apply = preconditioner_apply(A, diag, preconditioner, proj)
+    pre = (LinearOperator(A.shape, matvec=apply, dtype=np.float64) if apply is not None
+           else None)
     count = [0]
 
     def tick(_):
@@ -228,6 +241,30 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
     b = proj(rhs.ravel())
     x, _ = cg(op, b, rtol=tol, maxiter=maxiter, M=pre, callback=tick)
     return proj(x).reshape(P, 3), count[0]
+
+
+def lbfgs_direction(A: sp.csr_matrix, grad: np.ndarray, constraint: Constraint,
+                    operators: tuple, model: Model, X: np.ndarray) -> tuple[np.ndarray, int]:
+    """(dx (P, 3), stored L-BFGS pairs): the L-BFGS step on the constrained motions, its initial
+    inverse Hessian the preconditioner of the implicit step's matrix (A plus the operators'
+    diagonals); the memory first records (X, projected gradient). A direction that does not
+    descend (it cannot in exact arithmetic) clears the memory."""
+    P = grad.shape[0]
+    diag = A.diagonal() + sum((o.diagonal for o in operators), np.zeros(3 * P))
+    proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
+        else (lambda v: v)
+    H0 = preconditioner_apply(A, diag, model.params.get("preconditioner", "yarn"), proj)
+    if H0 is None:
+        H0 = proj
+    g = proj(grad.ravel())
+    memory = model.memory
+    memory.observe(X.ravel(), g)
+    d = memory.direction(g, H0)
+    if not float(d @ g) < 0.0:
+        memory.clear()
+        memory.observe(X.ravel(), g)
+        d = -H0(g)
+    return proj(d).reshape(P, 3), len(memory)
 
 
 def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
@@ -253,9 +290,12 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     A = model.along.matrix(X, params["k_stretch"],
                            np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3))
     t_assembly = clock()
-    dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
-                           params["cg_max_iterations"], tuple(operators),
-                           params.get("preconditioner", "jacobi"))
+    if model.memory is not None:
+        dx, iters = lbfgs_direction(A, grad, constraint, tuple(operators), model, X)
+    else:
+        dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
+                               params["cg_max_iterations"], tuple(operators),
+                               params.get("preconditioner", "jacobi"))
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")
@@ -269,9 +309,11 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     t_detect = clock()
     fraction = 1.0
     if params["line_search"]:
+        # L-BFGS asks for sufficient decrease (Armijo, c1 = 1e-4); the implicit step for any
+        descent = 1e-4 * float(np.sum(grad * dx)) if model.memory is not None else 0.0
         for _ in range(12):
             trial = total_energy(X + fraction * dx, model, near)
-            if trial <= energy + 1e-12 * abs(energy):
+            if trial <= energy + fraction * min(descent, 0.0) + 1e-12 * abs(energy):
                 break
             fraction *= 0.5
     X_new = X + fraction * dx
@@ -302,14 +344,15 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
 
 
 def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
-          start_step: int = 0, on_step=None, shape: Shape | None = None) -> RelaxResult:
+          start_step: int = 0, on_step=None, shape: Shape | None = None,
+          memory: LbfgsMemory | None = None) -> RelaxResult:
     """Steps from X0 (radii) until the motion of ``patience`` full steps in a row (steps
     nothing shortened: the RMS of the points' motions, or with stop_on = "max" the largest)
     is under ``tolerance`` radii (converged) or ``max_steps`` steps have been made in all (start_step
     counts those of an earlier run). on_step(step, record, X) is called after every step (history, checkpoints,
     signals). Raises RelaxError on NaN or divergence."""
     X = np.array(X0, dtype=np.float64)
-    model = Model.build(topo, params, constraint, shape)
+    model = Model.build(topo, params, constraint, shape, memory)
     t0 = time.perf_counter()
     history = {k: [] for k in HISTORY_KEYS}
     step = start_step

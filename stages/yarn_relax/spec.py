@@ -85,6 +85,14 @@ STAGE = StageSpec(
         Parameter("safe_bounds", True, "skip the pull-through test of a pair while its control "
                   "points stay within the safe bounds of Eq. 8 to 10 from its last test",
                   kind="bool"),
+        Parameter("solver", "implicit", "each step's direction: \"implicit\" (the paper's heavily "
+                  "damped backward Euler step, solved by conjugate gradients) or \"lbfgs\" "
+                  "(limited-memory BFGS whose initial inverse Hessian is the preconditioner of "
+                  "that step's matrix; no conjugate gradients). Both are bounded by tau, cut by "
+                  "the pull-through detector and line-searched", kind="choice",
+                  choices=("implicit", "lbfgs")),
+        Parameter("lbfgs_memory", 10, "curvature pairs the L-BFGS direction keeps (solver = "
+                  "\"lbfgs\")", kind="int", low=0, high=1000),
         Parameter("step", 30.0, "backward Euler time step h", kind="float", low=0.0,
                   low_open=True, high=1e6),
         Parameter("damping", 1.0, "mass-proportional damping alpha", kind="float", low=0.0,

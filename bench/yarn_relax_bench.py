@@ -12,23 +12,32 @@ import time
 
 import numpy as np
 
+from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.yarn_relax.cli import make_shape
 from stitchmesh.swatches import yarn_swatch
-from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, loop_faces, relax
+from stitchmesh.stages.yarn_relax.kernel import (Constraint, RelaxResult, border_groups,
+                                                  loop_faces, relax)
 
 TILE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "madypg-yarn-patterns",
                     "pyp", "model_stock_9.pyp")
-DEFAULT = dict(step=30.0, damping=1.0, cg_tolerance=1e-1, tau=0.25, preconditioner="yarn")
+DEFAULT = dict(solver="implicit", step=30.0, damping=1.0, cg_tolerance=1e-1, tau=0.25,
+               preconditioner="yarn")
 SETTINGS = [DEFAULT] + [dict(DEFAULT, **change) for change in (
     dict(step=10.0), dict(step=100.0), dict(cg_tolerance=1e-2), dict(tau=0.1),
     dict(preconditioner="jacobi"), dict(preconditioner="jacobi", cg_tolerance=1e-2),
     dict(preconditioner="none"), dict(step=100.0, damping=0.1),
-    dict(step=1000.0, damping=0.01))]
-# the reference: lightly damped, tight CG, long (lowest energy of the settings tried)
-REFERENCE = dict(DEFAULT, step=100.0, damping=0.1, cg_tolerance=1e-3, tolerance=1e-9,
-                 max_steps=600)
+    dict(step=1000.0, damping=0.01),
+    dict(solver="lbfgs"), dict(solver="lbfgs", tolerance=1e-3, max_steps=4000),
+    dict(solver="lbfgs", tolerance=1e-3, max_steps=4000, lbfgs_memory=30),
+    dict(solver="lbfgs", tolerance=1e-3, max_steps=4000, preconditioner="jacobi"))]
+# the reference: a local minimum, reached by the stage's own L-BFGS steps (so bounded by tau
+# and guarded against pull-through) until the RMS constrained force is under REFERENCE_FORCE
+REFERENCE = dict(DEFAULT, solver="lbfgs", lbfgs_memory=30, tolerance=1e-12, patience=10 ** 6,
+                 max_steps=40_000)
+REFERENCE_FORCE = 1e-5
+REFERENCE_MORE = 3000
 
 
 def made_into_yarn(generator: str, kw: dict, pattern: str | None = None):
@@ -53,17 +62,62 @@ def setup(y, mesh, params):
     return X0, topo, c, make_shape(y, mesh, X0, params) if params["patches"] else None
 
 
-def run(y, mesh, params, reference=None):
+class _Reached(Exception):
+    pass
+
+
+SHAPE_SPACING = 0.25     # radii between the dense curve samples of shape_distance
+
+
+def shape_distance(X: np.ndarray, R: np.ndarray, dense) -> float:
+    """RMS distance (radii) from dense samples of the curves at X (P, 3) to the nearest sample
+    of the same yarn at R (P, 3), both ways: the yarns' shapes compared, blind to yarn
+    sliding along itself (which moves control points but not the curves). dense: the
+    CurveSamples at SHAPE_SPACING."""
+    from scipy.spatial import cKDTree
+
+    a, b = yc.sample_positions(X, dense), yc.sample_positions(R, dense)
+    apart = 1e6 * dense.yarn[:, None].astype(np.float64)     # keeps each yarn to itself
+    A, B = np.hstack([a, apart]), np.hstack([b, apart])
+    d = np.r_[cKDTree(B).query(A)[0], cKDTree(A).query(B)[0]]
+    return float(np.sqrt(np.mean(d ** 2)))
+
+
+def run(y, mesh, params, reference=None, force: float | None = None, X_start=None):
+    """Relax with ``params`` (from X_start, radii, if given): (result, trace (steps, 4):
+    seconds, residual, RMS control-point distance and shape_distance to ``reference`` in
+    radii; the seconds leave out the time spent measuring distances). ``force``: stop once
+    the residual is under it (the result then says converged, with that reason)."""
     X0, topo, c, shape = setup(y, mesh, params)
+    if X_start is not None:
+        X0 = X_start
+    dense = yc.curve_samples(topo, SHAPE_SPACING)
     trace = []
     t0 = time.perf_counter()
+    measuring = [0.0]
+    last = {}
 
     def on_step(step, record, X):
-        dist = (float(np.sqrt(np.mean(np.sum((X - reference) ** 2, axis=1))))
-                if reference is not None else np.nan)
-        trace.append((time.perf_counter() - t0, record["residual"], dist))
+        t = time.perf_counter()
+        if reference is not None:
+            dist = float(np.sqrt(np.mean(np.sum((X - reference) ** 2, axis=1))))
+            shape_d = shape_distance(X, reference, dense)
+        else:
+            dist = shape_d = np.nan
+        trace.append((t - t0 - measuring[0], record["residual"], dist, shape_d))
+        measuring[0] += time.perf_counter() - t
+        last.update(X=X, step=step, record=record)
+        if force is not None and record["residual"] < force:
+            raise _Reached
 
-    res = relax(X0, topo, params, c, on_step=on_step, shape=shape)
+    try:
+        res = relax(X0, topo, params, c, on_step=on_step, shape=shape)
+    except _Reached:
+        tr = np.array(trace)
+        res = RelaxResult(last["X"], last["step"], True,
+                          f"RMS constrained force {tr[-1, 1]:.2e} < {force:g}",
+                          {k: np.array([last["record"][k]])
+                           for k in ("energy", "cg_iterations", "rms_motion")})
     return res, np.array(trace)
 
 
@@ -102,33 +156,54 @@ def tile_ratio() -> float | None:
     return (px / 2) / py
 
 
+def reference_state(y, mesh, base: dict) -> np.ndarray:
+    """The tightly converged reference (radii): REFERENCE's L-BFGS steps until the RMS
+    constrained force is under REFERENCE_FORCE, then REFERENCE_MORE steps more; the shape
+    change over those is printed as the reference's own uncertainty."""
+    params = dict(base, **REFERENCE)
+    ref, trace = run(y, mesh, params, force=REFERENCE_FORCE)
+    print(f"reference: {ref.steps} L-BFGS steps, {trace[-1, 0]:.0f} s, "
+          f"{'reached' if ref.converged else 'NOT reached'}: {ref.stop_reason}; energy "
+          f"{ref.history['energy'][-1]:.5f}")
+    more, _ = run(y, mesh, dict(params, max_steps=REFERENCE_MORE), X_start=ref.X)
+    _, topo, _, _ = setup(y, mesh, params)
+    dense = yc.curve_samples(topo, SHAPE_SPACING)
+    print(f"  {REFERENCE_MORE} steps more: energy {more.history['energy'][-1]:.5f}, RMS force "
+          f"{more.history['residual'][-1]:.2e}, shape change {shape_distance(ref.X, more.X, dense):.3f} "
+          f"radii (control points {np.sqrt(np.mean(np.sum((ref.X - more.X) ** 2, axis=1))):.3f})")
+    return more.X
+
+
 def error_table(label: str, y, mesh, settings: list, png: str) -> dict:
-    """Relax with each setting; print residual and distance to the reference against time;
+    """Relax with each setting; print residual and distances to the reference against time;
     plot them. Returns {index of the setting: its result}."""
     base = dict(stage_defaults("yarn-relax"), history=False)
     print(f"yarn-relax error against run time: {label} ({mesh.n_faces} faces, {y.n_points} "
           f"control points); reference: {REFERENCE}")
-    ref, _ = run(y, mesh, dict(base, **REFERENCE))
-    print(f"reference: {ref.steps} steps, RMS motion of its last step "
-          f"{ref.history['rms_motion'][-1]:.2e} radii, energy {ref.history['energy'][-1]:.4f}")
-    print(f"{'step':>6} {'alpha':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} {'steps':>6} "
-          f"{'seconds':>8} {'CG/step':>7} {'energy':>8} {'dist end':>9} {'t(d<5)':>7} "
-          f"{'t(d<4.5)':>9}  stop")
+    reference = reference_state(y, mesh, base)
+    print("CG/step: conjugate gradient iterations per step (solver implicit) or L-BFGS pairs "
+          "held (lbfgs); shape: RMS distance of the curves to the reference's (radii, "
+          "shape_distance), points: of the control points; t(s<x): seconds until the shape "
+          "distance fell under x radii")
+    print(f"{'solver':>8} {'step':>6} {'alpha':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} "
+          f"{'tol':>6} {'steps':>6} {'seconds':>8} {'CG/step':>7} {'energy':>8} {'shape':>6} "
+          f"{'points':>6} {'t(s<2)':>7} {'t(s<1)':>7} {'t(s<.5)':>7} {'t(s<.2)':>7}  stop")
     curves, results = [], {}
     for k, s in enumerate(settings):
-        res, trace = run(y, mesh, dict(base, **s), ref.X)
+        res, trace = run(y, mesh, dict(base, **s), reference)
         curves.append((s, trace))
         results[k] = res
 
         def first(limit):
-            hit = np.flatnonzero(trace[:, 2] < limit)
+            hit = np.flatnonzero(trace[:, 3] < limit)
             return f"{trace[hit[0], 0]:.2f}" if len(hit) else "-"
 
-        print(f"{s['step']:>6g} {s['damping']:>6g} {s['cg_tolerance']:>7g} {s['tau']:>5g} "
-              f"{s['preconditioner']:>8} {res.steps:>6} {trace[-1, 0]:>8.2f} "
+        print(f"{s['solver']:>8} {s['step']:>6g} {s['damping']:>6g} {s['cg_tolerance']:>7g} "
+              f"{s['tau']:>5g} {s['preconditioner']:>8} {s.get('tolerance', base['tolerance']):>6g} "
+              f"{res.steps:>6} {trace[-1, 0]:>8.2f} "
               f"{res.history['cg_iterations'].mean():>7.1f} {res.history['energy'][-1]:>8.3f} "
-              f"{trace[-1, 2]:>9.3f} {first(5.0):>7} {first(4.5):>9}  "
-              f"{'converged' if res.converged else 'cap'}")
+              f"{trace[-1, 3]:>6.3f} {trace[-1, 2]:>6.2f} {first(2.0):>7} {first(1.0):>7} "
+              f"{first(0.5):>7} {first(0.2):>7}  {'converged' if res.converged else 'cap'}")
         sys.stdout.flush()
     _plot(curves, png)
     print(f"wrote {png}")
@@ -157,7 +232,9 @@ def report(folder: str) -> None:
     error_table("the braid cable swatch", y, mesh,
                 [DEFAULT, dict(DEFAULT, cg_tolerance=1e-2),
                  dict(DEFAULT, preconditioner="jacobi"),
-                 dict(DEFAULT, preconditioner="jacobi", cg_tolerance=1e-2)],
+                 dict(DEFAULT, preconditioner="jacobi", cg_tolerance=1e-2),
+                 dict(DEFAULT, solver="lbfgs"),
+                 dict(DEFAULT, solver="lbfgs", tolerance=1e-3, max_steps=4000)],
                 os.path.join(folder, "yarn-relax-error-vs-time-braid.png"))
 
 
@@ -169,15 +246,20 @@ def _plot(curves, path: str) -> None:
 
     os.makedirs(os.path.dirname(path), exist_ok=True)
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
-    colours = plt.cm.tab10.colors
+    colours = plt.cm.tab20.colors
     for k, (s, trace) in enumerate(curves):
-        label = (f"h={s['step']:g} alpha={s['damping']:g} cg={s['cg_tolerance']:g} "
-                 f"tau={s['tau']:g} {s['preconditioner']}")
-        style = {"jacobi": "-", "yarn": "--"}.get(s["preconditioner"], ":")
-        axes[0].loglog(trace[:, 0], trace[:, 2], style, color=colours[k % 10], label=label)
-        axes[1].loglog(trace[:, 0], trace[:, 1], style, color=colours[k % 10], label=label)
+        if s["solver"] == "lbfgs":
+            label = (f"L-BFGS m={s.get('lbfgs_memory', 10)} tau={s['tau']:g} "
+                     f"tol={s.get('tolerance', 1e-2):g} {s['preconditioner']}")
+        else:
+            label = (f"h={s['step']:g} alpha={s['damping']:g} cg={s['cg_tolerance']:g} "
+                     f"tau={s['tau']:g} {s['preconditioner']}")
+        style = ("-." if s["solver"] == "lbfgs"
+                 else {"jacobi": "-", "yarn": "--"}.get(s["preconditioner"], ":"))
+        axes[0].loglog(trace[:, 0], trace[:, 3], style, color=colours[k % 20], label=label)
+        axes[1].loglog(trace[:, 0], trace[:, 1], style, color=colours[k % 20], label=label)
     axes[0].set_xlabel("wall-clock time (s)")
-    axes[0].set_ylabel("RMS distance to the reference (yarn radii)")
+    axes[0].set_ylabel("shape distance to the reference (yarn radii)")
     axes[1].set_xlabel("wall-clock time (s)")
     axes[1].set_ylabel("residual (RMS constrained force)")
     axes[0].legend(fontsize=7)

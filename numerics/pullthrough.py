@@ -345,3 +345,101 @@ def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: n
     joined = (a == b) | (controls[a, 2] == controls[b, 1]) | (controls[b, 2] == controls[a, 1])
     keep = ~joined & ((yarn[a] != yarn[b]) | (gap >= exclusion))
     return ab[keep].astype(np.int64)
+
+
+@njit(cache=True, parallel=True)
+def _reaching(centre, reach, pairs):
+    """(n,) bool: sphere pairs whose centres lie within the sum of their reaches."""
+    n = len(pairs)
+    out = np.zeros(n, np.bool_)
+    for k in prange(n):
+        i, j = pairs[k, 0], pairs[k, 1]
+        d2 = ((centre[i, 0] - centre[j, 0]) ** 2 + (centre[i, 1] - centre[j, 1]) ** 2
+              + (centre[i, 2] - centre[j, 2]) ** 2)
+        r = reach[i] + reach[j]
+        out[k] = d2 <= r * r
+    return out
+
+
+class CandidateList:
+    """The detector's broad phase kept as a Verlet list, so the spatial search runs only every
+    few steps: small spheres cover every segment (sub_spheres, their partition fixed when the
+    list is built), and the list holds the sphere pairs closer than ``width`` then (same
+    segment, consecutive segments and pairs within ``exclusion`` along one yarn left out once,
+    at the build). A step's candidates are the segment pairs with a listed sphere pair whose
+    centres lie within the sum of their reaches, a sphere's reach being its radius + 1.25 x
+    the largest motion of its segment's control points + margin / 2 + resolution: so every
+    pair whose centre lines can come within 2 x resolution in the step (every pair the narrow
+    phase can find) is a candidate. The list holds while no pair can have left it:
+    2 x (largest reach + largest centre displacement since the build) <= width; else it is
+    rebuilt (width = 2 x the largest reach then + skin)."""
+
+    def __init__(self, controls: np.ndarray, yarn: np.ndarray, arc: np.ndarray,
+                 yarn_length: np.ndarray, closed: np.ndarray, exclusion: float,
+                 margin: float = 0.0, resolution: float = 0.0, skin: float = 2.0):
+        self.controls = np.ascontiguousarray(controls, np.int64)
+        self.yarn, self.arc = yarn, arc
+        self.yarn_length, self.closed = yarn_length, closed
+        self.exclusion, self.margin = float(exclusion), float(margin)
+        self.resolution, self.skin = float(resolution), float(skin)
+        self.builds = 0
+        self._built = None          # (count, first, seg, centre at the build, width)
+        self._pairs = np.zeros((0, 2), np.int64)
+
+    def _spheres(self, X: np.ndarray, count: np.ndarray, first: np.ndarray, seg: np.ndarray):
+        centre = np.empty((len(seg), 3))
+        radius = np.empty(len(seg))
+        _sub_spheres(np.ascontiguousarray(X, np.float64), self.controls, first, count, centre,
+                     radius)
+        return centre, radius
+
+    def _build(self, X: np.ndarray, motion: np.ndarray) -> None:
+        from stitchmesh.numerics.spatial_grid import pairs_within
+        from stitchmesh.numerics.splines import BASIS_ABS_SUM
+
+        _, whole = segment_spheres(X, self.controls)
+        count = np.clip(np.ceil(whole / SUB_RADIUS), 1, 16).astype(np.int64)
+        seg = np.repeat(np.arange(len(self.controls)), count)
+        first = np.r_[0, np.cumsum(count)[:-1]].astype(np.int64)
+        centre, radius = self._spheres(X, count, first, seg)
+        reach = (radius + BASIS_ABS_SUM * float(motion.max(initial=0.0)) + 0.5 * self.margin
+                 + self.resolution)
+        width = 2 * float(reach.max()) + self.skin
+        period = np.where(self.closed, self.yarn_length, 0.0)
+        pairs = pairs_within(centre, width, self.yarn[seg], self.arc[seg], period,
+                             max(self.exclusion * (1 - 1e-9), 1e-12))
+        a, b = seg[pairs[:, 0]], seg[pairs[:, 1]]
+        gap = np.abs(self.arc[a] - self.arc[b])
+        gap = np.where(self.closed[self.yarn[a]], np.minimum(gap, self.yarn_length[self.yarn[a]]
+                                                             - gap), gap)
+        c = self.controls
+        joined = (a == b) | (c[a, 2] == c[b, 1]) | (c[b, 2] == c[a, 1])
+        keep = ~joined & ((self.yarn[a] != self.yarn[b]) | (gap >= self.exclusion))
+        self._pairs = np.ascontiguousarray(pairs[keep])
+        self._built = (count, first, seg, centre, width)
+        self.builds += 1
+
+    def pairs(self, X: np.ndarray, dX: np.ndarray) -> np.ndarray:
+        """(n, 2) int64 segment pairs (first < second, sorted) that are candidates for the
+        step dX (P, 3) from X (P, 3)."""
+        from stitchmesh.numerics.splines import BASIS_ABS_SUM
+
+        if not len(self.controls):
+            return np.zeros((0, 2), np.int64)
+        motion = np.linalg.norm(dX, axis=1)[self.controls].max(axis=1)        # (C,)
+        for attempt in range(2):
+            if self._built is None:
+                self._build(X, motion)
+            count, first, seg, centre_b, width = self._built
+            centre, radius = self._spheres(X, count, first, seg)
+            reach = (radius + BASIS_ABS_SUM * motion[seg] + 0.5 * self.margin
+                     + self.resolution)
+            drift = float(np.sqrt(np.max(np.sum((centre - centre_b) ** 2, axis=1))))
+            if 2 * (float(reach.max()) + drift) < width:
+                break
+            self._built = None                      # a pair may have left the list: rebuild
+        near = _reaching(centre, reach, self._pairs)
+        a, b = seg[self._pairs[near, 0]], seg[self._pairs[near, 1]]
+        C = len(self.controls)
+        key = np.unique(np.minimum(a, b) * C + np.maximum(a, b))
+        return np.stack([key // C, key % C], axis=1).astype(np.int64)

@@ -20,27 +20,30 @@ def _cell_pairs(points, order, start, end, i_cell, j_cell, same, r2, group, alon
                 exclusion, out, at):
     """Write (or with out empty, count) the pairs of cells i_cell, j_cell closer than
     sqrt(r2), leaving out points of one group closer than ``exclusion`` along it; returns the
-    new write position."""
+    new write position. points, group and along are in cell order (contiguous per cell);
+    order maps them back to the caller's indices."""
     for a in range(start[i_cell], end[i_cell]):
-        p = order[a]
+        ax, ay, az = points[a, 0], points[a, 1], points[a, 2]
+        ga = group[a]
         b0 = a + 1 if same else start[j_cell]
         for b in range(b0, end[j_cell]):
-            q = order[b]
-            if exclusion > 0.0 and group[p] == group[q]:
-                gap = abs(along[p] - along[q])
-                length = period[group[p]]
+            dx = ax - points[b, 0]
+            dy = ay - points[b, 1]
+            dz = az - points[b, 2]
+            if dx * dx + dy * dy + dz * dz >= r2:
+                continue
+            if exclusion > 0.0 and ga == group[b]:
+                gap = abs(along[a] - along[b])
+                length = period[ga]
                 if length > 0.0:
                     gap = min(gap, length - gap)
                 if gap <= exclusion:
                     continue
-            dx = points[p, 0] - points[q, 0]
-            dy = points[p, 1] - points[q, 1]
-            dz = points[p, 2] - points[q, 2]
-            if dx * dx + dy * dy + dz * dz < r2:
-                if out.shape[0]:
-                    out[at, 0] = min(p, q)
-                    out[at, 1] = max(p, q)
-                at += 1
+            if out.shape[0]:
+                p, q = order[a], order[b]
+                out[at, 0] = min(p, q)
+                out[at, 1] = max(p, q)
+            at += 1
     return at
 
 
@@ -95,15 +98,17 @@ def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = N
     cells = sorted_keys[start]
     end = np.r_[start[1:], len(P)]
     coords = grid[order[start]]
+    # the kernel reads points in cell order: contiguous, not gathered through ``order``
     if exclusion > 0.0:
-        g = np.ascontiguousarray(group, np.int64)
-        s = np.ascontiguousarray(along, np.float64)
+        g = np.ascontiguousarray(np.asarray(group, np.int64)[order])
+        s = np.ascontiguousarray(np.asarray(along, np.float64)[order])
         T = np.ascontiguousarray(period, np.float64)
     else:
-        g, s, T = np.zeros(1, np.int64), np.zeros(1), np.zeros(1)
+        g, s, T = np.zeros(len(P), np.int64), np.zeros(len(P)), np.zeros(1)
     counts = np.zeros(len(cells), np.int64)
     none = np.zeros((0, 2), np.int64)
-    args = (P, order, cells, start, end, coords, dims, float(radius), g, s, T, float(exclusion))
+    args = (np.ascontiguousarray(P[order]), order, cells, start, end, coords, dims,
+            float(radius), g, s, T, float(exclusion))
     _grid_pairs(*args, counts, np.zeros(len(cells), np.int64), none)
     offsets = np.r_[0, np.cumsum(counts)[:-1]]
     out = np.empty((int(counts.sum()), 2), np.int64)

@@ -241,7 +241,8 @@ class NeighbourList:
         if 2 * moved + reach > self.skin or reach > self.skin:
             p = contact_pairs(X, self.topo, self.samples, self.exclusion,
                               margin=max(self.skin, reach))
-            self.pairs = p[np.argsort(p[:, 0] * len(S) + p[:, 1])]     # a canonical order
+            key = np.sort(p[:, 0] * len(S) + p[:, 1])                    # a canonical order
+            self.pairs = np.stack([key // len(S), key % len(S)], axis=1)
             self.reference = S
             self.builds += 1
         return _within(S, self.pairs, DIAMETER + reach)           # keeps the order

@@ -148,16 +148,43 @@ def bend(X: np.ndarray, topo: YarnTopology, k: float, psd: bool = True, hessian:
 
 
 @njit(cache=True)
-def _scatter_spring_blocks(data, slot, block):
-    """data[slot[k]] += +-block[k % n] for the springs' entries aa, bb (+) and ab, ba (-)."""
-    n = len(block)
-    for k in range(len(slot)):
-        sign = 1.0 if k < 2 * n else -1.0
-        s = slot[k]
-        b = k % n
+def _assemble_along(out, csr_pos, bend_scalar, spring_slot, a, b, X, rest, k, diag_slot, d):
+    """Fill the CSR data ``out`` (9 blocks entries, in CSR order through csr_pos: block slot
+    j's entry (r, c) lives at out[csr_pos[9 j + 3 r + c]]) with bending (a scalar times the
+    identity per block), the springs' PSD Hessian blocks (+ at aa and bb, - at ab and ba;
+    spring_slot (4 ns,) in that order) and the diagonal d (P, 3)."""
+    out[:] = 0.0
+    for j in range(len(bend_scalar)):
+        v = bend_scalar[j]
+        if v != 0.0:
+            for r in range(3):
+                out[csr_pos[9 * j + 4 * r]] += v
+    ns = len(a)
+    block = np.empty((3, 3))
+    for e in range(ns):
+        ex = X[b[e], 0] - X[a[e], 0]
+        ey = X[b[e], 1] - X[a[e], 1]
+        ez = X[b[e], 2] - X[a[e], 2]
+        length = np.sqrt(ex * ex + ey * ey + ez * ez)
+        inv = 1.0 / max(length, 1e-300)
+        u0, u1, u2 = ex * inv, ey * inv, ez * inv
+        tangential = max((length - rest[e]) * inv, 0.0)
+        scale = k / rest[e]
+        u = (u0, u1, u2)
         for r in range(3):
             for c in range(3):
-                data[s, r, c] += sign * block[b, r, c]
+                uu = u[r] * u[c]
+                block[r, c] = scale * (uu + tangential * ((1.0 if r == c else 0.0) - uu))
+        for q in range(4):
+            base = 9 * spring_slot[q * ns + e]
+            sign = 1.0 if q < 2 else -1.0
+            for r in range(3):
+                for c in range(3):
+                    out[csr_pos[base + 3 * r + c]] += sign * block[r, c]
+    for p in range(len(diag_slot)):
+        base = 9 * diag_slot[p]
+        for r in range(3):
+            out[csr_pos[base + 4 * r]] += d[p, r]
 
 
 class AlongYarnHessian:
@@ -211,27 +238,36 @@ class AlongYarnHessian:
         self.csr_indptr = np.empty(3 * P + 1, np.int64)
         self.csr_indptr[:-1] = (9 * bptr[:-1, None] + 3 * np.arange(3)[None, :] * count[:, None]).ravel()
         self.csr_indptr[-1] = 9 * self.blocks
+        self.csr_pos = np.empty(9 * self.blocks, np.int64)      # block entry -> CSR place
+        self.csr_pos[self.perm] = np.arange(9 * self.blocks)
+
+    def band_slots(self, half_width: int) -> tuple[np.ndarray, np.ndarray]:
+        """(src, dst): the entries of ``matrix``'s data strictly above the diagonal and within
+        ``half_width`` of it, and their flat places in LAPACK's upper banded storage
+        (half_width + 1, 3P) laid out in Fortran (column) order, which LAPACK reads without a
+        copy; computed once per half width (the pattern is fixed)."""
+        cache = self.__dict__.setdefault("_band_slots", {})
+        if half_width not in cache:
+            n = 3 * self.P
+            row = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.csr_indptr))
+            col = self.csr_indices.astype(np.int64)
+            src = np.flatnonzero((col > row) & (col - row <= half_width))
+            dst = col[src] * (half_width + 1) + (half_width + row[src] - col[src])
+            cache[half_width] = (src, dst)
+        return cache[half_width]
 
     def matrix(self, X: np.ndarray, k_stretch: float, diagonal: np.ndarray) -> sp.csr_matrix:
         """(3P, 3P) CSR: the springs' PSD Hessian at X (P, 3) + bending + diag(diagonal)
         (assembled as blocks, then gathered into the fixed scalar CSR: scipy's CSR product
         is the faster)."""
         topo = self.topo
-        a, b = topo.segments[:, 0], topo.segments[:, 1]
-        e = X[b] - X[a]
-        length = np.linalg.norm(e, axis=1)
-        L = topo.rest
-        u = e / np.maximum(length, 1e-300)[:, None]
-        uu = u[:, :, None] * u[:, None, :]
-        tangential = np.maximum((length - L) / np.maximum(length, 1e-300), 0.0)
-        block = (k_stretch / L)[:, None, None] * (uu + tangential[:, None, None]
-                                                  * (np.eye(3) - uu))
-        data = self.bend_scalar[:, None, None] * np.eye(3)
-        _scatter_spring_blocks(data, self.spring_slot, block)
-        d = diagonal.reshape(self.P, 3)
-        for k in range(3):
-            data[self.diag_slot, k, k] += d[:, k]
-        return sp.csr_matrix((data.ravel()[self.perm], self.csr_indices, self.csr_indptr),
+        data = np.empty(9 * self.blocks)
+        _assemble_along(data, self.csr_pos, self.bend_scalar, self.spring_slot,
+                        np.ascontiguousarray(topo.segments[:, 0], np.int64),
+                        np.ascontiguousarray(topo.segments[:, 1], np.int64),
+                        np.ascontiguousarray(X, np.float64), topo.rest, float(k_stretch),
+                        self.diag_slot, np.ascontiguousarray(diagonal, np.float64).reshape(self.P, 3))
+        return sp.csr_matrix((data, self.csr_indices, self.csr_indptr),
                              shape=(3 * self.P, 3 * self.P))
 
 

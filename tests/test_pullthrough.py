@@ -160,3 +160,78 @@ def test_the_broad_phase_spheres_hold_their_segments():
         mine = seg == c
         excess = np.linalg.norm(pts[:, None] - centre[mine][None], axis=2) - radius[mine][None]
         assert excess.min(axis=1).max() < 1e-9
+
+
+def _tangle(seed: int, yarns: int = 4, n: int = 40):
+    """Random-walk yarns crowded into a small box (many near pairs, some crossings)."""
+    rng = np.random.default_rng(seed)
+    X = np.concatenate([np.cumsum(rng.normal(size=(n, 3)), axis=0) * 0.8 for _ in range(yarns)])
+    off = np.arange(yarns + 1) * n
+    topo = ye.topology(off, np.zeros(yarns, bool), X)
+    from stitchmesh.numerics.yarn_contact import curve_samples
+
+    controls = curve_samples(topo, 0.75).segment_controls
+    start = controls[:, 1]
+    return X, topo, controls, topo.yarn[start], topo.arc[start]
+
+
+def _brute_candidates(cl: pt.CandidateList, X, dX):
+    """The list's criterion over every sphere pair of its current partition (no search)."""
+    from stitchmesh.numerics.splines import BASIS_ABS_SUM
+
+    count, first, seg, _, _ = cl._built
+    centre, radius = cl._spheres(X, count, first, seg)
+    motion = np.linalg.norm(dX, axis=1)[cl.controls].max(axis=1)
+    reach = radius + BASIS_ABS_SUM * motion[seg] + 0.5 * cl.margin + cl.resolution
+    i, j = np.triu_indices(len(seg), 1)
+    near = np.linalg.norm(centre[i] - centre[j], axis=1) <= reach[i] + reach[j]
+    a, b = np.minimum(seg[i[near]], seg[j[near]]), np.maximum(seg[i[near]], seg[j[near]])
+    c = cl.controls
+    gap = np.abs(cl.arc[a] - cl.arc[b])
+    joined = (a == b) | (c[a, 2] == c[b, 1]) | (c[b, 2] == c[a, 1])
+    keep = ~joined & ((cl.yarn[a] != cl.yarn[b]) | (gap >= cl.exclusion))
+    return {(int(p), int(q)) for p, q in zip(a[keep], b[keep])}
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2 ** 31), st.floats(0.05, 1.5), st.sampled_from([0.0, ye.DIAMETER]))
+def test_the_verlet_candidate_list_equals_its_criterion_and_holds_every_hit(seed, step, margin):
+    """Over 12 steps of random motions (the list rebuilt only when it must be), the listed
+    candidates equal a brute-force evaluation of the same criterion, and every segment pair
+    the narrow phase finds meeting (tested over all pairs) is among them."""
+    X, topo, controls, yarn, arc = _tangle(seed)
+    cl = pt.CandidateList(controls, yarn, arc, topo.yarn_length, topo.closed, 6.0, margin, 0.02)
+    rng = np.random.default_rng(seed + 1)
+    C = len(controls)
+    every = np.array([(a, b) for a in range(C) for b in range(a + 2, C)], np.int64)
+    for _ in range(12):
+        dX = rng.normal(size=X.shape) * step * rng.random()
+        got = {tuple(p) for p in cl.pairs(X, dX).tolist()}
+        assert got == _brute_candidates(cl, X, dX)
+        hit = pt.test_pairs(X, dX, controls, every, 0.02)[0]
+        gap = np.abs(arc[every[:, 0]] - arc[every[:, 1]])
+        far = (yarn[every[:, 0]] != yarn[every[:, 1]]) | (gap >= 6.0)
+        joined = controls[every[:, 1], 1] == controls[every[:, 0], 2]
+        assert {tuple(p) for p in every[hit & far & ~joined].tolist()} <= got
+        X = X + 0.5 * dX
+
+
+def test_the_candidate_list_is_reused_while_it_holds_and_rebuilt_when_it_may_not():
+    X, topo, controls, yarn, arc = _tangle(7)
+    cl = pt.CandidateList(controls, yarn, arc, topo.yarn_length, topo.closed, 6.0, 0.0, 0.02)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        dX = rng.normal(size=X.shape) * 0.01
+        cl.pairs(X, dX)
+        X = X + dX
+    assert cl.builds == 1
+    big = rng.normal(size=X.shape) * 2.0
+    C = len(controls)
+    every = np.array([(a, b) for a in range(C) for b in range(a + 2, C)], np.int64)
+    hit = pt.test_pairs(X, big, controls, every, 0.02)[0]
+    got = {tuple(p) for p in cl.pairs(X, big).tolist()}
+    assert cl.builds == 2
+    gap = np.abs(arc[every[:, 0]] - arc[every[:, 1]])
+    far = (yarn[every[:, 0]] != yarn[every[:, 1]]) | (gap >= 6.0)
+    meeting = {tuple(p) for p in every[hit & far].tolist()}
+    assert len(meeting) > 3 and meeting <= got

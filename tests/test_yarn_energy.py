@@ -123,3 +123,21 @@ def test_value_only_energies_match_the_full_terms():
     assert ye.stretch_energy(X, topo, 30.0) == pytest.approx(ye.stretch(X, topo, 30.0)[0],
                                                              rel=1e-12)
     assert ye.bend_energy(X, topo, 2.0) == pytest.approx(ye.bend(X, topo, 2.0)[0], rel=1e-12)
+
+
+def test_the_band_slots_place_exactly_the_matrix_band():
+    """band_slots puts every entry of the along-yarn matrix within the half width above its
+    diagonal into LAPACK's upper banded storage, and nothing else."""
+    X, topo = helix_pair(6)
+    along = ye.AlongYarnHessian(topo, 2.0)
+    A = along.matrix(X, 30.0, np.ones(3 * len(X)))
+    n = A.shape[0]
+    for width in (2, 8):
+        src, dst = along.band_slots(width)
+        band = np.zeros((width + 1, n), order="F")
+        band.ravel(order="F")[dst] = A.data[src]
+        dense = A.toarray()
+        want = np.zeros_like(band)
+        for k in range(1, width + 1):
+            want[width - k, k:] = np.diagonal(dense, k)
+        assert np.array_equal(band, want)

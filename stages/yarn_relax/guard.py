@@ -49,6 +49,13 @@ class PullThroughGuard:
     budget_a: np.ndarray = field(default_factory=lambda: np.zeros(0))
     budget_b: np.ndarray = field(default_factory=lambda: np.zeros(0))
     _pending: tuple | None = None
+    candidates: pt.CandidateList | None = None
+
+    def __post_init__(self):
+        if self.candidates is None:
+            self.candidates = pt.CandidateList(self.controls, self.seg_yarn, self.seg_arc,
+                                               self.yarn_length, self.closed, self.exclusion,
+                                               self.margin, self.resolution)
 
     @classmethod
     def for_yarns(cls, topo: YarnTopology, samples: CurveSamples, params: dict):
@@ -63,9 +70,7 @@ class PullThroughGuard:
         """(the step dX (P, 3) cut where a pair would pull through, its report). Call
         commit() with the fraction of it finally taken."""
         C = len(self.controls)
-        pairs = pt.candidate_pairs(X, dX, self.controls, self.seg_yarn, self.seg_arc,
-                                   self.yarn_length, self.closed, self.exclusion,
-                                   self.margin)
+        pairs = self.candidates.pairs(X, dX)
         keys = pairs[:, 0] * C + pairs[:, 1]
         motion = np.linalg.norm(dX, axis=1)[self.controls].max(axis=1)       # (C,)
         budget_a = np.full(len(pairs), -1.0)

@@ -106,7 +106,9 @@ def contact_samples(topo: ye.YarnTopology, params: dict) -> yc.CurveSamples:
     return yc.curve_samples(topo, float(params["contact_spacing"]))
 
 
-NEIGHBOUR_SKIN = 1.0    # radii beyond a diameter that the contact pair list covers
+NEIGHBOUR_SKIN = 2.0    # radii beyond a diameter that the contact pair list covers (measured on
+                        # the glove: 1, 2, 3 radii gave 0.28, 0.12, 0.07 s of contact search per
+                        # step; 2 keeps the list, and the memory, smaller)
 
 
 @dataclass
@@ -180,34 +182,42 @@ class Operator:
 YARN_BAND = 8          # dofs: bending couples points two apart along a yarn (3 * 2 + 2)
 
 
-def yarn_band_solver(A: sp.csr_matrix, diag: np.ndarray):
+def yarn_band_solver(A: sp.csr_matrix, diag: np.ndarray, slots: tuple | None = None):
     """The "yarn" preconditioner: A's band of half-width YARN_BAND (springs, bending and mass
     along every yarn, whose points are consecutive; only a closed yarn's wrap-around
     couplings fall outside it) with ``diag`` (3P,) on its diagonal (contact and patches by
     their diagonals), factored by a banded Cholesky: O(P) work and memory. Returns v -> the
-    solve, or None if the band is not positive definite."""
+    solve, or None if the band is not positive definite. ``slots``: A's band entries and their
+    places (AlongYarnHessian.band_slots(YARN_BAND), for an A of that fixed pattern), else
+    they are found from A."""
     from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
     n = A.shape[0]
-    coo = A.tocoo()
-    keep = (coo.col >= coo.row) & (coo.col - coo.row <= YARN_BAND) & (coo.row != coo.col)
-    band = np.zeros((YARN_BAND + 1, n))
-    np.add.at(band, (YARN_BAND + coo.row[keep] - coo.col[keep], coo.col[keep]), coo.data[keep])
+    band = np.zeros((YARN_BAND + 1, n), order="F")    # LAPACK's layout: factored in place
+    if slots is not None:
+        src, dst = slots
+        band.ravel(order="F")[dst] = A.data[src]
+    else:
+        coo = A.tocoo()
+        keep = (coo.col > coo.row) & (coo.col - coo.row <= YARN_BAND)
+        np.add.at(band, (YARN_BAND + coo.row[keep] - coo.col[keep], coo.col[keep]),
+                  coo.data[keep])
     band[YARN_BAND] = diag
     try:
-        factor = cholesky_banded(band, lower=False, check_finite=False)
+        factor = cholesky_banded(band, overwrite_ab=True, lower=False, check_finite=False)
     except LinAlgError:
         return None
     return lambda v: cho_solve_banded((factor, False), v, check_finite=False)
 
 
-def preconditioner_apply(A: sp.csr_matrix, diag: np.ndarray, kind: str, proj):
+def preconditioner_apply(A: sp.csr_matrix, diag: np.ndarray, kind: str, proj,
+                         slots: tuple | None = None):
     """v (3P,) -> proj(M^-1 v) for the preconditioner ``kind`` ("yarn": yarn_band_solver,
     falling back to Jacobi where the band is not positive definite; "jacobi"; "none": None)."""
     if kind == "none":
         return None
     if kind == "yarn":
-        solve = yarn_band_solver(A, diag)
+        solve = yarn_band_solver(A, diag, slots)
         if solve is not None:
             return lambda v: proj(solve(v))
     return lambda v: proj(v / diag)
@@ -215,7 +225,8 @@ def preconditioner_apply(A: sp.csr_matrix, diag: np.ndarray, kind: str, proj):
 
 def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: float,
                maxiter: int, operators: tuple = (),
-               preconditioner: str = "jacobi") -> tuple[np.ndarray, int]:
+               preconditioner: str = "jacobi",
+               slots: tuple | None = None) -> tuple[np.ndarray, int]:
     """(dx (P, 3), CG iterations): (A + sum of operators) dx = rhs on the constrained
     motions."""
     P = rhs.shape[0]
@@ -230,7 +241,7 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
         return out
 
     op = LinearOperator(A.shape, matvec=lambda v: proj(product(proj(v))), dtype=np.float64)
-    apply = preconditioner_apply(A, diag, preconditioner, proj)
+    apply = preconditioner_apply(A, diag, preconditioner, proj, slots)
     pre = (LinearOperator(A.shape, matvec=apply, dtype=np.float64) if apply is not None
            else None)
     count = [0]
@@ -253,7 +264,8 @@ def lbfgs_direction(A: sp.csr_matrix, grad: np.ndarray, constraint: Constraint,
     diag = A.diagonal() + sum((o.diagonal for o in operators), np.zeros(3 * P))
     proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
         else (lambda v: v)
-    H0 = preconditioner_apply(A, diag, model.params.get("preconditioner", "yarn"), proj)
+    H0 = preconditioner_apply(A, diag, model.params.get("preconditioner", "yarn"), proj,
+                              model.along.band_slots(YARN_BAND))
     if H0 is None:
         H0 = proj
     g = proj(grad.ravel())
@@ -295,7 +307,8 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     else:
         dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
                                params["cg_max_iterations"], tuple(operators),
-                               params.get("preconditioner", "jacobi"))
+                               params.get("preconditioner", "jacobi"),
+                               model.along.band_slots(YARN_BAND))
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")

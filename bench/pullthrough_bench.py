@@ -151,7 +151,7 @@ def safe_bounds_speedup(y, mesh, steps: int) -> None:
                                h["seconds_detection"][1:].mean(),
                                h["seconds_detection"][1:].sum() / max(h["wall_time"][-1], 1e-9))
     on, off, ours = rows["contact", True], rows["contact", False], rows["reach", True]
-    print(f"safe bounds over {steps} steps of a {y.n_points}-point tube, the paper's broad phase "
+    print(f"safe bounds over {steps} steps of the {y.n_points}-point glove tube, the paper's broad phase "
           f"(every pair in contact): {100 * on[1] / max(on[0], 1):.1f} % of {on[0] // steps} "
           f"candidate pairs per step skipped; sphere tests {on[2]:.0f} vs {off[2]:.0f} without; "
           f"detection {1e3 * on[3]:.1f} ms vs {1e3 * off[3]:.1f} ms per step "
@@ -168,7 +168,9 @@ def report() -> None:
     y, mesh = made_into_yarn("sheet", dict(width=0.05, height=0.032, columns=2, rows=2),
                              "braid-cable")
     compare_with_ipctk(y, mesh, stage_defaults("yarn-relax")["pullthrough_resolution"])
-    y, mesh = made_into_yarn("tube", dict(radius=0.05, height=0.05, segments=8, rings=3))
+    from yarn_relax_speed_bench import MODELS
+
+    y, mesh = made_into_yarn(*MODELS["glove"][:3])        # garment-sized: the glove tube
     safe_bounds_speedup(y, mesh, 20)
 
 

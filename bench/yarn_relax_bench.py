@@ -22,16 +22,23 @@ from stitchmesh.stages.yarn_relax.kernel import (Constraint, RelaxResult, border
 
 TILE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "madypg-yarn-patterns",
                     "pyp", "model_stock_9.pyp")
-DEFAULT = dict(solver="implicit", step=30.0, damping=1.0, cg_tolerance=1e-1, tau=0.25,
-               preconditioner="yarn")
+# the stage's defaults, and the paper's implicit step as the defaults had it before L-BFGS
+DEFAULT = dict(solver="lbfgs", lbfgs_memory=10, tolerance=3e-3, step=30.0, damping=1.0,
+               cg_tolerance=1e-1, tau=0.25, preconditioner="yarn")
+PAPER = dict(DEFAULT, solver="implicit", tolerance=1e-2)
 SETTINGS = [DEFAULT] + [dict(DEFAULT, **change) for change in (
-    dict(step=10.0), dict(step=100.0), dict(cg_tolerance=1e-2), dict(tau=0.1),
-    dict(preconditioner="jacobi"), dict(preconditioner="jacobi", cg_tolerance=1e-2),
-    dict(preconditioner="none"), dict(step=100.0, damping=0.1),
-    dict(step=1000.0, damping=0.01),
-    dict(solver="lbfgs"), dict(solver="lbfgs", tolerance=1e-3, max_steps=4000),
-    dict(solver="lbfgs", tolerance=1e-3, max_steps=4000, lbfgs_memory=30),
-    dict(solver="lbfgs", tolerance=1e-3, max_steps=4000, preconditioner="jacobi"))]
+    dict(tolerance=1e-2), dict(lbfgs_memory=30), dict(preconditioner="jacobi"),
+    dict(tau=0.1), dict(tau=0.5), dict(tolerance=1e-3, max_steps=5000),
+    dict(tolerance=1e-3, max_steps=5000, lbfgs_memory=30))] + [PAPER] + [
+    dict(PAPER, **change) for change in (
+        dict(tolerance=3e-3), dict(step=10.0), dict(step=100.0), dict(cg_tolerance=1e-2),
+        dict(tau=0.1), dict(preconditioner="jacobi"), dict(preconditioner="jacobi", cg_tolerance=1e-2),
+        dict(preconditioner="none"), dict(step=100.0, damping=0.1),
+        dict(step=1000.0, damping=0.01))]
+BRAID_SETTINGS = [DEFAULT, dict(DEFAULT, tolerance=1e-2),
+                  dict(DEFAULT, tolerance=1e-3, max_steps=5000),
+                  dict(DEFAULT, tolerance=1e-3, max_steps=5000, lbfgs_memory=30), PAPER,
+                  dict(PAPER, cg_tolerance=1e-2), dict(PAPER, preconditioner="jacobi")]
 # the reference: a local minimum, reached by the stage's own L-BFGS steps (so bounded by tau
 # and guarded against pull-through) until the RMS constrained force is under REFERENCE_FORCE
 REFERENCE = dict(DEFAULT, solver="lbfgs", lbfgs_memory=30, tolerance=1e-12, patience=10 ** 6,
@@ -156,10 +163,11 @@ def tile_ratio() -> float | None:
     return (px / 2) / py
 
 
-def reference_state(y, mesh, base: dict) -> np.ndarray:
+def reference_state(y, mesh, base: dict, spread: bool = True) -> np.ndarray:
     """The tightly converged reference (radii): REFERENCE's L-BFGS steps until the RMS
     constrained force is under REFERENCE_FORCE, then REFERENCE_MORE steps more; the shape
-    change over those is printed as the reference's own uncertainty."""
+    change over those is printed as the reference's own uncertainty, and (spread) the shape
+    distance to the minimum the same run finds from a start nudged by 1e-9 radii."""
     params = dict(base, **REFERENCE)
     ref, trace = run(y, mesh, params, force=REFERENCE_FORCE)
     print(f"reference: {ref.steps} L-BFGS steps, {trace[-1, 0]:.0f} s, "
@@ -171,6 +179,16 @@ def reference_state(y, mesh, base: dict) -> np.ndarray:
     print(f"  {REFERENCE_MORE} steps more: energy {more.history['energy'][-1]:.5f}, RMS force "
           f"{more.history['residual'][-1]:.2e}, shape change {shape_distance(ref.X, more.X, dense):.3f} "
           f"radii (control points {np.sqrt(np.mean(np.sum((ref.X - more.X) ** 2, axis=1))):.3f})")
+    if spread:
+        # the same L-BFGS run from a start moved by 1e-9 radii: which of the many nearby minima
+        # a run ends in is chaotic, so distances to the reference have this floor
+        X0, _, _, _ = setup(y, mesh, params)
+        nudge = 1e-9 * np.random.default_rng(0).normal(size=X0.shape)
+        other, _ = run(y, mesh, params, force=REFERENCE_FORCE, X_start=X0 + nudge)
+        print(f"  the same run from a start moved by 1e-9 radii: {other.steps} steps, energy "
+              f"{other.history['energy'][-1]:.5f}, shape distance to the reference "
+              f"{shape_distance(other.X, more.X, dense):.3f} radii (the floor of the distances "
+              f"below: neighbouring minima)")
     return more.X
 
 
@@ -185,7 +203,9 @@ def error_table(label: str, y, mesh, settings: list, png: str) -> dict:
           "held (lbfgs); shape: RMS distance of the curves to the reference's (radii, "
           "shape_distance), points: of the control points; t(s<x): seconds until the shape "
           "distance fell under x radii")
-    print(f"{'solver':>8} {'step':>6} {'alpha':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} "
+    print("step, alpha and CG tol only matter to the implicit solver (step also scales the "
+          "preconditioner's mass term), m only to L-BFGS")
+    print(f"{'solver':>8} {'m':>3} {'step':>6} {'alpha':>6} {'CG tol':>7} {'tau':>5} {'precond':>8} "
           f"{'tol':>6} {'steps':>6} {'seconds':>8} {'CG/step':>7} {'energy':>8} {'shape':>6} "
           f"{'points':>6} {'t(s<2)':>7} {'t(s<1)':>7} {'t(s<.5)':>7} {'t(s<.2)':>7}  stop")
     curves, results = [], {}
@@ -198,7 +218,8 @@ def error_table(label: str, y, mesh, settings: list, png: str) -> dict:
             hit = np.flatnonzero(trace[:, 3] < limit)
             return f"{trace[hit[0], 0]:.2f}" if len(hit) else "-"
 
-        print(f"{s['solver']:>8} {s['step']:>6g} {s['damping']:>6g} {s['cg_tolerance']:>7g} "
+        memory = s.get("lbfgs_memory", base["lbfgs_memory"]) if s["solver"] == "lbfgs" else "-"
+        print(f"{s['solver']:>8} {memory:>3} {s['step']:>6g} {s['damping']:>6g} {s['cg_tolerance']:>7g} "
               f"{s['tau']:>5g} {s['preconditioner']:>8} {s.get('tolerance', base['tolerance']):>6g} "
               f"{res.steps:>6} {trace[-1, 0]:>8.2f} "
               f"{res.history['cg_iterations'].mean():>7.1f} {res.history['energy'][-1]:>8.3f} "
@@ -207,20 +228,22 @@ def error_table(label: str, y, mesh, settings: list, png: str) -> dict:
         sys.stdout.flush()
     _plot(curves, png)
     print(f"wrote {png}")
-    return results
+    return results, reference
 
 
 def report(folder: str) -> None:
     base = dict(stage_defaults("yarn-relax"), history=False)
     y, mesh, _ = swatch()
-    results = error_table("a stockinette swatch", y, mesh, SETTINGS,
-                          os.path.join(folder, "yarn-relax-error-vs-time.png"))
+    results, reference = error_table("a stockinette swatch", y, mesh, SETTINGS,
+                                     os.path.join(folder, "yarn-relax-error-vs-time.png"))
     ours = stitch_ratio(y, mesh, results[0].X)
+    at_rest = stitch_ratio(y, mesh, reference)
     generated = stitch_ratio(y, mesh, y.point_position / float(np.median(y.point_radius)))
     free, _ = run(y, mesh, dict(base, patches=False, border_constraint=False, max_steps=300))
     loose = stitch_ratio(y, mesh, free.X)
     tile = tile_ratio()
     for label, value in (("shape-preserving (defaults)", ours),
+                         ("the tightly converged reference", at_rest),
                          (f"free: no Eq. 5, no patches ({free.steps} steps)", loose)):
         print(f"stockinette stitch width / height, {label}: {value:.3f} (generated "
               f"{generated:.3f}); " + (f"relaxed tile of madypg-yarn-patterns {tile:.3f}: "
@@ -229,12 +252,7 @@ def report(folder: str) -> None:
     print()
     y, mesh = made_into_yarn("sheet", dict(width=0.05, height=0.032, columns=2, rows=2),
                              "braid-cable")
-    error_table("the braid cable swatch", y, mesh,
-                [DEFAULT, dict(DEFAULT, cg_tolerance=1e-2),
-                 dict(DEFAULT, preconditioner="jacobi"),
-                 dict(DEFAULT, preconditioner="jacobi", cg_tolerance=1e-2),
-                 dict(DEFAULT, solver="lbfgs"),
-                 dict(DEFAULT, solver="lbfgs", tolerance=1e-3, max_steps=4000)],
+    error_table("the braid cable swatch", y, mesh, BRAID_SETTINGS,
                 os.path.join(folder, "yarn-relax-error-vs-time-braid.png"))
 
 

@@ -5,12 +5,15 @@
 - sweater-sized (the yarn-gen benchmark's sweater body, about 527,000 control points; the
   paper's sweater has 407,746): under 2 s per step in under 8 GiB.
 
-Each model runs in its own process (its peak resident memory is that process's). Printed:
-seconds per step and its breakdown (contact search, assembly, solve, pull-through detection,
-line search), CG iterations, steps to convergence (or the cap), peak memory, and the ratio of
-the time per step to a memory-bandwidth floor measured in the same run: the bytes one step
-must stream at least (every CG iteration reads the along-yarn matrix, the contact pair
-matrix and a dozen vectors once) over the machine's streaming bandwidth (numpy triad).
+Each model runs with each solver (the default first) in its own process (its peak resident
+memory is that process's). Printed: seconds per step and its breakdown (contact search,
+assembly, solve, pull-through detection, line search), CG iterations (implicit) or L-BFGS
+pairs held (lbfgs), steps to convergence (or the cap), peak memory, and the ratio of the time
+per step to a memory-bandwidth floor measured in the same run: the bytes one step must stream
+at least over the machine's streaming bandwidth (numpy triad). Implicit: every CG iteration
+reads the along-yarn matrix, the contact pair matrix and a dozen vectors once. L-BFGS: the
+along-yarn matrix written once, the banded factor written and read twice, the contact pair
+list read once, and the two-loop recursion's 4 vectors per pair plus a dozen more.
 """
 
 from __future__ import annotations
@@ -30,9 +33,10 @@ MODELS = {
     "glove": ("tube", dict(radius=0.3 / (2 * np.pi), height=0.36, segments=12, rings=12), None,
               400, 300.0),
     "sweater": ("tapered_tube", dict(radius_bottom=0.2, radius_top=0.18, height=0.6,
-                                     segments=40, rings=14), None, 3, 240.0),
+                                     segments=40, rings=14), None, 8, 240.0),
 }
 TARGETS = {"glove": (0.5, 300.0), "sweater": (2.0, None)}
+SOLVERS = ("lbfgs", "implicit")       # the default first
 
 
 def triad_bandwidth(n: int = 20_000_000) -> float:
@@ -49,7 +53,7 @@ def triad_bandwidth(n: int = 20_000_000) -> float:
     return 4 * 8 * n / best          # multiply: read c, write a; add: read a, b, write a
 
 
-def run_model(name: str) -> dict:
+def run_model(name: str, solver: str) -> dict:
     """Relax one model in this process; return its figures."""
     sys.path.insert(0, HERE)
     from yarn_relax_bench import made_into_yarn
@@ -64,7 +68,8 @@ def run_model(name: str) -> dict:
     threads = use_free_cores()
     t0 = time.perf_counter()
     y, mesh = made_into_yarn(generator, kw, pattern)
-    params = dict(stage_defaults("yarn-relax"), history=False, max_steps=max_steps)
+    params = dict(stage_defaults("yarn-relax"), history=False, max_steps=max_steps,
+                  solver=solver)
     X0 = y.point_position / float(np.median(y.point_radius))
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X0, params["rest_scale"])
     border = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
@@ -101,12 +106,17 @@ def run_model(name: str) -> dict:
     # the bytes a CG iteration streams at least: the along-yarn matrix (8-byte values, 4-byte
     # indices), the contact pair matrix twice (G and G^T: 8 entries per pair), 12 vectors
     vector = 3 * len(X0) * 8
-    per_iteration = A.nnz * 12 + 2 * 8 * contacts * 12 + 12 * vector
-    return {"name": name, "points": int(y.n_points), "faces": int(mesh.n_faces),
+    if solver == "lbfgs":
+        band = 9 * 3 * len(X0) * 8
+        bytes_per_step = (A.nnz * 12 + 3 * band + 16 * contacts
+                          + (4 * params["lbfgs_memory"] + 12) * vector)
+    else:
+        bytes_per_step = (A.nnz * 12 + 2 * 8 * contacts * 12 + 12 * vector) * cg
+    return {"name": name, "solver": solver, "points": int(y.n_points), "faces": int(mesh.n_faces),
             "threads": threads, "setup": setup, "per_step": float(wall.mean()),
             "parts": parts, "cg": cg, "contacts": contacts, "steps": steps,
             "converged": bool(converged), "wall": float(h["wall_time"][-1]),
-            "bytes_per_step": per_iteration * cg,
+            "bytes_per_step": bytes_per_step,
             "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
 
 
@@ -114,11 +124,11 @@ def report() -> None:
     bandwidth = triad_bandwidth()
     print(f"yarn-relax at garment size; streaming bandwidth {bandwidth / 1e9:.1f} GB/s (numpy "
           f"triad)")
-    for name in MODELS:
-        out = subprocess.run([sys.executable, os.path.abspath(__file__), name],
+    for name, solver in ((n, v) for n in MODELS for v in SOLVERS):
+        out = subprocess.run([sys.executable, os.path.abspath(__file__), name, solver],
                              capture_output=True, text=True)
         if out.returncode != 0:
-            print(f"{name}: failed\n{out.stderr[-2000:]}")
+            print(f"{name} ({solver}): failed\n{out.stderr[-2000:]}")
             continue
         r = json.loads(out.stdout.strip().splitlines()[-1])
         floor = r["bytes_per_step"] / bandwidth
@@ -126,10 +136,11 @@ def report() -> None:
         parts = ", ".join(f"{k.replace('seconds_', '')} {v:.2f}" for k, v in r["parts"].items())
         done = (f"converged in {r['steps']} steps, {r['wall']:.0f} s" if r["converged"]
                 else f"not converged within {MODELS[name][3]} steps or {MODELS[name][4]:.0f} s")
-        print(f"{name}: {r['points']} control points ({r['faces']} faces), {r['threads']} "
+        print(f"{name}, solver {solver}: {r['points']} control points ({r['faces']} faces), {r['threads']} "
               f"threads; {r['per_step']:.2f} s per step (target {target_step} s: "
               f"{'met' if r['per_step'] <= target_step else 'missed'}): {parts}; "
-              f"{r['cg']:.0f} CG iterations, {r['contacts']:.0f} contact pairs per step; {done}"
+              f"{r['cg']:.0f} {'L-BFGS pairs' if solver == 'lbfgs' else 'CG iterations'}, "
+              f"{r['contacts']:.0f} contact pairs per step; {done}"
               + (f" (target {target_total:.0f} s)" if target_total else "")
               + f"; peak memory {r['peak_rss'] / 2 ** 30:.2f} GiB; bandwidth floor "
               f"{floor:.3f} s per step, ratio {r['per_step'] / floor:.0f}x; setup {r['setup']:.1f} s")
@@ -138,6 +149,6 @@ def report() -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) > 1:
-        print(json.dumps(run_model(sys.argv[1])))
+        print(json.dumps(run_model(sys.argv[1], sys.argv[2])))
     else:
         report()

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from numba import njit, prange
 from stitchmesh.numerics.spatial_grid import pairs_within
 from stitchmesh.numerics.yarn_energy import DIAMETER, YarnTopology
 
@@ -193,29 +193,36 @@ def contact(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray,
     return energy, grad, ContactHessian(G, B)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _within(S, pairs, limit):
-    """(pairs (k, 2), distances (k,)) of ``pairs`` whose samples S are closer than limit."""
+    """(pairs (k, 2) int64, distances (k,)) of ``pairs`` (n, 2) whose samples S are closer
+    than limit, in their order: two parallel passes over chunks (count, then fill)."""
     n = len(pairs)
-    dist = np.empty(n)
-    keep = np.zeros(n, np.bool_)
-    count = 0
-    for k in range(n):
-        a, b = pairs[k, 0], pairs[k, 1]
-        d = np.sqrt((S[a, 0] - S[b, 0]) ** 2 + (S[a, 1] - S[b, 1]) ** 2 + (S[a, 2] - S[b, 2]) ** 2)
-        dist[k] = d
-        if d < limit:
-            keep[k] = True
-            count += 1
-    out = np.empty((count, 2), np.int64)
-    out_d = np.empty(count)
-    j = 0
-    for k in range(n):
-        if keep[k]:
-            out[j, 0] = pairs[k, 0]
-            out[j, 1] = pairs[k, 1]
-            out_d[j] = dist[k]
-            j += 1
+    chunks = max(1, min(64, n // 4096))
+    counts = np.zeros(chunks + 1, np.int64)
+    for c in prange(chunks):
+        k0, k1 = c * n // chunks, (c + 1) * n // chunks
+        m = 0
+        for k in range(k0, k1):
+            a, b = pairs[k, 0], pairs[k, 1]
+            d2 = (S[a, 0] - S[b, 0]) ** 2 + (S[a, 1] - S[b, 1]) ** 2 + (S[a, 2] - S[b, 2]) ** 2
+            if d2 < limit * limit:
+                m += 1
+        counts[c + 1] = m
+    start = np.cumsum(counts)
+    out = np.empty((start[-1], 2), np.int64)
+    out_d = np.empty(start[-1])
+    for c in prange(chunks):
+        k0, k1 = c * n // chunks, (c + 1) * n // chunks
+        j = start[c]
+        for k in range(k0, k1):
+            a, b = pairs[k, 0], pairs[k, 1]
+            d2 = (S[a, 0] - S[b, 0]) ** 2 + (S[a, 1] - S[b, 1]) ** 2 + (S[a, 2] - S[b, 2]) ** 2
+            if d2 < limit * limit:
+                out[j, 0] = a
+                out[j, 1] = b
+                out_d[j] = np.sqrt(d2)
+                j += 1
     return out, out_d
 
 
@@ -242,7 +249,9 @@ class NeighbourList:
             p = contact_pairs(X, self.topo, self.samples, self.exclusion,
                               margin=max(self.skin, reach))
             key = np.sort(p[:, 0] * len(S) + p[:, 1])                    # a canonical order
-            self.pairs = np.stack([key // len(S), key % len(S)], axis=1)
+            # int32 halves the list that every step reads (sample ids < 2^31)
+            index = np.int32 if len(S) < 2 ** 31 else np.int64
+            self.pairs = np.stack([key // len(S), key % len(S)], axis=1).astype(index)
             self.reference = S
             self.builds += 1
         return _within(S, self.pairs, DIAMETER + reach)           # keeps the order
@@ -256,3 +265,22 @@ def contact_energy(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.nda
     d = np.maximum(np.linalg.norm(S[pairs[:, 0]] - S[pairs[:, 1]], axis=1) / DIAMETER, 1e-6)
     w = k * samples.weight[pairs[:, 0]] * samples.weight[pairs[:, 1]] * (d < 1.0)
     return float(np.sum(w * (1.0 / d ** 2 + d ** 2 - 2.0)))
+
+
+def contact_line(X: np.ndarray, dX: np.ndarray, samples: CurveSamples, k: float,
+                 pairs: np.ndarray):
+    """f -> the contact energy over the sample ``pairs`` at X + f dX (the pairs' differences
+    and their motions gathered once)."""
+    if not len(pairs):
+        return lambda f: 0.0
+    S, dS = sample_positions(X, samples), sample_positions(dX, samples)
+    r0 = S[pairs[:, 0]] - S[pairs[:, 1]]
+    dr = dS[pairs[:, 0]] - dS[pairs[:, 1]]
+    weight = k * samples.weight[pairs[:, 0]] * samples.weight[pairs[:, 1]]
+
+    def at(f: float) -> float:
+        d = np.maximum(np.linalg.norm(r0 + f * dr, axis=1) / DIAMETER, 1e-6)
+        w = weight * (d < 1.0)
+        return float(np.sum(w * (1.0 / d ** 2 + d ** 2 - 2.0)))
+
+    return at

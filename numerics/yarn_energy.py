@@ -284,3 +284,32 @@ def bend_energy(X: np.ndarray, topo: YarnTopology, k: float) -> float:
         return 0.0
     d = X[t[:, 0]] - 2 * X[t[:, 1]] + X[t[:, 2]]
     return 0.5 * float(np.sum(k / topo.bend_rest ** 3 * np.einsum("ij,ij->i", d, d)))
+
+
+def stretch_line(X: np.ndarray, dX: np.ndarray, topo: YarnTopology, k: float):
+    """f -> the springs' energy at X + f dX (X, dX: (P, 3)); the gathers are done once, so a
+    line search trial costs only the arithmetic."""
+    a, b = topo.segments[:, 0], topo.segments[:, 1]
+    e0, de = X[b] - X[a], dX[b] - dX[a]
+    rest = topo.rest
+
+    def at(f: float) -> float:
+        length = np.linalg.norm(e0 + f * de, axis=1)
+        return 0.5 * k * float(np.sum((length - rest) ** 2 / rest))
+
+    return at
+
+
+def bend_line(X: np.ndarray, dX: np.ndarray, topo: YarnTopology, k: float):
+    """f -> the bending energy at X + f dX: a quadratic in f, its three coefficients made
+    once."""
+    t = topo.triples
+    if not len(t):
+        return lambda f: 0.0
+    d0 = X[t[:, 0]] - 2 * X[t[:, 1]] + X[t[:, 2]]
+    dd = dX[t[:, 0]] - 2 * dX[t[:, 1]] + dX[t[:, 2]]
+    w = k / topo.bend_rest ** 3
+    c0 = 0.5 * float(np.sum(w * np.einsum("ij,ij->i", d0, d0)))
+    c1 = float(np.sum(w * np.einsum("ij,ij->i", d0, dd)))
+    c2 = 0.5 * float(np.sum(w * np.einsum("ij,ij->i", dd, dd)))
+    return lambda f: c0 + f * (c1 + f * c2)

@@ -132,3 +132,20 @@ def patch_energy_value(X: np.ndarray, X0: np.ndarray, patches: Patches, k_normal
     over = np.maximum(np.abs(s) - threshold, 0.0)
     return float(np.sum((k_normal * s ** 2 + k_normal_stiff * over ** 2
                          + k_tangent * np.einsum("ki,ki->k", t, t)) / patches.W))
+
+
+def patch_line(X: np.ndarray, X0: np.ndarray, dX: np.ndarray, patches: Patches,
+               k_normal: float, k_normal_stiff: float, threshold: float, k_tangent: float):
+    """f -> the patch energy at X + f dX (the patch products made once)."""
+    v0, dv = patches.J @ (X - X0), patches.J @ dX
+    n = patches.normal
+
+    def at(f: float) -> float:
+        v = v0 + f * dv
+        s = np.einsum("ki,ki->k", v, n)
+        t = v - s[:, None] * n
+        over = np.maximum(np.abs(s) - threshold, 0.0)
+        return float(np.sum((k_normal * s ** 2 + k_normal_stiff * over ** 2
+                             + k_tangent * np.einsum("ki,ki->k", t, t)) / patches.W))
+
+    return at

@@ -88,22 +88,27 @@ def test_the_border_constraint_holds_at_every_step_and_no_point_moves_more_than_
     assert moved[0] <= p["tau"] * (1 + 1e-12)
 
 
-def test_energy_does_not_grow_at_small_steps(swatch):
+@pytest.mark.parametrize("solver, small", [("implicit", dict(step=0.05)),
+                                           ("lbfgs", dict(tau=0.005))])
+def test_energy_does_not_grow_at_small_steps(swatch, solver, small):
+    """No line search: a small implicit step, or an L-BFGS step bounded by a small tau, lowers
+    the energy by itself."""
     sf, X, _ = load(swatch[1])
     y = sf.yarns
-    p = params(rest_scale=0.85, step=0.05, line_search=False, max_steps=8)
+    p = params(rest_scale=0.85, line_search=False, max_steps=8, solver=solver, **small)
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
     res = relax(X, topo, p, Constraint([]))
     e = res.history["energy"]
     assert (np.diff(e) <= 1e-9 * np.abs(e[:-1])).all()
 
 
+@pytest.mark.parametrize("solver", ["lbfgs", "implicit"])
 @pytest.mark.parametrize("case", ["stiff 1e2", "stiff 1e6", "deep overlap", "huge radius",
-                                  "step 0.01", "step 100"])
-def test_stiff_and_extreme_cases_stay_finite(swatch, case):
+                                  "step 0.01", "step 100", "tau 0.01", "tau 5"])
+def test_stiff_and_extreme_cases_stay_finite(swatch, case, solver):
     sf, X, _ = load(swatch[1])
     y = sf.yarns
-    p = params(max_steps=6)
+    p = params(max_steps=6, solver=solver)
     if case.startswith("stiff"):
         p["k_stretch"] = float(case.split()[1])
     elif case == "deep overlap":        # two copies of the yarns, centre lines 0.3 diameters apart
@@ -117,7 +122,7 @@ def test_stiff_and_extreme_cases_stay_finite(swatch, case):
     elif case == "huge radius":         # every neighbour overlaps: the yarn 4 times thicker
         X = X / 4.0
     else:
-        p["step"] = float(case.split()[1])
+        p[case.split()[0]] = float(case.split()[1])
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
     try:
         res = relax(X, topo, p, Constraint([]))
@@ -226,7 +231,7 @@ def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, 
         flips[1] += flipped
         state["lines"] = lines
 
-    res, topo = swatch_builder.relax_swatch(y, mesh, on_step, max_steps=600)
+    res, topo = swatch_builder.relax_swatch(y, mesh, on_step, max_steps=1500)
     assert res.converged, res.stop_reason
     assert flips[0] > 100 and flips[1] == 0, flips
     assert np.isfinite(res.X).all()
@@ -272,3 +277,25 @@ def test_relaxing_a_tube_keeps_the_linking_numbers_of_its_rows():
                 shape=make_shape(y, mesh, X, p))
     after = np.array(links(res.X))
     assert np.allclose(after, before, atol=1e-3), (before, after)
+
+
+def test_the_line_search_energy_equals_the_energy_at_each_trial_point(swatch):
+    """energy_line (gathers made once per step) gives total_energy at X + f dX for every f,
+    patch forces and contact included."""
+    from stitchmesh.stages.yarn_relax.cli import make_shape
+    from stitchmesh.stages.yarn_relax.kernel import Model, energy_line, total_energy
+
+    sf, X, _ = load(swatch[1])
+    y = sf.yarns
+    p = params(rest_scale=0.9)
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X, p["rest_scale"])
+    model = Model.build(topo, p, Constraint([]), make_shape(y, sf.mesh, X, p))
+    rng = np.random.default_rng(0)
+    Xs = X + 0.3 * rng.normal(size=X.shape)
+    dX = rng.normal(size=X.shape)
+    near, _ = model.neighbours.near(Xs, 2 * 1.25 * float(np.abs(dX).max() * 2))
+    assert len(near) > 100
+    along = energy_line(Xs, dX, model, near)
+    for f in (0.0, 0.03125, 0.25, 1.0):
+        want = total_energy(Xs + f * dX, model, near)
+        assert abs(along(f) - want) <= 1e-11 * abs(want)

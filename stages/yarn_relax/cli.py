@@ -50,10 +50,10 @@ def fingerprint(input_sha: str, params: dict) -> str:
 
 
 def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: str,
-                     memory: dict | None = None) -> None:
-    """The relaxation's state: positions (radii), steps made, history records and (solver =
-    "lbfgs") the L-BFGS memory's arrays, so a resumed run takes the steps the uninterrupted one
-    would have. Written to a
+                     memory: dict | None = None, quiet: int = 0) -> None:
+    """The relaxation's state: positions (radii), steps made, history records, the last steps
+    that counted toward convergence and (solver = "lbfgs") the L-BFGS memory's arrays, so a
+    resumed run takes the steps the uninterrupted one would have. Written to a
     temporary file and renamed, even with a signal pending (the checkpoint is what a signal
     asks for), so a checkpoint on disk is always whole."""
     tmp = f"{path}.{os.getpid()}.tmp"
@@ -62,6 +62,7 @@ def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: 
             fh.attrs["fingerprint"] = print_
             fh.attrs["step"] = np.int64(step)
             fh.attrs["records"] = np.int64(records)
+            fh.attrs["quiet_steps"] = np.int64(quiet)
             fh.create_dataset("positions", data=X)
             if memory is not None:
                 group = fh.create_group("lbfgs")
@@ -79,6 +80,7 @@ def read_checkpoint(path: str, n_points: int) -> dict:
             X = fh["positions"][()]
             out = {"fingerprint": str(fh.attrs["fingerprint"]), "step": int(fh.attrs["step"]),
                    "records": int(fh.attrs["records"]), "X": X,
+                   "quiet": int(fh.attrs.get("quiet_steps", 0)),
                    "lbfgs": ({k: fh["lbfgs"][k][()] for k in ("s", "y", "last_x", "last_g")}
                              if "lbfgs" in fh else None)}
     except (OSError, KeyError, ValueError) as exc:
@@ -177,7 +179,7 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
         bar = tqdm(total=int(params["max_steps"]), initial=start, desc="yarn-relax",
                    file=sys.stderr, leave=False)
     last_save = [time.monotonic()]
-    state = {"X": X0, "step": start}
+    state = {"X": X0, "step": start, "quiet": ck["quiet"] if ck else 0}
     memory = None
     if params["solver"] == "lbfgs":
         memory = (LbfgsMemory.from_state(params["lbfgs_memory"], ck["lbfgs"])
@@ -186,11 +188,11 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     def save():
         write_checkpoint(checkpoint_path, state["X"], state["step"],
                          len(history) if history is not None else 0, print_,
-                         memory.state() if memory is not None else None)
+                         memory.state() if memory is not None else None, state["quiet"])
         last_save[0] = time.monotonic()
 
     def on_step(step, record, X):
-        state["X"], state["step"] = X, step
+        state["X"], state["step"], state["quiet"] = X, step, record["quiet_steps"]
         if history is not None:
             history.append(record)
         log.debug("step %d: RMS motion %.3g, energy %.6g, CG %d; pull-through: %d candidate "
@@ -218,7 +220,7 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     t0 = time.perf_counter()
     try:
         result = relax(X0, topo, params, constraint, start_step=start, on_step=on_step,
-                       shape=shape, memory=memory)
+                       shape=shape, memory=memory, start_quiet=state["quiet"])
     except RelaxError as err:
         if not err.path:
             err.path = source

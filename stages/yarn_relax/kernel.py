@@ -93,7 +93,8 @@ class RelaxResult:
 
 
 HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "energy_bend",
-                "energy_contact", "energy_patch", "max_motion", "rms_motion", "cg_iterations",
+                "energy_contact", "energy_patch", "max_motion", "rms_motion",
+                "max_proposed_motion", "rms_proposed_motion", "quiet_steps", "cg_iterations",
                 "contacts", "length_drift", "deepest_penetration", "step_fraction",
                 "pullthrough_candidates", "pullthrough_tested", "pullthrough_skipped",
                 "pullthrough_sphere_tests", "pullthrough_hits", "pullthrough_fraction",
@@ -169,6 +170,19 @@ def total_energy(X: np.ndarray, model: Model, pairs: np.ndarray) -> float:
     if model.shape is not None:
         energy += model.shape.energy(X, p)
     return energy
+
+
+def energy_line(X: np.ndarray, dX: np.ndarray, model: Model, pairs: np.ndarray):
+    """f -> total_energy(X + f dX) over ``pairs``, with each term's gathers and sparse
+    products made once (line search trials cost only arithmetic)."""
+    p, topo = model.params, model.topo
+    terms = [ye.stretch_line(X, dX, topo, p["k_stretch"]), ye.bend_line(X, dX, topo, p["k_bend"]),
+             yc.contact_line(X, dX, model.samples, p["k_contact"], pairs)]
+    if model.shape is not None:
+        terms.append(yp.patch_line(X, model.shape.X0, dX, model.shape.patches,
+                                   p["k_patch_normal"], p["k_patch_normal_stiff"],
+                                   p["patch_threshold"], p["k_patch_tangent"]))
+    return lambda f: sum(term(f) for term in terms)
 
 
 @dataclass(frozen=True)
@@ -316,6 +330,8 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     motion = np.linalg.norm(dx, axis=1)
     if motion.max() > params["tau"]:             # the rate limit of section 6.3
         dx *= params["tau"] / motion.max()
+        motion *= params["tau"] / motion.max()
+    proposed = (float(motion.max()), float(np.sqrt(np.mean(motion ** 2))))
     report = GuardReport()
     if model.guard is not None:                  # pull-through detection (section 6.3)
         dx, report = model.guard.limit(X, dx)
@@ -324,8 +340,9 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     if params["line_search"]:
         # L-BFGS asks for sufficient decrease (Armijo, c1 = 1e-4); the implicit step for any
         descent = 1e-4 * float(np.sum(grad * dx)) if model.memory is not None else 0.0
+        along = energy_line(X, dx, model, near)
         for _ in range(12):
-            trial = total_energy(X + fraction * dx, model, near)
+            trial = along(fraction)
             if trial <= energy + fraction * min(descent, 0.0) + 1e-12 * abs(energy):
                 break
             fraction *= 0.5
@@ -342,6 +359,7 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
               "energy_patch": terms["patch"][0],
               "max_motion": float(fraction * np.linalg.norm(dx, axis=1).max()),
               "rms_motion": float(fraction * np.sqrt(np.mean(np.sum(dx ** 2, axis=1)))),
+              "max_proposed_motion": proposed[0], "rms_proposed_motion": proposed[1],
               "cg_iterations": iters, "contacts": int(len(pairs)),
               "length_drift": float(np.abs(seg / topo.rest - 1).max()),
               "deepest_penetration": float(max(0.0, 1.0 - d.min())),
@@ -358,27 +376,27 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
 
 def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
           start_step: int = 0, on_step=None, shape: Shape | None = None,
-          memory: LbfgsMemory | None = None) -> RelaxResult:
-    """Steps from X0 (radii) until the motion of ``patience`` full steps in a row (steps
-    nothing shortened: the RMS of the points' motions, or with stop_on = "max" the largest)
-    is under ``tolerance`` radii (converged) or ``max_steps`` steps have been made in all (start_step
-    counts those of an earlier run). on_step(step, record, X) is called after every step (history, checkpoints,
-    signals). Raises RelaxError on NaN or divergence."""
+          memory: LbfgsMemory | None = None, start_quiet: int = 0) -> RelaxResult:
+    """Steps from X0 (radii) until the proposed motion of ``patience`` steps in a row (none
+    cut by the pull-through detector: the RMS of the points' motions, or with stop_on =
+    "max" the largest) is under ``tolerance`` radii (converged), or ``max_steps`` steps have
+    been made in all (start_step counts those of an earlier run, start_quiet its last steps
+    that counted). on_step(step, record, X) is called after every step (history,
+    checkpoints, signals; record["quiet_steps"] is the count so far). Raises RelaxError on
+    NaN or divergence."""
     X = np.array(X0, dtype=np.float64)
     model = Model.build(topo, params, constraint, shape, memory)
     t0 = time.perf_counter()
     history = {k: [] for k in HISTORY_KEYS}
     step = start_step
     lowest = np.inf
-    quiet = 0
+    quiet = int(start_quiet)
     converged, reason = False, ""
     while step < params["max_steps"]:
         X, record = step_once(X, model)
         step += 1
         record["step"] = step
         record["wall_time"] = time.perf_counter() - t0
-        for k in HISTORY_KEYS:
-            history[k].append(record[k])
         if not np.isfinite(X).all() or not np.isfinite(record["energy"]):
             raise RelaxError(f"step {step}: the yarn positions became NaN or inf",
                              fix="lower the step, k_stretch or k_contact")
@@ -387,20 +405,26 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
             raise RelaxError(f"step {step}: the energy grew from {lowest:.4g} to "
                              f"{record['energy']:.4g}: the relaxation diverges",
                              fix="lower the step or tau, or turn line_search on")
+        measure = ("max_proposed_motion" if params["stop_on"] == "max"
+                   else "rms_proposed_motion")
+        # rest is a small step as the solver proposes it (after tau): a step the line search
+        # or the detector shortened moves little without being small, so it is the proposal
+        # that is measured, the detector must not have cut it, and ``patience`` such steps
+        # must come in a row (one small inexact solve is not rest either)
+        quiet = quiet + 1 if (record[measure] < params["tolerance"]
+                              and record["pullthrough_fraction"] == 1.0) else 0
+        record["quiet_steps"] = quiet          # for a checkpoint: a resumed run counts on
+        for k in HISTORY_KEYS:
+            history[k].append(record[k])
         if on_step is not None:
             on_step(step, record, X)
-        measure = "max_motion" if params["stop_on"] == "max" else "rms_motion"
-        # a step the line search shortened says nothing about rest: only full steps count,
-        # and ``patience`` of them in a row (one small inexact solve is not rest either)
-        quiet = quiet + 1 if (record[measure] < params["tolerance"]
-                              and record["step_fraction"] == 1.0) else 0
         if quiet >= params.get("patience", 1):
             converged = True
-            reason = (f"converged at step {step}: "
-                      + ("no point moved" if measure == "max_motion"
-                         else "the points moved by an RMS of")
-                      + f" less than {params['tolerance']:g} yarn radii in "
-                      + f"{params.get('patience', 1)} full steps in a row")
+            reason = (f"converged at step {step}: the steps proposed moved "
+                      + ("no point" if measure == "max_proposed_motion"
+                         else "the points by an RMS of")
+                      + f" less than {params['tolerance']:g} yarn radii, "
+                      + f"{params.get('patience', 1)} steps in a row")
             break
     if not converged:
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "

@@ -18,7 +18,17 @@ HISTORY = {
                                        "radii"),
     "rms_motion": HistoryVariable("1", "RMS of the control points' motions in the step, in yarn "
                                        "radii (the change of the garment's shape)"),
-    "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step", "i4"),
+    "max_proposed_motion": HistoryVariable("1", "largest motion of a control point in the step "
+                                                "as the solver proposed it (after tau, before the "
+                                                "pull-through cut and the line search), in yarn "
+                                                "radii"),
+    "rms_proposed_motion": HistoryVariable("1", "RMS of the proposed motions, in yarn radii "
+                                                "(what the stopping rule measures)"),
+    "quiet_steps": HistoryVariable("1", "steps in a row, this one included, whose proposed "
+                                        "motion was under the tolerance (patience of them: "
+                                        "converged)", "i4"),
+    "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step (solver "
+                                          "lbfgs: the L-BFGS curvature pairs it used)", "i4"),
     "contacts": HistoryVariable("1", "pairs of curve samples in contact", "i4"),
     "length_drift": HistoryVariable("1", "largest relative difference of a segment's length "
                                          "from its rest length"),
@@ -39,15 +49,17 @@ HISTORY = {
                                                  "detector allowed (1: not cut)"),
     "seconds_contacts": HistoryVariable("s", "wall-clock time of the step's contact search"),
     "seconds_assembly": HistoryVariable("s", "of its energies, forces and matrices"),
-    "seconds_solve": HistoryVariable("s", "of its conjugate gradient solve"),
+    "seconds_solve": HistoryVariable("s", "of its conjugate gradient solve (lbfgs: the "
+                                          "preconditioner's factor and the L-BFGS direction)"),
     "seconds_detection": HistoryVariable("s", "of its pull-through detection"),
     "seconds_line_search": HistoryVariable("s", "of its line search"),
 }
 
 STAGE = StageSpec(
     name="yarn-relax",
-    summary="relax the yarns: stiff length springs, bending, yarn-yarn contact and heavy "
-            "damping in implicit steps, the border loops held by the constraint of Eq. 5",
+    summary="relax the yarns: stiff length springs, bending and yarn-yarn contact, in "
+            "L-BFGS steps (or the paper's heavily damped implicit steps) bounded by tau and "
+            "guarded against pull-through, the border loops held by the constraint of Eq. 5",
     paper="6.3",
     order=60,
     reads=("yarn-model",),
@@ -85,7 +97,7 @@ STAGE = StageSpec(
         Parameter("safe_bounds", True, "skip the pull-through test of a pair while its control "
                   "points stay within the safe bounds of Eq. 8 to 10 from its last test",
                   kind="bool"),
-        Parameter("solver", "implicit", "each step's direction: \"implicit\" (the paper's heavily "
+        Parameter("solver", "lbfgs", "each step's direction: \"implicit\" (the paper's heavily "
                   "damped backward Euler step, solved by conjugate gradients) or \"lbfgs\" "
                   "(limited-memory BFGS whose initial inverse Hessian is the preconditioner of "
                   "that step's matrix; no conjugate gradients). Both are bounded by tau, cut by "
@@ -124,16 +136,15 @@ STAGE = StageSpec(
                   kind="float", low=0.0, high=1e6, unit="yarn radii"),
         Parameter("k_patch_tangent", 0.1, "a patch's stiffness along the surface",
                   kind="float", low=0.0, high=1e8),
-        Parameter("tolerance", 1e-2, "stop when the RMS motion of the control points in a step "
-                  "(stop_on = \"rms\": the change of the garment's shape) or the largest one "
-                  "(\"max\") falls below this", kind="float", low=0.0, low_open=True,
-                  unit="yarn radii"),
-        Parameter("patience", 3, "that many full steps in a row (steps neither the line "
-                  "search nor the pull-through detector shortened)", kind="int", low=1,
-                  high=1000),
+        Parameter("tolerance", 3e-3, "stop when the RMS motion of the control points in a step "
+                  "as the solver proposes it (stop_on = \"rms\": the change of the garment's "
+                  "shape) or the largest one (\"max\") falls below this", kind="float",
+                  low=0.0, low_open=True, unit="yarn radii"),
+        Parameter("patience", 3, "that many steps in a row, none of them cut by the "
+                  "pull-through detector", kind="int", low=1, high=1000),
         Parameter("stop_on", "rms", "\"rms\" or \"max\" motion of a step", kind="choice",
                   choices=("rms", "max")),
-        Parameter("max_steps", 500, "or after this many steps (reported as not converged)",
+        Parameter("max_steps", 2000, "or after this many steps (reported as not converged)",
                   kind="int", low=1, high=10_000_000),
         Parameter("checkpoint_every", 20, "write a checkpoint every this many steps (0: only "
                   "on a signal)", kind="int", low=0, high=10_000_000),

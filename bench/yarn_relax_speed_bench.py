@@ -2,8 +2,11 @@
 
 - glove-sized (a tube of about 89,000 control points; the paper's glove has 88,196): under
   0.5 s per step, relaxed to the stopping threshold in under 5 minutes;
-- sweater-sized (the yarn-gen benchmark's sweater body, about 527,000 control points; the
-  paper's sweater has 407,746): under 2 s per step in under 8 GiB.
+- sweater-sized (a tapered tube of 590,400 control points; the paper's sweater has 407,746):
+  under 2 s per step in under 8 GiB.
+
+Both run to convergence with the default solver (the per-step figure is the whole run's
+mean); the sweater with the implicit solver is timed over its first 8 steps only.
 
 Each model runs with each solver (the default first) in its own process (its peak resident
 memory is that process's). Printed: seconds per step and its breakdown (contact search,
@@ -33,10 +36,11 @@ MODELS = {
     "glove": ("tube", dict(radius=0.3 / (2 * np.pi), height=0.36, segments=12, rings=12), None,
               400, 300.0),
     "sweater": ("tapered_tube", dict(radius_bottom=0.2, radius_top=0.18, height=0.6,
-                                     segments=40, rings=14), None, 8, 240.0),
+                                     segments=40, rings=14), None, 300, 600.0),
 }
 TARGETS = {"glove": (0.5, 300.0), "sweater": (2.0, None)}
 SOLVERS = ("lbfgs", "implicit")       # the default first
+SHORT = {("sweater", "implicit"): 8}   # runs only timed over their first steps
 
 
 def triad_bandwidth(n: int = 20_000_000) -> float:
@@ -65,6 +69,7 @@ def run_model(name: str, solver: str) -> dict:
     from stitchmesh.stages.yarn_relax.cli import make_shape
 
     generator, kw, pattern, max_steps, cap = MODELS[name]
+    max_steps = SHORT.get((name, solver), max_steps)
     threads = use_free_cores()
     t0 = time.perf_counter()
     y, mesh = made_into_yarn(generator, kw, pattern)
@@ -134,8 +139,12 @@ def report() -> None:
         floor = r["bytes_per_step"] / bandwidth
         target_step, target_total = TARGETS[name]
         parts = ", ".join(f"{k.replace('seconds_', '')} {v:.2f}" for k, v in r["parts"].items())
-        done = (f"converged in {r['steps']} steps, {r['wall']:.0f} s" if r["converged"]
-                else f"not converged within {MODELS[name][3]} steps or {MODELS[name][4]:.0f} s")
+        if r["converged"]:
+            done = f"converged in {r['steps']} steps, {r['wall']:.0f} s"
+        elif (name, solver) in SHORT:
+            done = f"timed over its first {SHORT[name, solver]} steps only"
+        else:
+            done = f"not converged within {MODELS[name][3]} steps or {MODELS[name][4]:.0f} s"
         print(f"{name}, solver {solver}: {r['points']} control points ({r['faces']} faces), {r['threads']} "
               f"threads; {r['per_step']:.2f} s per step (target {target_step} s: "
               f"{'met' if r['per_step'] <= target_step else 'missed'}): {parts}; "

@@ -114,3 +114,4 @@ def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = N
     out = np.empty((int(counts.sum()), 2), np.int64)
     _grid_pairs(*args, counts, offsets, out)
     return out
+

@@ -229,16 +229,42 @@ def _within(S, pairs, limit):
 class NeighbourList:
     """A Verlet list of sample pairs: pairs closer than a diameter + ``skin`` when it was
     built, kept while no sample has moved more than half of what the skin leaves beyond the
-    reach asked for, so the grid search is redone only every few steps. ``near`` always returns
-    exactly the pairs within a diameter + reach, in sorted order (so the result does not
-    depend on when the list was built: a resumed run finds the same pairs)."""
+    reach asked for, so the grid search is redone only every few steps. ``near`` returns
+    exactly the pairs within a diameter + reach, in the order of the grid search at the last
+    build. That order depends on where the samples were then (``reference``), so a
+    checkpoint keeps ``state()`` and a resumed run ``restore``s it: the same builds, the same
+    order, the same sums (sorting tens of millions of pairs into a canonical order instead
+    cost seconds per build at garment size)."""
 
     def __init__(self, topo: YarnTopology, samples: CurveSamples, exclusion: float,
                  skin: float):
         self.topo, self.samples, self.exclusion, self.skin = topo, samples, exclusion, skin
-        self.pairs = np.zeros((0, 2), np.int64)
+        self.pairs = np.zeros((0, 2), np.int32)
         self.reference: np.ndarray | None = None
+        self.margin = 0.0
         self.builds = 0
+
+    def _build(self, S: np.ndarray, margin: float) -> None:
+        period = np.where(self.topo.closed, self.topo.yarn_length, 0.0)
+        p = pairs_within(S, DIAMETER + margin, self.samples.yarn, self.samples.arc, period,
+                         max(self.exclusion, 1e-12))
+        # int32 halves the list that every step reads (sample ids < 2^31)
+        self.pairs = p.astype(np.int32) if len(S) < 2 ** 31 else p
+        self.reference, self.margin = S, float(margin)
+        self.builds += 1
+
+    def state(self) -> dict:
+        """What a checkpoint keeps: the samples at the last build (Q, 3) and its margin."""
+        return {"reference": (self.reference if self.reference is not None
+                              else np.zeros((0, 3))), "margin": self.margin}
+
+    def restore(self, state: dict) -> None:
+        """Rebuild the list exactly as it was built from ``state`` (NeighbourList.state)."""
+        reference = np.asarray(state["reference"], np.float64)
+        if len(reference):
+            if reference.shape != (len(self.samples.weight), 3) or not np.isfinite(reference).all():
+                raise ValueError("a neighbour list state of other samples")
+            self._build(reference, float(state["margin"]))
 
     def near(self, X: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
         """((n, 2) sample pairs within a diameter + reach at X, (n,) their distances)."""
@@ -246,14 +272,7 @@ class NeighbourList:
         moved = (np.inf if self.reference is None
                  else float(np.sqrt(np.max(np.sum((S - self.reference) ** 2, axis=1)))))
         if 2 * moved + reach > self.skin or reach > self.skin:
-            p = contact_pairs(X, self.topo, self.samples, self.exclusion,
-                              margin=max(self.skin, reach))
-            key = np.sort(p[:, 0] * len(S) + p[:, 1])                    # a canonical order
-            # int32 halves the list that every step reads (sample ids < 2^31)
-            index = np.int32 if len(S) < 2 ** 31 else np.int64
-            self.pairs = np.stack([key // len(S), key % len(S)], axis=1).astype(index)
-            self.reference = S
-            self.builds += 1
+            self._build(S, max(self.skin, reach))
         return _within(S, self.pairs, DIAMETER + reach)           # keeps the order
 
 

@@ -36,3 +36,4 @@ def test_duplicates_and_tiny_inputs():
         pairs_within(np.array([[0, 0, 0], [np.nan, 0, 0]]), 1.0)
     with pytest.raises(ValueError):
         pairs_within(np.array([[0.0, 0, 0], [1e300, 1e300, 1e300]]), 1e-300)
+

@@ -50,10 +50,12 @@ def fingerprint(input_sha: str, params: dict) -> str:
 
 
 def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: str,
-                     memory: dict | None = None, quiet: int = 0) -> None:
+                     memory: dict | None = None, quiet: int = 0,
+                     neighbours: dict | None = None) -> None:
     """The relaxation's state: positions (radii), steps made, history records, the last steps
-    that counted toward convergence and (solver = "lbfgs") the L-BFGS memory's arrays, so a
-    resumed run takes the steps the uninterrupted one would have. Written to a
+    that counted toward convergence, the contact list's last build (NeighbourList.state) and
+    (solver = "lbfgs") the L-BFGS memory's arrays, so a resumed run takes the steps the
+    uninterrupted one would have. Written to a
     temporary file and renamed, even with a signal pending (the checkpoint is what a signal
     asks for), so a checkpoint on disk is always whole."""
     tmp = f"{path}.{os.getpid()}.tmp"
@@ -64,6 +66,9 @@ def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: 
             fh.attrs["records"] = np.int64(records)
             fh.attrs["quiet_steps"] = np.int64(quiet)
             fh.create_dataset("positions", data=X)
+            if neighbours is not None:
+                fh.create_dataset("contact_reference", data=neighbours["reference"])
+                fh.attrs["contact_margin"] = float(neighbours["margin"])
             if memory is not None:
                 group = fh.create_group("lbfgs")
                 for key, value in memory.items():
@@ -81,6 +86,9 @@ def read_checkpoint(path: str, n_points: int) -> dict:
             out = {"fingerprint": str(fh.attrs["fingerprint"]), "step": int(fh.attrs["step"]),
                    "records": int(fh.attrs["records"]), "X": X,
                    "quiet": int(fh.attrs.get("quiet_steps", 0)),
+                   "neighbours": ({"reference": fh["contact_reference"][()],
+                                   "margin": float(fh.attrs["contact_margin"])}
+                                  if "contact_reference" in fh else None),
                    "lbfgs": ({k: fh["lbfgs"][k][()] for k in ("s", "y", "last_x", "last_g")}
                              if "lbfgs" in fh else None)}
     except (OSError, KeyError, ValueError) as exc:
@@ -147,7 +155,7 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     from stitchmesh.numerics import yarn_energy as ye
     from stitchmesh.numerics.threads import use_free_cores
     from stitchmesh.numerics.lbfgs import LbfgsMemory
-    from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, relax
+    from stitchmesh.stages.yarn_relax.kernel import Constraint, Model, border_groups, relax
 
     y, mesh = sf.yarns, sf.mesh
     radius = float(np.median(y.point_radius))
@@ -185,10 +193,20 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
         memory = (LbfgsMemory.from_state(params["lbfgs_memory"], ck["lbfgs"])
                   if ck and ck["lbfgs"] is not None else LbfgsMemory(params["lbfgs_memory"]))
 
+    model = Model.build(topo, params, constraint, shape, memory)
+    if ck and ck["neighbours"] is not None:
+        try:
+            model.neighbours.restore(ck["neighbours"])
+        except ValueError as exc:
+            raise SchemaError(f"the checkpoint's contact list does not fit the input ({exc})",
+                              path=checkpoint_path,
+                              fix="remove it and run again without --resume") from None
+
     def save():
         write_checkpoint(checkpoint_path, state["X"], state["step"],
                          len(history) if history is not None else 0, print_,
-                         memory.state() if memory is not None else None, state["quiet"])
+                         memory.state() if memory is not None else None, state["quiet"],
+                         model.neighbours.state())
         last_save[0] = time.monotonic()
 
     def on_step(step, record, X):
@@ -220,7 +238,7 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     t0 = time.perf_counter()
     try:
         result = relax(X0, topo, params, constraint, start_step=start, on_step=on_step,
-                       shape=shape, memory=memory, start_quiet=state["quiet"])
+                       shape=shape, memory=memory, start_quiet=state["quiet"], model=model)
     except RelaxError as err:
         if not err.path:
             err.path = source

@@ -340,9 +340,13 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     if params["line_search"]:
         # L-BFGS asks for sufficient decrease (Armijo, c1 = 1e-4); the implicit step for any
         descent = 1e-4 * float(np.sum(grad * dx)) if model.memory is not None else 0.0
-        along = energy_line(X, dx, model, near)
+        along = None      # made only if the full step fails: it costs about one trial
         for _ in range(12):
-            trial = along(fraction)
+            if fraction == 1.0:
+                trial = total_energy(X + dx, model, near)
+            else:
+                along = along or energy_line(X, dx, model, near)
+                trial = along(fraction)
             if trial <= energy + fraction * min(descent, 0.0) + 1e-12 * abs(energy):
                 break
             fraction *= 0.5
@@ -376,16 +380,19 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
 
 def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
           start_step: int = 0, on_step=None, shape: Shape | None = None,
-          memory: LbfgsMemory | None = None, start_quiet: int = 0) -> RelaxResult:
+          memory: LbfgsMemory | None = None, start_quiet: int = 0,
+          model: Model | None = None) -> RelaxResult:
     """Steps from X0 (radii) until the proposed motion of ``patience`` steps in a row (none
     cut by the pull-through detector: the RMS of the points' motions, or with stop_on =
     "max" the largest) is under ``tolerance`` radii (converged), or ``max_steps`` steps have
     been made in all (start_step counts those of an earlier run, start_quiet its last steps
     that counted). on_step(step, record, X) is called after every step (history,
     checkpoints, signals; record["quiet_steps"] is the count so far). Raises RelaxError on
-    NaN or divergence."""
+    NaN or divergence. ``model``: one built (Model.build) and restored from a checkpoint by
+    the caller, which can then save its state between steps; else one is built here."""
     X = np.array(X0, dtype=np.float64)
-    model = Model.build(topo, params, constraint, shape, memory)
+    if model is None:
+        model = Model.build(topo, params, constraint, shape, memory)
     t0 = time.perf_counter()
     history = {k: [] for k in HISTORY_KEYS}
     step = start_step

@@ -80,6 +80,9 @@ def contact_chords(X: np.ndarray, segs: np.ndarray, diameter: float) -> np.ndarr
     pairs = cKDTree(mid).query_pairs(2 * half.max() + diameter, output_type="ndarray")
     if not len(pairs):
         return np.zeros((0, 2), np.int64)
+    # chords farther apart than their half lengths and a diameter cannot touch
+    gap = np.linalg.norm(mid[pairs[:, 0]] - mid[pairs[:, 1]], axis=1)
+    pairs = pairs[gap < half[pairs[:, 0]] + half[pairs[:, 1]] + diameter]
     a, b = segs[pairs[:, 0]], segs[pairs[:, 1]]
     share = (a[:, :1] == b).any(axis=1) | (a[:, 1:] == b).any(axis=1)
     pairs = pairs[~share]

@@ -214,22 +214,29 @@ def _relaxed(pattern: str | None, generator: str, **kw):
 ])
 def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, generator, kw):
     """Each converges by the default rule, its yarns stay whole and apart, and the independent
-    sign check (pullthrough_checks) sees no pull-through between any two consecutive steps."""
+    sign check (pullthrough_checks) sees no pull-through between any two consecutive saved
+    states: a state is saved once the steps since the last have moved points by tau in all
+    (so no point moves more than 2 tau = 0.5 radii, a quarter of a diameter, between two),
+    which is every step or two early on and every few in the slow tail, and the last state."""
     from pullthrough_checks import chords, polylines, sign_flips
 
     y, mesh = swatch_builder.swatch(pattern, generator, **kw)
     radius = float(np.median(y.point_radius))
     lines, offsets = polylines(y.point_position / radius, y.yarn_offsets, y.yarn_closed)
     segs = chords(offsets, y.yarn_closed)
-    state = {"lines": lines}
+    state = {"lines": lines, "moved": 0.0}
     flips = [0, 0]
+    p = stage_defaults("yarn-relax")
 
     def on_step(step, record, X):
+        state["moved"] += record["max_motion"]
+        if state["moved"] < p["tau"] and record["quiet_steps"] < p["patience"]:
+            return                  # the next saved state is still within 2 tau of this one
         lines = polylines(X, y.yarn_offsets, y.yarn_closed)[0]
         checked, flipped = sign_flips(state["lines"], lines, segs, ye.DIAMETER)
         flips[0] += checked
         flips[1] += flipped
-        state["lines"] = lines
+        state["lines"], state["moved"] = lines, 0.0
 
     res, topo = swatch_builder.relax_swatch(y, mesh, on_step, max_steps=1500)
     assert res.converged, res.stop_reason

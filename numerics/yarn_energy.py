@@ -313,3 +313,56 @@ def bend_line(X: np.ndarray, dX: np.ndarray, topo: YarnTopology, k: float):
     c1 = float(np.sum(w * np.einsum("ij,ij->i", d0, dd)))
     c2 = 0.5 * float(np.sum(w * np.einsum("ij,ij->i", dd, dd)))
     return lambda f: c0 + f * (c1 + f * c2)
+
+
+@njit(cache=True)
+def _along_energy_gradient(X, seg_a, seg_b, rest, k_stretch, t0, t1, t2, bend_w, grad,
+                           want_grad):
+    """The springs' and bending energies at X (P, 3); adds their gradient into grad (P, 3)
+    when want_grad. One pass over segments and one over triples (compiled: the numpy terms
+    gather and scatter each array several times)."""
+    e_stretch = 0.0
+    for s in range(len(seg_a)):
+        a, b = seg_a[s], seg_b[s]
+        ex = X[b, 0] - X[a, 0]
+        ey = X[b, 1] - X[a, 1]
+        ez = X[b, 2] - X[a, 2]
+        length = np.sqrt(ex * ex + ey * ey + ez * ez)
+        stretch = length - rest[s]
+        e_stretch += stretch * stretch / rest[s]
+        if want_grad:
+            c = k_stretch * stretch / (rest[s] * max(length, 1e-300))
+            grad[b, 0] += c * ex
+            grad[b, 1] += c * ey
+            grad[b, 2] += c * ez
+            grad[a, 0] -= c * ex
+            grad[a, 1] -= c * ey
+            grad[a, 2] -= c * ez
+    e_bend = 0.0
+    for j in range(len(t0)):
+        p, q, r = t0[j], t1[j], t2[j]
+        w = bend_w[j]
+        for c in range(3):
+            d = X[p, c] - 2.0 * X[q, c] + X[r, c]
+            e_bend += w * d * d
+            if want_grad:
+                grad[p, c] += w * d
+                grad[q, c] -= 2.0 * w * d
+                grad[r, c] += w * d
+    return 0.5 * k_stretch * e_stretch, 0.5 * e_bend
+
+
+def along_energy(X: np.ndarray, topo: YarnTopology, k_stretch: float, k_bend: float,
+                 gradient: bool = True):
+    """(stretch energy, bend energy, gradient (P, 3) of both or None): ``stretch`` and
+    ``bend`` without their Hessians, in one compiled pass."""
+    t = topo.triples if len(topo.triples) else np.zeros((0, 3), np.int64)
+    w = k_bend / topo.bend_rest ** 3 if len(topo.triples) else np.zeros(0)
+    grad = np.zeros((len(X), 3))
+    e_s, e_b = _along_energy_gradient(
+        np.ascontiguousarray(X, np.float64), np.ascontiguousarray(topo.segments[:, 0], np.int64),
+        np.ascontiguousarray(topo.segments[:, 1], np.int64), topo.rest, float(k_stretch),
+        np.ascontiguousarray(t[:, 0], np.int64), np.ascontiguousarray(t[:, 1], np.int64),
+        np.ascontiguousarray(t[:, 2], np.int64), np.ascontiguousarray(w, np.float64), grad,
+        bool(gradient))
+    return e_s, e_b, (grad if gradient else None)

@@ -141,3 +141,16 @@ def test_the_band_slots_place_exactly_the_matrix_band():
         for k in range(1, width + 1):
             want[width - k, k:] = np.diagonal(dense, k)
         assert np.array_equal(band, want)
+
+
+def test_the_compiled_along_yarn_terms_equal_the_numpy_ones():
+    """along_energy (one compiled pass) gives stretch's and bend's energies and the sum of
+    their gradients, on compressed and stretched springs."""
+    X, topo = helix_pair(7)
+    for scale in (0.8, 1.25):
+        e_s, e_b, g = ye.along_energy(X * scale, topo, 30.0, 2.0)
+        s = ye.stretch(X * scale, topo, 30.0, hessian=False)
+        b = ye.bend(X * scale, topo, 2.0, hessian=False)
+        assert np.isclose(e_s, s[0], rtol=1e-12) and np.isclose(e_b, b[0], rtol=1e-12)
+        assert np.allclose(g, s[1] + b[1], rtol=1e-10, atol=1e-12)
+        assert ye.along_energy(X * scale, topo, 30.0, 2.0, gradient=False)[2] is None

@@ -144,29 +144,28 @@ class Model:
                    memory)
 
 
-def energy_terms(X: np.ndarray, model: Model, pairs: np.ndarray) -> tuple[dict, object, object]:
-    """({term: (energy, gradient (P, 3))}, contact Hessian, patch blocks D or None) at X, each
-    term evaluated once; contact over the sample ``pairs`` (those farther than a diameter
-    count nothing)."""
+def energy_terms(X: np.ndarray, model: Model,
+                 pairs: np.ndarray) -> tuple[dict, np.ndarray, object, object]:
+    """({term: energy}, the gradient (P, 3) of their sum, contact Hessian, patch blocks D or
+    None) at X, each term evaluated once; contact over the sample ``pairs`` (those farther
+    than a diameter count nothing)."""
     p = model.params
-    e_c, g_c, H_contact = yc.contact(X, model.samples, p["k_contact"], pairs)
-    out = {"stretch": ye.stretch(X, model.topo, p["k_stretch"], hessian=False)[:2],
-           "bend": ye.bend(X, model.topo, p["k_bend"], hessian=False)[:2],
-           "contact": (e_c, g_c)}
+    e_c, grad, H_contact = yc.contact(X, model.samples, p["k_contact"], pairs)
+    e_s, e_b, g_along = ye.along_energy(X, model.topo, p["k_stretch"], p["k_bend"])
+    grad += g_along
+    energies = {"stretch": e_s, "bend": e_b, "contact": e_c, "patch": 0.0}
     D = None
     if model.shape is not None:
-        e_p, g_p, D = model.shape.terms(X, p)
-        out["patch"] = (e_p, g_p)
-    else:
-        out["patch"] = (0.0, np.zeros_like(X))
-    return out, H_contact, D
+        energies["patch"], g_p, D = model.shape.terms(X, p)
+        grad += g_p
+    return energies, grad, H_contact, D
 
 
 def total_energy(X: np.ndarray, model: Model, pairs: np.ndarray) -> float:
     """The energy alone (line search trials: no gradient, no Hessian)."""
     p, topo = model.params, model.topo
-    energy = (ye.stretch_energy(X, topo, p["k_stretch"]) + ye.bend_energy(X, topo, p["k_bend"])
-              + yc.contact_energy(X, model.samples, p["k_contact"], pairs))
+    e_s, e_b, _ = ye.along_energy(X, topo, p["k_stretch"], p["k_bend"], gradient=False)
+    energy = e_s + e_b + yc.contact_energy(X, model.samples, p["k_contact"], pairs)
     if model.shape is not None:
         energy += model.shape.energy(X, p)
     return energy
@@ -304,9 +303,8 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     near, dist = model.neighbours.near(X, reach)
     pairs = near[dist < ye.DIAMETER]
     t_contacts = clock()
-    terms, H_contact, D = energy_terms(X, model, pairs)
-    energy = float(sum(e for e, _ in terms.values()))
-    grad = sum(g for _, g in terms.values())
+    terms, grad, H_contact, D = energy_terms(X, model, pairs)
+    energy = float(sum(terms.values()))
     operators = [Operator(H_contact.matvec, H_contact.diagonal())]
     if model.shape is not None:
         patches = model.shape.patches
@@ -358,9 +356,9 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     d = dist[dist < ye.DIAMETER] / ye.DIAMETER if len(pairs) else np.ones(1)
     seg = np.linalg.norm(X_new[topo.segments[:, 1]] - X_new[topo.segments[:, 0]], axis=1)
     record = {"residual": float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1)))),
-              "energy": energy, "energy_stretch": terms["stretch"][0],
-              "energy_bend": terms["bend"][0], "energy_contact": terms["contact"][0],
-              "energy_patch": terms["patch"][0],
+              "energy": energy, "energy_stretch": terms["stretch"],
+              "energy_bend": terms["bend"], "energy_contact": terms["contact"],
+              "energy_patch": terms["patch"],
               "max_motion": float(fraction * np.linalg.norm(dx, axis=1).max()),
               "rms_motion": float(fraction * np.sqrt(np.mean(np.sum(dx ** 2, axis=1)))),
               "max_proposed_motion": proposed[0], "rms_proposed_motion": proposed[1],

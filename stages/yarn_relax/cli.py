@@ -213,7 +213,8 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
         state["X"], state["step"], state["quiet"] = X, step, record["quiet_steps"]
         if history is not None:
             history.append(record)
-        log.debug("step %d: RMS motion %.3g, energy %.6g, CG %d; pull-through: %d candidate "
+        log.debug("step %d: RMS motion %.3g, energy %.6g, CG iterations or L-BFGS pairs %d; "
+                  "pull-through: %d candidate "
                   "pairs, %d tested, %d skipped (safe bounds), %d hits, step fraction %.3g",
                   step, record["rms_motion"], record["energy"], record["cg_iterations"],
                   record["pullthrough_candidates"], record["pullthrough_tested"],
@@ -252,10 +253,12 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     n = len(h["step"])
     if n:
         log.info("%d steps in %.2f s (%.0f ms per step), residual %.3g -> %.3g, energy %.6g -> "
-                 "%.6g, CG %.1f iterations per step, %d contacts at the end", n,
+                 "%.6g, %.1f %s per step, %d contacts at the end", n,
                  time.perf_counter() - t0, 1e3 * (time.perf_counter() - t0) / n,
                  h["residual"][0], h["residual"][-1], h["energy"][0], h["energy"][-1],
-                 h["cg_iterations"].mean(), h["contacts"][-1])
+                 h["cg_iterations"].mean(),
+                 "L-BFGS pairs" if params["solver"] == "lbfgs" else "CG iterations",
+                 h["contacts"][-1])
         if params["pullthrough"]:
             log.info("pull-through detection: %d segment pairs tested, %d skipped through safe "
                      "bounds, %d steps cut (%d pairs would have pulled through)",

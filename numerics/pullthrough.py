@@ -290,19 +290,43 @@ def _sub_spheres(X, controls, first, count, centre, radius):
                 centre[first[c] + j, k] = c0[k]
 
 
+def sphere_partition(X: np.ndarray, controls: np.ndarray, target: float = SUB_RADIUS):
+    """(count (C,), first (C,), segment (m,)): a segment gets ceil(its whole sphere's radius
+    / target) sub-spheres, 1 to 16, from row first[c] on."""
+    _, whole = segment_spheres(X, controls)
+    count = np.clip(np.ceil(whole / target), 1, 16).astype(np.int64)
+    seg = np.repeat(np.arange(len(controls)), count)
+    return count, np.r_[0, np.cumsum(count)[:-1]].astype(np.int64), seg
+
+
+def partition_spheres(X: np.ndarray, controls: np.ndarray, count: np.ndarray,
+                      first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centres (m, 3), radii (m,)) of the sub-spheres of a partition (sphere_partition) at X."""
+    centre = np.empty((int(count.sum()), 3))
+    radius = np.empty(len(centre))
+    _sub_spheres(np.ascontiguousarray(X, np.float64), np.ascontiguousarray(controls, np.int64),
+                 first, count, centre, radius)
+    return centre, radius
+
+
 def sub_spheres(X: np.ndarray, controls: np.ndarray, target: float = SUB_RADIUS):
     """(segment (m,), centres (m, 3), radii (m,)) of spheres covering every segment, each
     holding a sub-interval of it (centred at its middle, through its farthest Bezier point);
     a segment gets ceil(its whole sphere's radius / target) of them, 1 to 16."""
-    _, whole = segment_spheres(X, controls)
-    count = np.clip(np.ceil(whole / target), 1, 16).astype(np.int64)
-    seg = np.repeat(np.arange(len(controls)), count)
-    first = np.r_[0, np.cumsum(count)[:-1]].astype(np.int64)
-    centre = np.empty((len(seg), 3))
-    radius = np.empty(len(seg))
-    _sub_spheres(np.ascontiguousarray(X, np.float64), np.ascontiguousarray(controls, np.int64),
-                 first, count, centre, radius)
-    return seg, centre, radius
+    count, first, seg = sphere_partition(X, controls, target)
+    return (seg, *partition_spheres(X, controls, count, first))
+
+
+def apart_pairs(a: np.ndarray, b: np.ndarray, controls: np.ndarray, yarn: np.ndarray,
+                arc: np.ndarray, yarn_length: np.ndarray, closed: np.ndarray,
+                exclusion: float) -> np.ndarray:
+    """(n,) bool: segment pairs (a, b) that may pull through each other: not the same or
+    consecutive segments, and of different yarns or ``exclusion`` radii of rest length apart
+    along one (closed yarns wrap)."""
+    gap = np.abs(arc[a] - arc[b])
+    gap = np.where(closed[yarn[a]], np.minimum(gap, yarn_length[yarn[a]] - gap), gap)
+    joined = (a == b) | (controls[a, 2] == controls[b, 1]) | (controls[b, 2] == controls[a, 1])
+    return ~joined & ((yarn[a] != yarn[b]) | (gap >= exclusion))
 
 
 def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: np.ndarray,
@@ -340,10 +364,7 @@ def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: n
     key = np.unique(np.minimum(a, b) * C + np.maximum(a, b))
     a, b = key // C, key % C
     ab = np.stack([a, b], axis=1)
-    gap = np.abs(arc[a] - arc[b])
-    gap = np.where(closed[yarn[a]], np.minimum(gap, yarn_length[yarn[a]] - gap), gap)
-    joined = (a == b) | (controls[a, 2] == controls[b, 1]) | (controls[b, 2] == controls[a, 1])
-    keep = ~joined & ((yarn[a] != yarn[b]) | (gap >= exclusion))
+    keep = apart_pairs(a, b, controls, yarn, arc, yarn_length, closed, exclusion)
     return ab[keep].astype(np.int64)
 
 
@@ -387,20 +408,13 @@ class CandidateList:
         self._pairs = np.zeros((0, 2), np.int64)
 
     def _spheres(self, X: np.ndarray, count: np.ndarray, first: np.ndarray, seg: np.ndarray):
-        centre = np.empty((len(seg), 3))
-        radius = np.empty(len(seg))
-        _sub_spheres(np.ascontiguousarray(X, np.float64), self.controls, first, count, centre,
-                     radius)
-        return centre, radius
+        return partition_spheres(X, self.controls, count, first)
 
     def _build(self, X: np.ndarray, motion: np.ndarray) -> None:
         from stitchmesh.numerics.spatial_grid import pairs_within
         from stitchmesh.numerics.splines import BASIS_ABS_SUM
 
-        _, whole = segment_spheres(X, self.controls)
-        count = np.clip(np.ceil(whole / SUB_RADIUS), 1, 16).astype(np.int64)
-        seg = np.repeat(np.arange(len(self.controls)), count)
-        first = np.r_[0, np.cumsum(count)[:-1]].astype(np.int64)
+        count, first, seg = sphere_partition(X, self.controls)
         centre, radius = self._spheres(X, count, first, seg)
         reach = (radius + BASIS_ABS_SUM * float(motion.max(initial=0.0)) + 0.5 * self.margin
                  + self.resolution)
@@ -408,13 +422,8 @@ class CandidateList:
         period = np.where(self.closed, self.yarn_length, 0.0)
         pairs = pairs_within(centre, width, self.yarn[seg], self.arc[seg], period,
                              max(self.exclusion * (1 - 1e-9), 1e-12))
-        a, b = seg[pairs[:, 0]], seg[pairs[:, 1]]
-        gap = np.abs(self.arc[a] - self.arc[b])
-        gap = np.where(self.closed[self.yarn[a]], np.minimum(gap, self.yarn_length[self.yarn[a]]
-                                                             - gap), gap)
-        c = self.controls
-        joined = (a == b) | (c[a, 2] == c[b, 1]) | (c[b, 2] == c[a, 1])
-        keep = ~joined & ((self.yarn[a] != self.yarn[b]) | (gap >= self.exclusion))
+        keep = apart_pairs(seg[pairs[:, 0]], seg[pairs[:, 1]], self.controls, self.yarn,
+                           self.arc, self.yarn_length, self.closed, self.exclusion)
         self._pairs = np.ascontiguousarray(pairs[keep])
         self._built = (count, first, seg, centre, width)
         self.builds += 1

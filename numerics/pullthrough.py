@@ -323,10 +323,29 @@ def apart_pairs(a: np.ndarray, b: np.ndarray, controls: np.ndarray, yarn: np.nda
     """(n,) bool: segment pairs (a, b) that may pull through each other: not the same or
     consecutive segments, and of different yarns or ``exclusion`` radii of rest length apart
     along one (closed yarns wrap)."""
-    gap = np.abs(arc[a] - arc[b])
-    gap = np.where(closed[yarn[a]], np.minimum(gap, yarn_length[yarn[a]] - gap), gap)
-    joined = (a == b) | (controls[a, 2] == controls[b, 1]) | (controls[b, 2] == controls[a, 1])
-    return ~joined & ((yarn[a] != yarn[b]) | (gap >= exclusion))
+    return _apart(np.ascontiguousarray(a, np.int64), np.ascontiguousarray(b, np.int64),
+                  np.ascontiguousarray(controls, np.int64), np.ascontiguousarray(yarn, np.int64),
+                  np.ascontiguousarray(arc, np.float64),
+                  np.ascontiguousarray(yarn_length, np.float64),
+                  np.ascontiguousarray(closed, np.bool_), float(exclusion))
+
+
+@njit(cache=True, parallel=True)
+def _apart(a, b, controls, yarn, arc, yarn_length, closed, exclusion):
+    out = np.empty(len(a), np.bool_)
+    for k in prange(len(a)):
+        i, j = a[k], b[k]
+        joined = i == j or controls[i, 2] == controls[j, 1] or controls[j, 2] == controls[i, 1]
+        if joined:
+            out[k] = False
+        elif yarn[i] != yarn[j]:
+            out[k] = True
+        else:
+            gap = abs(arc[i] - arc[j])
+            if closed[yarn[i]]:
+                gap = min(gap, yarn_length[yarn[i]] - gap)
+            out[k] = gap >= exclusion
+    return out
 
 
 def candidate_pairs(X: np.ndarray, dX: np.ndarray, controls: np.ndarray, yarn: np.ndarray,
@@ -406,6 +425,7 @@ class CandidateList:
         self.builds = 0
         self._built = None          # (count, first, seg, centre at the build, width)
         self._pairs = np.zeros((0, 2), np.int64)
+        self._found = 0             # sphere pairs the last build's search found
 
     def _spheres(self, X: np.ndarray, count: np.ndarray, first: np.ndarray, seg: np.ndarray):
         return partition_spheres(X, self.controls, count, first)
@@ -421,7 +441,8 @@ class CandidateList:
         width = 2 * float(reach.max()) + self.skin
         period = np.where(self.closed, self.yarn_length, 0.0)
         pairs = pairs_within(centre, width, self.yarn[seg], self.arc[seg], period,
-                             max(self.exclusion * (1 - 1e-9), 1e-12))
+                             max(self.exclusion * (1 - 1e-9), 1e-12), expected=self._found)
+        self._found = len(pairs)
         keep = apart_pairs(seg[pairs[:, 0]], seg[pairs[:, 1]], self.controls, self.yarn,
                            self.arc, self.yarn_length, self.closed, self.exclusion)
         self._pairs = np.ascontiguousarray(pairs[keep])

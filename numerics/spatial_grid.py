@@ -17,11 +17,11 @@ _FORWARD = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for 
 
 @njit(cache=True)
 def _cell_pairs(points, order, start, end, i_cell, j_cell, same, r2, group, along, period,
-                exclusion, out, at):
-    """Write (or with out empty, count) the pairs of cells i_cell, j_cell closer than
-    sqrt(r2), leaving out points of one group closer than ``exclusion`` along it; returns the
-    new write position. points, group and along are in cell order (contiguous per cell);
-    order maps them back to the caller's indices."""
+                exclusion, out, at, limit):
+    """Write (below ``limit``; counting on past it) the pairs of cells i_cell, j_cell closer
+    than sqrt(r2), leaving out points of one group closer than ``exclusion`` along it;
+    returns the new write position. points, group and along are in cell order (contiguous
+    per cell); order maps them back to the caller's indices."""
     for a in range(start[i_cell], end[i_cell]):
         ax, ay, az = points[a, 0], points[a, 1], points[a, 2]
         ga = group[a]
@@ -39,7 +39,7 @@ def _cell_pairs(points, order, start, end, i_cell, j_cell, same, r2, group, alon
                     gap = min(gap, length - gap)
                 if gap <= exclusion:
                     continue
-            if out.shape[0]:
+            if at < limit:
                 p, q = order[a], order[b]
                 out[at, 0] = min(p, q)
                 out[at, 1] = max(p, q)
@@ -47,14 +47,14 @@ def _cell_pairs(points, order, start, end, i_cell, j_cell, same, r2, group, alon
     return at
 
 
-@njit(cache=True, parallel=True)
-def _grid_pairs(points, order, cells, start, end, coords, dims, radius, group, along, period,
-                exclusion, counts, offsets, out):
+@njit(cache=True)
+def _cells_pairs(points, order, cells, start, end, coords, dims, radius, group, along,
+                 period, exclusion, c0, c1, out, at, limit):
+    """The pairs of cells c0 .. c1 - 1 (each with itself and its forward neighbours), written
+    from ``at`` below ``limit``; returns the position after the last (written or not)."""
     r2 = radius * radius
     n_cells = len(cells)
-    for c in prange(n_cells):
-        at = offsets[c]
-        at0 = at
+    for c in range(c0, c1):
         for k in range(len(_FORWARD) + 1):
             j = np.int64(c)
             if k > 0:
@@ -68,31 +68,53 @@ def _grid_pairs(points, order, cells, start, end, coords, dims, radius, group, a
                 if j >= n_cells or cells[j] != key:
                     continue
             at = _cell_pairs(points, order, start, end, np.int64(c), j, k == 0, r2, group,
-                             along, period, exclusion, out, at)
-        counts[c] = at - at0
+                             along, period, exclusion, out, at, limit)
+    return at
+
+
+@njit(cache=True, parallel=True)
+def _chunk_pairs(points, order, cells, start, end, coords, dims, radius, group, along, period,
+                 exclusion, bounds, base, capacity, out, counts):
+    """Chunk q (cells bounds[q] .. bounds[q + 1] - 1) writes its pairs from out[base[q]] on,
+    at most capacity[q] of them, and counts them all in counts[q]."""
+    for q in prange(len(bounds) - 1):
+        at = _cells_pairs(points, order, cells, start, end, coords, dims, radius, group,
+                          along, period, exclusion, bounds[q], bounds[q + 1], out, base[q],
+                          base[q] + capacity[q])
+        counts[q] = at - base[q]
+
+
+CHUNKS = 256        # cell chunks searched in parallel, each into its own part of the output
 
 
 def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = None,
                  along: np.ndarray | None = None, period: np.ndarray | None = None,
-                 exclusion: float = 0.0) -> np.ndarray:
+                 exclusion: float = 0.0, expected: int = 0,
+                 dtype: type = np.int64) -> np.ndarray:
     """(m, 2) int64 pairs (i < j) of rows of ``points`` (n, 3) closer than ``radius``, in no
-    particular order. With ``exclusion`` > 0, pairs of one ``group`` (n,) int64 whose
-    ``along`` (n,) positions differ by at most ``exclusion`` are left out (the distance
-    wraps around where ``period`` (groups,) is positive: a closed yarn's length)."""
+    particular order (but the same for the same input). With ``exclusion`` > 0, pairs of one
+    ``group`` (n,) int64 whose ``along`` (n,) positions differ by at most ``exclusion`` are
+    left out (the distance wraps around where ``period`` (groups,) is positive: a closed
+    yarn's length). ``expected``: about how many pairs there will be (a Verlet list's last
+    build): the search then runs once, into room for 1.25 times as many, and only the cell
+    chunks that overflow it are searched again; else it counts first, then fills. ``dtype``:
+    of the pairs (np.int32 halves a big list, for fewer than 2^31 points)."""
     P = np.ascontiguousarray(points, dtype=np.float64)
     if len(P) < 2:
         return np.zeros((0, 2), np.int64)
     if not np.isfinite(P).all() or not radius > 0:
         raise ValueError("pairs_within needs finite points and a positive radius")
-    lo = P.min(axis=0)
+    lo, hi = _bounds(P)
     with np.errstate(over="ignore"):
-        span = np.floor((P.max(axis=0) - lo) / radius) + 1.0
+        span = np.floor((hi - lo) / radius) + 1.0
     if not np.isfinite(span).all() or float(np.prod(span)) >= 2.0 ** 62:
         raise ValueError("the points span too many cells of this radius")
     grid = np.floor((P - lo) / radius).astype(np.int64)
     dims = grid.max(axis=0) + 1
     keys = (grid[:, 0] * dims[1] + grid[:, 1]) * dims[2] + grid[:, 2]
-    order = np.argsort(keys)
+    cells_spanned = int(dims[0] * dims[1] * dims[2])
+    order = (_counting_order(keys, cells_spanned) if cells_spanned <= 8 * len(P) + 1024
+             else np.argsort(keys, kind="stable"))
     sorted_keys = keys[order]
     start = np.r_[0, np.flatnonzero(np.diff(sorted_keys)) + 1]     # sorted: no second sort
     cells = sorted_keys[start]
@@ -105,13 +127,73 @@ def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = N
         T = np.ascontiguousarray(period, np.float64)
     else:
         g, s, T = np.zeros(len(P), np.int64), np.zeros(len(P)), np.zeros(1)
-    counts = np.zeros(len(cells), np.int64)
-    none = np.zeros((0, 2), np.int64)
     args = (np.ascontiguousarray(P[order]), order, cells, start, end, coords, dims,
             float(radius), g, s, T, float(exclusion))
-    _grid_pairs(*args, counts, np.zeros(len(cells), np.int64), none)
-    offsets = np.r_[0, np.cumsum(counts)[:-1]]
-    out = np.empty((int(counts.sum()), 2), np.int64)
-    _grid_pairs(*args, counts, offsets, out)
-    return out
+    K = int(min(CHUNKS, len(cells)))
+    # chunks of about equal point counts (work grows with the points, not the cells)
+    bounds = np.searchsorted(start, np.linspace(0, len(P), K + 1)[:-1]).astype(np.int64)
+    bounds = np.unique(np.r_[bounds, len(cells)])
+    K = len(bounds) - 1
+    counts = np.zeros(K, np.int64)
+    if expected > 0:                  # one pass, into room for a quarter more than expected
+        share = np.diff(np.r_[start, len(P)][bounds]) + 1      # points per chunk
+        capacity = (1.25 * expected * share / share.sum()).astype(np.int64) + 1024
+    else:                             # count, then fill
+        capacity = np.zeros(K, np.int64)
+        _chunk_pairs(*args, bounds, np.zeros(K, np.int64), capacity,
+                     np.zeros((0, 2), np.int64), counts)
+        capacity = counts.copy()
+    base = np.r_[0, np.cumsum(capacity)[:-1]].astype(np.int64)
+    room = np.empty((int(capacity.sum()), 2), dtype)
+    _chunk_pairs(*args, bounds, base, capacity, room, counts)
+    if (counts > capacity).any():      # chunks overflowed their room: those again, exactly
+        parts = []
+        for q in range(K):
+            if counts[q] <= capacity[q]:
+                parts.append(room[base[q]:base[q] + counts[q]])
+            else:
+                part = np.empty((int(counts[q]), 2), dtype)
+                _chunk_pairs(*args, bounds[q:q + 2], np.zeros(1, np.int64),
+                             counts[q:q + 1].copy(), part, np.zeros(1, np.int64))
+                parts.append(part)
+        return np.concatenate(parts)
+    at = 0
+    for q in range(K):                 # close the gaps in place (each part moves down)
+        n = int(counts[q])
+        room[at:at + n] = room[base[q]:base[q] + n]
+        at += n
+    try:                               # give the slack back without copying the pairs
+        room.resize((at, 2), refcheck=False)
+    except ValueError:
+        room = room[:at].copy()
+    return room
 
+
+@njit(cache=True)
+def _counting_order(keys, n_keys):
+    """(n,) the stable order that sorts ``keys`` (n,) in 0 .. n_keys - 1 (a counting sort:
+    linear, where argsort of millions of keys took 0.2 s)."""
+    count = np.zeros(n_keys + 1, np.int64)
+    for k in keys:
+        count[k + 1] += 1
+    for i in range(n_keys):
+        count[i + 1] += count[i]
+    order = np.empty(len(keys), np.int64)
+    for i in range(len(keys)):
+        k = keys[i]
+        order[count[k]] = i
+        count[k] += 1
+    return order
+
+
+@njit(cache=True)
+def _bounds(P):
+    """((3,) lowest, (3,) highest) coordinates of P (n, 3), n > 0 (numpy's axis-0 min and
+    max over 3 columns are strided, several times slower)."""
+    lo = P[0].copy()
+    hi = P[0].copy()
+    for i in range(1, len(P)):
+        for k in range(3):
+            lo[k] = min(lo[k], P[i, k])
+            hi[k] = max(hi[k], P[i, k])
+    return lo, hi

@@ -106,7 +106,28 @@ def curve_samples(topo: YarnTopology, spacing: float) -> CurveSamples:
 
 def sample_positions(X: np.ndarray, samples: CurveSamples) -> np.ndarray:
     """(Q, 3) the samples' positions for control points X (P, 3)."""
-    return samples.matrix @ X
+    m = samples.matrix
+    return _csr_times_points(m.indptr, m.indices, m.data, np.ascontiguousarray(X, np.float64))
+
+
+@njit(cache=True, parallel=True)
+def _csr_times_points(indptr, indices, data, X):
+    """(n, 3) CSR (n, P) @ X (P, 3), rows in parallel (scipy's product is single-threaded)."""
+    n = len(indptr) - 1
+    out = np.empty((n, 3))
+    for i in prange(n):
+        x = 0.0
+        y = 0.0
+        z = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            c, w = indices[k], data[k]
+            x += w * X[c, 0]
+            y += w * X[c, 1]
+            z += w * X[c, 2]
+        out[i, 0] = x
+        out[i, 1] = y
+        out[i, 2] = z
+    return out
 
 
 def contact_pairs(X: np.ndarray, topo: YarnTopology, samples: CurveSamples,
@@ -226,6 +247,21 @@ def _within(S, pairs, limit):
     return out, out_d
 
 
+@njit(cache=True, parallel=True)
+def _largest_distance(A, B):
+    """max over rows of |A - B| (A, B (n, 3))."""
+    n = len(A)
+    chunks = max(1, min(PAIR_CHUNKS, n // 4096))
+    best = np.zeros(chunks)
+    for c in prange(chunks):
+        m = 0.0
+        for i in range(c * n // chunks, (c + 1) * n // chunks):
+            d2 = (A[i, 0] - B[i, 0]) ** 2 + (A[i, 1] - B[i, 1]) ** 2 + (A[i, 2] - B[i, 2]) ** 2
+            m = max(m, d2)
+        best[c] = m
+    return np.sqrt(best.max()) if n else 0.0
+
+
 class NeighbourList:
     """A Verlet list of sample pairs: pairs closer than a diameter + ``skin`` when it was
     built, kept while no sample has moved more than half of what the skin leaves beyond the
@@ -247,9 +283,10 @@ class NeighbourList:
     def _build(self, S: np.ndarray, margin: float) -> None:
         period = np.where(self.topo.closed, self.topo.yarn_length, 0.0)
         p = pairs_within(S, DIAMETER + margin, self.samples.yarn, self.samples.arc, period,
-                         max(self.exclusion, 1e-12))
-        # int32 halves the list that every step reads (sample ids < 2^31)
-        self.pairs = p.astype(np.int32) if len(S) < 2 ** 31 else p
+                         max(self.exclusion, 1e-12), expected=len(self.pairs),
+                         # int32 halves the list that every step reads
+                         dtype=np.int32 if len(S) < 2 ** 31 else np.int64)
+        self.pairs = p
         self.reference, self.margin = S, float(margin)
         self.builds += 1
 
@@ -269,11 +306,38 @@ class NeighbourList:
     def near(self, X: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
         """((n, 2) sample pairs within a diameter + reach at X, (n,) their distances)."""
         S = sample_positions(X, self.samples)
-        moved = (np.inf if self.reference is None
-                 else float(np.sqrt(np.max(np.sum((S - self.reference) ** 2, axis=1)))))
+        moved = np.inf if self.reference is None else _largest_distance(S, self.reference)
         if 2 * moved + reach > self.skin or reach > self.skin:
             self._build(S, max(self.skin, reach))
         return _within(S, self.pairs, DIAMETER + reach)           # keeps the order
+
+
+PAIR_CHUNKS = 64      # fixed chunks: a pair sum does not depend on the thread count
+
+
+@njit(cache=True, parallel=True)
+def _pair_energy(S, dS, f, pairs, weight, k):
+    """sum over ``pairs`` (n, 2) of k w_a w_b f(d) at the samples S + f dS (Q, 3), d the
+    distance in diameters (zero beyond a diameter); chunk sums added in order."""
+    n = len(pairs)
+    chunks = max(1, min(PAIR_CHUNKS, n // 4096))
+    partial = np.zeros(chunks)
+    for c in prange(chunks):
+        total = 0.0
+        for q in range(c * n // chunks, (c + 1) * n // chunks):
+            a, b = pairs[q, 0], pairs[q, 1]
+            d2 = 0.0
+            for i in range(3):
+                r = (S[a, i] + f * dS[a, i]) - (S[b, i] + f * dS[b, i])
+                d2 += r * r
+            if d2 < DIAMETER * DIAMETER:
+                d = max(np.sqrt(d2) / DIAMETER, 1e-6)
+                total += k * weight[a] * weight[b] * (1.0 / d ** 2 + d ** 2 - 2.0)
+        partial[c] = total
+    out = 0.0
+    for c in range(chunks):
+        out += partial[c]
+    return out
 
 
 def contact_energy(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray) -> float:
@@ -281,25 +345,104 @@ def contact_energy(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.nda
     if not len(pairs):
         return 0.0
     S = sample_positions(X, samples)
-    d = np.maximum(np.linalg.norm(S[pairs[:, 0]] - S[pairs[:, 1]], axis=1) / DIAMETER, 1e-6)
-    w = k * samples.weight[pairs[:, 0]] * samples.weight[pairs[:, 1]] * (d < 1.0)
-    return float(np.sum(w * (1.0 / d ** 2 + d ** 2 - 2.0)))
+    return float(_pair_energy(S, S, 0.0, pairs, samples.weight, float(k)))
 
 
 def contact_line(X: np.ndarray, dX: np.ndarray, samples: CurveSamples, k: float,
                  pairs: np.ndarray):
-    """f -> the contact energy over the sample ``pairs`` at X + f dX (the pairs' differences
-    and their motions gathered once)."""
+    """f -> the contact energy over the sample ``pairs`` at X + f dX (samples and their
+    motions computed once; only the pairs that can come within a diameter kept)."""
     if not len(pairs):
         return lambda f: 0.0
     S, dS = sample_positions(X, samples), sample_positions(dX, samples)
-    r0 = S[pairs[:, 0]] - S[pairs[:, 1]]
-    dr = dS[pairs[:, 0]] - dS[pairs[:, 1]]
-    weight = k * samples.weight[pairs[:, 0]] * samples.weight[pairs[:, 1]]
+    reach = np.linalg.norm(dS, axis=1)
+    pairs = pairs[_may_touch(S, reach, pairs)]
+    weight, k = samples.weight, float(k)
+    return lambda f: float(_pair_energy(S, dS, float(f), pairs, weight, k))
 
-    def at(f: float) -> float:
-        d = np.maximum(np.linalg.norm(r0 + f * dr, axis=1) / DIAMETER, 1e-6)
-        w = weight * (d < 1.0)
-        return float(np.sum(w * (1.0 / d ** 2 + d ** 2 - 2.0)))
 
-    return at
+@njit(cache=True, parallel=True)
+def _may_touch(S, reach, pairs):
+    """(n,) bool: pairs whose samples, each moving at most ``reach`` (Q,), can come within a
+    diameter."""
+    n = len(pairs)
+    out = np.empty(n, np.bool_)
+    for q in prange(n):
+        a, b = pairs[q, 0], pairs[q, 1]
+        d2 = (S[a, 0] - S[b, 0]) ** 2 + (S[a, 1] - S[b, 1]) ** 2 + (S[a, 2] - S[b, 2]) ** 2
+        out[q] = np.sqrt(d2) < DIAMETER + reach[a] + reach[b]
+    return out
+
+
+def contact_gradient(X: np.ndarray, samples: CurveSamples, k: float,
+                     pairs: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(energy, gradient (P, 3), the PSD Hessian's diagonal (3P,)) of the contact energy over
+    the sample ``pairs``: what ``contact`` gives with the Hessian's diagonal only (L-BFGS needs
+    no more), compiled, with no pair matrix built."""
+    P = len(X)
+    if not len(pairs):
+        return 0.0, np.zeros((P, 3)), np.zeros(3 * P)
+    S = sample_positions(X, samples)
+    energy, grad, diag = _contact_gradient(S, pairs, samples.weight, float(k),
+                                           samples.segment, samples.segment_controls,
+                                           samples.basis, P)
+    return float(energy), grad, diag.ravel()
+
+
+@njit(cache=True)
+def _contact_gradient(S, pairs, weight, k, segment, controls, basis, P):
+    """The pairs' energy, gradient (P, 3) and PSD Hessian diagonal (P, 3) scattered into the
+    control points through each pair's 8 Catmull-Rom weights (a control point shared by both
+    samples gets their difference, as G's entry), in pair order."""
+    grad = np.zeros((P, 3))
+    diag = np.zeros((P, 3))
+    energy = 0.0
+    ctrl = np.empty(8, np.int64)
+    coef = np.empty(8)
+    for q in range(len(pairs)):
+        a, b = pairs[q, 0], pairs[q, 1]
+        r0 = S[a, 0] - S[b, 0]
+        r1 = S[a, 1] - S[b, 1]
+        r2 = S[a, 2] - S[b, 2]
+        dist = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        if not dist < DIAMETER:
+            continue
+        d = max(dist / DIAMETER, 1e-6)
+        w = k * weight[a] * weight[b]
+        energy += w * (1.0 / d ** 2 + d ** 2 - 2.0)
+        f1 = -2.0 / d ** 3 + 2.0 * d
+        f2 = 6.0 / d ** 4 + 2.0
+        inv = 1.0 / max(dist, 1e-300)
+        u0, u1, u2 = r0 * inv, r1 * inv, r2 * inv
+        g = w * f1 / DIAMETER
+        normal = w * f2 / DIAMETER ** 2
+        tangential = max(w * f1 / (DIAMETER * max(dist, 1e-300)), 0.0)
+        # B = normal u u^T + tangential (I - u u^T): its diagonal
+        b0 = normal * u0 * u0 + tangential * (1.0 - u0 * u0)
+        b1 = normal * u1 * u1 + tangential * (1.0 - u1 * u1)
+        b2 = normal * u2 * u2 + tangential * (1.0 - u2 * u2)
+        m = 0
+        for side in range(2):
+            s = a if side == 0 else b
+            sign = 1.0 if side == 0 else -1.0
+            for j in range(4):
+                c = controls[segment[s], j]
+                at = -1
+                for i in range(m):
+                    if ctrl[i] == c:
+                        at = i
+                if at < 0:
+                    ctrl[m] = c
+                    coef[m] = sign * basis[s, j]
+                    m += 1
+                else:
+                    coef[at] += sign * basis[s, j]
+        for i in range(m):
+            c, v = ctrl[i], coef[i]
+            grad[c, 0] += v * g * u0
+            grad[c, 1] += v * g * u1
+            grad[c, 2] += v * g * u2
+            diag[c, 0] += v * v * b0
+            diag[c, 1] += v * v * b1
+            diag[c, 2] += v * v * b2
+    return energy, grad, diag

@@ -187,6 +187,47 @@ def _assemble_along(out, csr_pos, bend_scalar, spring_slot, a, b, X, rest, k, di
             out[csr_pos[base + 4 * r]] += d[p, r]
 
 
+@njit(cache=True)
+def _assemble_lower_band(L, triples, bend_weight, a, b, X, rest, k):
+    """Add bending (w (1, -2, 1)^T (1, -2, 1) times the identity per triple) and the
+    springs' PSD Hessian blocks to the lower band L (3P, w + 1) (banded's form)."""
+    w = L.shape[1] - 1
+    coef = (1.0, -2.0, 1.0)
+    for t in range(len(triples)):
+        for p in range(3):
+            for q in range(3):
+                R, C = triples[t, p], triples[t, q]
+                if R < C or 3 * (R - C) > w:
+                    continue
+                v = bend_weight[t] * coef[p] * coef[q]
+                for r in range(3):
+                    L[3 * R + r, 3 * (R - C)] += v
+    block = np.empty((3, 3))
+    for e in range(len(a)):
+        ex = X[b[e], 0] - X[a[e], 0]
+        ey = X[b[e], 1] - X[a[e], 1]
+        ez = X[b[e], 2] - X[a[e], 2]
+        length = np.sqrt(ex * ex + ey * ey + ez * ez)
+        inv = 1.0 / max(length, 1e-300)
+        u = (ex * inv, ey * inv, ez * inv)
+        tangential = max((length - rest[e]) * inv, 0.0)
+        scale = k / rest[e]
+        for r in range(3):
+            for c in range(3):
+                uu = u[r] * u[c]
+                block[r, c] = scale * (uu + tangential * ((1.0 if r == c else 0.0) - uu))
+        for point in (a[e], b[e]):                     # + at aa and bb
+            for r in range(3):
+                for c in range(r + 1):
+                    L[3 * point + r, r - c] += block[r, c]
+        R, C = max(a[e], b[e]), min(a[e], b[e])        # - at ab (and ba, its mirror)
+        for r in range(3):
+            for c in range(3):
+                d = 3 * (R - C) + r - c
+                if 0 < d <= w:
+                    L[3 * R + r, d] -= block[r, c]
+
+
 class AlongYarnHessian:
     """The solver's matrix of the along-yarn terms, assembled fast every step: the stretch
     springs' PSD Hessian (changes with X), the bending Hessian (constant, computed once) and
@@ -220,6 +261,10 @@ class AlongYarnHessian:
         bend_scalar = (w[:, None] * np.outer(coef, coef).ravel()[None, :]).ravel()
         self.bend_scalar = np.bincount(slot[ns:ns + nb], weights=bend_scalar,
                                        minlength=self.blocks)
+        self.bend_weight = np.ascontiguousarray(w, np.float64)
+        # along-yarn terms couple no two yarns: the band splits into one block per yarn
+        change = np.flatnonzero(np.diff(topo.yarn)) + 1
+        self.dof_starts = 3 * np.concatenate([[0], change, [P]]).astype(np.int64)
         # the scalar CSR of the blocks, and where each block entry goes in its data
         bptr = self.indptr.astype(np.int64)
         count = np.diff(bptr)
@@ -241,20 +286,21 @@ class AlongYarnHessian:
         self.csr_pos = np.empty(9 * self.blocks, np.int64)      # block entry -> CSR place
         self.csr_pos[self.perm] = np.arange(9 * self.blocks)
 
-    def band_slots(self, half_width: int) -> tuple[np.ndarray, np.ndarray]:
-        """(src, dst): the entries of ``matrix``'s data strictly above the diagonal and within
-        ``half_width`` of it, and their flat places in LAPACK's upper banded storage
-        (half_width + 1, 3P) laid out in Fortran (column) order, which LAPACK reads without a
-        copy; computed once per half width (the pattern is fixed)."""
-        cache = self.__dict__.setdefault("_band_slots", {})
-        if half_width not in cache:
-            n = 3 * self.P
-            row = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.csr_indptr))
-            col = self.csr_indices.astype(np.int64)
-            src = np.flatnonzero((col > row) & (col - row <= half_width))
-            dst = col[src] * (half_width + 1) + (half_width + row[src] - col[src])
-            cache[half_width] = (src, dst)
-        return cache[half_width]
+    def lower_band(self, X: np.ndarray, k_stretch: float, diagonal: np.ndarray,
+                   half_width: int) -> np.ndarray:
+        """(3P, half_width + 1) the band of ``matrix(X, k_stretch, diagonal)`` in
+        numerics.banded's lower form (column 0 the whole diagonal, column d the entries
+        (i, i - d)), assembled straight from X with no sparse matrix: what the yarn
+        preconditioner factors. Couplings farther than half_width apart (a closed yarn's
+        wrap-around) are left out."""
+        topo = self.topo
+        L = np.zeros((3 * self.P, half_width + 1))
+        L[:, 0] = diagonal
+        _assemble_lower_band(L, np.ascontiguousarray(topo.triples, np.int64), self.bend_weight,
+                             np.ascontiguousarray(topo.segments[:, 0], np.int64),
+                             np.ascontiguousarray(topo.segments[:, 1], np.int64),
+                             np.ascontiguousarray(X, np.float64), topo.rest, float(k_stretch))
+        return L
 
     def matrix(self, X: np.ndarray, k_stretch: float, diagonal: np.ndarray) -> sp.csr_matrix:
         """(3P, 3P) CSR: the springs' PSD Hessian at X (P, 3) + bending + diag(diagonal)

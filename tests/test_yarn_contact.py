@@ -147,3 +147,30 @@ def test_a_crossing_between_control_points_is_seen():
     energy, grad, _ = yc.contact(X, s, 1.0, pairs)
     assert energy > 0
     assert grad[:8, 2].sum() > 0 and grad[8:, 2].sum() < 0   # -grad pushes b up, a down
+
+
+def test_the_compiled_contact_terms_equal_the_pair_matrix_ones():
+    """contact_gradient (compiled, no pair matrix; L-BFGS) gives contact's energy, gradient
+    and PSD Hessian diagonal, where pairs share control points too (many, with exclusion 0);
+    contact_energy and contact_line give the energy at X and along a step, where the line
+    keeps only the pairs that can touch."""
+    X, topo = helix_pair(4)
+    samples = yc.curve_samples(topo, 0.4)
+    for exclusion in (6.0, 0.0):
+        pairs = yc.contact_pairs(X, topo, samples, exclusion, margin=2.0)
+        shared = [len(set(samples.controls[a]) & set(samples.controls[b])) > 0
+                  for a, b in pairs]
+        assert len(pairs) > 20
+        if exclusion == 0.0:
+            assert sum(shared) > 100
+        energy, grad, hess = yc.contact(X, samples, 5.0, pairs, psd=True)
+        e2, g2, diag = yc.contact_gradient(X, samples, 5.0, pairs)
+        assert e2 == pytest.approx(energy, rel=1e-12)
+        assert np.allclose(g2, grad, rtol=0, atol=1e-12 * np.abs(grad).max())
+        assert np.allclose(diag, hess.diagonal(), rtol=0, atol=1e-12 * np.abs(diag).max())
+        assert yc.contact_energy(X, samples, 5.0, pairs) == pytest.approx(energy, rel=1e-12)
+        dX = 0.3 * np.random.default_rng(5).normal(size=X.shape)
+        line = yc.contact_line(X, dX, samples, 5.0, pairs)
+        for f in (0.0, 0.4, 1.0):
+            want = yc.contact(X + f * dX, samples, 5.0, pairs, hessian=False)[0]
+            assert line(f) == pytest.approx(want, rel=1e-12, abs=1e-12)

@@ -125,22 +125,25 @@ def test_value_only_energies_match_the_full_terms():
     assert ye.bend_energy(X, topo, 2.0) == pytest.approx(ye.bend(X, topo, 2.0)[0], rel=1e-12)
 
 
-def test_the_band_slots_place_exactly_the_matrix_band():
-    """band_slots puts every entry of the along-yarn matrix within the half width above its
-    diagonal into LAPACK's upper banded storage, and nothing else."""
+def test_the_lower_band_is_exactly_the_matrix_band():
+    """lower_band (assembled from X, no sparse matrix) holds the along-yarn matrix's diagonal
+    and its entries (i, i - d) for d up to the half width, on compressed and stretched
+    springs, and the band splits into one block per yarn."""
     X, topo = helix_pair(6)
     along = ye.AlongYarnHessian(topo, 2.0)
-    A = along.matrix(X, 30.0, np.ones(3 * len(X)))
-    n = A.shape[0]
-    for width in (2, 8):
-        src, dst = along.band_slots(width)
-        band = np.zeros((width + 1, n), order="F")
-        band.ravel(order="F")[dst] = A.data[src]
-        dense = A.toarray()
-        want = np.zeros_like(band)
-        for k in range(1, width + 1):
-            want[width - k, k:] = np.diagonal(dense, k)
-        assert np.array_equal(band, want)
+    d = np.random.default_rng(3).random(3 * len(X))
+    for scale in (0.8, 1.2):
+        dense = along.matrix(X * scale, 30.0, d).toarray()
+        for width in (2, 8):
+            band = along.lower_band(X * scale, 30.0, d, width)
+            want = np.zeros_like(band)
+            for k in range(width + 1):
+                want[k:, k] = np.diagonal(dense, -k)
+            assert np.allclose(band, want, rtol=0, atol=1e-12 * np.abs(dense).max())
+    starts = along.dof_starts
+    assert starts[0] == 0 and starts[-1] == 3 * len(X) and len(starts) == len(topo.closed) + 1
+    for first, end in zip(starts[1:-1], starts[2:]):     # nothing couples two yarns
+        assert not dense[first:end, :first].any()
 
 
 def test_the_compiled_along_yarn_terms_equal_the_numpy_ones():

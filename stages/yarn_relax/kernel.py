@@ -24,6 +24,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, cg
 
 from stitchmesh.errors import RelaxError
+from stitchmesh.numerics import banded
 from stitchmesh.numerics.lbfgs import LbfgsMemory
 from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
@@ -145,12 +146,18 @@ class Model:
 
 
 def energy_terms(X: np.ndarray, model: Model,
-                 pairs: np.ndarray) -> tuple[dict, np.ndarray, object, object]:
-    """({term: energy}, the gradient (P, 3) of their sum, contact Hessian, patch blocks D or
-    None) at X, each term evaluated once; contact over the sample ``pairs`` (those farther
-    than a diameter count nothing)."""
+                 pairs: np.ndarray) -> tuple[dict, np.ndarray, "Operator", object]:
+    """({term: energy}, the gradient (P, 3) of their sum, the contact Hessian as an Operator
+    (L-BFGS: its diagonal only, matvec None), patch blocks D or None) at X, each term
+    evaluated once; contact over the sample ``pairs`` (those farther than a diameter count
+    nothing)."""
     p = model.params
-    e_c, grad, H_contact = yc.contact(X, model.samples, p["k_contact"], pairs)
+    if model.memory is not None:
+        e_c, grad, diagonal = yc.contact_gradient(X, model.samples, p["k_contact"], pairs)
+        H_contact = Operator(None, diagonal)
+    else:
+        e_c, grad, H = yc.contact(X, model.samples, p["k_contact"], pairs)
+        H_contact = Operator(H.matvec, H.diagonal())
     e_s, e_b, g_along = ye.along_energy(X, model.topo, p["k_stretch"], p["k_bend"])
     grad += g_along
     energies = {"stretch": e_s, "bend": e_b, "contact": e_c, "patch": 0.0}
@@ -195,42 +202,28 @@ class Operator:
 YARN_BAND = 8          # dofs: bending couples points two apart along a yarn (3 * 2 + 2)
 
 
-def yarn_band_solver(A: sp.csr_matrix, diag: np.ndarray, slots: tuple | None = None):
-    """The "yarn" preconditioner: A's band of half-width YARN_BAND (springs, bending and mass
-    along every yarn, whose points are consecutive; only a closed yarn's wrap-around
-    couplings fall outside it) with ``diag`` (3P,) on its diagonal (contact and patches by
-    their diagonals), factored by a banded Cholesky: O(P) work and memory. Returns v -> the
-    solve, or None if the band is not positive definite. ``slots``: A's band entries and their
-    places (AlongYarnHessian.band_slots(YARN_BAND), for an A of that fixed pattern), else
-    they are found from A."""
-    from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
-
-    n = A.shape[0]
-    band = np.zeros((YARN_BAND + 1, n), order="F")    # LAPACK's layout: factored in place
-    if slots is not None:
-        src, dst = slots
-        band.ravel(order="F")[dst] = A.data[src]
-    else:
-        coo = A.tocoo()
-        keep = (coo.col > coo.row) & (coo.col - coo.row <= YARN_BAND)
-        np.add.at(band, (YARN_BAND + coo.row[keep] - coo.col[keep], coo.col[keep]),
-                  coo.data[keep])
-    band[YARN_BAND] = diag
-    try:
-        factor = cholesky_banded(band, overwrite_ab=True, lower=False, check_finite=False)
-    except LinAlgError:
+def yarn_band_solver(band: np.ndarray, starts: np.ndarray):
+    """The "yarn" preconditioner: the lower band (3P, YARN_BAND + 1) of the along-yarn
+    matrix (springs, bending and mass along every yarn, whose points are consecutive; only a
+    closed yarn's wrap-around couplings fall outside it) with contact and patches by their
+    diagonals on its column 0, factored in place by a banded Cholesky (numerics.banded), one
+    block per yarn (``starts``): O(P) work and memory. Returns v -> the solve, or None if the
+    band is not positive definite."""
+    if not banded.factor(band, starts):
         return None
-    return lambda v: cho_solve_banded((factor, False), v, check_finite=False)
+    return lambda v: banded.solve(band, v, starts)
 
 
-def preconditioner_apply(A: sp.csr_matrix, diag: np.ndarray, kind: str, proj,
-                         slots: tuple | None = None):
-    """v (3P,) -> proj(M^-1 v) for the preconditioner ``kind`` ("yarn": yarn_band_solver,
-    falling back to Jacobi where the band is not positive definite; "jacobi"; "none": None)."""
+def preconditioner_apply(band_of, diag: np.ndarray, kind: str, proj, starts: np.ndarray):
+    """v (3P,) -> proj(M^-1 v) for the preconditioner ``kind`` ("yarn": yarn_band_solver of
+    band_of() (the lower band, with ``diag`` (3P,) on its column 0), falling back to Jacobi
+    where the band is not positive definite; "jacobi"; "none": None)."""
     if kind == "none":
         return None
     if kind == "yarn":
-        solve = yarn_band_solver(A, diag, slots)
+        band = band_of()
+        band[:, 0] = diag
+        solve = yarn_band_solver(band, starts)
         if solve is not None:
             return lambda v: proj(solve(v))
     return lambda v: proj(v / diag)
@@ -239,9 +232,10 @@ def preconditioner_apply(A: sp.csr_matrix, diag: np.ndarray, kind: str, proj,
 def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: float,
                maxiter: int, operators: tuple = (),
                preconditioner: str = "jacobi",
-               slots: tuple | None = None) -> tuple[np.ndarray, int]:
+               starts: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """(dx (P, 3), CG iterations): (A + sum of operators) dx = rhs on the constrained
-    motions."""
+    motions; ``starts``: the first rows of A's independent band blocks (one block if None)."""
+    starts = banded.whole(A.shape[0]) if starts is None else starts
     P = rhs.shape[0]
     diag = A.diagonal() + sum((o.diagonal for o in operators), np.zeros(3 * P))
     proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
@@ -254,7 +248,9 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
         return out
 
     op = LinearOperator(A.shape, matvec=lambda v: proj(product(proj(v))), dtype=np.float64)
-    apply = preconditioner_apply(A, diag, preconditioner, proj, slots)
+    apply = preconditioner_apply(
+        lambda: banded.band_from_csr(A.indptr, A.indices, A.data, diag, YARN_BAND),
+        diag, preconditioner, proj, starts)
     pre = (LinearOperator(A.shape, matvec=apply, dtype=np.float64) if apply is not None
            else None)
     count = [0]
@@ -267,18 +263,21 @@ def solve_step(A: sp.csr_matrix, rhs: np.ndarray, constraint: Constraint, tol: f
     return proj(x).reshape(P, 3), count[0]
 
 
-def lbfgs_direction(A: sp.csr_matrix, grad: np.ndarray, constraint: Constraint,
-                    operators: tuple, model: Model, X: np.ndarray) -> tuple[np.ndarray, int]:
+def lbfgs_direction(grad: np.ndarray, constraint: Constraint, operators: tuple,
+                    model: Model, X: np.ndarray, mass_diagonal: np.ndarray) -> tuple[np.ndarray, int]:
     """(dx (P, 3), stored L-BFGS pairs): the L-BFGS step on the constrained motions, its initial
-    inverse Hessian the preconditioner of the implicit step's matrix (A plus the operators'
-    diagonals); the memory first records (X, projected gradient). A direction that does not
-    descend (it cannot in exact arithmetic) clears the memory."""
+    inverse Hessian the preconditioner of the implicit step's matrix (the along-yarn matrix
+    with ``mass_diagonal`` (3P,), plus the operators' diagonals), assembled as a band only;
+    the memory first records (X, projected gradient). A direction that does not descend (it
+    cannot in exact arithmetic) clears the memory."""
     P = grad.shape[0]
-    diag = A.diagonal() + sum((o.diagonal for o in operators), np.zeros(3 * P))
+    along, k_stretch = model.along, model.params["k_stretch"]
+    band = along.lower_band(X, k_stretch, mass_diagonal, YARN_BAND)
+    diag = band[:, 0] + sum((o.diagonal for o in operators), np.zeros(3 * P))
     proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
         else (lambda v: v)
-    H0 = preconditioner_apply(A, diag, model.params.get("preconditioner", "yarn"), proj,
-                              model.along.band_slots(YARN_BAND))
+    H0 = preconditioner_apply(lambda: band, diag, model.params.get("preconditioner", "yarn"),
+                              proj, along.dof_starts)
     if H0 is None:
         H0 = proj
     g = proj(grad.ravel())
@@ -305,22 +304,23 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     t_contacts = clock()
     terms, grad, H_contact, D = energy_terms(X, model, pairs)
     energy = float(sum(terms.values()))
-    operators = [Operator(H_contact.matvec, H_contact.diagonal())]
+    operators = [H_contact]
     if model.shape is not None:
         patches = model.shape.patches
         operators.append(Operator(lambda V: yp.apply_hessian(patches, D, V),
                                   yp.hessian_diagonal(patches, D)))
     h, alpha = params["step"], params["damping"]
-    A = model.along.matrix(X, params["k_stretch"],
-                           np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3))
+    mass_diagonal = np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3)
+    if model.memory is None:
+        A = model.along.matrix(X, params["k_stretch"], mass_diagonal)
     t_assembly = clock()
     if model.memory is not None:
-        dx, iters = lbfgs_direction(A, grad, constraint, tuple(operators), model, X)
+        dx, iters = lbfgs_direction(grad, constraint, tuple(operators), model, X,
+                                    mass_diagonal)
     else:
         dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
                                params["cg_max_iterations"], tuple(operators),
-                               params.get("preconditioner", "jacobi"),
-                               model.along.band_slots(YARN_BAND))
+                               params.get("preconditioner", "jacobi"), model.along.dof_starts)
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")

@@ -15,8 +15,9 @@ pairs held (lbfgs), steps to convergence (or the cap), peak memory, and the rati
 per step to a memory-bandwidth floor measured in the same run: the bytes one step must stream
 at least over the machine's streaming bandwidth (numpy triad). Implicit: every CG iteration
 reads the along-yarn matrix, the contact pair matrix and a dozen vectors once. L-BFGS: the
-along-yarn matrix written once, the banded factor written and read twice, the contact pair
-list read once, and the two-loop recursion's 4 vectors per pair plus a dozen more.
+along-yarn band written, factored (read and written) and read by two solves (read twice
+each), the contact pair list read once, and the two-loop recursion's 4 vectors per pair plus
+a dozen more.
 """
 
 from __future__ import annotations
@@ -91,8 +92,9 @@ def run_model(name: str, solver: str) -> dict:
         if time.perf_counter() - started > cap:
             raise Stop
 
-    model = kernel.Model.build(topo, params, c, shape)
-    A = model.along.matrix(X0, params["k_stretch"], np.ones(3 * len(X0)))
+    # the implicit step's matrix, for its bandwidth floor (built before the run: not in it)
+    nnz = (ye.AlongYarnHessian(topo, params["k_bend"]).matrix(
+        X0, params["k_stretch"], np.ones(3 * len(X0))).nnz if solver == "implicit" else 0)
     try:
         res = kernel.relax(X0, topo, params, c, on_step=on_step, shape=shape)
         h, steps, converged = res.history, res.steps, res.converged
@@ -113,10 +115,10 @@ def run_model(name: str, solver: str) -> dict:
     vector = 3 * len(X0) * 8
     if solver == "lbfgs":
         band = 9 * 3 * len(X0) * 8
-        bytes_per_step = (A.nnz * 12 + 3 * band + 16 * contacts
+        bytes_per_step = (7 * band + 16 * contacts
                           + (4 * params["lbfgs_memory"] + 12) * vector)
     else:
-        bytes_per_step = (A.nnz * 12 + 2 * 8 * contacts * 12 + 12 * vector) * cg
+        bytes_per_step = (nnz * 12 + 2 * 8 * contacts * 12 + 12 * vector) * cg
     return {"name": name, "solver": solver, "points": int(y.n_points), "faces": int(mesh.n_faces),
             "threads": threads, "setup": setup, "per_step": float(wall.mean()),
             "parts": parts, "cg": cg, "contacts": contacts, "steps": steps,

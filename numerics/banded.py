@@ -7,7 +7,9 @@ overhead dominates: on a sweater's 1.8 million unknowns they took 0.21 s to fact
 0.04 s per solve, on one core. Here the factor is one loop nest per block, blocks in
 parallel. The band is kept by rows in "lower" form: ``L[i, 0]`` is the diagonal entry i and
 ``L[i, d]`` the entry (i, i - d), d = 1 .. half width; the factor overwrites it the same way
-(L L^T = the band), which both triangular solves read in order.
+(L L^T = the band) except that column 0 then holds the inverses of the factor's diagonal, so
+that the triangular solves multiply: their rows depend on each other, and a division's
+latency would set their pace.
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ def band_from_csr(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray,
 
 
 def factor(L: np.ndarray, starts: np.ndarray) -> bool:
-    """Overwrite the lower band L (n, w + 1) with its Cholesky factor, block by block
+    """Overwrite the lower band L (n, w + 1) with its Cholesky factor (column 0: the inverses
+    of the factor's diagonal), block by block
     (starts (B + 1,) int64: the first row of each block, then n; couplings between blocks
     are taken to be zero). False (L then partly overwritten) if a block is not positive
     definite."""
@@ -75,8 +78,8 @@ def _factor_block(L, inv, first, end):
             s -= L[j, d] * L[j, d]
         if not s > 0.0:
             return False
-        L[j, 0] = np.sqrt(s)
-        inv[j] = 1.0 / L[j, 0]
+        inv[j] = 1.0 / np.sqrt(s)
+        L[j, 0] = inv[j]
     return True
 
 
@@ -96,14 +99,14 @@ def _solve_blocks(L, b, starts):
     y = np.empty(len(b))
     for q in prange(len(starts) - 1):
         first, end = starts[q], starts[q + 1]
-        for i in range(first, end):                  # L y = b
+        for i in range(first, end):                  # L y = b, the nearest term last
             s = b[i]
-            for d in range(1, min(i - first, w) + 1):
+            for d in range(min(i - first, w), 0, -1):
                 s -= L[i, d] * y[i - d]
-            y[i] = s / L[i, 0]
+            y[i] = s * L[i, 0]
         for i in range(end - 1, first - 1, -1):      # L^T x = y
             s = y[i]
-            for d in range(1, min(end - 1 - i, w) + 1):
+            for d in range(min(end - 1 - i, w), 0, -1):
                 s -= L[i + d, d] * y[i + d]
-            y[i] = s / L[i, 0]
+            y[i] = s * L[i, 0]
     return y

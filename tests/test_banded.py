@@ -39,9 +39,10 @@ def test_factor_and_solve_invert_block_banded_matrices(n, width, cuts, seed):
     b = np.random.default_rng(seed + 1).normal(size=n)
     x = banded.solve(L, b, starts)
     assert np.allclose(M @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
-    # the factor is the dense Cholesky factor's band
-    C = sla.cholesky(M, lower=True)
-    assert np.allclose(L, lower_form(C, width), rtol=0, atol=1e-12 * np.abs(C).max())
+    # the factor is the dense Cholesky factor's band, its diagonal kept inverted
+    C = lower_form(sla.cholesky(M, lower=True), width)
+    assert np.allclose(L[:, 1:], C[:, 1:], rtol=0, atol=1e-12 * np.abs(C).max())
+    assert np.allclose(L[:, 0], 1.0 / C[:, 0], rtol=1e-12, atol=0)
 
 
 def test_the_factor_of_one_block_equals_lapacks():

@@ -1,0 +1,5 @@
+import sys
+
+from stitchmesh.stages.remesh.cli import main
+
+sys.exit(main())

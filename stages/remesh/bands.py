@@ -1,0 +1,119 @@
+"""The bands of a level-cut triangle mesh: connected pieces of the surface between two
+consecutive course lines, each with its boundary cycles split into runs along the lower
+course line ("B"), the upper one ("T") and the mesh border ("W"). Every cycle keeps its band
+on the left (the triangles' orientation), so a band's upper line runs the other way to its
+lower one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from stitchmesh.numerics.level_cut import LevelCut
+
+
+@dataclass
+class Run:
+    """kind "B", "T" or "W"; vertices: (k,) the cut mesh's vertices along it in order, both
+    ends included (a closed run's last vertex is not repeated); closed: a whole cycle."""
+
+    kind: str
+    vertices: np.ndarray
+    closed: bool
+
+
+@dataclass
+class Band:
+    """index: k (between levels k - 1 and k); triangles: (m,) of the cut mesh; cycles: the
+    boundary cycles as runs, in order."""
+
+    index: int
+    triangles: np.ndarray
+    cycles: list[list[Run]]
+
+
+def bands(cut: LevelCut) -> list[Band]:
+    """Every band piece of ``cut``, ordered by band index (then by first triangle)."""
+    T = cut.T
+    n = len(cut.V)
+    m = len(T)
+    src = T.ravel()
+    dst = np.roll(T, -1, axis=1).ravel()
+    tri = np.repeat(np.arange(m), 3)
+    key = np.minimum(src, dst) * n + np.maximum(src, dst)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    same = np.flatnonzero(ks[1:] == ks[:-1])
+    twin = np.full(len(src), -1, np.int64)
+    twin[order[same]] = order[same + 1]
+    twin[order[same + 1]] = order[same]
+    lv = cut.level
+    on_level = (lv[src] >= 0) & (lv[src] == lv[dst])
+    inner = twin >= 0
+    joins = inner & ~on_level
+    a, b = tri[joins], tri[twin[joins]]
+    graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(m, m))
+    _, piece = connected_components(graph, directed=False)
+    boundary = ~inner | on_level
+    out = []
+    first_tri = np.full(piece.max() + 1, m)
+    np.minimum.at(first_tri, piece, np.arange(m))
+    pieces = sorted(range(piece.max() + 1), key=lambda p: (int(cut.band[first_tri[p]]),
+                                                           int(first_tri[p])))
+    h_of_piece = {}
+    for h in np.flatnonzero(boundary):
+        h_of_piece.setdefault(int(piece[tri[h]]), []).append(int(h))
+    for p in pieces:
+        k = int(cut.band[first_tri[p]])
+        hs = h_of_piece.get(p, [])
+        out.append(Band(k, np.flatnonzero(piece == p), _cycles(hs, src, dst, lv, on_level, k)))
+    return out
+
+
+def _cycles(hs: list[int], src, dst, lv, on_level, k: int) -> list[list[Run]]:
+    """The boundary half-edges hs of one band chained into cycles of runs."""
+    starting = {}
+    for h in hs:
+        starting.setdefault(int(src[h]), []).append(h)
+    used = set()
+    cycles = []
+    for h0 in hs:
+        if h0 in used:
+            continue
+        chain = []
+        h = h0
+        while h not in used:
+            used.add(h)
+            chain.append(h)
+            options = [x for x in starting.get(int(dst[h]), []) if x not in used]
+            if not options:
+                break
+            h = options[0]
+        kinds = ["B" if on_level[x] and lv[src[x]] == k - 1 else
+                 "T" if on_level[x] and lv[src[x]] == k else "W" for x in chain]
+        cycles.append(_runs(chain, kinds, src))
+    return cycles
+
+
+def _runs(chain: list[int], kinds: list[str], src) -> list[Run]:
+    n = len(chain)
+    if all(x == kinds[0] for x in kinds):
+        return [Run(kinds[0], np.array([src[h] for h in chain], np.int64), True)]
+    start = next(i for i in range(n) if kinds[i] != kinds[i - 1])
+    runs: list[Run] = []
+    i = start
+    while True:
+        kind = kinds[i % n]
+        verts = []
+        while kinds[i % n] == kind and (not verts or i % n != start):
+            verts.append(int(src[chain[i % n]]))
+            i += 1
+        verts.append(int(src[chain[i % n]]))          # the run's last vertex: the next's first
+        runs.append(Run(kind, np.array(verts, np.int64), False))
+        if i % n == start:
+            break
+    return runs

@@ -1,0 +1,103 @@
+"""stitchmesh-remesh: remesh any manifold polygon mesh into knitting rows (in place of label).
+
+Reads a scene's input mesh (any polygon mesh meshio reads, or a built-in generator), its
+stitch size and the [remesh] parameters from pipeline.toml, and writes a labelled-mesh HDF5
+file (formats/SCHEMA.md) that tessellate takes as it is: a coarse quad-dominant mesh whose
+course edges follow the level sets of a time function (geodesic distance from the seeds) and
+whose wale edges run across them. Where no rows can be made it exits 2, names the place and
+writes <output>-error.vtu marking the input faces (cell array "offending"); no .h5 is left.
+
+examples:
+  stitchmesh-remesh --config pipeline.toml --scene branching --output build/branching/remesh.h5
+  stitchmesh-remesh pants.obj -o pants-remesh.h5 --stitch-size 0.006 0.005 --vtk
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+
+from stitchmesh import cli
+from stitchmesh.errors import ConfigError
+from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, file_sha256, provenance, write_stage_file
+from stitchmesh.formats.schema import UNITS
+from stitchmesh.sources import generate, read_mesh_file
+from stitchmesh.stages.remesh.kernel import RemeshError, remesh
+
+PROG = "stitchmesh-remesh"
+
+
+def _body(args) -> int:
+    log = cli.setup_logging(PROG, args.quiet, args.verbose)
+    run = cli.resolve_stage(args, "remesh")
+    if run.scene is not None:
+        units, size = run.scene.units, run.scene.stitch_size
+    else:
+        if args.units not in UNITS:
+            raise ConfigError(f"unknown units {args.units!r}", element="--units",
+                              fix=f"use one of {', '.join(UNITS)}")
+        if not args.stitch_size:
+            raise ConfigError("--stitch-size is required when no --config is given",
+                              element="command line", fix="add --stitch-size WIDTH HEIGHT")
+        units, size = args.units, tuple(args.stitch_size)
+    if args.stitch_size:
+        size = tuple(args.stitch_size)
+    if not all(s > 0 for s in size):
+        raise ConfigError(f"the stitch size {size} must be positive", element="--stitch-size",
+                          fix="give a course width and a wale height, e.g. 0.006 0.005")
+    try:
+        return _remesh(args, log, run, units, size)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(run.output)         # a failed run leaves no output behind
+        raise
+
+
+def _remesh(args, log, run, units, size) -> int:
+    error_vtu = cli.sibling(run.output, "-error.vtu")
+    spec = run.source
+    if isinstance(spec, dict):
+        mesh = generate(spec["generator"], {k: v for k, v in spec.items() if k != "generator"})
+        digest = ""
+    else:
+        mesh = read_mesh_file(spec, named_on_command_line=args.input is not None)
+        digest = file_sha256(spec)
+    log.info("input %s: %d vertices, %d faces", mesh.source, len(mesh.vertices),
+             len(mesh.offsets) - 1)
+    try:
+        result = remesh(mesh.vertices, mesh.offsets, mesh.corners, run.params, size,
+                        path=mesh.source, config_path=run.config)
+    except RemeshError as err:
+        if err.faces:
+            from stitchmesh.formats.vtk import marked_faces_grid, write_vtu
+
+            write_vtu(error_vtu, marked_faces_grid(mesh.vertices, mesh.offsets, mesh.corners,
+                                                   err.faces))
+            err.fix = (err.fix or "") + f"; offending faces marked in {error_vtu}"
+        if err.path is None:
+            err.path = mesh.source
+        raise
+    for note in result.notes:
+        log.info(note)
+    attrs = provenance("remesh", run.params, mesh.source, units, run.scene_name, digest)
+    write_stage_file(run.output, StageFile(KIND_LABELLED, result.mesh, attrs))
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(error_vtu)
+    log.info("wrote %s", run.output)
+    if args.vtk:
+        cli.write_views(run.output, log)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = cli.stage_parser("remesh", __doc__, "input mesh file (default: the scene's input)")
+    parser.add_argument("--units", default="m", help="units of a mesh given without --config")
+    parser.add_argument("--stitch-size", type=float, nargs=2, metavar=("WIDTH", "HEIGHT"),
+                        help="course width and wale height (default: the scene's stitch_size)")
+    args = parser.parse_args(argv)
+    return cli.run(PROG, lambda: _body(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

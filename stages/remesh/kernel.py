@@ -1,0 +1,423 @@
+"""The remesh kernel: any manifold polygon mesh in, a labelled mesh of knitting rows out
+(arrays in and out, no file I/O).
+
+1. The mesh is triangulated and, where its edges are long against a face, subdivided linearly
+   (the surface does not move).
+2. The time function: geodesic distance from the seeds (numerics.heat_geodesic), so that its
+   level sets lie a constant distance apart along the surface.
+3. Course lines are its level sets every ``face_stitches[1]`` wale heights; the mesh is cut
+   along them (numerics.level_cut) into bands, one knitting row each.
+4. Every band becomes one row of faces (stages.remesh.rows), by the shape of its boundary:
+   a ring between two closed lines; a strip between two open lines whose ends are wale edges on
+   the border; a fan where a row ends at a cone tip or starts at a seed point; where a ring
+   splits in two (or two merge), a ring whose upper (lower) line runs round both loops through a
+   bridge course edge, the top (bottom) of the two faces beside it, so that it is a mismatched
+   course edge (paper 4.4), like a crotch seam; where rows from two sides meet (a ridge of the
+   time function), a row whose upper line is the other side's top, mismatched the same way.
+   Any other band is refused with the place named.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stitchmesh.errors import MeshError, StitchMeshError
+from stitchmesh.formats.mesh import KnitMesh
+from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH
+from stitchmesh.numerics import level_cut, triangles
+from stitchmesh.numerics.heat_geodesic import geodesic_distance
+from stitchmesh.numerics.topology import (boundary_loops, build_edges, check_faces,
+                                          misoriented_edges, non_manifold_vertices,
+                                          orient_consistently)
+from stitchmesh.stages.remesh import rows
+from stitchmesh.stages.remesh.bands import Band, Run, bands
+from stitchmesh.stages.remesh.seeds import source_vertices
+
+MAX_TRIANGLES = 2_000_000      # subdivision stops before the fine mesh exceeds this
+EPS = 1e-6                     # of a row height: field values this close to a level move off it
+
+
+class RemeshError(StitchMeshError):
+    """The mesh cannot be remeshed into knitting rows; ``faces``: the input faces where."""
+
+    def __init__(self, message: str, *, faces=(), **kwargs) -> None:
+        super().__init__(message, **kwargs)
+        self.faces = list(faces)
+
+
+@dataclass
+class RemeshResult:
+    """mesh: the labelled mesh; time: (V_in,) the time function at the input's vertices;
+    notes: log lines; report: counts (rows, faces by shape, mismatched edges, levels)."""
+
+    mesh: KnitMesh
+    time: np.ndarray
+    notes: list[str] = field(default_factory=list)
+    report: dict = field(default_factory=dict)
+
+
+def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
+            path: str | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """((m, 3) triangles, (m,) their input faces, faces flipped): the input checked (finite,
+    valid faces, manifold edges and vertices) and consistently oriented."""
+    if not np.isfinite(vertices).all():
+        v = int(np.flatnonzero(~np.isfinite(vertices).all(axis=1))[0])
+        raise MeshError("vertex position is NaN or infinite", path=path, element=f"vertex {v}",
+                        fix="repair the vertex coordinates")
+    n = len(vertices)
+    check_faces(offsets, corners, n, path=path)
+    topo = build_edges(offsets, corners, n, path=path)
+    corners, flipped = orient_consistently(offsets, corners, n, path=path, topo=topo)
+    if flipped:
+        topo = build_edges(offsets, corners, n, path=path)
+    pinched = non_manifold_vertices(offsets, corners, topo, n)
+    if pinched.size:
+        raise MeshError(f"non-manifold vertex: its faces form more than one fan "
+                        f"({pinched.size} such vertices: {pinched[:10].tolist()})", path=path,
+                        element=f"vertex {pinched[0]}",
+                        fix="split the vertex so that each copy has a single fan of faces")
+    T, parent = triangles.fan_triangulate(offsets, corners)
+    return T, parent, int(flipped)
+
+
+def refine(V: np.ndarray, T: np.ndarray, parent: np.ndarray, longest: float
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Subdivide linearly until no edge is longer than ``longest`` (or MAX_TRIANGLES)."""
+    while triangles.edge_lengths(V, T).max() > longest and 4 * len(T) <= MAX_TRIANGLES:
+        V, T, p = triangles.midpoint_subdivide(V, T)
+        parent = parent[p]
+    return V, T, parent
+
+
+def _triangle_topology(T: np.ndarray, n: int):
+    offsets = np.arange(0, 3 * len(T) + 1, 3, dtype=np.int64)
+    corners = T.ravel()
+    return offsets, corners, build_edges(offsets, corners, n)
+
+
+def _pieces(T: np.ndarray, n: int) -> np.ndarray:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    e = np.concatenate([T[:, [0, 1]], T[:, [1, 2]]])
+    _, label = connected_components(sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])),
+                                                  shape=(n, n)), directed=False)
+    return label
+
+
+def resample(points: np.ndarray, closed: bool, spacing: float) -> np.ndarray:
+    """(k,) indices into points (n, 3) of a polyline's vertices kept as coarse vertices, about
+    ``spacing`` apart along it: an open one keeps both ends; a closed one at least 3."""
+    n = len(points)
+    if n <= (3 if closed else 2):
+        return np.arange(n)
+    seg = np.linalg.norm(np.diff(np.vstack([points, points[:1]]) if closed else points,
+                                 axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    total = s[-1]
+    k = max(3 if closed else 1, int(np.floor(total / spacing + 0.5)))
+    targets = np.arange(k + (0 if closed else 1)) * total / k
+    pick = np.clip(np.searchsorted(s[:n], targets), 0, n - 1)
+    prev = np.clip(pick - 1, 0, n - 1)
+    pick = np.where(np.abs(s[prev] - targets) < np.abs(s[pick] - targets), prev, pick)
+    if not closed:
+        pick[0], pick[-1] = 0, n - 1
+    return np.unique(pick)
+
+
+def _line(runs: list[Run]) -> np.ndarray:
+    """The fine vertices along consecutive runs (each run's last is the next one's first)."""
+    parts = [r.vertices[:-1] for r in runs[:-1]] + [runs[-1].vertices]
+    return np.concatenate(parts)
+
+
+def _cycle_vertices(cycle: list[Run]) -> np.ndarray:
+    if len(cycle) == 1 and cycle[0].closed:
+        return cycle[0].vertices
+    return np.concatenate([r.vertices[:-1] for r in cycle])
+
+
+class _Builder:
+    """Coarse vertices (fine vertex ids marked) and the faces made so far."""
+
+    def __init__(self, cut: level_cut.LevelCut, spacing: float):
+        self.cut = cut
+        self.spacing = spacing
+        self.coarse = np.zeros(len(cut.V), bool)
+        self.faces: list[tuple[list[int], int]] = []
+        self.face_row: list[int] = []
+
+    def mark(self, verts: np.ndarray, closed: bool) -> None:
+        self.coarse[verts[resample(self.cut.V[verts], closed, self.spacing)]] = True
+
+    def course(self, verts: np.ndarray) -> list[int]:
+        return [int(v) for v in verts[self.coarse[verts]]]
+
+    def add(self, faces: list, row: int) -> None:
+        self.faces += faces
+        self.face_row += [row] * len(faces)
+
+
+def _mean_t(cut, verts) -> float:
+    return float(cut.t[verts].mean())
+
+
+def _bridge(a: list[int], b: list[int], xyz: np.ndarray) -> list[int]:
+    """The closed line round both closed lines a and b (band direction) through a bridge
+    between their nearest vertices: a from c1 round to c1, then b from c2 round to c2."""
+    A, B = np.asarray(a), np.asarray(b)
+    d2 = ((xyz[A][:, None, :] - xyz[B][None, :, :]) ** 2).sum(axis=2)
+    i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
+    return (list(np.roll(A, -i)) + [int(A[i])] + list(np.roll(B, -j)) + [int(B[j])])
+
+
+def _refuse(band: Band, cut, parent, message: str) -> RemeshError:
+    faces = np.unique(parent[cut.parent[band.triangles]])
+    return RemeshError(f"band {band.index} (between course lines {band.index - 1} and "
+                       f"{band.index}): {message}", faces=faces.tolist(),
+                       element=f"input faces {faces[:8].tolist()}"
+                               + (" ..." if len(faces) > 8 else ""),
+                       fix="seed from other borders (or fewer, or a seed point), raise "
+                           "smoothing, or remodel the mesh there; the faces are marked in the "
+                           "-error.vtu file")
+
+
+def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
+    """Make one band's row; returns its kind."""
+    cut, xyz = b.cut, b.cut.V
+    cycles = band.cycles
+    kinds = [{r.kind for r in c} for c in cycles]
+    tri_verts = np.unique(cut.T[band.triangles])
+
+    def course_cycle(c: list[Run]) -> list[int]:
+        for r in c:
+            if r.kind == "W":
+                b.mark(r.vertices, r.closed)
+        return b.course(_cycle_vertices(c))
+
+    def role(i: int) -> str:
+        if "B" in kinds[i] and "T" in kinds[i]:
+            return "both"
+        if "B" in kinds[i]:
+            return "lower"
+        if "T" in kinds[i]:
+            return "upper"
+        return "border"
+
+    if len(cycles) == 1:
+        c = cycles[0]
+        if len(c) == 1:                                  # one closed run
+            run = c[0]
+            line = course_cycle(c)
+            if run.kind == "T":                          # a row from a seed point
+                apex = int(tri_verts[np.argmin(cut.t[tri_verts])])
+                b.coarse[apex] = True
+                b.add(rows.fan_from_apex(apex, line), row)
+                return "fan from a point"
+            apex = int(tri_verts[np.argmax(cut.t[tri_verts])])
+            b.coarse[apex] = True
+            b.add(rows.fan_to_apex(line, apex), row)
+            return "fan to a tip"
+        return _mesh_open(band, c, b, row, parent)
+    roles = [role(i) for i in range(len(cycles))]
+    if "both" in roles:
+        raise _refuse(band, cut, parent, "a boundary loop holds both course lines and another "
+                      "loop besides: the rows cannot be closed here")
+    lines = [course_cycle(c) for c in cycles]
+    t_mean = [_mean_t(cut, _cycle_vertices(c)) for c in cycles]
+    # a border loop counts as lower when it is lower than the rest of the band's boundary
+    for i, r in enumerate(roles):
+        if r == "border":
+            others = [t_mean[j] for j in range(len(cycles)) if j != i]
+            roles[i] = "lower" if t_mean[i] < min(others) else "upper"
+    lower = [i for i in range(len(cycles)) if roles[i] == "lower"]
+    upper = [i for i in range(len(cycles)) if roles[i] == "upper"]
+    if len(cycles) == 2:
+        if len(lower) == 2:                              # rows from both sides meet: a ridge
+            lo, hi = sorted(lower, key=lambda i: t_mean[i])
+            lower, upper = [lo], [hi]
+            kind = "ridge ring (mismatched course line)"
+        elif len(upper) == 2:
+            raise _refuse(band, cut, parent, "two course lines above and none below: no seed "
+                          "reaches this band from below")
+        else:
+            kind = "ring"
+        bottom, top = lines[lower[0]], lines[upper[0]]
+    elif len(cycles) == 3 and len(lower) == 1:
+        bottom, top = lines[lower[0]], _bridge(lines[upper[0]], lines[upper[1]], xyz)
+        kind = "split ring (bridge course edge)"
+    elif len(cycles) == 3 and len(upper) == 1:
+        bottom, top = _bridge(lines[lower[0]], lines[lower[1]], xyz), lines[upper[0]]
+        kind = "merge ring (bridge course edge)"
+    else:
+        raise _refuse(band, cut, parent, f"{len(cycles)} boundary loops ({len(lower)} below, "
+                      f"{len(upper)} above): more rows split or merge in one band than one "
+                      "row can carry")
+    if len(bottom) < 1 or len(top) < 1:
+        raise _refuse(band, cut, parent, "a course line too short for one face")
+    b.add(rows.ring(bottom, top[::-1], xyz), row)
+    return kind
+
+
+def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
+    """A band with one boundary cycle of several runs: a strip, a ridge strip or an open fan."""
+    cut, xyz = b.cut, b.cut.V
+    n = len(c)
+    level_runs = [i for i in range(n) if c[i].kind != "W"]
+    kinds = [c[i].kind for i in level_runs]
+    if not level_runs:
+        raise _refuse(band, cut, parent, "the band has no course line")
+    sides = []
+    for i in range(n):
+        if c[i].kind != "W":
+            continue
+        before = next(c[(i - s) % n].kind for s in range(1, n + 1) if c[(i - s) % n].kind != "W")
+        after = next(c[(i + s) % n].kind for s in range(1, n + 1) if c[(i + s) % n].kind != "W")
+        if before != after or (set(kinds) == {"B"} and kinds.count("B") == 2):
+            sides.append(i)
+    if "T" not in kinds and kinds.count("B") == 1 or "B" not in kinds and kinds.count("T") == 1:
+        return _open_fan(band, c, b, row)
+    if len(sides) != 2:
+        raise _refuse(band, cut, parent, f"its boundary runs {''.join(r.kind for r in c)} "
+                      "(B lower course line, T upper, W border) do not make one row")
+    s1, s2 = sides
+    first = [c[i] for i in range(s1 + 1, s2)]
+    second = [c[i % n] for i in range(s2 + 1, s1 + n)]
+    if any(r.kind == "T" for r in first) or ("T" not in kinds and
+                                             _mean_t(cut, _line(first)) > _mean_t(cut, _line(second))):
+        first, second = second, first
+    for r in first + second:
+        if r.kind == "W":
+            b.mark(r.vertices, False)
+    bottom = b.course(_line(first))
+    top = b.course(_line(second))
+    if len(bottom) < 2 or len(top) < 2:
+        raise _refuse(band, cut, parent, "a course line too short for one face")
+    b.add(rows.strip(bottom, top[::-1], xyz), row)
+    return "strip" if "T" in kinds else "ridge strip (mismatched course line)"
+
+
+def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
+    """One course line and the border: the row ends at (or starts from) the border point
+    where the time function peaks (bottoms out); the border on either side is a wale edge."""
+    cut = b.cut
+    n = len(c)
+    i = next(k for k in range(n) if c[k].kind != "W")
+    line_run = c[i]
+    border = np.concatenate([c[(i + s) % n].vertices[:-1] for s in range(1, n)]
+                            + [c[(i - 1) % n].vertices[-1:]])
+    up = line_run.kind == "B"
+    apex = int(border[np.argmax(cut.t[border]) if up else np.argmin(cut.t[border])])
+    b.mark(line_run.vertices, False)
+    b.coarse[apex] = True
+    line = b.course(line_run.vertices)
+    if up:
+        faces = [([line[k], line[k + 1], apex], 1) for k in range(len(line) - 1)]
+    else:
+        faces = [([apex, line[k], line[k + 1]], 0) for k in range(len(line) - 1)]
+    b.add(faces, row)
+    return "fan to the border" if up else "fan from the border"
+
+
+def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params: dict,
+           stitch_size: tuple[float, float], path: str | None = None,
+           config_path: str | None = None) -> RemeshResult:
+    """Remesh a polygon mesh (vertices (V, 3), face offsets (F+1,), corners (C,)) into a
+    labelled mesh of knitting rows, faces about params["face_stitches"] stitches of
+    ``stitch_size`` (course width, wale height) in scene units."""
+    V = np.asarray(vertices, np.float64)
+    T, parent, flipped = prepare(V, np.asarray(offsets, np.int64), np.asarray(corners, np.int64),
+                                 path)
+    notes = [f"flipped {flipped} face(s) to one front side"] if flipped else []
+    across, up = params["face_stitches"]
+    width, height = across * stitch_size[0], up * stitch_size[1]
+    Vf, Tf, parent_f = refine(V, T, parent, min(width, height) / float(params["refine"]))
+    notes.append(f"{len(T)} triangles, {len(Tf)} after subdivision")
+    offs, cors, topo = _triangle_topology(Tf, len(Vf))
+    loops = [vs for vs, _ in boundary_loops(offs, cors, topo)]
+    piece = _pieces(Tf, len(Vf))
+    loop_piece = np.array([piece[lp[0]] for lp in loops], np.int64)
+    sources, seed_notes = source_vertices(params["seeds"], Vf, loops, piece, loop_piece, len(V),
+                                          config_path)
+    notes += seed_notes
+    t = geodesic_distance(Vf, Tf, sources, float(params["smoothing"]))
+    if not np.isfinite(t).all():
+        missed = np.unique(parent_f[~np.isfinite(t[Tf]).any(axis=1)])
+        raise RemeshError(f"{len(missed)} face(s) lie on pieces that no seed reaches",
+                          faces=missed.tolist(), path=path, element=f"face {missed[0]}",
+                          fix="add a seed on every piece (lowest seeds take one per piece)")
+    levels = height * np.arange(1, int(np.floor(t.max() / height - 0.5)) + 1)
+    cut = level_cut.cut_levels(Vf, Tf, t, levels, EPS * height)
+    builder = _Builder(cut, width)
+    all_bands = bands(cut)
+    for band in all_bands:                              # every course line's coarse vertices
+        for cycle in band.cycles:
+            for r in cycle:
+                if r.kind == "B":
+                    builder.mark(r.vertices, r.closed)
+    kinds: dict[str, int] = {}
+    for row, band in enumerate(all_bands):
+        kind = _mesh_band(band, builder, row, parent)
+        kinds[kind] = kinds.get(kind, 0) + 1
+    mesh = _assemble(builder, path, parent, cut)
+    n_mis = int(np.count_nonzero(mesh.edge_flags & FLAG_MISMATCH))
+    sizes = np.diff(mesh.face_offsets)
+    notes.append(f"{len(levels)} course lines, {len(all_bands)} rows ("
+                 + ", ".join(f"{v} {k}" for k, v in sorted(kinds.items())) + f"); "
+                 f"{mesh.n_faces} faces ({int((sizes == 4).sum())} quads, "
+                 f"{int((sizes == 3).sum())} triangles, {int((sizes > 4).sum())} larger)"
+                 + (f"; {n_mis} mismatched course edges (paper 4.4)" if n_mis else ""))
+    report = {"levels": len(levels), "rows": len(all_bands), "row_kinds": kinds,
+              "faces": int(mesh.n_faces), "mismatched": n_mis, "fine_triangles": len(Tf)}
+    return RemeshResult(mesh, t[:len(V)], notes, report)
+
+
+def _assemble(b: _Builder, path, parent, cut) -> KnitMesh:
+    """The labelled mesh of the faces made: coarse vertices renumbered, edges, labels, rows."""
+    used = np.unique(np.concatenate([np.asarray(f, np.int64) for f, _ in b.faces]))
+    new_id = np.full(len(b.cut.V), -1, np.int64)
+    new_id[used] = np.arange(len(used))
+    sizes = np.array([len(f) for f, _ in b.faces], np.int64)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    corners = new_id[np.concatenate([np.asarray(f, np.int64) for f, _ in b.faces])]
+    bottom = np.array([k for _, k in b.faces], np.int64)
+    for f, (verts, _) in enumerate(b.faces):
+        if len(set(verts)) != len(verts):
+            raise RemeshError(f"face {f} of row {b.face_row[f]} would pass a vertex twice: its "
+                              "course lines are too short for the faces asked",
+                              path=path, element=f"row {b.face_row[f]}",
+                              fix="use smaller faces (face_stitches) or raise refine")
+    try:
+        topo = build_edges(offsets, corners, len(used), path=path)
+    except MeshError as err:
+        raise RemeshError(f"the rows overlap: {err.message}", path=path, element=err.element,
+                          fix="raise smoothing or seed elsewhere") from err
+    bad = misoriented_edges(offsets, corners, topo)
+    if len(bad):
+        raise RemeshError(f"{len(bad)} edges are crossed the same way by both faces: rows fold",
+                          path=path, element=f"edge {int(bad[0])}",
+                          fix="raise smoothing or seed elsewhere")
+    slot_face = np.repeat(np.arange(len(sizes)), sizes)
+    local = np.arange(len(corners)) - offsets[slot_face]
+    wale_slot = (local == bottom[slot_face]) | (local == sizes[slot_face] - 1)
+    label = np.zeros(len(topo.edges), np.int8)
+    wale = np.zeros(len(topo.edges), np.int64)
+    course = np.zeros(len(topo.edges), np.int64)
+    np.add.at(wale, topo.face_edges[wale_slot], 1)
+    np.add.at(course, topo.face_edges[~wale_slot], 1)
+    clash = np.flatnonzero((wale > 0) & (course > 0))
+    if len(clash):
+        e = int(clash[0])
+        raise RemeshError(f"edge {e} is a wale edge of one face and a course edge of the other",
+                          path=path, element=f"edge {e}", fix="raise smoothing or seed elsewhere")
+    label[wale > 0] = EDGE_WALE
+    label[course > 0] = EDGE_COURSE
+    mesh = KnitMesh(vertices=b.cut.V[used], face_offsets=offsets, face_vertices=corners,
+                    edges=topo.edges, edge_faces=topo.edge_faces, face_edges=topo.face_edges,
+                    edge_label=label, edge_flags=np.zeros(len(topo.edges), np.uint8),
+                    face_row=np.asarray(b.face_row, np.int32),
+                    face_bottom_count=bottom.astype(np.int32))
+    mesh.edge_flags[mesh.mismatched_edges()] |= FLAG_MISMATCH
+    return mesh

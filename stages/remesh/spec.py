@@ -1,0 +1,53 @@
+"""The remesh stage's declaration (registered as ``remesh`` in the ``stitchmesh.stages`` group)."""
+
+from __future__ import annotations
+
+from stitchmesh.errors import ConfigError
+from stitchmesh.stagespec import POLYGON_MESH, Parameter, SideOutput, StageSpec, expect
+from stitchmesh.stages.remesh.seeds import check_seeds
+
+MAX_FACE_STITCHES = 64
+
+
+def _check_face_stitches(value, key: str, path: str) -> None:
+    expect(value, list, key, path, "[stitches across, stitch rows]")
+    if len(value) != 2 or not all(isinstance(v, int) and not isinstance(v, bool)
+                                  and 1 <= v <= MAX_FACE_STITCHES for v in value):
+        raise ConfigError(f"face_stitches must be two whole numbers from 1 to "
+                          f"{MAX_FACE_STITCHES}", path=path, element=f"key {key}",
+                          fix="write face_stitches = [4, 3]")
+
+
+STAGE = StageSpec(
+    name="remesh",
+    summary="remesh any manifold polygon mesh into knitting rows along a time function (in "
+            "place of label)",
+    paper="5.1, 8",
+    order=5,
+    reads=(POLYGON_MESH,),
+    writes="labelled-mesh",
+    main="stitchmesh.stages.remesh.cli:main",
+    command="stitchmesh-remesh",
+    scene_settings=("input", "units", "stitch_size"),
+    default=False,
+    parameters=(
+        Parameter("seeds", [{"lowest": "y"}],
+                  "where the knitting starts: { lowest = AXIS } (the border loop of each piece "
+                  "lowest along AXIS, \"-y\" for highest; a closed piece starts at its lowest "
+                  "vertex), { point = [x, y, z] } (the nearest border loop; on a closed piece "
+                  "the nearest vertex) or { vertices = [i, ...] } (input vertex ids)",
+                  check=check_seeds),
+        Parameter("face_stitches", [4, 3], "size of a face of the labelled mesh: stitches "
+                  "across (course direction), stitch rows up (wale direction); course lines lie "
+                  "this many wale heights apart", check=_check_face_stitches),
+        Parameter("smoothing", 1.0, "heat method time step, in squared mean edge lengths: "
+                  "larger gives a smoother time function and rounder rows", kind="float",
+                  low=0.01, high=1000.0),
+        Parameter("refine", 3.0, "the input is subdivided until its edges are at most this "
+                  "many times shorter than a face", kind="float", low=1.0, high=50.0),
+    ),
+    views=("", "-edges"),
+    side_outputs=(SideOutput("-error.vtu", "the input faces where no rows could be made (cell "
+                             "array offending), written only when the stage fails",
+                             on_failure=True),),
+)

@@ -97,20 +97,28 @@ def border_vertices(T: np.ndarray, n: int) -> np.ndarray:
     return on
 
 
+REACH = 25.0        # the heat must reach the farthest vertex above rounding: e^-REACH >> 1e-16
+
+
 def geodesic_distance(V: np.ndarray, T: np.ndarray, sources: np.ndarray,
                       time_factor: float = 1.0) -> np.ndarray:
     """(n,) the geodesic distance from the ``sources`` (k,) vertex ids over the triangles T
-    (m, 3) of V (n, 3): the heat method with time step time_factor x (mean edge length)^2
-    (larger is smoother). Vertices of a piece without a source get inf."""
+    (m, 3) of V (n, 3): the heat method with time step time_factor x the larger of (mean edge
+    length)^2 (the paper's choice) and (diagonal / REACH)^2 (larger is smoother). The heat
+    decays like exp(-distance / sqrt(time)), so on a mesh many edges across the paper's step
+    leaves the far side below rounding error and its gradient directions noise; the second
+    bound keeps them. Vertices of a piece without a source get inf."""
     V = np.asarray(V, np.float64)
     T = np.asarray(T, np.int64)
     n = len(V)
     sources = np.unique(np.asarray(sources, np.int64))
     edges = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
     h = float(np.mean(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
+    diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))
+    step = time_factor * max(h * h, (diagonal / REACH) ** 2)
     L = cotan_laplacian(V, T)
     M = sp.diags(lumped_mass(V, T))
-    A = (M - time_factor * h * h * L).tocsc()
+    A = (M - step * L).tocsc()
     delta = np.zeros(n)
     delta[sources] = 1.0
     u = splu(A).solve(delta)

@@ -27,8 +27,10 @@ BORDER_TYPES = ("cast-on", "bind-off")
 
 
 def columns_for(pattern: Pattern, width: int, tiling: str, row: int, key: str,
-                path: str | None) -> tuple[int, int]:
-    """(repeats, left border columns) of a pattern across a region row of ``width`` faces."""
+                path: str | None, narrow_ok: bool = False) -> tuple[int, int]:
+    """(repeats, left border columns) of a pattern across a region row of ``width`` faces;
+    ``narrow_ok``: a row narrower than the pattern gets no repeat (all border) instead of an
+    error (the rows above a region's first, which narrow towards a cone tip or a border)."""
     w = pattern.width
     if tiling == "full":
         if width % w:
@@ -38,6 +40,8 @@ def columns_for(pattern: Pattern, width: int, tiling: str, row: int, key: str,
                               fix=f"select a multiple of {w} columns, or set tiling = \"partial\" "
                                   "to leave untiled border columns")
         return width // w, 0
+    if width < w and narrow_ok:
+        return 0, width // 2
     if width < w:
         raise ConfigError(f"pattern {pattern.name!r} is {w} stitches wide but the region has only "
                           f"{width} in stitch row {row}", path=path, element=f"key {key}",
@@ -77,7 +81,8 @@ def wale_columns(fs: Faces, region: dict[int, list[int]], pattern: Pattern, tili
     col: dict[int, int] = {}
     for i, r in enumerate(sorted(region)):
         faces = region[r]
-        n, left = columns_for(pattern, len(faces), tiling if i == 0 else "partial", r, key, path)
+        n, left = columns_for(pattern, len(faces), tiling if i == 0 else "partial", r, key, path,
+                              narrow_ok=i > 0)
         for k, f in enumerate(faces):
             b = fs.bottom[f]
             parent = below.get(edge_key(b[0], b[1])) if i > 0 and len(b) > 1 else None

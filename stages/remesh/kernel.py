@@ -107,24 +107,14 @@ def _pieces(T: np.ndarray, n: int) -> np.ndarray:
     return label
 
 
-def resample(points: np.ndarray, closed: bool, spacing: float) -> np.ndarray:
-    """(k,) indices into points (n, 3) of a polyline's vertices kept as coarse vertices, about
-    ``spacing`` apart along it: an open one keeps both ends; a closed one at least 3."""
-    n = len(points)
-    if n <= (3 if closed else 2):
-        return np.arange(n)
+def arc_positions(points: np.ndarray, closed: bool, spacing: float) -> np.ndarray:
+    """(k,) arc-length positions along a polyline (n, 3) for coarse vertices about ``spacing``
+    apart: an open one from end to end (at least one edge), a closed one at least 3."""
     seg = np.linalg.norm(np.diff(np.vstack([points, points[:1]]) if closed else points,
                                  axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    total = s[-1]
+    total = float(seg.sum())
     k = max(3 if closed else 1, int(np.floor(total / spacing + 0.5)))
-    targets = np.arange(k + (0 if closed else 1)) * total / k
-    pick = np.clip(np.searchsorted(s[:n], targets), 0, n - 1)
-    prev = np.clip(pick - 1, 0, n - 1)
-    pick = np.where(np.abs(s[prev] - targets) < np.abs(s[pick] - targets), prev, pick)
-    if not closed:
-        pick[0], pick[-1] = 0, n - 1
-    return np.unique(pick)
+    return np.arange(k + (0 if closed else 1)) * total / k
 
 
 def _line(runs: list[Run]) -> np.ndarray:
@@ -140,20 +130,66 @@ def _cycle_vertices(cycle: list[Run]) -> np.ndarray:
 
 
 class _Builder:
-    """Coarse vertices (fine vertex ids marked) and the faces made so far."""
+    """The coarse vertices: fine vertices marked, and points placed inside fine edges (kept
+    per edge, so that both bands beside a course line find the same ones); the faces made."""
 
     def __init__(self, cut: level_cut.LevelCut, spacing: float):
         self.cut = cut
         self.spacing = spacing
         self.coarse = np.zeros(len(cut.V), bool)
+        self.extra: list[np.ndarray] = []
+        self.on_edge: dict[int, list[tuple[float, int]]] = {}
         self.faces: list[tuple[list[int], int]] = []
         self.face_row: list[int] = []
 
-    def mark(self, verts: np.ndarray, closed: bool) -> None:
-        self.coarse[verts[resample(self.cut.V[verts], closed, self.spacing)]] = True
+    def _key(self, u: int, v: int) -> int:
+        n = len(self.cut.V)
+        return min(u, v) * n + max(u, v)
 
-    def course(self, verts: np.ndarray) -> list[int]:
-        return [int(v) for v in verts[self.coarse[verts]]]
+    def mark(self, verts: np.ndarray, closed: bool) -> None:
+        """Place coarse vertices evenly along the fine polyline ``verts``."""
+        V = self.cut.V
+        pts = V[verts]
+        seq = np.vstack([pts, pts[:1]]) if closed else pts
+        seg = np.linalg.norm(np.diff(seq, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        for target in arc_positions(pts, closed, self.spacing):
+            i = int(np.clip(np.searchsorted(s, target, side="right") - 1, 0, len(seg) - 1))
+            f = (target - s[i]) / max(seg[i], 1e-300)
+            u, v = int(verts[i]), int(verts[(i + 1) % len(verts)])
+            tol = 1e-3 * self.spacing / max(seg[i], 1e-300)
+            if f <= tol:
+                self.coarse[u] = True
+            elif f >= 1 - tol:
+                self.coarse[v] = True
+            else:
+                key = self._key(u, v)
+                here = self.on_edge.setdefault(key, [])
+                frac = f if u < v else 1.0 - f
+                if not any(abs(frac - g) < tol for g, _ in here):
+                    here.append((frac, len(V) + len(self.extra)))
+                    self.extra.append(V[u] + f * (V[v] - V[u]))
+
+    def course(self, verts: np.ndarray, closed: bool) -> list[int]:
+        """The coarse vertices along the fine polyline ``verts``, in its order."""
+        out = []
+        n = len(verts)
+        for i in range(n if closed else n - 1):
+            u = int(verts[i])
+            if self.coarse[u]:
+                out.append(u)
+            v = int(verts[(i + 1) % n])
+            here = self.on_edge.get(self._key(u, v))
+            if here:
+                ordered = sorted(here) if u < v else sorted(here, reverse=True)
+                out += [pid for _, pid in ordered]
+        if not closed and self.coarse[int(verts[-1])]:
+            out.append(int(verts[-1]))
+        return out
+
+    def xyz(self) -> np.ndarray:
+        """(n + k, 3) the fine vertices, then the placed points."""
+        return np.vstack([self.cut.V] + [np.asarray(self.extra).reshape(-1, 3)])
 
     def add(self, faces: list, row: int) -> None:
         self.faces += faces
@@ -186,7 +222,7 @@ def _refuse(band: Band, cut, parent, message: str) -> RemeshError:
 
 def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
     """Make one band's row; returns its kind."""
-    cut, xyz = b.cut, b.cut.V
+    cut = b.cut
     cycles = band.cycles
     kinds = [{r.kind for r in c} for c in cycles]
     tri_verts = np.unique(cut.T[band.triangles])
@@ -195,7 +231,7 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
         for r in c:
             if r.kind == "W":
                 b.mark(r.vertices, r.closed)
-        return b.course(_cycle_vertices(c))
+        return b.course(_cycle_vertices(c), True)
 
     def role(i: int) -> str:
         if "B" in kinds[i] and "T" in kinds[i]:
@@ -226,6 +262,7 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
         raise _refuse(band, cut, parent, "a boundary loop holds both course lines and another "
                       "loop besides: the rows cannot be closed here")
     lines = [course_cycle(c) for c in cycles]
+    xyz = b.xyz()
     t_mean = [_mean_t(cut, _cycle_vertices(c)) for c in cycles]
     # a border loop counts as lower when it is lower than the rest of the band's boundary
     for i, r in enumerate(roles):
@@ -263,7 +300,7 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
 
 def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
     """A band with one boundary cycle of several runs: a strip, a ridge strip or an open fan."""
-    cut, xyz = b.cut, b.cut.V
+    cut = b.cut
     n = len(c)
     level_runs = [i for i in range(n) if c[i].kind != "W"]
     kinds = [c[i].kind for i in level_runs]
@@ -279,6 +316,8 @@ def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
             sides.append(i)
     if "T" not in kinds and kinds.count("B") == 1 or "B" not in kinds and kinds.count("T") == 1:
         return _open_fan(band, c, b, row)
+    if len(sides) == 4 and set(kinds) == {"B", "T"}:
+        return _two_strips(c, sides, b, row)
     if len(sides) != 2:
         raise _refuse(band, cut, parent, f"its boundary runs {''.join(r.kind for r in c)} "
                       "(B lower course line, T upper, W border) do not make one row")
@@ -291,12 +330,42 @@ def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
     for r in first + second:
         if r.kind == "W":
             b.mark(r.vertices, False)
-    bottom = b.course(_line(first))
-    top = b.course(_line(second))
+    bottom = b.course(_line(first), False)
+    top = b.course(_line(second), False)
     if len(bottom) < 2 or len(top) < 2:
         raise _refuse(band, cut, parent, "a course line too short for one face")
-    b.add(rows.strip(bottom, top[::-1], xyz), row)
+    b.add(rows.strip(bottom, top[::-1], b.xyz()), row)
     return "strip" if "T" in kinds else "ridge strip (mismatched course line)"
+
+
+def _two_strips(c: list[Run], sides: list[int], b: _Builder, row: int) -> str:
+    """One cycle B W T W B W T W (two rows side by side that meet the border between them):
+    each B-W-T piece a strip, closed on its left by a wale edge from its upper line's end to
+    its lower line's start, and the piece between those two wale edges one quad whose bottom
+    and top are the two other border runs (cast on and bound off)."""
+    n = len(c)
+
+    def level_before(i: int) -> str:
+        return next(c[(i - s) % n].kind for s in range(1, n + 1) if c[(i - s) % n].kind != "W")
+
+    rising = [i for i in sides if level_before(i) == "B"]
+    falling = [i for i in sides if level_before(i) == "T"]
+    for i in range(n):
+        if c[i].kind == "W" and i not in sides:
+            b.mark(c[i].vertices, False)
+    for r in rising:
+        before = max((f for f in falling if f < r), default=max(falling))
+        after = min((f for f in falling if f > r), default=min(falling))
+        lower = [c[i % n] for i in range(before + 1, r if r > before else r + n)]
+        upper = [c[i % n] for i in range(r + 1, after if after > r else after + n)]
+        bottom = b.course(_line(lower), False)
+        top = b.course(_line(upper), False)
+        b.add(rows.strip(bottom, top[::-1], b.xyz()), row)
+    low, high = sorted(falling, key=lambda i: _mean_t(b.cut, c[i].vertices))
+    corners = [int(c[low].vertices[0]), int(c[low].vertices[-1]), int(c[high].vertices[0]),
+               int(c[high].vertices[-1])]
+    b.add([(corners, 1)], row)
+    return "two strips and a quad"
 
 
 def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
@@ -312,7 +381,7 @@ def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
     apex = int(border[np.argmax(cut.t[border]) if up else np.argmin(cut.t[border])])
     b.mark(line_run.vertices, False)
     b.coarse[apex] = True
-    line = b.course(line_run.vertices)
+    line = b.course(line_run.vertices, False)
     if up:
         faces = [([line[k], line[k + 1], apex], 1) for k in range(len(line) - 1)]
     else:
@@ -359,9 +428,9 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
                     builder.mark(r.vertices, r.closed)
     kinds: dict[str, int] = {}
     for row, band in enumerate(all_bands):
-        kind = _mesh_band(band, builder, row, parent)
+        kind = _mesh_band(band, builder, row, parent_f)
         kinds[kind] = kinds.get(kind, 0) + 1
-    mesh = _assemble(builder, path, parent, cut)
+    mesh = _assemble(builder, path)
     n_mis = int(np.count_nonzero(mesh.edge_flags & FLAG_MISMATCH))
     sizes = np.diff(mesh.face_offsets)
     notes.append(f"{len(levels)} course lines, {len(all_bands)} rows ("
@@ -374,10 +443,11 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     return RemeshResult(mesh, t[:len(V)], notes, report)
 
 
-def _assemble(b: _Builder, path, parent, cut) -> KnitMesh:
+def _assemble(b: _Builder, path) -> KnitMesh:
     """The labelled mesh of the faces made: coarse vertices renumbered, edges, labels, rows."""
     used = np.unique(np.concatenate([np.asarray(f, np.int64) for f, _ in b.faces]))
-    new_id = np.full(len(b.cut.V), -1, np.int64)
+    xyz = b.xyz()
+    new_id = np.full(len(xyz), -1, np.int64)
     new_id[used] = np.arange(len(used))
     sizes = np.array([len(f) for f, _ in b.faces], np.int64)
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
@@ -414,7 +484,7 @@ def _assemble(b: _Builder, path, parent, cut) -> KnitMesh:
                           path=path, element=f"edge {e}", fix="raise smoothing or seed elsewhere")
     label[wale > 0] = EDGE_WALE
     label[course > 0] = EDGE_COURSE
-    mesh = KnitMesh(vertices=b.cut.V[used], face_offsets=offsets, face_vertices=corners,
+    mesh = KnitMesh(vertices=xyz[used], face_offsets=offsets, face_vertices=corners,
                     edges=topo.edges, edge_faces=topo.edge_faces, face_edges=topo.face_edges,
                     edge_label=label, edge_flags=np.zeros(len(topo.edges), np.uint8),
                     face_row=np.asarray(b.face_row, np.int32),

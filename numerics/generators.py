@@ -89,4 +89,99 @@ def hat(radius: float = 0.5, segments: int = 16, rings: int = 6) -> Mesh:
     return (vertices, *_as_polygons(quads, fan))
 
 
-GENERATORS = {"sheet": sheet, "tube": tube, "tapered_tube": tapered_tube, "hat": hat}
+def _triangles(points: np.ndarray, tris: np.ndarray) -> Mesh:
+    return (np.ascontiguousarray(points, np.float64),
+            np.arange(0, 3 * len(tris) + 1, 3, dtype=np.int64), tris.ravel().astype(np.int64))
+
+
+def ellipsoid(radius_x: float = 0.1, radius_y: float = 0.15, radius_z: float = 0.1,
+              segments: int = 24) -> Mesh:
+    """A closed triangle mesh (an irregular one: VTK's latitude-longitude sphere, poles on the y
+    axis) of the ellipsoid with these radii, centred at the origin, front outwards."""
+    import vtk
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    _check_counts(segments=segments)
+    if segments < 4:
+        raise ValueError("segments must be at least 4")
+    src = vtk.vtkSphereSource()
+    src.SetThetaResolution(segments)
+    src.SetPhiResolution(max(segments // 2, 3))
+    src.SetRadius(1.0)
+    src.Update()
+    out = src.GetOutput()
+    P = vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64)
+    T = vtk_to_numpy(out.GetPolys().GetData()).reshape(-1, 4)[:, 1:]
+    P = np.stack([P[:, 0] * radius_x, P[:, 2] * radius_y, -P[:, 1] * radius_z], axis=1)
+    return _outwards(P, T, np.zeros((1, 3)), np.zeros((1, 3)))
+
+
+def _outwards(P: np.ndarray, T: np.ndarray, a: np.ndarray, b: np.ndarray) -> Mesh:
+    """The triangles turned so that their normals point away from the nearest of the segments
+    a[i] -> b[i] (the shape's skeleton)."""
+    n = np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]])
+    c = P[T].mean(axis=1)
+    ab = b - a
+    f = np.clip(np.einsum("csi,si->cs", c[:, None, :] - a[None], ab)
+                / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
+    near = a[None] + f[:, :, None] * ab[None]
+    d = np.linalg.norm(c[:, None, :] - near, axis=2)
+    out = c - near[np.arange(len(c)), np.argmin(d, axis=1)]
+    if np.einsum("ij,ij->i", n, out).sum() < 0:
+        T = T[:, ::-1]
+    return _triangles(P, T)
+
+
+def branching_tube(radius: float = 0.05, trunk: float = 0.2, branch: float = 0.2,
+                   spread: float = 0.12, cells: int = 48) -> Mesh:
+    """An open triangle mesh of a tube that splits into two (trousers, a sleeve into fingers):
+    the isosurface (marching cubes on a grid of ``cells`` across, so its triangles are
+    irregular) of a smooth union of a trunk along y from -trunk to 0 and two branches from
+    the origin to (+-spread, branch), cut open by the grid's bottom and top planes."""
+    import vtk
+    from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+
+    _check_counts(cells=cells)
+    if not (radius > 0 and trunk > radius and branch > radius and spread > radius):
+        raise ValueError("the trunk, branch and spread must be longer than the radius")
+    a = np.array([[0.0, -trunk - radius, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    b = np.array([[0.0, 0.0, 0.0], [spread, branch + radius, 0.0], [-spread, branch + radius, 0.0]])
+    lo = np.array([-spread - 2 * radius, -trunk, -2 * radius])
+    hi = np.array([spread + 2 * radius, branch, 2 * radius])
+    step = (hi - lo).max() / cells
+    dims = np.ceil((hi - lo) / step).astype(int) + 1
+    axes = [lo[k] + step * np.arange(dims[k]) for k in range(3)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    p = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+    ab = b - a
+    f = np.clip(np.einsum("psi,si->ps", p[:, None, :] - a[None], ab) / (ab * ab).sum(1), 0, 1)
+    d = np.linalg.norm(p[:, None, :] - (a[None] + f[:, :, None] * ab[None]), axis=2)
+    k = 0.5 * radius                        # smooth minimum (exponential), blends the crotch
+    field = -k * np.log(np.exp(-d / k).sum(axis=1)) - radius
+    img = vtk.vtkImageData()
+    img.SetDimensions(*dims)
+    img.SetOrigin(*lo)
+    img.SetSpacing(step, step, step)
+    img.GetPointData().SetScalars(numpy_to_vtk(field.reshape(dims[::-1].tolist()[::-1],
+                                                             order="C").ravel(order="F"),
+                                               deep=True))
+    mc = vtk.vtkFlyingEdges3D()
+    mc.SetInputData(img)
+    mc.SetValue(0, 0.0)
+    mc.ComputeNormalsOff()
+    clean = vtk.vtkCleanPolyData()
+    clean.SetInputConnection(mc.GetOutputPort())
+    clean.Update()
+    out = clean.GetOutput()
+    P = vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64)
+    T = vtk_to_numpy(out.GetPolys().GetData()).reshape(-1, 4)[:, 1:]
+    area = np.linalg.norm(np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]]), axis=1)
+    T = T[area > 1e-12 * step * step]
+    used = np.unique(T)
+    remap = np.full(len(P), -1)
+    remap[used] = np.arange(len(used))
+    return _outwards(P[used], remap[T], a, b)
+
+
+GENERATORS = {"sheet": sheet, "tube": tube, "tapered_tube": tapered_tube, "hat": hat,
+              "ellipsoid": ellipsoid, "branching_tube": branching_tube}

@@ -117,6 +117,26 @@ def arc_positions(points: np.ndarray, closed: bool, spacing: float) -> np.ndarra
     return np.arange(k + (0 if closed else 1)) * total / k
 
 
+def course_levels(t: np.ndarray, loops: list[np.ndarray], sources: np.ndarray,
+                  height: float) -> np.ndarray:
+    """(L,) the time function's values of the course lines: every ``height`` up to half a
+    row below its maximum, leaving out those that would cut a border loop that is nearly
+    level (its values span less than two rows: a sleeve's cuff, a trouser leg's hem) or pass
+    within half a row below it, so that such a border is the top of one row rather than cut
+    into slivers."""
+    levels = height * np.arange(1, int(np.floor(t.max() / height - 0.5)) + 1)
+    seeded = np.zeros(len(t), bool)
+    seeded[sources] = True
+    keep = np.ones(len(levels), bool)
+    for loop in loops:
+        if seeded[loop].any():
+            continue
+        low, high = float(t[loop].min()), float(t[loop].max())
+        if high - low < 2 * height:
+            keep &= ~((levels > low - 0.5 * height) & (levels < high + 0.5 * height))
+    return levels[keep]
+
+
 def _line(runs: list[Run]) -> np.ndarray:
     """The fine vertices along consecutive runs (each run's last is the next one's first)."""
     parts = [r.vertices[:-1] for r in runs[:-1]] + [runs[-1].vertices]
@@ -417,7 +437,7 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
         raise RemeshError(f"{len(missed)} face(s) lie on pieces that no seed reaches",
                           faces=missed.tolist(), path=path, element=f"face {missed[0]}",
                           fix="add a seed on every piece (lowest seeds take one per piece)")
-    levels = height * np.arange(1, int(np.floor(t.max() / height - 0.5)) + 1)
+    levels = course_levels(t, loops, sources, height)
     cut = level_cut.cut_levels(Vf, Tf, t, levels, EPS * height)
     builder = _Builder(cut, width)
     all_bands = bands(cut)

@@ -27,16 +27,22 @@ def arc_fractions(points: np.ndarray, closed: bool) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(seg)[:len(points) - 1]]) / total
 
 
+MAX_EXTRA = 3      # a face takes at most this many course edges on its longer side per edge on
+                   # its shorter (tessellate joins at most 3 stitches to one in a stitch row)
+
+
 def whole_gaps(gaps: np.ndarray, total: int) -> np.ndarray:
-    """(k,) integers >= 1 summing to ``total`` (>= k) that round the real ``gaps`` (k,) (summing
-    to about total) by largest remainders."""
+    """(k,) integers from 1 to MAX_EXTRA (more only where total needs it) summing to ``total``
+    (>= k) that round the real ``gaps`` (k,) (summing to about total) by largest remainders."""
     k = len(gaps)
     if total < k:
         raise ValueError(f"{k} gaps of at least 1 cannot sum to {total}")
-    g = np.maximum(np.floor(gaps), 1).astype(np.int64)
+    cap = max(MAX_EXTRA, -(-total // k))
+    g = np.clip(np.floor(gaps), 1, cap).astype(np.int64)
     rest = gaps - g
     while g.sum() < total:
-        i = int(np.argmax(rest))
+        room = np.flatnonzero(g < cap)
+        i = int(room[np.argmax(rest[room])])
         g[i] += 1
         rest[i] -= 1.0
     while g.sum() > total:
@@ -65,6 +71,51 @@ def _offset(bottom: np.ndarray, top: np.ndarray, fb: np.ndarray, ft: np.ndarray)
     return float(np.arctan2(np.sin(angle).mean(), np.cos(angle).mean()) / (2 * np.pi)) % 1.0
 
 
+def project(points: np.ndarray, line: np.ndarray, closed: bool) -> np.ndarray:
+    """(k,) fractional vertex indices along the polyline ``line`` (n, 3) of the points (k, 3)
+    nearest to each of ``points`` (k, 3)."""
+    a = line
+    b = np.roll(line, -1, axis=0) if closed else line[1:]
+    a = a if closed else line[:-1]
+    if not len(a):
+        return np.zeros(len(points))
+    ab = b - a                                                    # (s, 3)
+    ap = points[:, None, :] - a[None, :, :]                       # (k, s, 3)
+    f = np.clip(np.einsum("ksi,si->ks", ap, ab) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
+    d2 = ((ap - f[:, :, None] * ab[None]) ** 2).sum(axis=2)
+    j = np.argmin(d2, axis=1)
+    return j + f[np.arange(len(points)), j]
+
+
+def _monotone_turn(r: np.ndarray, n: int) -> np.ndarray | None:
+    """Unwrap fractional indices r (k,) on a closed line of n vertices into a non-decreasing
+    sequence going once round (or None if they do not go round once)."""
+    d = (np.diff(r) + n / 2) % n - n / 2
+    u = np.concatenate([[r[0]], r[0] + np.cumsum(d)])
+    closing = (r[0] + n - u[-1] + n / 2) % n - n / 2 + (u[-1] - r[0])
+    if abs(closing - n) > 0.25 * n:
+        return None
+    return np.maximum.accumulate(u)
+
+
+def _matched(nearest: np.ndarray, by_length: np.ndarray, n: int) -> np.ndarray:
+    """Where the vertices of one closed line meet the other (fractional indices, once round,
+    non-decreasing): the mean of their nearest points (kept in order) and their arc-length
+    positions, or the latter alone where the nearest points do not go round once."""
+    length = np.concatenate([[by_length[0]], by_length[0] + np.cumsum(np.diff(by_length) % n)])
+    near = _monotone_turn(nearest, n)
+    if near is None:
+        return length
+    near = near + n * np.round((length[0] - near[0]) / n)
+    return 0.5 * (near + length)
+
+
+def _gaps_round(r: np.ndarray, n: int) -> np.ndarray:
+    gaps = np.diff(np.concatenate([r, [r[0] + n]]))
+    gaps = np.maximum(gaps, 1e-9)
+    return whole_gaps(gaps * n / gaps.sum(), n)
+
+
 def ring(bottom: list[int], top: list[int], xyz: np.ndarray) -> list[Face]:
     """The faces of a closed row between the closed course lines ``bottom`` and ``top``
     (vertex ids, each at least 1 long; a line may pass a vertex twice, as a bridge does)."""
@@ -74,19 +125,17 @@ def ring(bottom: list[int], top: list[int], xyz: np.ndarray) -> list[Face]:
     nb, nt = len(B), len(T)
     faces: list[Face] = []
     if nb <= nt:
-        r = _positions(fb + shift, ft, True)
-        gaps = (np.roll(r, -1) - r) % nt
-        gaps = np.where(gaps <= 0, 1e-9, gaps)
-        G = whole_gaps(gaps * nt / gaps.sum(), nt)
+        # where each bottom vertex meets the top line: its nearest point, kept in order round
+        # the loop, else (the lines too unlike) the same arc-length fraction
+        r = _matched(project(xyz[B], xyz[T], True), _positions(fb + shift, ft, True), nt)
+        G = _gaps_round(r, nt)
         j = (int(np.floor(r[0] + 0.5)) + np.concatenate([[0], np.cumsum(G)[:-1]])) % nt
         for i in range(nb):
             tops = [int(T[(j[i] + s) % nt]) for s in range(G[i] + 1)]
             faces.append(([int(B[i]), int(B[(i + 1) % nb])] + tops[::-1], 1))
     else:
-        q = _positions(ft - shift, fb, True)
-        gaps = (np.roll(q, -1) - q) % nb
-        gaps = np.where(gaps <= 0, 1e-9, gaps)
-        G = whole_gaps(gaps * nb / gaps.sum(), nb)
+        q = _matched(project(xyz[T], xyz[B], True), _positions(ft - shift, fb, True), nb)
+        G = _gaps_round(q, nb)
         i = (int(np.floor(q[0] + 0.5)) + np.concatenate([[0], np.cumsum(G)[:-1]])) % nb
         for k in range(nt):
             bottoms = [int(B[(i[k] + s) % nb]) for s in range(G[k] + 1)]

@@ -117,6 +117,42 @@ def arc_positions(points: np.ndarray, closed: bool, spacing: float) -> np.ndarra
     return np.arange(k + (0 if closed else 1)) * total / k
 
 
+def followed_positions(seq: np.ndarray, s: np.ndarray, closed: bool, below: np.ndarray,
+                       spacing: float) -> np.ndarray:
+    """Arc-length positions on the polyline seq (n, 3) (s: (n,) its arc length at each
+    vertex; a closed one's seq repeats its first vertex) of the points nearest to ``below``
+    (k, 3), with gaps wider than 1.5 spacings filled evenly and points closer than half a
+    spacing merged; an open line keeps both ends."""
+    total = float(s[-1])
+    a, ab = seq[:-1], np.diff(seq, axis=0)
+    ap = below[:, None, :] - a[None]
+    f = np.clip(np.einsum("ksi,si->ks", ap, ab) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
+    d2 = ((ap - f[:, :, None] * ab[None]) ** 2).sum(axis=2)
+    j = np.argmin(d2, axis=1)
+    pos = np.sort(s[j] + f[np.arange(len(below)), j] * np.diff(s)[j])
+    if not closed:
+        pos = np.concatenate([[0.0], pos[(pos > 0.5 * spacing) & (pos < total - 0.5 * spacing)],
+                              [total]])
+    kept = [float(pos[0])]
+    for x in pos[1:]:                            # merge crowding (an open line's end stays)
+        if x - kept[-1] >= 0.5 * spacing:
+            kept.append(float(x))
+        elif not closed and x == total:
+            kept[-1] = total
+    if closed and len(kept) > 1 and kept[0] + total - kept[-1] < 0.5 * spacing:
+        kept.pop()
+    out = []
+    ring = kept + ([kept[0] + total] if closed else [])
+    for x, y in zip(ring[:-1], ring[1:]):        # fill gaps
+        k = max(1, int(np.floor((y - x) / spacing + 0.5)))
+        out += [x + (y - x) * i / k for i in range(k)]
+    if not closed:
+        out.append(ring[-1])
+    if closed and len(out) < 3:
+        return arc_positions(seq[:-1], True, spacing)
+    return np.asarray(out) % total if closed else np.asarray(out)
+
+
 def course_levels(t: np.ndarray, loops: list[np.ndarray], sources: np.ndarray,
                   height: float) -> np.ndarray:
     """(L,) the time function's values of the course lines: every ``height`` up to half a
@@ -161,19 +197,28 @@ class _Builder:
         self.on_edge: dict[int, list[tuple[float, int]]] = {}
         self.faces: list[tuple[list[int], int]] = []
         self.face_row: list[int] = []
+        self.row = -1
+
+    def new_row(self) -> None:
+        self.row += 1
 
     def _key(self, u: int, v: int) -> int:
         n = len(self.cut.V)
         return min(u, v) * n + max(u, v)
 
-    def mark(self, verts: np.ndarray, closed: bool) -> None:
-        """Place coarse vertices evenly along the fine polyline ``verts``."""
+    def mark(self, verts: np.ndarray, closed: bool, below: np.ndarray | None = None) -> None:
+        """Place coarse vertices along the fine polyline ``verts``: evenly, or where the
+        points ``below`` (k, 3) (the course line below's coarse vertices) meet it nearest,
+        with gaps filled and crowding thinned to about the spacing, so that wale edges run
+        straight up the surface instead of slanting to evenly spaced vertices."""
         V = self.cut.V
         pts = V[verts]
         seq = np.vstack([pts, pts[:1]]) if closed else pts
         seg = np.linalg.norm(np.diff(seq, axis=0), axis=1)
         s = np.concatenate([[0.0], np.cumsum(seg)])
-        for target in arc_positions(pts, closed, self.spacing):
+        targets = (arc_positions(pts, closed, self.spacing) if below is None or not len(below)
+                   else followed_positions(seq, s, closed, below, self.spacing))
+        for target in targets:
             i = int(np.clip(np.searchsorted(s, target, side="right") - 1, 0, len(seg) - 1))
             f = (target - s[i]) / max(seg[i], 1e-300)
             u, v = int(verts[i]), int(verts[(i + 1) % len(verts)])
@@ -211,22 +256,48 @@ class _Builder:
         """(n + k, 3) the fine vertices, then the placed points."""
         return np.vstack([self.cut.V] + [np.asarray(self.extra).reshape(-1, 3)])
 
-    def add(self, faces: list, row: int) -> None:
+    def add(self, faces: list, row: int | None = None) -> None:
+        """Faces of the current row (rows are numbered as they are made)."""
         self.faces += faces
-        self.face_row += [row] * len(faces)
+        self.face_row += [self.row] * len(faces)
+
+
+def _mark_upper_lines(band: Band, b: _Builder) -> None:
+    """Coarse vertices on the band's upper course lines (the lower ones have theirs from the
+    band below), following its lower lines' (or its seed border's) up the surface."""
+    runs = [r for c in band.cycles for r in c]
+    below = [b.course(r.vertices, r.closed) for r in runs if r.kind == "B"]
+    if not below:
+        for c in band.cycles:                     # a seed border: a whole border loop
+            if len(c) == 1 and c[0].kind == "W":
+                b.mark(c[0].vertices, True)
+                below.append(b.course(c[0].vertices, True))
+    points = b.xyz()[np.concatenate(below).astype(np.int64)] if below else np.zeros((0, 3))
+    for r in runs:
+        if r.kind == "T":
+            b.mark(r.vertices, r.closed, points)
 
 
 def _mean_t(cut, verts) -> float:
     return float(cut.t[verts].mean())
 
 
-def _bridge(a: list[int], b: list[int], xyz: np.ndarray) -> list[int]:
-    """The closed line round both closed lines a and b (band direction) through a bridge
-    between their nearest vertices: a from c1 round to c1, then b from c2 round to c2."""
+def _bridge(a: list[int], b: list[int], xyz: np.ndarray, inside: np.ndarray) -> list[int]:
+    """The closed line round both closed lines a and b (band direction) through a bridge over
+    the saddle between them: the band's vertex s (of ``inside``) nearest to both, joined to
+    each line's vertex nearest to it: a from c1 round to c1, c1 -> s -> c2, b from c2 round
+    to c2, c2 -> s. The bridge's two edges are each passed once each way."""
     A, B = np.asarray(a), np.asarray(b)
-    d2 = ((xyz[A][:, None, :] - xyz[B][None, :, :]) ** 2).sum(axis=2)
-    i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
-    return (list(np.roll(A, -i)) + [int(A[i])] + list(np.roll(B, -j)) + [int(B[j])])
+
+    def gap(points, line):
+        return np.sqrt(((points[:, None, :] - xyz[line][None]) ** 2).sum(axis=2)).min(axis=1)
+
+    score = gap(xyz[inside], A) + gap(xyz[inside], B)
+    saddle = int(inside[np.argmin(score)])
+    i = int(np.argmin(((xyz[A] - xyz[saddle]) ** 2).sum(axis=1)))
+    j = int(np.argmin(((xyz[B] - xyz[saddle]) ** 2).sum(axis=1)))
+    return (list(np.roll(A, -i)) + [int(A[i]), saddle] + list(np.roll(B, -j))
+            + [int(B[j]), saddle])
 
 
 def _refuse(band: Band, cut, parent, message: str) -> RemeshError:
@@ -302,12 +373,18 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
         else:
             kind = "ring"
         bottom, top = lines[lower[0]], lines[upper[0]]
-    elif len(cycles) == 3 and len(lower) == 1:
-        bottom, top = lines[lower[0]], _bridge(lines[upper[0]], lines[upper[1]], xyz)
-        kind = "split ring (bridge course edge)"
-    elif len(cycles) == 3 and len(upper) == 1:
-        bottom, top = _bridge(lines[lower[0]], lines[lower[1]], xyz), lines[upper[0]]
-        kind = "merge ring (bridge course edge)"
+    elif len(cycles) == 3 and (len(lower) == 1 or len(upper) == 1):
+        inside = np.setdiff1d(tri_verts, np.concatenate([_cycle_vertices(c) for c in cycles]))
+        if len(lower) == 1:
+            bottom = lines[lower[0]]
+            top = _bridge(lines[upper[0]], lines[upper[1]], xyz, inside)
+            b.coarse[top[len(lines[upper[0]]) + 1]] = True
+            kind = "split ring (bridge course edges)"
+        else:
+            bottom = _bridge(lines[lower[0]], lines[lower[1]], xyz, inside)
+            top = lines[upper[0]]
+            b.coarse[bottom[len(lines[lower[0]]) + 1]] = True
+            kind = "merge ring (bridge course edges)"
     else:
         raise _refuse(band, cut, parent, f"{len(cycles)} boundary loops ({len(lower)} below, "
                       f"{len(upper)} above): more rows split or merge in one band than one "
@@ -359,33 +436,54 @@ def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
 
 
 def _two_strips(c: list[Run], sides: list[int], b: _Builder, row: int) -> str:
-    """One cycle B W T W B W T W (two rows side by side that meet the border between them):
-    each B-W-T piece a strip, closed on its left by a wale edge from its upper line's end to
-    its lower line's start, and the piece between those two wale edges one quad whose bottom
-    and top are the two other border runs (cast on and bound off)."""
+    """One cycle B W T W B W T W: two rows side by side running opposite ways. A course edge
+    between the nearest vertices of the two lower lines (or of the two upper ones, if nearer)
+    cuts it into two strips, each with one rising and one falling border side; the cut is the
+    bottom (top) of both, a mismatched course edge (paper 4.4) like a seam."""
     n = len(c)
+    xyz_of = b.xyz
 
     def level_before(i: int) -> str:
         return next(c[(i - s) % n].kind for s in range(1, n + 1) if c[(i - s) % n].kind != "W")
 
-    rising = [i for i in sides if level_before(i) == "B"]
-    falling = [i for i in sides if level_before(i) == "T"]
     for i in range(n):
         if c[i].kind == "W" and i not in sides:
             b.mark(c[i].vertices, False)
+    rising = sorted(i for i in sides if level_before(i) == "B")
+    falling = sorted(i for i in sides if level_before(i) == "T")
+
+    def between(start: int, stop: int) -> list[Run]:
+        return [c[i % n] for i in range(start + 1, stop if stop > start else stop + n)]
+
+    # the two lower and two upper lines, each as coarse vertices in the band's direction
+    lows, highs = [], []
     for r in rising:
-        before = max((f for f in falling if f < r), default=max(falling))
-        after = min((f for f in falling if f > r), default=min(falling))
-        lower = [c[i % n] for i in range(before + 1, r if r > before else r + n)]
-        upper = [c[i % n] for i in range(r + 1, after if after > r else after + n)]
-        bottom = b.course(_line(lower), False)
-        top = b.course(_line(upper), False)
-        b.add(rows.strip(bottom, top[::-1], b.xyz()), row)
-    low, high = sorted(falling, key=lambda i: _mean_t(b.cut, c[i].vertices))
-    corners = [int(c[low].vertices[0]), int(c[low].vertices[-1]), int(c[high].vertices[0]),
-               int(c[high].vertices[-1])]
-    b.add([(corners, 1)], row)
-    return "two strips and a quad"
+        f_before = max((f for f in falling if f < r), default=max(falling))
+        f_after = min((f for f in falling if f > r), default=min(falling))
+        lows.append(b.course(_line(between(f_before, r)), False))
+        highs.append(b.course(_line(between(r, f_after)), False))
+    xyz = xyz_of()
+
+    def nearest(u: list[int], v: list[int]) -> tuple[int, int, float]:
+        d2 = ((xyz[u][:, None, :] - xyz[v][None, :, :]) ** 2).sum(axis=2)
+        i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
+        return int(i), int(j), float(d2[i, j])
+
+    il, jl, dl = nearest(lows[0], lows[1])
+    iu, ju, du = nearest(highs[0], highs[1])
+    if dl <= du:       # strip k: lower line = other lower's head, the cut, own lower's tail
+        bottoms = [lows[1][:jl + 1] + lows[0][il:], lows[0][:il + 1] + lows[1][jl:]]
+        tops = [highs[0], highs[1]]
+    else:              # the same with the upper lines (traversed the other way)
+        bottoms = [lows[0], lows[1]]
+        tops = [highs[0][:iu + 1] + highs[1][ju:], highs[1][:ju + 1] + highs[0][iu:]]
+    for k in range(2):
+        if len(bottoms[k]) < 2 or len(tops[k]) < 2:
+            raise RemeshError("a course line too short for one face", element=f"row {row}")
+        if k:
+            b.new_row()
+        b.add(rows.strip(bottoms[k], tops[k][::-1], xyz))
+    return "two strips (mismatched cut)"
 
 
 def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
@@ -441,24 +539,21 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     cut = level_cut.cut_levels(Vf, Tf, t, levels, EPS * height)
     builder = _Builder(cut, width)
     all_bands = bands(cut)
-    for band in all_bands:                              # every course line's coarse vertices
-        for cycle in band.cycles:
-            for r in cycle:
-                if r.kind == "B":
-                    builder.mark(r.vertices, r.closed)
     kinds: dict[str, int] = {}
     for row, band in enumerate(all_bands):
-        kind = _mesh_band(band, builder, row, parent_f)
+        _mark_upper_lines(band, builder)
+        builder.new_row()
+        kind = _mesh_band(band, builder, builder.row, parent_f)
         kinds[kind] = kinds.get(kind, 0) + 1
     mesh = _assemble(builder, path)
     n_mis = int(np.count_nonzero(mesh.edge_flags & FLAG_MISMATCH))
     sizes = np.diff(mesh.face_offsets)
-    notes.append(f"{len(levels)} course lines, {len(all_bands)} rows ("
+    notes.append(f"{len(levels)} course lines, {len(all_bands)} bands, {builder.row + 1} rows ("
                  + ", ".join(f"{v} {k}" for k, v in sorted(kinds.items())) + f"); "
                  f"{mesh.n_faces} faces ({int((sizes == 4).sum())} quads, "
                  f"{int((sizes == 3).sum())} triangles, {int((sizes > 4).sum())} larger)"
                  + (f"; {n_mis} mismatched course edges (paper 4.4)" if n_mis else ""))
-    report = {"levels": len(levels), "rows": len(all_bands), "row_kinds": kinds,
+    report = {"levels": len(levels), "rows": builder.row + 1, "row_kinds": kinds,
               "faces": int(mesh.n_faces), "mismatched": n_mis, "fine_triangles": len(Tf)}
     return RemeshResult(mesh, t[:len(V)], notes, report)
 

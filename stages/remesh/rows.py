@@ -107,7 +107,7 @@ def _matched(nearest: np.ndarray, by_length: np.ndarray, n: int) -> np.ndarray:
     if near is None:
         return length
     near = near + n * np.round((length[0] - near[0]) / n)
-    return 0.5 * (near + length)
+    return near
 
 
 def _gaps_round(r: np.ndarray, n: int) -> np.ndarray:

@@ -4,8 +4,10 @@ A face with m stitch rows has levels j = 0..m: level 0 is its bottom side (B sti
 its bottom edges' values), level m its top side (T). In between the count is interpolated
 linearly and rounded (paper 5.2). When m >= 3 the first and last stitch rows keep the side
 counts, so that cast-on and bind-off rows and the rows next to input edges are plain stitches
-and every increase or decrease lies inside the face. A side without course edges (a triangle's
-apex) has count 0; the level next to it has 1, so the row there is one triangle.
+and every increase or decrease lies inside the face, unless its sides differ so much that one
+stitch row cannot take the change: then it is spread over all of the face's stitch rows. A side
+without course edges (a triangle's apex) has count 0; the level next to it has 1, so the row
+there is one triangle.
 
 One stitch face joins at most three stitches to one (paper Table 1), so consecutive levels may
 differ by at most a factor of three.
@@ -33,14 +35,36 @@ def level_counts(bottom: np.ndarray, top: np.ndarray, rows: np.ndarray
     face = np.repeat(np.arange(len(m)), m + 1)
     j = np.arange(offsets[-1]) - offsets[face]
     B, T, mf = bottom[face], top[face], m[face]
-    j0 = np.where((B == 0) | (mf >= 3), 1, 0)
-    j1 = np.where((T == 0) | (mf >= 3), mf - 1, mf)
+    keep = mf >= 3
+    counts = _interpolated(j, B, T, mf, keep)
+    # a face whose sides differ too much for one stitch row spreads the change over all of
+    # its stitch rows instead of keeping the side counts on the first and last
+    last = np.zeros(len(counts), dtype=bool)
+    last[offsets[1:] - 1] = True
+    k = np.flatnonzero(~last)
+    small = np.minimum(counts[k], counts[k + 1])
+    big = np.maximum(counts[k], counts[k + 1])
+    steep = np.zeros(len(m), dtype=bool)
+    steep[face[k[np.where(small == 0, big > MAX_RATIO, big > MAX_RATIO * small)]]] = True
+    if steep.any():
+        redo = steep[face]
+        counts[redo] = _interpolated(j[redo], B[redo], T[redo], mf[redo],
+                                     np.zeros(int(redo.sum()), dtype=bool))
+    return offsets, counts
+
+
+def _interpolated(j, B, T, mf, keep_sides):
+    """Level j's count of a face of mf stitch rows from B to T: rounded linear interpolation
+    between its first and last stitch rows that change (those next to a side are kept when
+    ``keep_sides``; the row next to an apex always has 1)."""
+    j0 = np.where((B == 0) | keep_sides, 1, 0)
+    j1 = np.where((T == 0) | keep_sides, mf - 1, mf)
     frac = np.clip((j - j0) / np.maximum(j1 - j0, 1), 0.0, 1.0)
     b1, t1 = np.maximum(B, 1), np.maximum(T, 1)
     counts = np.floor(b1 + (t1 - b1) * frac + 0.5).astype(np.int64)
     counts[j == 0] = B[j == 0]
     counts[j == mf] = T[j == mf]
-    return offsets, counts
+    return counts
 
 
 def check_ratios(offsets: np.ndarray, counts: np.ndarray, face_row: np.ndarray,

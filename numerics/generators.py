@@ -111,7 +111,7 @@ def ellipsoid(radius_x: float = 0.1, radius_y: float = 0.15, radius_z: float = 0
     src.Update()
     out = src.GetOutput()
     P = vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64)
-    T = vtk_to_numpy(out.GetPolys().GetData()).reshape(-1, 4)[:, 1:]
+    T = vtk_to_numpy(out.GetPolys().GetConnectivityArray()).reshape(-1, 3).astype(np.int64)
     P = np.stack([P[:, 0] * radius_x, P[:, 2] * radius_y, -P[:, 1] * radius_z], axis=1)
     return _outwards(P, T, np.zeros((1, 3)), np.zeros((1, 3)))
 
@@ -174,7 +174,7 @@ def branching_tube(radius: float = 0.05, trunk: float = 0.2, branch: float = 0.2
     clean.Update()
     out = clean.GetOutput()
     P = vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64)
-    T = vtk_to_numpy(out.GetPolys().GetData()).reshape(-1, 4)[:, 1:]
+    T = vtk_to_numpy(out.GetPolys().GetConnectivityArray()).reshape(-1, 3).astype(np.int64)
     area = np.linalg.norm(np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]]), axis=1)
     T = T[area > 1e-12 * step * step]
     used = np.unique(T)

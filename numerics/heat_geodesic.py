@@ -112,6 +112,15 @@ def geodesic_distance(V: np.ndarray, T: np.ndarray, sources: np.ndarray,
     T = np.asarray(T, np.int64)
     n = len(V)
     sources = np.unique(np.asarray(sources, np.int64))
+    used = np.unique(T)
+    if len(used) < n:                    # vertices of no triangle: solve without them (inf)
+        remap = np.full(n, -1, np.int64)
+        remap[used] = np.arange(len(used))
+        inner = remap[sources[np.isin(sources, used)]]
+        out = np.full(n, np.inf)
+        if len(inner):
+            out[used] = geodesic_distance(V[used], remap[T], inner, time_factor)
+        return out
     edges = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
     h = float(np.mean(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
     diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stitchmesh.errors import MeshError, StitchMeshError
+from stitchmesh.errors import ConfigError, MeshError, StitchMeshError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH
 from stitchmesh.numerics import level_cut, triangles
@@ -497,8 +497,7 @@ def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
                             + [c[(i - 1) % n].vertices[-1:]])
     up = line_run.kind == "B"
     apex = int(border[np.argmax(cut.t[border]) if up else np.argmin(cut.t[border])])
-    b.mark(line_run.vertices, False)
-    b.coarse[apex] = True
+    b.coarse[apex] = True                 # (the line's vertices are those the band below set)
     line = b.course(line_run.vertices, False)
     if up:
         faces = [([line[k], line[k + 1], apex], 1) for k in range(len(line) - 1)]
@@ -517,6 +516,13 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     V = np.asarray(vertices, np.float64)
     T, parent, flipped = prepare(V, np.asarray(offsets, np.int64), np.asarray(corners, np.int64),
                                  path)
+    on_faces = np.unique(T)
+    if len(on_faces) < len(V):            # vertices of no face: left out (seed ids still work)
+        remap = np.full(len(V), -1, np.int64)
+        remap[on_faces] = np.arange(len(on_faces))
+        params = dict(params, seeds=[_remapped_seed(s, remap, config_path, i)
+                                     for i, s in enumerate(params["seeds"])])
+        V, T = V[on_faces], remap[T]
     notes = [f"flipped {flipped} face(s) to one front side"] if flipped else []
     across, up = params["face_stitches"]
     width, height = across * stitch_size[0], up * stitch_size[1]
@@ -555,7 +561,20 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
                  + (f"; {n_mis} mismatched course edges (paper 4.4)" if n_mis else ""))
     report = {"levels": len(levels), "rows": builder.row + 1, "row_kinds": kinds,
               "faces": int(mesh.n_faces), "mismatched": n_mis, "fine_triangles": len(Tf)}
-    return RemeshResult(mesh, t[:len(V)], notes, report)
+    return RemeshResult(mesh, t[:len(V)], notes, report)   # (V: the vertices on faces)
+
+
+def _remapped_seed(seed: dict, remap: np.ndarray, config_path, i: int) -> dict:
+    """A seed's vertex ids in the mesh without its unused vertices."""
+    if "vertices" not in seed:
+        return seed
+    ids = [int(v) for v in seed["vertices"]]
+    bad = [v for v in ids if v >= len(remap) or remap[v] < 0]
+    if bad:
+        raise ConfigError(f"vertex {bad[0]} is on no face (or does not exist)", path=config_path,
+                          element=f"key remesh.seeds[{i}].vertices",
+                          fix="seed with vertices of the mesh's faces")
+    return dict(seed, vertices=[int(remap[v]) for v in ids])
 
 
 def _assemble(b: _Builder, path) -> KnitMesh:
@@ -579,6 +598,14 @@ def _assemble(b: _Builder, path) -> KnitMesh:
     except MeshError as err:
         raise RemeshError(f"the rows overlap: {err.message}", path=path, element=err.element,
                           fix="raise smoothing or seed elsewhere") from err
+    pinched = non_manifold_vertices(offsets, corners, topo, len(used))
+    if len(pinched):
+        v = int(pinched[0])
+        rows_at = sorted({b.face_row[f] for f in
+                          np.searchsorted(offsets, np.flatnonzero(corners == v), side="right") - 1})
+        raise RemeshError(f"{len(pinched)} vertices where rows {rows_at} touch at a point only",
+                          path=path, element=f"vertex at {np.round(xyz[used[v]], 6).tolist()}",
+                          fix="raise smoothing or seed elsewhere")
     bad = misoriented_edges(offsets, corners, topo)
     if len(bad):
         raise RemeshError(f"{len(bad)} edges are crossed the same way by both faces: rows fold",

@@ -1,0 +1,274 @@
+"""remesh: any manifold mesh into knitting rows. Its numerics on their own (heat-method
+distance, the level cut, the row matching), then whole meshes through remesh, tessellate,
+pattern (2x2 rib) and mesh-relax: every tessellate invariant, no inverted face, the shape kept
+(two-sided Hausdorff distance) and the stitch size kept; and bad input refused."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from conftest import run_tool, shared_file, write_obj
+from stitch_checks import assert_valid_stitch_mesh
+from stitchmesh.catalog import load_catalog
+from stitchmesh.errors import ConfigError, MeshError
+from stitchmesh.formats.schema import FLAG_MISMATCH, SIDE_BOTTOM, SIDE_TOP
+from stitchmesh.numerics import generators, level_cut, triangles
+from stitchmesh.numerics.heat_geodesic import geodesic_distance
+from stitchmesh.numerics.surface_distance import hausdorff
+from stitchmesh.registry import stage_defaults
+from stitchmesh.sources import read_mesh_file
+from stitchmesh.stages.mesh_relax.kernel import relax
+from stitchmesh.stages.pattern.kernel import run_edits
+from stitchmesh.stages.pattern.library import PatternLibrary
+from stitchmesh.stages.remesh import rows
+from stitchmesh.stages.remesh.kernel import RemeshError, remesh
+from stitchmesh.stages.tessellate.kernel import tessellate
+
+SIZE = (0.006, 0.005)
+
+
+def grid(n: int = 30, size: float = 1.0):
+    x, y = np.meshgrid(np.linspace(0, size, n), np.linspace(0, size, n))
+    V = np.stack([x.ravel(), y.ravel(), np.zeros(n * n)], 1)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    return V, np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]), idx
+
+
+# -- numerics ------------------------------------------------------------------------------
+
+def test_heat_distance_from_a_border_and_from_a_point():
+    V, T, idx = grid(40)
+    from_border = geodesic_distance(V, T, idx[0])
+    assert np.abs(from_border - V[:, 1]).max() < 0.05           # about an edge length
+    centre = idx[20, 20]
+    from_point = geodesic_distance(V, T, [centre])
+    exact = np.linalg.norm(V - V[centre], axis=1)
+    assert np.abs(from_point - exact).max() < 0.05 and from_point[centre] == 0
+
+
+def test_heat_distance_reaches_the_far_end_of_a_long_fine_mesh():
+    """Without the time step's lower bound the heat underflows the rounding error 150 edges
+    from the source and the far end's distances come out as noise (seen: 1e135)."""
+    v, o, c = generators.tube(0.05, 1.0, segments=12, rings=150)
+    T, _ = triangles.fan_triangulate(o, c)
+    t = geodesic_distance(v, T, np.flatnonzero(v[:, 1] == 0))
+    assert np.abs(t - v[:, 1]).max() < 0.01
+
+
+def test_pieces_without_a_source_get_no_distance():
+    V, T, _ = grid(6)
+    V2 = np.vstack([V, V + [5, 0, 0]])
+    T2 = np.vstack([T, T + len(V)])
+    t = geodesic_distance(V2, T2, [0])
+    assert np.isfinite(t[:len(V)]).all() and np.isinf(t[len(V):]).all()
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), n_levels=st.integers(1, 6))
+def test_the_level_cut_keeps_the_surface_and_puts_every_triangle_in_one_band(seed, n_levels):
+    V, T, _ = grid(12)
+    rng = np.random.default_rng(seed)
+    t = V @ rng.normal(size=3) + 0.1 * rng.normal(size=len(V))
+    levels = np.sort(rng.uniform(t.min(), t.max(), n_levels))
+    cut = level_cut.cut_levels(V, T, t, levels, 1e-9)
+    area = lambda P, Q: 0.5 * np.linalg.norm(np.cross(P[Q[:, 1]] - P[Q[:, 0]], P[Q[:, 2]] - P[Q[:, 0]]), axis=1)
+    assert np.isclose(area(cut.V, cut.T).sum(), area(V, T).sum(), rtol=1e-12)
+    normal = np.cross(cut.V[cut.T[:, 1]] - cut.V[cut.T[:, 0]], cut.V[cut.T[:, 2]] - cut.V[cut.T[:, 0]])
+    assert (normal[:, 2] >= -1e-15).all()                         # orientation kept
+    tv = cut.t[cut.T]
+    lo = np.r_[-np.inf, levels][cut.band]
+    hi = np.r_[levels, np.inf][cut.band]
+    assert ((tv >= lo[:, None] - 1e-12) & (tv <= hi[:, None] + 1e-12)).all()
+    on = cut.level >= 0
+    assert np.allclose(cut.t[on], levels[cut.level[on]])
+
+
+@settings(max_examples=60, deadline=None)
+@given(gaps=st.lists(st.floats(0.0, 10.0), min_size=1, max_size=30), extra=st.integers(0, 40))
+def test_whole_gaps_round_to_at_least_one_and_sum_exactly(gaps, extra):
+    g = np.asarray(gaps)
+    total = len(g) + extra
+    G = rows.whole_gaps(g * total / max(g.sum(), 1e-9), total)
+    assert G.sum() == total and (G >= 1).all()
+    assert G.max() <= max(rows.MAX_EXTRA, -(-total // len(g)))
+
+
+def test_a_ring_between_unequal_loops_has_two_wale_edges_per_face_and_uses_every_edge():
+    theta = lambda n: 2 * np.pi * np.arange(n) / n
+    for nb, nt in ((12, 12), (10, 14), (15, 11)):
+        low = np.stack([np.cos(theta(nb)), np.zeros(nb), -np.sin(theta(nb))], 1)
+        up = 1.1 * np.stack([np.cos(theta(nt)), np.full(nt, 0.1), -np.sin(theta(nt))], 1)
+        xyz = np.vstack([low, up])
+        faces = rows.ring(list(range(nb)), list(range(nb, nb + nt)), xyz)
+        assert len(faces) == min(nb, nt)
+        bottoms = sorted(tuple(f[:b + 1]) for f, b in faces)
+        # every bottom and top edge once; a face's wale edges join the two loops
+        assert sum(b for _, b in faces) == nb
+        assert sum(len(f) - b - 2 for f, b in faces) == nt
+        for f, b in faces:
+            assert f[b] < nb and f[b + 1] >= nb and f[-1] >= nb and f[0] < nb
+        assert len(bottoms) == len(set(bottoms))
+
+
+# -- whole meshes --------------------------------------------------------------------------
+
+def stitch_size_share(sm, size) -> float:
+    """The share of stitch faces whose mean course edge and mean wale edge both lie within
+    20 % of the stitch size."""
+    side, face = sm.slot_sides(), sm.slot_faces()
+    nxt = np.arange(len(sm.face_vertices)) + 1
+    nxt[sm.face_offsets[1:] - 1] = sm.face_offsets[:-1]
+    length = np.linalg.norm(sm.vertices[sm.face_vertices[nxt]] - sm.vertices[sm.face_vertices], axis=1)
+    course = (side == SIDE_BOTTOM) | (side == SIDE_TOP)
+    width = (np.bincount(face[course], weights=length[course], minlength=sm.n_faces)
+             / np.maximum(np.bincount(face[course], minlength=sm.n_faces), 1))
+    height = np.bincount(face[~course], weights=length[~course], minlength=sm.n_faces) / 2
+    ok = (np.abs(width / size[0] - 1) <= 0.2) & (np.abs(height / size[1] - 1) <= 0.2)
+    return float(ok.mean())
+
+
+def through_the_pipeline(v, o, c, size=SIZE, **remesh_params):
+    """remesh -> tessellate -> 2x2 rib -> mesh-relax, checking every stage's output; returns
+    (remesh result, stitch mesh, relax result)."""
+    params = dict(stage_defaults("remesh"), **remesh_params)
+    r = remesh(v, o, c, params, size)
+    res = tessellate(r.mesh, size, stage_defaults("tessellate"))
+    assert_valid_stitch_mesh(res.mesh, res.input_mesh)
+    cat = load_catalog()
+    pm = run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": "rib-2x2",
+                                               "tiling": "partial"}], cat, PatternLibrary(cat)).mesh
+    assert_valid_stitch_mesh(pm, res.input_mesh, cat)
+    rr = relax(pm, res.input_mesh, dict(stage_defaults("mesh-relax"), max_steps=200))
+    assert len(rr.inverted) == 0
+    return r, res.mesh, rr
+
+
+def shape_error(v, o, c, sm) -> float:
+    """Two-sided Hausdorff distance between the input and the stitch mesh over the input's
+    bounding-box diagonal."""
+    diagonal = float(np.linalg.norm(np.ptp(v, axis=0)))
+    T1, _ = triangles.fan_triangulate(o, c)
+    T2, _ = triangles.fan_triangulate(sm.face_offsets, sm.face_vertices)
+    return hausdorff(v, T1, sm.vertices, T2, diagonal / 600) / diagonal
+
+
+def test_cylinder_from_arcsim_becomes_rings_of_quads():
+    m = read_mesh_file(shared_file("arcsim-garments", "cylinder.obj"))
+    r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners,
+                                     seeds=[{"lowest": "z"}])
+    assert r.report["row_kinds"] == {"ring": r.report["rows"]}
+    assert (np.diff(r.mesh.face_offsets) == 4).all()
+    assert rr.converged
+    error = shape_error(m.vertices, m.offsets, m.corners, sm)
+    print(f"cylinder: Hausdorff {100 * error:.2f} % of the diagonal")
+    assert error < 0.01
+    assert stitch_size_share(sm, SIZE) >= 0.95
+
+
+def test_a_closed_mesh_starts_at_its_seed_point_and_ends_at_a_tip():
+    v, o, c = generators.ellipsoid(0.1, 0.15, 0.1, segments=24)
+    r, sm, rr = through_the_pipeline(v, o, c, seeds=[{"point": [0.0, -0.15, 0.0]}])
+    kinds = r.report["row_kinds"]
+    assert kinds["fan from a point"] == 1 and kinds["fan to a tip"] == 1
+    assert r.report["mismatched"] == 0
+    # the first row fans out of the seed point: its faces share the vertex nearest the seed
+    first = np.flatnonzero(r.mesh.face_row == 0)
+    corner0 = r.mesh.face_vertices[r.mesh.face_offsets[first]]
+    assert len(np.unique(corner0)) == 1
+    assert np.linalg.norm(r.mesh.vertices[corner0[0]] - [0, -0.15, 0]) < 0.01
+    error = shape_error(v, o, c, sm)
+    print(f"ellipsoid: Hausdorff {100 * error:.2f} % of the diagonal")
+    assert error < 0.01
+    assert stitch_size_share(sm, SIZE) >= 0.95
+
+
+def test_a_tube_that_splits_in_two_is_joined_through_a_bridge():
+    v, o, c = generators.branching_tube()
+    r, sm, rr = through_the_pipeline(v, o, c)
+    assert r.report["row_kinds"].get("split ring (bridge course edges)") == 1
+    # the bridge: two course edges, each the top of both faces beside it
+    lm = r.mesh
+    assert np.count_nonzero(lm.edge_flags & FLAG_MISMATCH) == 2
+    assert lm.n_rows() == r.report["rows"]
+
+
+def test_the_arcsim_sleeve_keeps_its_shape_and_stitch_size():
+    m = read_mesh_file(shared_file("arcsim-garments", "sleeve.obj"))
+    size = SIZE
+    r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners, size=size,
+                                     seeds=[{"lowest": "x"}])
+    error = shape_error(m.vertices, m.offsets, m.corners, sm)
+    print(f"sleeve: Hausdorff {100 * error:.2f} % of the diagonal")
+    assert error < 0.01
+    assert stitch_size_share(sm, size) >= 0.95
+
+
+@pytest.mark.parametrize("name", ["pants3", "dress4"])
+def test_arcsim_garments_remesh_and_tessellate(name):
+    """Trousers (a split into legs, the waist seeded) and a dress (armholes, neck and shoulder
+    ridges) make valid labelled meshes and stitch meshes that pass every invariant."""
+    m = read_mesh_file(shared_file("arcsim-garments", f"{name}.obj"))
+    size = (0.009, 0.0075) if name == "pants3" else SIZE     # fewer stitches: the suite's time
+    r = remesh(m.vertices, m.offsets, m.corners, dict(stage_defaults("remesh")), size)
+    res = tessellate(r.mesh, size, stage_defaults("tessellate"))
+    assert_valid_stitch_mesh(res.mesh, res.input_mesh)
+    if name == "pants3":
+        assert r.report["row_kinds"].get("split ring (bridge course edges)") == 1
+
+
+# -- bad input -----------------------------------------------------------------------------
+
+def test_a_non_manifold_mesh_is_refused_naming_the_edge():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], float)
+    c = np.array([0, 1, 2, 1, 0, 3, 0, 1, 4])
+    with pytest.raises(MeshError, match="non-manifold"):
+        remesh(v, np.array([0, 3, 6, 9]), c, dict(stage_defaults("remesh")), SIZE)
+
+
+def test_a_seed_point_far_from_the_mesh_names_nothing():
+    v, o, c = generators.tube(0.05, 0.1, segments=12, rings=4)
+    params = dict(stage_defaults("remesh"), seeds=[{"point": [5.0, 5.0, 5.0]}])
+    with pytest.raises(ConfigError, match="names no border and no vertex") as info:
+        remesh(v, o, c, params, SIZE)
+    assert "seeds[0].point" in info.value.element
+
+
+def test_a_band_with_more_loops_than_a_row_can_carry_is_refused_with_its_faces():
+    """A square seeded along its whole outline, with three small holes about as far from it:
+    the last band holds its lower course line and the three holes (two would be joined by a
+    bridge, as a split is)."""
+    V, T, idx = grid(41, 0.2)
+    centre = [(20, 13), (20, 27), (27, 20)]                # three holes of 2 x 2 cells
+    holes = np.zeros(len(T), bool)
+    cells = np.arange(len(T)) % (40 * 40)
+    row, col = cells // 40, cells % 40
+    for r0, c0 in centre:
+        holes |= (row >= r0) & (row < r0 + 2) & (col >= c0) & (col < c0 + 2)
+    T = T[~holes]
+    o = np.arange(0, 3 * len(T) + 1, 3)
+    params = dict(stage_defaults("remesh"), seeds=[{"lowest": "y"}])
+    with pytest.raises(RemeshError, match="boundary loops") as info:
+        remesh(V, o, T.ravel(), params, (0.01, 0.02))
+    assert info.value.faces
+
+
+def test_the_command_leaves_no_output_on_failure_and_writes_a_labelled_mesh(tmp_path):
+    v, o, c = generators.tube(0.05, 0.1, segments=12, rings=4)
+    obj = write_obj(str(tmp_path / "tube.obj"), v, o, c)
+    out = str(tmp_path / "remesh.h5")
+    res = run_tool("stitchmesh-remesh", obj, "-o", out, "--stitch-size", "0.006", "0.005",
+                   "--vtk")
+    assert res.returncode == 0, res.stderr
+    assert os.path.exists(out) and os.path.exists(str(tmp_path / "remesh.vtu"))
+    info = run_tool("stitchmesh-info", out)
+    assert info.returncode == 0 and "labelled-mesh" in info.stdout
+    bad = run_tool("stitchmesh-remesh", obj, "-o", out, "--stitch-size", "0.006", "0.005",
+                   "--set", "seeds=[{point=[9,9,9]}]")
+    assert bad.returncode == 2 and "names no border" in bad.stderr
+    assert not os.path.exists(out)
+    assert run_tool("stitchmesh-remesh", "--help").returncode == 0

@@ -12,7 +12,8 @@ sweater-sized mesh (>= 20,000 faces) under 2 s, a dress-sized one (>= 65,000) un
 mesh-relax (relax_bench.py), yarn-gen (yarn_bench.py: a sweater-sized stitch mesh into yarn
 under 2 s, beside the time to write the same arrays to HDF5), yarn-relax (yarn_relax_bench.py:
 error against run time) and its pull-through detection (pullthrough_bench.py: against ipctk,
-and the safe bounds) follow.
+and the safe bounds) and remesh (remesh_bench.py: a 50,000-triangle input under 10 s, and the
+shape kept on every mesh issue 14 names) follow.
 """
 
 from __future__ import annotations
@@ -162,6 +163,11 @@ def main() -> int:
     import pullthrough_bench
 
     pullthrough_bench.report()
+    print()
+    sys.stdout.flush()
+    import remesh_bench
+
+    remesh_bench.report()
     return 0
 
 

@@ -1,0 +1,135 @@
+"""remesh: speed on a 50,000-triangle input (issue 14's target: under 10 s on one of these 2-core
+machines) with the time of its parts, and the shape of what it makes from every mesh the issue
+names: the two-sided Hausdorff distance between the input and the tessellated stitch mesh
+(scipy's k-d tree on dense samples, numerics/surface_distance.py) over the input's diagonal
+(target under 1 %), and the share of stitch faces whose course width and wale height both lie
+within 20 % of the stitch size (target 95 %).
+
+The floor beside the total: the heat method's sparse solves alone (three LU factorisations on
+the subdivided mesh), which any time function of this kind pays.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SHARED = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data", "arcsim-garments"))
+SIZE = (0.006, 0.005)
+
+
+def _input(name: str):
+    from stitchmesh.numerics import generators
+    from stitchmesh.sources import read_mesh_file
+
+    if name in generators.GENERATORS:
+        return generators.GENERATORS[name]()
+    m = read_mesh_file(os.path.join(SHARED, f"{name}.obj"))
+    return m.vertices, m.offsets, m.corners
+
+
+def speed() -> None:
+    from stitchmesh.numerics import generators
+    from stitchmesh.numerics.heat_geodesic import geodesic_distance
+    from stitchmesh.registry import stage_defaults
+    from stitchmesh.stages.remesh import kernel
+
+    print("remesh speed (seconds, best of 2; floor = the heat method's solves alone)")
+    print(f"{'input':<34} {'triangles':>9} {'fine':>7} {'faces':>6} {'remesh':>7} {'floor':>6} "
+          f"{'ratio':>6}  target")
+    cases = [("ellipsoid, 224 segments", generators.ellipsoid(0.1, 0.15, 0.1, segments=224),
+              [{"point": [0.0, -0.15, 0.0]}]),
+             ("branching tube, 135 cells", generators.branching_tube(cells=135),
+              [{"lowest": "y"}])]
+    for name, (v, o, c), seeds in cases:
+        params = dict(stage_defaults("remesh"), seeds=seeds)
+        best, result = np.inf, None
+        for _ in range(2):
+            t = time.perf_counter()
+            result = kernel.remesh(v, o, c, params, SIZE)
+            best = min(best, time.perf_counter() - t)
+        T, parent, _ = kernel.prepare(v, o, c)
+        across, up = params["face_stitches"]
+        Vf, Tf, _ = kernel.refine(v, T, parent, min(across * SIZE[0], up * SIZE[1])
+                                  / params["refine"])
+        sources = _sources(v, Vf, Tf, seeds)
+        floor = np.inf
+        for _ in range(2):
+            t = time.perf_counter()
+            geodesic_distance(Vf, Tf, sources, params["smoothing"])
+            floor = min(floor, time.perf_counter() - t)
+        ok = "met" if best < 10.0 else "MISSED"
+        print(f"{name:<34} {len(T):>9} {len(Tf):>7} {result.mesh.n_faces:>6} {best:>7.2f} "
+              f"{floor:>6.2f} {best / floor:>6.1f}  < 10 s: {ok}")
+        sys.stdout.flush()
+
+
+def _sources(v, Vf, Tf, seeds) -> np.ndarray:
+    if "point" in seeds[0]:
+        return np.array([int(np.argmin(np.linalg.norm(Vf - seeds[0]["point"], axis=1)))])
+    return np.flatnonzero(Vf[:, 1] <= Vf[:, 1].min() + 1e-9)
+
+
+def shape() -> None:
+    from stitchmesh.numerics import triangles
+    from stitchmesh.numerics.surface_distance import hausdorff
+    from stitchmesh.registry import stage_defaults
+    from stitchmesh.stages.remesh import kernel
+    from stitchmesh.stages.tessellate.kernel import tessellate
+
+    print("remesh shape (stitch size 6 x 5 mm; Hausdorff: input to stitch mesh, over the input's "
+          "diagonal, sampled at diagonal / 1000)")
+    print(f"{'mesh':<16} {'rows':>5} {'faces':>6} {'stitches':>8} {'Hausdorff %':>11} "
+          f"{'size within 20 %':>16}")
+    cases = [("cylinder", [{"lowest": "z"}]), ("sleeve", [{"lowest": "x"}]),
+             ("pants3", [{"lowest": "y"}]), ("dress4", [{"lowest": "y"}]),
+             ("ellipsoid", [{"point": [0.0, -0.15, 0.0]}]), ("branching_tube", [{"lowest": "y"}])]
+    for name, seeds in cases:
+        try:
+            v, o, c = _input(name)
+        except Exception as err:                   # ../shared absent
+            print(f"{name:<16} not measured: {err}")
+            continue
+        try:
+            r = kernel.remesh(v, o, c, dict(stage_defaults("remesh"), seeds=seeds), SIZE)
+            sm = tessellate(r.mesh, SIZE, stage_defaults("tessellate")).mesh
+        except Exception as err:
+            print(f"{name:<16} failed: {str(err).splitlines()[0][:100]}")
+            continue
+        diagonal = float(np.linalg.norm(np.ptp(v, axis=0)))
+        T1, _ = triangles.fan_triangulate(o, c)
+        T2, _ = triangles.fan_triangulate(sm.face_offsets, sm.face_vertices)
+        error = hausdorff(v, T1, sm.vertices, T2, diagonal / 1000) / diagonal
+        print(f"{name:<16} {r.report['rows']:>5} {r.mesh.n_faces:>6} {sm.n_faces:>8} "
+              f"{100 * error:>11.2f} {100 * _size_share(sm):>15.1f}%")
+        sys.stdout.flush()
+
+
+def _size_share(sm) -> float:
+    from stitchmesh.formats.schema import SIDE_BOTTOM, SIDE_TOP
+
+    side, face = sm.slot_sides(), sm.slot_faces()
+    nxt = np.arange(len(sm.face_vertices)) + 1
+    nxt[sm.face_offsets[1:] - 1] = sm.face_offsets[:-1]
+    length = np.linalg.norm(sm.vertices[sm.face_vertices[nxt]] - sm.vertices[sm.face_vertices],
+                            axis=1)
+    course = (side == SIDE_BOTTOM) | (side == SIDE_TOP)
+    width = (np.bincount(face[course], weights=length[course], minlength=sm.n_faces)
+             / np.maximum(np.bincount(face[course], minlength=sm.n_faces), 1))
+    height = np.bincount(face[~course], weights=length[~course], minlength=sm.n_faces) / 2
+    return float(((np.abs(width / SIZE[0] - 1) <= 0.2)
+                  & (np.abs(height / SIZE[1] - 1) <= 0.2)).mean())
+
+
+def report() -> None:
+    speed()
+    print()
+    shape()
+
+
+if __name__ == "__main__":
+    report()

@@ -21,8 +21,9 @@ def test_project_pipeline_is_valid():
     pipe = load_pipeline(os.path.join(ROOT, "pipeline.toml"))
     assert pipe.default_scene in pipe.scenes
     for scene in pipe.scenes.values():
-        assert scene.stages[0] == "label"
-        pipe.stage_parameters(scene, "label")
+        assert scene.stages[0] in ("label", "remesh")       # the stages that read a mesh
+        for stage in scene.stages:
+            pipe.stage_parameters(scene, stage)
 
 
 @pytest.mark.parametrize("text, key", [
@@ -108,7 +109,7 @@ def test_parameters_resolve_in_order_and_stamps_track_them():
     (BASE + "stages = [\"tessellate\", \"label\"]\n", ["comes before 'tessellate'"]),
     (BASE + "stages = [\"tessellate\"]\n", ["the scene's input mesh", "such as label"]),
     (BASE + "[scenes.a.knot-tie]\nsteps = 1\n", ["no stage named 'knot-tie' is installed",
-                                                   "installed stages: label, tessellate"]),
+                                                   "installed stages: remesh, label, tessellate"]),
     (BASE + "commands = { label = \"x {out}\" }\n", ["unknown field {out}", "{output}"]),
 ])
 def test_stage_list_and_command_refusals_say_why(text, words):

@@ -12,7 +12,7 @@ from stitchmesh import registry
 from stitchmesh.errors import ConfigError
 from stitchmesh.stagespec import FILE_KINDS, POLYGON_MESH, Parameter, StageSpec
 
-BUILT_IN = ["label", "tessellate", "pattern", "mesh-relax"]
+BUILT_IN = ["remesh", "label", "tessellate", "pattern", "mesh-relax"]
 
 
 def test_built_in_stages_register_through_entry_points_in_pipeline_order():
@@ -54,7 +54,7 @@ def test_help_lists_every_declared_parameter(name):
 def test_launcher_lists_and_refuses_unknown_stages():
     res = run_tool("stitchmesh-stage", "--list")
     assert res.returncode == 0
-    assert [line.split()[0] for line in res.stdout.splitlines()][:4] == BUILT_IN
+    assert [line.split()[0] for line in res.stdout.splitlines()][:len(BUILT_IN)] == BUILT_IN
     bad = run_tool("stitchmesh-stage", "tesselate")
     assert bad.returncode == 2 and "did you mean tessellate" in bad.stderr
 

@@ -18,6 +18,7 @@ from stitchmesh.errors import ConfigError, TessellateError
 from stitchmesh.formats.schema import EDGE_WALE, FLAG_MISMATCH, FLAG_SEAM
 from stitchmesh.sources import generate
 from stitchmesh.stages.label.kernel import label_mesh
+from stitchmesh.stages.remesh.kernel import remesh
 from stitchmesh.stages.tessellate.kernel import tessellate
 from stitchmesh.stages.tessellate.levels import level_counts
 
@@ -34,8 +35,12 @@ def scene_meshes(name: str):
     """(labelled mesh, stitch-mesh result, scene) of a pipeline.toml scene."""
     scene = PIPELINE.scene(name)
     src = generate(scene.input["generator"], {k: v for k, v in scene.input.items() if k != "generator"})
-    lm = label_mesh(src.vertices, src.offsets, src.corners,
-                    PIPELINE.stage_parameters(scene, "label")).mesh
+    if scene.stages[0] == "remesh":
+        lm = remesh(src.vertices, src.offsets, src.corners,
+                    PIPELINE.stage_parameters(scene, "remesh"), scene.stitch_size).mesh
+    else:
+        lm = label_mesh(src.vertices, src.offsets, src.corners,
+                        PIPELINE.stage_parameters(scene, "label")).mesh
     res = tessellate(lm, scene.stitch_size, PIPELINE.stage_parameters(scene, "tessellate"))
     return lm, res, scene
 
@@ -44,9 +49,10 @@ def scene_meshes(name: str):
 def test_builtin_scene_gives_a_valid_stitch_mesh(name):
     lm, res, _ = scene_meshes(name)
     assert_valid_stitch_mesh(res.mesh, res.input_mesh)
-    bottom, top = row_stitch_counts(res.mesh)
-    # no stitch is lost between consecutive stitch rows (none of these scenes has a mismatch)
-    assert np.array_equal(top[:-1], bottom[1:])
+    if lm.mismatched_edges().size == 0:        # (a split through a bridge mismatches)
+        bottom, top = row_stitch_counts(res.mesh)
+        # no stitch is lost between consecutive stitch rows
+        assert np.array_equal(top[:-1], bottom[1:])
 
 
 @pytest.mark.parametrize("name", sorted(GENERATED))

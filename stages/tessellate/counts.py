@@ -86,10 +86,17 @@ def resolve(mesh: KnitMesh, stitch_size: tuple[float, float], overrides: list[di
     row_n = np.ones(n_rows, dtype=np.int64)
     if w_idx.size:
         r = rows[w_idx]
-        total = np.bincount(r, weights=length[w_idx], minlength=n_rows)
         count = np.bincount(r, minlength=n_rows)
-        mean = np.divide(total, count, out=np.zeros(n_rows), where=count > 0)
-        row_n = np.maximum(1, np.floor(mean / height + 0.5)).astype(np.int64)
+        # the row's median wale length: a few slanted wale edges (beside increases, or where
+        # rows of a remeshed garment turn) do not re-cut the whole row
+        order = np.lexsort((length[w_idx], r))
+        first = np.concatenate([[0], np.cumsum(count)[:-1]])
+        ranked = length[w_idx][order]
+        last = len(ranked) - 1
+        lower = ranked[np.minimum(first + np.maximum(count - 1, 0) // 2, last)]
+        upper = ranked[np.minimum(first + count // 2, last)]
+        median = np.where(count > 0, 0.5 * (lower + upper), 0.0)
+        row_n = np.maximum(1, np.floor(median / height + 0.5)).astype(np.int64)
         lo = np.full(n_rows, np.iinfo(np.int64).max)
         hi = np.zeros(n_rows, dtype=np.int64)
         np.minimum.at(lo, r, n[w_idx])
@@ -98,7 +105,7 @@ def resolve(mesh: KnitMesh, stitch_size: tuple[float, float], overrides: list[di
         if spread.size:
             shown = ", ".join(f"row {k}: {lo[k]}..{hi[k]} -> {row_n[k]}" for k in spread[:6])
             notes.append(f"{spread.size} row(s) have wale edges whose lengths ask for different "
-                         f"stitch-row counts; each row takes its rounded mean length ({shown}"
+                         f"stitch-row counts; each row takes its rounded median length ({shown}"
                          f"{' ...' if spread.size > 6 else ''})")
     forced: dict[int, tuple[int, int]] = {}
     for i, item in enumerate(overrides):

@@ -220,6 +220,17 @@ def orient_consistently(offsets: np.ndarray, corners: np.ndarray, n_vertices: in
     return flip_faces(offsets, corners, flip), int(flip.sum())
 
 
+def require_manifold_vertices(offsets: np.ndarray, corners: np.ndarray, topo: EdgeTopology,
+                              n_vertices: int, path: str | None = None) -> None:
+    """Raise MeshError naming the first vertex whose faces form more than one fan."""
+    pinched = non_manifold_vertices(offsets, corners, topo, n_vertices)
+    if pinched.size:
+        raise MeshError(f"non-manifold vertex: its faces form more than one fan "
+                        f"({pinched.size} such vertices: {pinched[:10].tolist()})", path=path,
+                        element=f"vertex {pinched[0]}",
+                        fix="split the vertex so that each copy has a single fan of faces")
+
+
 def non_manifold_vertices(offsets: np.ndarray, corners: np.ndarray, topo: EdgeTopology,
                           n_vertices: int) -> np.ndarray:
     """Vertices whose incident faces form more than one fan (a bow-tie or pinched vertex)."""

@@ -235,6 +235,16 @@ def read_mesh_file(path: str, named_on_command_line: bool = False) -> PolygonMes
     return mesh
 
 
+def load_source(spec, named_on_command_line: bool = False) -> tuple[PolygonMesh, str]:
+    """(the mesh, its file's SHA-256 or "" for a generator) of a stage's input: a file path,
+    or a scene's { generator = ..., ... } table."""
+    if isinstance(spec, dict):
+        return generate(spec["generator"], {k: v for k, v in spec.items() if k != "generator"}), ""
+    from stitchmesh.formats.hdf5 import file_sha256
+
+    return read_mesh_file(spec, named_on_command_line), file_sha256(spec)
+
+
 def generate(name: str, params: dict) -> PolygonMesh:
     """Run a built-in generator by name with keyword parameters."""
     gen = generators.GENERATORS[name]

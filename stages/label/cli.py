@@ -21,8 +21,8 @@ import numpy as np
 from stitchmesh import cli
 from stitchmesh.formats.schema import UNITS
 from stitchmesh.errors import ConfigError, LabelError
-from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, file_sha256, provenance, write_stage_file
-from stitchmesh.sources import generate, read_mesh_file
+from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, provenance, write_stage_file
+from stitchmesh.sources import load_source
 from stitchmesh.stages.label.kernel import label_mesh
 
 PROG = "stitchmesh-label"
@@ -56,12 +56,7 @@ def _body(args) -> int:
 
 def _label(args, log, spec, params, units, scene, output, config, base, keys) -> int:
     error_vtu = cli.sibling(output, "-error.vtu")
-    if isinstance(spec, dict):
-        mesh = generate(spec["generator"], {k: v for k, v in spec.items() if k != "generator"})
-        digest = ""
-    else:
-        mesh = read_mesh_file(spec, named_on_command_line=args.input is not None)
-        digest = file_sha256(spec)
+    mesh, digest = load_source(spec, named_on_command_line=args.input is not None)
     log.info("input %s: %d vertices, %d faces", mesh.source, len(mesh.vertices), len(mesh.offsets) - 1)
     labels_path = (os.path.normpath(os.path.join(base, params["labels_file"]))
                    if params["labels_file"] else None)

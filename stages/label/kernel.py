@@ -12,8 +12,8 @@ from stitchmesh.formats.schema import FLAG_MISMATCH
 from stitchmesh.numerics.face_quality import vector_areas
 from stitchmesh.numerics.quads import pair_triangles
 from stitchmesh.numerics.topology import (EdgeTopology, build_edges, check_faces, corner_faces,
-                                          face_components,
-                                          non_manifold_vertices, orient_consistently)
+                                          face_components, orient_consistently,
+                                          require_manifold_vertices)
 from stitchmesh.stages.label import direction
 from stitchmesh.stages.label.rows import grow_rows
 from stitchmesh.stages.label.seeds import resolve_seeds
@@ -64,12 +64,7 @@ def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, *,
     if n_flipped:
         notes.append(f"flipped {n_flipped} face(s) to give the mesh one consistent front side")
         topo = build_edges(offsets, corners, n_v, path=path)
-    pinched = non_manifold_vertices(offsets, corners, topo, n_v)
-    if pinched.size:
-        raise MeshError(f"non-manifold vertex: its faces form more than one fan "
-                        f"({pinched.size} such vertices: {pinched[:10].tolist()})", path=path,
-                        element=f"vertex {pinched[0]}",
-                        fix="split the vertex so that each copy has a single fan of faces")
+    require_manifold_vertices(offsets, corners, topo, n_v, path=path)
     if pair:
         n_tri = int(np.count_nonzero(np.diff(offsets) == 3))
         offsets, corners, n_pairs = pair_triangles(vertices, offsets, corners, topo)

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 from stitchmesh.errors import ConfigError
-from stitchmesh.stagespec import POLYGON_MESH, Parameter, SideOutput, StageSpec, expect, \
-    is_index, unknown_keys
+from stitchmesh.stagespec import POLYGON_MESH, Parameter, SideOutput, StageSpec, check_point, \
+    expect, is_index, unknown_keys
 
 SEED_KEYS = {"lowest", "point", "vertices", "extent", "per_piece"}
 AXES = ("x", "y", "z", "-x", "-y", "-z")
@@ -24,11 +22,7 @@ def check_seed(seed, key: str, path: str) -> None:
         raise ConfigError(f"lowest must be one of {', '.join(AXES)}", path=path,
                           element=f"key {key}.lowest", fix="write lowest = \"y\"")
     if "point" in seed:
-        p = expect(seed["point"], list, f"{key}.point", path, "a list of three numbers")
-        if len(p) != 3 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                  and math.isfinite(x) for x in p):
-            raise ConfigError("point must be three finite numbers", path=path,
-                              element=f"key {key}.point", fix="write point = [x, y, z]")
+        check_point(seed["point"], f"{key}.point", path)
     if "vertices" in seed:
         vs = expect(seed["vertices"], list, f"{key}.vertices", path, "a list of vertex ids")
         if len(vs) < 2 or not all(is_index(v) for v in vs):

@@ -20,9 +20,9 @@ import sys
 
 from stitchmesh import cli
 from stitchmesh.errors import ConfigError
-from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, file_sha256, provenance, write_stage_file
+from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, provenance, write_stage_file
 from stitchmesh.formats.schema import UNITS
-from stitchmesh.sources import generate, read_mesh_file
+from stitchmesh.sources import load_source
 from stitchmesh.stages.remesh.kernel import RemeshError, remesh
 
 PROG = "stitchmesh-remesh"
@@ -56,13 +56,7 @@ def _body(args) -> int:
 
 def _remesh(args, log, run, units, size) -> int:
     error_vtu = cli.sibling(run.output, "-error.vtu")
-    spec = run.source
-    if isinstance(spec, dict):
-        mesh = generate(spec["generator"], {k: v for k, v in spec.items() if k != "generator"})
-        digest = ""
-    else:
-        mesh = read_mesh_file(spec, named_on_command_line=args.input is not None)
-        digest = file_sha256(spec)
+    mesh, digest = load_source(run.source, named_on_command_line=args.input is not None)
     log.info("input %s: %d vertices, %d faces", mesh.source, len(mesh.vertices),
              len(mesh.offsets) - 1)
     try:

@@ -30,7 +30,7 @@ from stitchmesh.numerics import level_cut, triangles
 from stitchmesh.numerics.heat_geodesic import geodesic_distance
 from stitchmesh.numerics.topology import (boundary_loops, build_edges, check_faces,
                                           misoriented_edges, non_manifold_vertices,
-                                          orient_consistently)
+                                          orient_consistently, require_manifold_vertices)
 from stitchmesh.stages.remesh import rows
 from stitchmesh.stages.remesh.bands import Band, Run, bands
 from stitchmesh.stages.remesh.seeds import source_vertices
@@ -72,12 +72,7 @@ def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
     corners, flipped = orient_consistently(offsets, corners, n, path=path, topo=topo)
     if flipped:
         topo = build_edges(offsets, corners, n, path=path)
-    pinched = non_manifold_vertices(offsets, corners, topo, n)
-    if pinched.size:
-        raise MeshError(f"non-manifold vertex: its faces form more than one fan "
-                        f"({pinched.size} such vertices: {pinched[:10].tolist()})", path=path,
-                        element=f"vertex {pinched[0]}",
-                        fix="split the vertex so that each copy has a single fan of faces")
+    require_manifold_vertices(offsets, corners, topo, n, path=path)
     T, parent = triangles.fan_triangulate(offsets, corners)
     return T, parent, int(flipped)
 

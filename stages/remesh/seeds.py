@@ -8,12 +8,10 @@ vertex ids: a seed point, or a path).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from stitchmesh.errors import ConfigError
-from stitchmesh.stagespec import expect, is_index, unknown_keys
+from stitchmesh.stagespec import check_point, expect, is_index, unknown_keys
 
 AXES = {"x": 0, "y": 1, "z": 2}
 SEED_KEYS = {"lowest", "point", "vertices", "per_piece"}
@@ -39,11 +37,7 @@ def check_seeds(seeds, key: str, path: str) -> None:
             raise ConfigError("lowest must be one of x, y, z, -x, -y, -z", path=path,
                               element=f"key {k}.lowest", fix="write lowest = \"y\"")
         if "point" in seed:
-            p = expect(seed["point"], list, f"{k}.point", path, "a list of three numbers")
-            if len(p) != 3 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                      and math.isfinite(x) for x in p):
-                raise ConfigError("point must be three finite numbers", path=path,
-                                  element=f"key {k}.point", fix="write point = [x, y, z]")
+            check_point(seed["point"], f"{k}.point", path)
         if "vertices" in seed:
             vs = expect(seed["vertices"], list, f"{k}.vertices", path, "a list of vertex ids")
             if not vs or not all(is_index(v) for v in vs):

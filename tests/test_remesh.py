@@ -230,6 +230,13 @@ def test_a_non_manifold_mesh_is_refused_naming_the_edge():
         remesh(v, np.array([0, 3, 6, 9]), c, dict(stage_defaults("remesh")), SIZE)
 
 
+def test_a_stitch_size_in_the_wrong_units_is_refused_before_any_work():
+    v, o, c = generators.tube(0.05, 0.1, segments=12, rings=4)
+    with pytest.raises(ConfigError, match="faces across this mesh") as info:
+        remesh(v, o, c, dict(stage_defaults("remesh")), (1e-9, 1e-9))
+    assert info.value.element == "key stitch_size"
+
+
 def test_a_seed_point_far_from_the_mesh_names_nothing():
     v, o, c = generators.tube(0.05, 0.1, segments=12, rings=4)
     params = dict(stage_defaults("remesh"), seeds=[{"point": [5.0, 5.0, 5.0]}])

@@ -36,6 +36,8 @@ from stitchmesh.stages.remesh.bands import Band, Run, bands
 from stitchmesh.stages.remesh.seeds import source_vertices
 
 MAX_TRIANGLES = 2_000_000      # subdivision stops before the fine mesh exceeds this
+MAX_FACES_ACROSS = 5_000       # faces along the mesh's diagonal: more is a stitch size in the
+                               # wrong units (a garment of 5,000 rows would be 25 m long)
 EPS = 1e-6                     # of a row height: field values this close to a level move off it
 
 
@@ -521,6 +523,13 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     notes = [f"flipped {flipped} face(s) to one front side"] if flipped else []
     across, up = params["face_stitches"]
     width, height = across * stitch_size[0], up * stitch_size[1]
+    diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))
+    if diagonal / min(width, height) > MAX_FACES_ACROSS:       # before anything is allocated
+        raise ConfigError(f"faces of {width:.4g} x {height:.4g} would put more than "
+                          f"{MAX_FACES_ACROSS} faces across this mesh (its diagonal is "
+                          f"{diagonal:.4g})", path=config_path, element="key stitch_size",
+                          fix="check the stitch size against the mesh's units, or raise "
+                              "face_stitches")
     Vf, Tf, parent_f = refine(V, T, parent, min(width, height) / float(params["refine"]))
     notes.append(f"{len(T)} triangles, {len(Tf)} after subdivision")
     offs, cors, topo = _triangle_topology(Tf, len(Vf))

@@ -29,6 +29,13 @@ from stitchmesh.numerics.spatial_grid import pairs_within
 from stitchmesh.numerics.yarn_energy import DIAMETER, YarnTopology
 
 MAX_SAMPLES_PER_SEGMENT = 16
+PAIR_CHUNKS = 64      # fixed chunks: a pair sum does not depend on the thread count
+
+
+@njit(cache=True)
+def _chunk_count(n):
+    """How many fixed chunks a parallel pass over n items uses (at least 4096 items each)."""
+    return max(1, min(PAIR_CHUNKS, n // 4096))
 
 
 def catmull_rom_basis(t: np.ndarray) -> np.ndarray:
@@ -219,7 +226,7 @@ def _within(S, pairs, limit):
     """(pairs (k, 2) int64, distances (k,)) of ``pairs`` (n, 2) whose samples S are closer
     than limit, in their order: two parallel passes over chunks (count, then fill)."""
     n = len(pairs)
-    chunks = max(1, min(64, n // 4096))
+    chunks = _chunk_count(n)
     counts = np.zeros(chunks + 1, np.int64)
     for c in prange(chunks):
         k0, k1 = c * n // chunks, (c + 1) * n // chunks
@@ -251,7 +258,7 @@ def _within(S, pairs, limit):
 def _largest_distance(A, B):
     """max over rows of |A - B| (A, B (n, 3))."""
     n = len(A)
-    chunks = max(1, min(PAIR_CHUNKS, n // 4096))
+    chunks = _chunk_count(n)
     best = np.zeros(chunks)
     for c in prange(chunks):
         m = 0.0
@@ -312,15 +319,12 @@ class NeighbourList:
         return _within(S, self.pairs, DIAMETER + reach)           # keeps the order
 
 
-PAIR_CHUNKS = 64      # fixed chunks: a pair sum does not depend on the thread count
-
-
 @njit(cache=True, parallel=True)
 def _pair_energy(S, dS, f, pairs, weight, k):
     """sum over ``pairs`` (n, 2) of k w_a w_b f(d) at the samples S + f dS (Q, 3), d the
     distance in diameters (zero beyond a diameter); chunk sums added in order."""
     n = len(pairs)
-    chunks = max(1, min(PAIR_CHUNKS, n // 4096))
+    chunks = _chunk_count(n)
     partial = np.zeros(chunks)
     for c in prange(chunks):
         total = 0.0

@@ -190,7 +190,9 @@ class _Builder:
         self.cut = cut
         self.spacing = spacing
         self.coarse = np.zeros(len(cut.V), bool)
-        self.extra: list[np.ndarray] = []
+        self._points = np.empty((1024, 3))       # placed points, grown by doubling
+        self._n_points = 0
+        self._xyz: np.ndarray | None = None
         self.on_edge: dict[int, list[tuple[float, int]]] = {}
         self.faces: list[tuple[list[int], int]] = []
         self.face_row: list[int] = []
@@ -229,8 +231,8 @@ class _Builder:
                 here = self.on_edge.setdefault(key, [])
                 frac = f if u < v else 1.0 - f
                 if not any(abs(frac - g) < tol for g, _ in here):
-                    here.append((frac, len(V) + len(self.extra)))
-                    self.extra.append(V[u] + f * (V[v] - V[u]))
+                    here.append((frac, len(V) + self._n_points))
+                    self._place(V[u] + f * (V[v] - V[u]))
 
     def course(self, verts: np.ndarray, closed: bool) -> list[int]:
         """The coarse vertices along the fine polyline ``verts``, in its order."""
@@ -249,11 +251,21 @@ class _Builder:
             out.append(int(verts[-1]))
         return out
 
-    def xyz(self) -> np.ndarray:
-        """(n + k, 3) the fine vertices, then the placed points."""
-        return np.vstack([self.cut.V] + [np.asarray(self.extra).reshape(-1, 3)])
+    def _place(self, point: np.ndarray) -> None:
+        if self._n_points == len(self._points):
+            self._points = np.vstack([self._points, np.empty_like(self._points)])
+        self._points[self._n_points] = point
+        self._n_points += 1
+        self._xyz = None
 
-    def add(self, faces: list, row: int | None = None) -> None:
+    def xyz(self) -> np.ndarray:
+        """(n + k, 3) the fine vertices, then the placed points (made again only after a
+        point was placed)."""
+        if self._xyz is None:
+            self._xyz = np.vstack([self.cut.V, self._points[:self._n_points]])
+        return self._xyz
+
+    def add(self, faces: list) -> None:
         """Faces of the current row (rows are numbered as they are made)."""
         self.faces += faces
         self.face_row += [self.row] * len(faces)
@@ -338,11 +350,11 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
             if run.kind == "T":                          # a row from a seed point
                 apex = int(tri_verts[np.argmin(cut.t[tri_verts])])
                 b.coarse[apex] = True
-                b.add(rows.fan_from_apex(apex, line), row)
+                b.add(rows.fan_from_apex(apex, line))
                 return "fan from a point"
             apex = int(tri_verts[np.argmax(cut.t[tri_verts])])
             b.coarse[apex] = True
-            b.add(rows.fan_to_apex(line, apex), row)
+            b.add(rows.fan_to_apex(line, apex))
             return "fan to a tip"
         return _mesh_open(band, c, b, row, parent)
     roles = [role(i) for i in range(len(cycles))]
@@ -388,7 +400,7 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
                       "row can carry")
     if len(bottom) < 1 or len(top) < 1:
         raise _refuse(band, cut, parent, "a course line too short for one face")
-    b.add(rows.ring(bottom, top[::-1], xyz), row)
+    b.add(rows.ring(bottom, top[::-1], xyz))
     return kind
 
 
@@ -428,7 +440,7 @@ def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
     top = b.course(_line(second), False)
     if len(bottom) < 2 or len(top) < 2:
         raise _refuse(band, cut, parent, "a course line too short for one face")
-    b.add(rows.strip(bottom, top[::-1], b.xyz()), row)
+    b.add(rows.strip(bottom, top[::-1], b.xyz()))
     return "strip" if "T" in kinds else "ridge strip (mismatched course line)"
 
 
@@ -500,7 +512,7 @@ def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
         faces = [([line[k], line[k + 1], apex], 1) for k in range(len(line) - 1)]
     else:
         faces = [([apex, line[k], line[k + 1]], 0) for k in range(len(line) - 1)]
-    b.add(faces, row)
+    b.add(faces)
     return "fan to the border" if up else "fan from the border"
 
 

@@ -283,6 +283,15 @@ class ForceModel:
                            self.strut_rest, self.k_wale, self.shear, self.k_shear, self.normal,
                            self.corners, self.area0, self.k_area, self.s_hat)
 
+    def folds(self, X, normal) -> bool:
+        """Whether a corner the barrier guards has no positive area left at X, seen along
+        ``normal`` (V, 3) (the surface's normals where X lies, which the next step freezes)."""
+        if not len(self.corners) or self.k_area <= 0:
+            return False
+        ratio = np.empty(self.corners.shape[0])
+        _corner_ratios(X, np.ascontiguousarray(normal), self.corners, self.area0, ratio)
+        return bool((ratio <= 0.0).any())
+
     def active_barrier(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(corners (A, 3), gradients (A, 9), coefficients (A,)) of the barrier terms that act
         at the last evaluated state."""

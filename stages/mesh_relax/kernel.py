@@ -51,6 +51,7 @@ HISTORY_FIELDS = tuple(HISTORY)
 MAX_HALVINGS = 12            # a step is halved at most this often before the run is called stalled
 ENERGY_SLACK = 1e-10         # relative energy growth a step may show (rounding, surface projection)
 DIVERGED_ENERGY = 10.0       # energy above this multiple of the lowest so far: diverged
+STRAIGHT_CORNER = 0.02       # corners with less area than this share of their face's: unguarded
 STIFFNESS_RATIO = 1e3        # a spring this much stiffer than stretch is named when a run diverges
 
 
@@ -221,11 +222,15 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
                              f"(residual {residual:.3g}, CG {cg.iterations} iterations)",
                              element=f"step {step}", fix=_divergence_fix(params))
         # backtracking: the step is halved until the energy (with this step's frozen rest
-        # lengths and normals) does not grow; the barrier's energy is infinite past a fold
+        # lengths and normals) does not grow; the barrier's energy is infinite past a fold,
+        # and a step is also refused if a corner is folded against the normals of the surface
+        # triangles it moves onto (the next step's frozen normals: a vertex that crosses a
+        # crease of the surface sees its normal turn)
         fraction = 1.0
         for _ in range(MAX_HALVINGS + 1):
             new, t_new, b_new = move(fraction * cg.x)
-            if model.energy(new) <= energy + ENERGY_SLACK * abs(energy):
+            if (model.energy(new) <= energy + ENERGY_SLACK * abs(energy)
+                    and not (constrained and model.folds(new, surf.face_normals(t_new)))):
                 break
             fraction *= 0.5
         else:
@@ -286,13 +291,16 @@ def guarded_corner_areas(sm: KnitMesh, X: np.ndarray, normal: np.ndarray,
                          corners: np.ndarray) -> np.ndarray:
     """(C,) signed corner areas of the starting state along the surface normals, the inversion
     barrier's reference; 0 (unguarded) for a corner turned against its own face (a reflex
-    corner) or without area."""
+    corner) or one that is nearly straight (under STRAIGHT_CORNER of its face's area: the
+    middle of three stitches along one side of an increase, where the slightest motion or a
+    turn of the surface normal would flip the sign of an area that guards nothing)."""
     area0 = np.zeros(len(corners))
     corner_areas(X, normal, corners, area0)
     face = sm.slot_faces()
     va = vector_areas(X, sm.face_offsets, sm.face_vertices)
     face_side = np.einsum("ci,ci->c", va[face], normal[corners[:, 1]])
-    keep = (area0 * face_side > 0) & (np.abs(area0) > 1e-12)
+    face_area = np.linalg.norm(va, axis=1)[face]
+    keep = (area0 * face_side > 0) & (np.abs(area0) > STRAIGHT_CORNER * face_area)
     return np.where(keep, area0, 0.0)
 
 

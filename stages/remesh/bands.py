@@ -117,3 +117,40 @@ def _runs(chain: list[int], kinds: list[str], src) -> list[Run]:
         if i % n == start:
             break
     return runs
+
+
+def saddle(cut: LevelCut, band: Band, a: np.ndarray, b: np.ndarray, split: bool) -> int:
+    """The band's vertex where the time function's level sets join the cycles a and b (cut
+    mesh vertex ids): for a split (a and b upper lines), the lowest vertex of the path from a
+    to b whose lowest value is highest (the saddle that the level sets pass on their way up);
+    for a merge (a and b lower lines), the same with the time function reversed. Found by
+    joining the band's edges from the top down (bottom up), Kruskal-wise, until a and b meet."""
+    T = cut.T[band.triangles]
+    e = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1),
+                  axis=0)
+    t = cut.t if split else -cut.t
+    low_end = np.where(t[e[:, 0]] <= t[e[:, 1]], e[:, 0], e[:, 1])
+    order = np.argsort(-t[low_end], kind="stable")
+    parent: dict[int, int] = {}
+
+    def find(x: int) -> int:
+        root = x
+        while parent.get(root, root) != root:
+            root = parent[root]
+        while parent.get(x, x) != root:          # path halving
+            parent[x], x = root, parent[x]
+        return root
+
+    for loop in (a, b):                          # each line is one piece from the start
+        r0 = find(int(loop[0]))
+        for v in loop[1:]:
+            parent[find(int(v))] = r0
+    ra, rb = int(a[0]), int(b[0])
+    for k in order:
+        u, v = int(e[k, 0]), int(e[k, 1])
+        pu, pv = find(u), find(v)
+        if pu != pv:
+            parent[pu] = pv
+            if find(ra) == find(rb):
+                return int(low_end[k])
+    raise ValueError("the two lines are not joined through the band")

@@ -27,17 +27,22 @@ from stitchmesh.errors import ConfigError, MeshError, StitchMeshError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH
 from stitchmesh.numerics import level_cut, triangles
+from stitchmesh.numerics.harmonic import harmonic_fill
 from stitchmesh.numerics.heat_geodesic import geodesic_distance
 from stitchmesh.numerics.topology import (boundary_loops, build_edges, check_faces,
                                           misoriented_edges, non_manifold_vertices,
                                           orient_consistently, require_manifold_vertices)
 from stitchmesh.stages.remesh import rows
-from stitchmesh.stages.remesh.bands import Band, Run, bands
+from stitchmesh.stages.remesh.bands import Band, Run, bands, saddle
 from stitchmesh.stages.remesh.seeds import source_vertices
 
 MAX_TRIANGLES = 2_000_000      # subdivision stops before the fine mesh exceeds this
 MAX_FACES_ACROSS = 5_000       # faces along the mesh's diagonal: more is a stitch size in the
                                # wrong units (a garment of 5,000 rows would be 25 m long)
+CREASE_TOL = 1.5               # course lines keep a crease where it strays this many stitch widths
+                               # from the chord (corner_positions)
+SADDLE_TOL = 0.5               # ... and this many within SADDLE_REACH faces of a saddle, where
+SADDLE_REACH = 2.0             # course lines bend sharply round the split
 EPS = 1e-6                     # of a row height: field values this close to a level move off it
 
 
@@ -81,9 +86,11 @@ def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
 
 def refine(V: np.ndarray, T: np.ndarray, parent: np.ndarray, longest: float
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Subdivide linearly until no edge is longer than ``longest`` (or MAX_TRIANGLES)."""
+    """Split edges longer than ``longest`` at their midpoints until none is left (or the next
+    step could pass MAX_TRIANGLES): the surface does not move, and only long triangles are
+    refined."""
     while triangles.edge_lengths(V, T).max() > longest and 4 * len(T) <= MAX_TRIANGLES:
-        V, T, p = triangles.midpoint_subdivide(V, T)
+        V, T, p = triangles.split_long_edges(V, T, longest)
         parent = parent[p]
     return V, T, parent
 
@@ -132,8 +139,8 @@ def followed_positions(seq: np.ndarray, s: np.ndarray, closed: bool, below: np.n
                               [total]])
     kept = [float(pos[0])]
     for x in pos[1:]:                            # merge crowding (an open line's end stays)
-        if x - kept[-1] >= 0.5 * spacing:
-            kept.append(float(x))
+        if x - kept[-1] >= 0.5 * spacing or (not closed and x == total and len(kept) == 1):
+            kept.append(float(x))                # (an open line keeps both its ends)
         elif not closed and x == total:
             kept[-1] = total
     if closed and len(kept) > 1 and kept[0] + total - kept[-1] < 0.5 * spacing:
@@ -148,6 +155,82 @@ def followed_positions(seq: np.ndarray, s: np.ndarray, closed: bool, below: np.n
     if closed and len(out) < 3:
         return arc_positions(seq[:-1], True, spacing)
     return np.asarray(out) % total if closed else np.asarray(out)
+
+
+def _point_at(seq: np.ndarray, s: np.ndarray, q: float) -> np.ndarray:
+    i = int(np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(s) - 2))
+    f = (q - s[i]) / max(s[i + 1] - s[i], 1e-300)
+    return seq[i] + f * (seq[i + 1] - seq[i])
+
+
+def corner_positions(seq: np.ndarray, s: np.ndarray, pos: np.ndarray, closed: bool,
+                     tol: float, unit: float, min_units: int = 2) -> np.ndarray:
+    """(k',) the sorted arc-length positions ``pos`` on the polyline seq (n, 3) (s: (n,) its
+    arc length; a closed one's seq repeats its first vertex), with a position added wherever
+    the polyline strays more than ``tol`` from the straight edge between two neighbours (a
+    crease of the input, the bend of a course line past a saddle), Douglas-Peucker-wise. An
+    added position is moved to a whole number of ``unit``s (a stitch's width) from the one
+    before, at most half a unit from the polyline's farthest vertex, so that both new edges
+    still take whole stitches; none is added where an edge would be shorter than ``min_units``
+    units (a vertex a stitch from a sharp ridge's tip folds the faces beside it)."""
+    total = float(s[-1])
+    shortest = min_units * unit
+    pos = np.sort(np.asarray(pos, np.float64))
+    if len(pos) < 2 and not closed:
+        return pos
+    if closed:                                   # unrolled twice, so an edge may wrap
+        seq = np.vstack([seq, seq[1:]])
+        s = np.concatenate([s, s[1:] + total])
+        todo = [(float(a), float(b)) for a, b in zip(pos, np.append(pos[1:], pos[0] + total))]
+    else:
+        todo = [(float(a), float(b)) for a, b in zip(pos[:-1], pos[1:])]
+    out = list(pos)
+    while todo:
+        a, b = todo.pop()
+        if b - a < 2 * shortest:
+            continue
+        lo, hi = np.searchsorted(s, [a, b], side="right")
+        if hi - lo < 1:
+            continue
+        pa, pb = _point_at(seq, s, a), _point_at(seq, s, b)
+        ab = pb - pa
+        ap = seq[lo:hi] - pa
+        f = np.clip(ap @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+        dev = np.linalg.norm(ap - f[:, None] * ab, axis=1)
+        k = int(np.argmax(dev))
+        if dev[k] <= tol:
+            continue
+        x = a + max(min_units, round((float(s[lo + k]) - a) / unit)) * unit
+        if b - x < shortest - 1e-9 * unit:
+            x = b - shortest
+        out.append(x % total if closed else x)
+        todo += [(a, x), (x, b)]
+    return np.sort(np.asarray(out))
+
+
+def level_borders(V: np.ndarray, T: np.ndarray, t: np.ndarray, loops: list[np.ndarray],
+                  sources: np.ndarray, height: float) -> tuple[np.ndarray, int]:
+    """((n,) the time function with every nearly level border loop made level, the count of
+    such loops): a loop that no seed is on and whose values span less than two rows (a hem, a
+    cuff, a branch's end cut at a slant) is set to a whole number of rows (its mean, rounded)
+    by adding the harmonic function that is zero on the seeds and makes up the difference on
+    the loop, so the rows tilt a little all the way up to it instead of the last one being a
+    wedge from one to two rows tall."""
+    seeded = np.zeros(len(t), bool)
+    seeded[sources] = True
+    fixed, values = [sources], [np.zeros(len(sources))]
+    for loop in loops:
+        if seeded[loop].any():
+            continue
+        low, high = float(t[loop].min()), float(t[loop].max())
+        if high - low >= 2 * height:
+            continue
+        target = height * max(1.0, np.floor(float(t[loop].mean()) / height + 0.5))
+        fixed.append(loop)
+        values.append(target - t[loop])
+    if len(fixed) == 1:
+        return t, 0
+    return t + harmonic_fill(V, T, np.concatenate(fixed), np.concatenate(values)), len(fixed) - 1
 
 
 def course_levels(t: np.ndarray, loops: list[np.ndarray], sources: np.ndarray,
@@ -186,9 +269,10 @@ class _Builder:
     """The coarse vertices: fine vertices marked, and points placed inside fine edges (kept
     per edge, so that both bands beside a course line find the same ones); the faces made."""
 
-    def __init__(self, cut: level_cut.LevelCut, spacing: float):
+    def __init__(self, cut: level_cut.LevelCut, spacing: float, unit: float):
         self.cut = cut
-        self.spacing = spacing
+        self.spacing = spacing                   # a face's course width
+        self.unit = unit                         # a stitch's course width
         self.coarse = np.zeros(len(cut.V), bool)
         self._points = np.empty((1024, 3))       # placed points, grown by doubling
         self._n_points = 0
@@ -197,6 +281,7 @@ class _Builder:
         self.faces: list[tuple[list[int], int]] = []
         self.face_row: list[int] = []
         self.row = -1
+        self.saddles = np.zeros((0, 3))          # where rows split or merge (see mark)
 
     def new_row(self) -> None:
         self.row += 1
@@ -217,6 +302,11 @@ class _Builder:
         s = np.concatenate([[0.0], np.cumsum(seg)])
         targets = (arc_positions(pts, closed, self.spacing) if below is None or not len(below)
                    else followed_positions(seq, s, closed, below, self.spacing))
+        near_saddle = len(self.saddles) and (
+            np.linalg.norm(pts[:, None, :] - self.saddles[None], axis=2).min()
+            < SADDLE_REACH * self.spacing)
+        tol = (SADDLE_TOL if near_saddle else CREASE_TOL) * self.unit
+        targets = corner_positions(seq, s, targets, closed, tol, self.unit)
         for target in targets:
             i = int(np.clip(np.searchsorted(s, target, side="right") - 1, 0, len(seg) - 1))
             f = (target - s[i]) / max(seg[i], 1e-300)
@@ -271,6 +361,26 @@ class _Builder:
         self.face_row += [self.row] * len(faces)
 
 
+def _saddle_points(all_bands: list[Band], cut) -> np.ndarray:
+    """(k, 3) the saddles of the bands where a ring splits in two or two merge (two upper or
+    two lower course lines and one of the other)."""
+    out = []
+    for band in all_bands:
+        if len(band.cycles) != 3:
+            continue
+        kinds = [{r.kind for r in c} for c in band.cycles]
+        for kind, split in (({"T"}, True), ({"B"}, False)):
+            pair = [c for c, k in zip(band.cycles, kinds) if k == kind]
+            if len(pair) == 2:
+                try:
+                    v = saddle(cut, band, _cycle_vertices(pair[0]), _cycle_vertices(pair[1]),
+                               split)
+                except ValueError:
+                    continue
+                out.append(cut.V[v])
+    return np.asarray(out).reshape(-1, 3)
+
+
 def _mark_upper_lines(band: Band, b: _Builder) -> None:
     """Coarse vertices on the band's upper course lines (the lower ones have theirs from the
     band below), following its lower lines' (or its seed border's) up the surface."""
@@ -291,18 +401,12 @@ def _mean_t(cut, verts) -> float:
     return float(cut.t[verts].mean())
 
 
-def _bridge(a: list[int], b: list[int], xyz: np.ndarray, inside: np.ndarray) -> list[int]:
+def _bridge(a: list[int], b: list[int], xyz: np.ndarray, saddle: int) -> list[int]:
     """The closed line round both closed lines a and b (band direction) through a bridge over
-    the saddle between them: the band's vertex s (of ``inside``) nearest to both, joined to
-    each line's vertex nearest to it: a from c1 round to c1, c1 -> s -> c2, b from c2 round
-    to c2, c2 -> s. The bridge's two edges are each passed once each way."""
+    the saddle vertex between them, joined to each line's vertex nearest to it: a from c1
+    round to c1, c1 -> saddle -> c2, b from c2 round to c2, c2 -> saddle. The bridge's two
+    edges are each passed once each way."""
     A, B = np.asarray(a), np.asarray(b)
-
-    def gap(points, line):
-        return np.sqrt(((points[:, None, :] - xyz[line][None]) ** 2).sum(axis=2)).min(axis=1)
-
-    score = gap(xyz[inside], A) + gap(xyz[inside], B)
-    saddle = int(inside[np.argmin(score)])
     i = int(np.argmin(((xyz[A] - xyz[saddle]) ** 2).sum(axis=1)))
     j = int(np.argmin(((xyz[B] - xyz[saddle]) ** 2).sum(axis=1)))
     return (list(np.roll(A, -i)) + [int(A[i]), saddle] + list(np.roll(B, -j))
@@ -361,8 +465,6 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
     if "both" in roles:
         raise _refuse(band, cut, parent, "a boundary loop holds both course lines and another "
                       "loop besides: the rows cannot be closed here")
-    lines = [course_cycle(c) for c in cycles]
-    xyz = b.xyz()
     t_mean = [_mean_t(cut, _cycle_vertices(c)) for c in cycles]
     # a border loop counts as lower when it is lower than the rest of the band's boundary
     for i, r in enumerate(roles):
@@ -371,6 +473,17 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
             roles[i] = "lower" if t_mean[i] < min(others) else "upper"
     lower = [i for i in range(len(cycles)) if roles[i] == "lower"]
     upper = [i for i in range(len(cycles)) if roles[i] == "upper"]
+    lines: list[list[int]] = [[] for _ in cycles]
+    for i in lower:
+        lines[i] = course_cycle(cycles[i])
+    below = b.xyz()[np.asarray([v for i in lower for v in lines[i]], np.int64)]
+    for i in upper:              # an upper border follows the line below, as course lines do
+        if len(cycles[i]) == 1 and cycles[i][0].kind == "W":
+            b.mark(cycles[i][0].vertices, True, below)
+            lines[i] = b.course(cycles[i][0].vertices, True)
+        else:
+            lines[i] = course_cycle(cycles[i])
+    xyz = b.xyz()
     if len(cycles) == 2:
         if len(lower) == 2:                              # rows from both sides meet: a ridge
             lo, hi = sorted(lower, key=lambda i: t_mean[i])
@@ -383,16 +496,22 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
             kind = "ring"
         bottom, top = lines[lower[0]], lines[upper[0]]
     elif len(cycles) == 3 and (len(lower) == 1 or len(upper) == 1):
-        inside = np.setdiff1d(tri_verts, np.concatenate([_cycle_vertices(c) for c in cycles]))
-        if len(lower) == 1:
+        split = len(lower) == 1
+        pair = upper if split else lower
+        s = saddle(cut, band, _cycle_vertices(cycles[pair[0]]), _cycle_vertices(cycles[pair[1]]),
+                   split)
+        on_lines = np.concatenate([_cycle_vertices(c) for c in cycles])
+        if np.isin(s, on_lines):
+            raise _refuse(band, cut, parent, "the two course lines touch: no room for the faces "
+                          "between them")
+        b.coarse[s] = True
+        if split:
             bottom = lines[lower[0]]
-            top = _bridge(lines[upper[0]], lines[upper[1]], xyz, inside)
-            b.coarse[top[len(lines[upper[0]]) + 1]] = True
+            top = _bridge(lines[upper[0]], lines[upper[1]], xyz, s)
             kind = "split ring (bridge course edges)"
         else:
-            bottom = _bridge(lines[lower[0]], lines[lower[1]], xyz, inside)
+            bottom = _bridge(lines[lower[0]], lines[lower[1]], xyz, s)
             top = lines[upper[0]]
-            b.coarse[bottom[len(lines[lower[0]]) + 1]] = True
             kind = "merge ring (bridge course edges)"
     else:
         raise _refuse(band, cut, parent, f"{len(cycles)} boundary loops ({len(lower)} below, "
@@ -557,10 +676,15 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
         raise RemeshError(f"{len(missed)} face(s) lie on pieces that no seed reaches",
                           faces=missed.tolist(), path=path, element=f"face {missed[0]}",
                           fix="add a seed on every piece (lowest seeds take one per piece)")
+    t, leveled = level_borders(Vf, Tf, t, loops, sources, height)
+    if leveled:
+        notes.append(f"{leveled} nearly level border loop(s) made course lines (the time "
+                     "function corrected harmonically between them and the seeds)")
     levels = course_levels(t, loops, sources, height)
     cut = level_cut.cut_levels(Vf, Tf, t, levels, EPS * height)
-    builder = _Builder(cut, width)
+    builder = _Builder(cut, width, stitch_size[0])
     all_bands = bands(cut)
+    builder.saddles = _saddle_points(all_bands, cut)
     kinds: dict[str, int] = {}
     for row, band in enumerate(all_bands):
         _mark_upper_lines(band, builder)

@@ -3,9 +3,10 @@ face has exactly two wale edges, its bottom course edges and its top course edge
 
 The course lines are sequences of vertex ids, both run in the same direction (left to right
 seen from the front with the wale direction up; the caller reverses the top line, which the
-band's boundary runs the other way). Wale edges join the two lines at matching arc-length
-positions; the line with fewer vertices gets a wale edge at every vertex, so most faces are
-quads and the others take the extra course edges of the longer line (increases or decreases).
+band's boundary runs the other way). Wale edges join the two lines where the sum of their
+squared lengths is least (a shortest-path match, as in contour stitching), so they run across
+the row wherever either line has vertices the other lacks; most faces are quads and the
+others take the extra course edges of one line (increases or decreases, up to MAX_EXTRA).
 
 Each face is returned as (corners, b): corners in canonical order (bottom course edges left to
 right, right wale edge, top course edges right to left, left wale edge), b its bottom edges.
@@ -18,155 +19,92 @@ import numpy as np
 Face = tuple[list[int], int]
 
 
-def arc_fractions(points: np.ndarray, closed: bool) -> np.ndarray:
-    """(k,) the arc-length position of each of the points (k, 3) along their polyline, as a
-    fraction of its length (a closed one's includes the closing segment)."""
-    seg = np.linalg.norm(np.diff(np.vstack([points, points[:1]]) if closed else points, axis=0),
-                         axis=1)
-    total = max(float(seg.sum()), 1e-300)
-    return np.concatenate([[0.0], np.cumsum(seg)[:len(points) - 1]]) / total
-
-
 MAX_EXTRA = 3      # a face takes at most this many course edges on its longer side per edge on
                    # its shorter (tessellate joins at most 3 stitches to one in a stitch row)
+NON_QUAD = 0.1     # the cost of a face that is not a quad, in squared wale heights
+STEEP = 1e4        # times NON_QUAD: a face whose one side is over MAX_EXTRA times the other
+                   # (tessellate cannot join that many stitches to one in a stitch row)
 
 
-def whole_gaps(gaps: np.ndarray, total: int) -> np.ndarray:
-    """(k,) integers from 1 to MAX_EXTRA (more only where total needs it) summing to ``total``
-    (>= k) that round the real ``gaps`` (k,) (summing to about total) by largest remainders."""
-    k = len(gaps)
-    if total < k:
-        raise ValueError(f"{k} gaps of at least 1 cannot sum to {total}")
-    cap = max(MAX_EXTRA, -(-total // k))
-    g = np.clip(np.floor(gaps), 1, cap).astype(np.int64)
-    rest = gaps - g
-    while g.sum() < total:
-        room = np.flatnonzero(g < cap)
-        i = int(room[np.argmax(rest[room])])
-        g[i] += 1
-        rest[i] -= 1.0
-    while g.sum() > total:
-        can = np.flatnonzero(g > 1)
-        i = int(can[np.argmin(rest[can])])
-        g[i] -= 1
-        rest[i] += 1.0
-    return g
+def _arc(points: np.ndarray) -> np.ndarray:
+    """(k,) arc length along the polyline points (k, 3) at each point."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
 
 
-def _positions(src_frac: np.ndarray, dst_frac: np.ndarray, closed: bool) -> np.ndarray:
-    """(k,) fractional indices into the destination line of the source fractions."""
-    n = len(dst_frac)
-    if closed:
-        x = np.concatenate([dst_frac, [1.0]])
-        return np.interp(src_frac % 1.0, x, np.arange(n + 1))
-    return np.interp(src_frac, dst_frac, np.arange(n))
+def _cheapest_path(W: np.ndarray, sb: np.ndarray, st: np.ndarray, cap: int,
+                   penalty: float) -> tuple[float, list]:
+    """The cheapest monotone path of wale edges from (0, 0) to (nb, nt) over the squared
+    wale lengths W (nb + 1, nt + 1): each step is a face of 1 bottom and q top edges or p
+    bottom and 1 top (p, q <= cap), costing its new wale edge, the square of the difference
+    of its bottom and top widths (sb: (nb + 1,), st: (nt + 1,) arc lengths along the lines),
+    ``penalty`` per extra edge, and STEEP penalties for a side over MAX_EXTRA times the other's
+    width. Returns (cost, [(i, j, p, q), ...] in order)."""
+    nb, nt = W.shape[0] - 1, W.shape[1] - 1
+    moves = [(1, q) for q in range(1, cap + 1)] + [(p, 1) for p in range(2, cap + 1)]
+    D = np.full((nb + 1, nt + 1), np.inf)
+    how = np.full((nb + 1, nt + 1), -1, np.int64)
+    D[0, 0] = W[0, 0]
+    for i in range(nb):
+        row = D[i]
+        if not np.isfinite(row).any():
+            continue
+        for m, (p, q) in enumerate(moves):
+            if i + p > nb or q > nt:
+                continue
+            wb, wt = sb[i + p] - sb[i], st[q:] - st[:nt + 1 - q]
+            taper = wb - wt
+            steep = np.maximum(wb, wt) > MAX_EXTRA * np.minimum(wb, wt)
+            cand = (row[:nt + 1 - q] + W[i + p, q:] + taper * taper + penalty * (p + q - 2)
+                    + STEEP * penalty * steep)
+            better = cand < D[i + p, q:]
+            D[i + p, q:][better] = cand[better]
+            how[i + p, q:][better] = m
+    if not np.isfinite(D[nb, nt]):
+        raise ValueError(f"no row of faces joins {nb} bottom and {nt} top edges")
+    steps = []
+    i, j = nb, nt
+    while i or j:
+        p, q = moves[how[i, j]]
+        i, j = i - p, j - q
+        steps.append((i, j, p, q))
+    return float(D[nb, nt]), steps[::-1]
 
 
-def _offset(bottom: np.ndarray, top: np.ndarray, fb: np.ndarray, ft: np.ndarray) -> float:
-    """The rotation (a fraction) that best aligns a closed top line with a closed bottom one:
-    the circular mean of (nearest top point's fraction - bottom point's fraction)."""
-    d2 = ((bottom[:, None, :] - top[None, :, :]) ** 2).sum(axis=2)
-    near = np.argmin(d2, axis=1)
-    angle = 2 * np.pi * (ft[near] - fb)
-    return float(np.arctan2(np.sin(angle).mean(), np.cos(angle).mean()) / (2 * np.pi)) % 1.0
-
-
-def project(points: np.ndarray, line: np.ndarray, closed: bool) -> np.ndarray:
-    """(k,) fractional vertex indices along the polyline ``line`` (n, 3) of the points (k, 3)
-    nearest to each of ``points`` (k, 3)."""
-    a = line
-    b = np.roll(line, -1, axis=0) if closed else line[1:]
-    a = a if closed else line[:-1]
-    if not len(a):
-        return np.zeros(len(points))
-    ab = b - a                                                    # (s, 3)
-    ap = points[:, None, :] - a[None, :, :]                       # (k, s, 3)
-    f = np.clip(np.einsum("ksi,si->ks", ap, ab) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
-    d2 = ((ap - f[:, :, None] * ab[None]) ** 2).sum(axis=2)
-    j = np.argmin(d2, axis=1)
-    return j + f[np.arange(len(points)), j]
-
-
-def _monotone_turn(r: np.ndarray, n: int) -> np.ndarray | None:
-    """Unwrap fractional indices r (k,) on a closed line of n vertices into a non-decreasing
-    sequence going once round (or None if they do not go round once)."""
-    d = (np.diff(r) + n / 2) % n - n / 2
-    u = np.concatenate([[r[0]], r[0] + np.cumsum(d)])
-    closing = (r[0] + n - u[-1] + n / 2) % n - n / 2 + (u[-1] - r[0])
-    if abs(closing - n) > 0.25 * n:
-        return None
-    return np.maximum.accumulate(u)
-
-
-def _matched(nearest: np.ndarray, by_length: np.ndarray, n: int) -> np.ndarray:
-    """Where the vertices of one closed line meet the other (fractional indices, once round,
-    non-decreasing): the mean of their nearest points (kept in order) and their arc-length
-    positions, or the latter alone where the nearest points do not go round once."""
-    length = np.concatenate([[by_length[0]], by_length[0] + np.cumsum(np.diff(by_length) % n)])
-    near = _monotone_turn(nearest, n)
-    if near is None:
-        return length
-    near = near + n * np.round((length[0] - near[0]) / n)
-    return near
-
-
-def _gaps_round(r: np.ndarray, n: int) -> np.ndarray:
-    gaps = np.diff(np.concatenate([r, [r[0] + n]]))
-    gaps = np.maximum(gaps, 1e-9)
-    return whole_gaps(gaps * n / gaps.sum(), n)
+def _join(B: np.ndarray, T: np.ndarray, xyz: np.ndarray, closed: bool,
+          anchors: list[int]) -> list[Face]:
+    """The faces between course lines B and T (vertex ids; closed lines start again at their
+    first vertex, the top from each of ``anchors``) with the least squared wale length: wale
+    edges run across the row instead of slanting, wherever either line has extra vertices."""
+    nb, nt = (len(B), len(T)) if closed else (len(B) - 1, len(T) - 1)
+    cap = max(MAX_EXTRA, -(-nt // nb), -(-nb // nt))
+    ib = np.arange(nb + 1) % len(B)
+    best = None
+    for a in anchors:
+        jt = (a + np.arange(nt + 1)) % len(T)
+        W = ((xyz[B[ib]][:, None, :] - xyz[T[jt]][None, :, :]) ** 2).sum(axis=2)
+        height2 = float(np.median(W.min(axis=1)))
+        cost, steps = _cheapest_path(W, _arc(xyz[B[ib]]), _arc(xyz[T[jt]]), cap,
+                                     NON_QUAD * height2)
+        if best is None or cost < best[0]:
+            best = (cost, steps, jt)
+    _, steps, jt = best
+    return [([int(B[ib[i + s]]) for s in range(p + 1)]
+             + [int(T[jt[j + s]]) for s in range(q, -1, -1)], p) for i, j, p, q in steps]
 
 
 def ring(bottom: list[int], top: list[int], xyz: np.ndarray) -> list[Face]:
     """The faces of a closed row between the closed course lines ``bottom`` and ``top``
     (vertex ids, each at least 1 long; a line may pass a vertex twice, as a bridge does)."""
     B, T = np.asarray(bottom), np.asarray(top)
-    fb, ft = arc_fractions(xyz[B], True), arc_fractions(xyz[T], True)
-    shift = _offset(xyz[B], xyz[T], fb, ft)
-    nb, nt = len(B), len(T)
-    faces: list[Face] = []
-    if nb <= nt:
-        # where each bottom vertex meets the top line: its nearest point, kept in order round
-        # the loop, else (the lines too unlike) the same arc-length fraction
-        r = _matched(project(xyz[B], xyz[T], True), _positions(fb + shift, ft, True), nt)
-        G = _gaps_round(r, nt)
-        j = (int(np.floor(r[0] + 0.5)) + np.concatenate([[0], np.cumsum(G)[:-1]])) % nt
-        for i in range(nb):
-            tops = [int(T[(j[i] + s) % nt]) for s in range(G[i] + 1)]
-            faces.append(([int(B[i]), int(B[(i + 1) % nb])] + tops[::-1], 1))
-    else:
-        q = _matched(project(xyz[T], xyz[B], True), _positions(ft - shift, fb, True), nb)
-        G = _gaps_round(q, nb)
-        i = (int(np.floor(q[0] + 0.5)) + np.concatenate([[0], np.cumsum(G)[:-1]])) % nb
-        for k in range(nt):
-            bottoms = [int(B[(i[k] + s) % nb]) for s in range(G[k] + 1)]
-            faces.append((bottoms + [int(T[(k + 1) % nt]), int(T[k])], int(G[k])))
-    return faces
+    near = int(np.argmin(((xyz[T] - xyz[B[0]]) ** 2).sum(axis=1)))
+    return _join(B, T, xyz, True, sorted({(near + d) % len(T) for d in (-1, 0, 1)}))
 
 
 def strip(bottom: list[int], top: list[int], xyz: np.ndarray) -> list[Face]:
     """The faces of an open row between the open course lines ``bottom`` and ``top`` (vertex
     ids, at least 2 each), whose first vertices are joined by the left end's wale edge and
     whose last by the right end's."""
-    B, T = np.asarray(bottom), np.asarray(top)
-    fb, ft = arc_fractions(xyz[B], False), arc_fractions(xyz[T], False)
-    fb, ft = fb / max(fb[-1], 1e-300), ft / max(ft[-1], 1e-300)
-    nb, nt = len(B) - 1, len(T) - 1             # course edges
-    faces: list[Face] = []
-    if nb <= nt:
-        r = _positions(fb, ft, False)
-        G = whole_gaps(np.maximum(np.diff(r), 1e-9) * nt / max(np.diff(r).sum(), 1e-300), nt)
-        j = np.concatenate([[0], np.cumsum(G)])
-        for i in range(nb):
-            tops = [int(T[s]) for s in range(j[i], j[i + 1] + 1)]
-            faces.append(([int(B[i]), int(B[i + 1])] + tops[::-1], 1))
-    else:
-        q = _positions(ft, fb, False)
-        G = whole_gaps(np.maximum(np.diff(q), 1e-9) * nb / max(np.diff(q).sum(), 1e-300), nb)
-        i = np.concatenate([[0], np.cumsum(G)])
-        for k in range(nt):
-            bottoms = [int(B[s]) for s in range(i[k], i[k + 1] + 1)]
-            faces.append((bottoms + [int(T[k + 1]), int(T[k])], int(G[k])))
-    return faces
+    return _join(np.asarray(bottom), np.asarray(top), xyz, False, [0])
 
 
 def fan_to_apex(bottom: list[int], apex: int) -> list[Face]:

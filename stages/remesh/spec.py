@@ -43,8 +43,8 @@ STAGE = StageSpec(
         Parameter("smoothing", 1.0, "heat method time step, in squared mean edge lengths: "
                   "larger gives a smoother time function and rounder rows", kind="float",
                   low=0.01, high=1000.0),
-        Parameter("refine", 2.0, "the input is subdivided until its edges are at most this "
-                  "many times shorter than a face", kind="float", low=1.0, high=50.0),
+        Parameter("refine", 2.0, "the input's edges longer than a face / refine are split at "
+                  "their midpoints until none is left", kind="float", low=1.0, high=50.0),
     ),
     views=("", "-edges"),
     side_outputs=(SideOutput("-error.vtu", "the input faces where no rows could be made (cell "

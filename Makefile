@@ -13,7 +13,7 @@ CONFIG ?= pipeline.toml
 BUILD ?= build
 SCENE ?=
 
-.PHONY: all scene scenes pictures atlas swatches docs test bench clean distclean venv help FORCE
+.PHONY: all scene scenes report pictures atlas swatches docs test bench clean distclean venv help FORCE
 
 all: scene
 
@@ -26,7 +26,7 @@ $(INSTALLED): pyproject.toml
 venv: $(INSTALLED)
 
 # Rules are needed only for building scenes, not for test/clean/help.
-RULE_GOALS := $(filter-out test bench docs clean distclean venv help,$(or $(MAKECMDGOALS),all))
+RULE_GOALS := $(filter-out test bench docs clean distclean venv help report,$(or $(MAKECMDGOALS),all))
 ifneq ($(RULE_GOALS),)
 $(BUILD)/rules.mk: $(CONFIG) $(INSTALLED) stitchmesh/plan.py stitchmesh/config.py \
                    stitchmesh/stagespec.py stitchmesh/registry.py
@@ -40,7 +40,16 @@ endif
 scene: $(INSTALLED)
 	@$(MAKE) --no-print-directory scene-$(or $(SCENE),$(DEFAULT_SCENE))
 
-scenes: $(addprefix scene-,$(ALL_SCENES))
+# every scene, each on its own (-k: a failing scene does not stop the others, and -j runs them
+# side by side), then the batch report (build/report.md, .csv): what each made and cost, and
+# which failed and why; exits non-zero when one failed
+scenes: $(INSTALLED)
+	@$(MAKE) --no-print-directory -k $(addprefix scene-,$(ALL_SCENES)); status=$$?; \
+	  $(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD) --scenes $(ALL_SCENES); \
+	  exit $$status
+
+report: $(INSTALLED)
+	$(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD)
 
 # PNG pictures (rendered off screen) of every scene whose outputs include "pictures": each
 # stage renders the pictures it declares (stitch meshes by face shape, patterns by stitch
@@ -82,7 +91,9 @@ distclean: clean
 
 help:
 	@echo "make                 build the default scene (creates .venv when missing)"
-	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe)"
+	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe; a failing"
+	@echo "                     scene does not stop the others) and write build/report.md and .csv"
+	@echo "make report          the batch report of what is built now"
 	@echo "make pictures        PNGs of the scenes with the pictures output (by shape, stitch type, stretch,"
 	@echo "                     yarn), the stitch-type atlas and a yarn swatch of every built-in pattern"
 	@echo "make STAGE=program   run another program for a stage (TESSELLATE=./mine, MESH_RELAX=...)"

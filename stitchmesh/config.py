@@ -26,7 +26,7 @@ OUTPUTS = ("vtk", "pictures")
 MAX_GENERATOR_COUNT = 100_000
 MAX_GENERATOR_FACES = 10_000_000
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands",
-              "up", "closeups"}
+              "up", "closeups", "paper"}
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 CLOSEUP_KEYS = {"stage": None, "focus": ("top", "bottom"), "view": ("top", "bottom", "front",
                 "back", "side", "iso"), "zoom": None, "color": None}
@@ -53,6 +53,7 @@ class Scene:
     commands: dict = field(default_factory=dict)
     up: str = "y"
     closeups: list = field(default_factory=list)
+    paper: str = ""              # the paper's Table 2 row this scene is compared with
 
 
 @dataclass
@@ -320,8 +321,15 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
         raise ConfigError(f"up must be one of {', '.join(UP_AXES)}", path=path,
                           element=f"key {key}.up", fix="write up = \"z\" for a z-up model")
     closeups = _check_closeups(table.get("closeups", []), stages, outputs, f"{key}.closeups", path)
+    paper = table.get("paper", "")
+    from stitchmesh.paper_table import TABLE2           # (data only; imports nothing back)
+
+    if not isinstance(paper, str) or (paper and paper not in TABLE2):
+        raise ConfigError(f"paper = {paper!r} is not a row of the paper's Table 2", path=path,
+                          element=f"key {key}.paper",
+                          fix="one of: " + ", ".join(f'"{r}"' for r in TABLE2))
     return Scene(name, inp, units, (float(size[0]), float(size[1])), stages, list(outputs),
-                 desc, overrides, commands, up, closeups)
+                 desc, overrides, commands, up, closeups, paper)
 
 
 def parse_pipeline(text: str, path: str) -> Pipeline:

@@ -98,6 +98,14 @@ def _command_line(pipe: Pipeline, scene: Scene, spec: StageSpec, source: str, ou
     return f"$({spec.make_variable}) " + " ".join(make_escape(shlex.quote(a)) for a in args)
 
 
+def _timed(line: str, shell: bool, out: str, stage: str) -> str:
+    """The recipe line run through stitchmesh.timed, which keeps ``<stage>.log`` (its stderr)
+    and ``<stage>.run.json`` (exit status, seconds, peak memory) for the batch report; a
+    scene's own command line runs in a shell."""
+    command = f"/bin/sh -c {shlex.quote(line)}" if shell else line
+    return f"$(STITCHMESH_TIMED) {out}/{stage}.run.json {out}/{stage}.log -- {command}"
+
+
 def rules(config: str, build: str, bin_dir: str) -> str:
     pipe = load_pipeline(config)
     stages = registry.stages()
@@ -105,6 +113,7 @@ def rules(config: str, build: str, bin_dir: str) -> str:
              "STITCHMESH_COMMA := ,", "STITCHMESH_LP := (", "STITCHMESH_RP := )",
              STAMP_FUNCTION, ""]
     lines += [f"{spec.make_variable} ?= {default_command(spec, bin_dir)}" for spec in stages.values()]
+    lines += [f"STITCHMESH_TIMED ?= {bin_dir}/python -m stitchmesh.timed"]
     lines += ["", f"DEFAULT_SCENE := {pipe.default_scene}", f"ALL_SCENES := {' '.join(pipe.scenes)}",
               "PICTURES :=", ""]
     rules_deps = set()
@@ -131,7 +140,7 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                       f"\t@$(call STITCHMESH_STAMP,$@,{recorded})", "",
                       f"{' '.join(made)} &: {' '.join(deps)} $(INSTALLED)",
                       f"\t@rm -f {' '.join(made[1:])}" if len(made) > 1 else None,
-                      f"\t{line}", ""]
+                      f"\t{_timed(line, name in scene.commands, out, name)}", ""]
             targets += made
             if "vtk" in scene.outputs and spec.views:
                 vtus = " ".join(f"{out}/{name}{view_file(v)}" for v in spec.views)

@@ -3,6 +3,7 @@ change, builds all scenes under -j, and leaves nothing behind when a stage fails
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -74,6 +75,44 @@ def test_named_scene_outputs_and_failure(tmp_path):
     assert bad.returncode != 0 and "exactly two wale edges" in bad.stderr
     assert not (tmp_path / "build" / "bad" / "label.h5").exists()
     assert (tmp_path / "build" / "bad" / "label-error.vtu").exists()
+
+
+def test_make_scenes_builds_the_others_past_a_failure_and_reports_it(tmp_path):
+    """make -j2 scenes: the failing scene does not stop the others; the batch report (Markdown
+    and CSV) gives every scene's figures read back from its files, the failed one's stage and
+    error line, and the paper's Table 2 row beside the scene that names it."""
+    import csv
+
+    from stitchmesh.paper_table import TABLE2
+
+    config = CONFIG.replace('[scenes.one]\n', '[scenes.one]\npaper = "Glove (Fig.18)"\n')
+    config = config.replace("outputs = []", 'outputs = []\nstages = ["label", "tessellate"]')
+    (tmp_path / "pipeline.toml").write_text(config)
+    res = make(tmp_path, "-j2", "scenes")
+    assert res.returncode != 0                                  # one scene failed ...
+    build = tmp_path / "build"
+    assert (build / "one" / "mesh-relax.h5").exists()           # ... the others were built
+    assert (build / "two" / "tessellate.h5").exists()
+    assert "FAILED bad: label:" in res.stderr
+    rows = {r["scene"]: r for r in csv.DictReader(open(build / "report.csv"))}
+    assert rows["one"]["status"] == "ok" and rows["two"]["status"] == "ok"
+    assert rows["bad"]["status"] == "failed"
+    assert "exactly two wale edges" in rows["bad"]["failure"]
+    for name in ("one", "two"):
+        record = json.loads((build / name / "label.run.json").read_text())
+        assert record["exit"] == 0 and record["seconds"] > 0 and record["peak_memory_bytes"] > 0
+        assert "label" in rows[name]["stages"] and float(rows[name]["seconds"]) > 0
+    from stitchmesh.formats import read_stage_file
+
+    faces = read_stage_file(str(build / "one" / "mesh-relax.h5")).mesh.n_faces
+    assert int(rows["one"]["stitch_faces"]) == faces
+    assert int(rows["one"]["mesh_relax_steps"]) > 0 and rows["one"]["inverted_faces"] == "0"
+    assert int(rows["one"]["control_points"]) > 0 and int(rows["one"]["yarn_relax_steps"]) > 0
+    assert rows["two"]["control_points"] == ""                   # it has no yarn stages
+    md = (build / "report.md").read_text()
+    assert "2 of 3 scenes built; 1 failed." in md
+    assert f"| one | Glove (Fig.18) | {TABLE2['Glove (Fig.18)'][0]:,} | {faces:,} | " \
+           f"{faces / TABLE2['Glove (Fig.18)'][0]:.2f} |" in md
 
 
 RELAX_CONFIG = """

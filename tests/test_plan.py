@@ -49,10 +49,12 @@ def test_every_stage_has_a_make_variable_and_runs_through_it(tmp_path):
     head, recipe = rule(text, f"{build}/tessellate.h5")
     assert f"{build}/label.h5" in head and f"{build}/tessellate.params" in head
     assert f"{build}/tessellate.cmd" in head
-    assert recipe == [f"$(TESSELLATE) {build}/label.h5 --config {tmp_path}/pipeline.toml "
+    # every stage runs through stitchmesh.timed, which keeps its log and run record
+    assert recipe == [f"$(STITCHMESH_TIMED) {build}/tessellate.run.json {build}/tessellate.log "
+                      f"-- $(TESSELLATE) {build}/label.h5 --config {tmp_path}/pipeline.toml "
                       f"--scene a --output {build}/tessellate.h5"]
     _, label = rule(text, f"{build}/label.h5")
-    assert label[0].startswith("$(LABEL) --config")          # a generator input: no input file
+    assert label[0].split(" -- ")[1].startswith("$(LABEL) --config")   # a generator: no input
     _, stamp = rule(text, f"{build}/tessellate.cmd")
     assert stamp[-1] == "@$(call STITCHMESH_STAMP,$@,$(TESSELLATE))"
 
@@ -81,8 +83,9 @@ def test_a_scene_command_is_filled_in_quoted_and_escaped(tmp_path):
                                     '--params {params}" }')
     build = tmp_path / "build" / "a"
     _, recipe = rule(text, f"{build}/pattern.h5")
-    assert recipe == [f"my prog --x=$$HOME,y {build}/tessellate.h5 -o {build}/pattern.h5 "
-                      f"--params {build}/pattern.params"]
+    assert recipe == [f"$(STITCHMESH_TIMED) {build}/pattern.run.json {build}/pattern.log -- "
+                      f"/bin/sh -c 'my prog --x=$$HOME,y {build}/tessellate.h5 -o "
+                      f"{build}/pattern.h5 --params {build}/pattern.params'"]
     _, stamp = rule(text, f"{build}/pattern.cmd")
     assert "$$HOME$(STITCHMESH_COMMA)y" in stamp[-1]
     assert '"command": "my prog' in (build / "pattern.params").read_text()

@@ -1,0 +1,220 @@
+"""The batch report: ``python -m stitchmesh.report --config pipeline.toml --build build``
+writes ``<build>/report.md`` and ``<build>/report.csv`` on what every scene's build made and
+cost, read back from the files the build left (nothing is recomputed):
+
+- per stage, from ``<stage>.run.json`` (stitchmesh.timed): exit status and wall seconds, and
+  the scene's peak memory (the largest stage's resident set);
+- from the stage files: stitch-mesh faces (the last stitch-mesh file), yarn control points
+  (the last yarn file), and from the histories mesh relaxation steps, final residual and
+  inverted faces, yarn relaxation steps, final residual and pull-through hits;
+- a failed scene's stage and the error line of its log (``<stage>.log``); a stage after a
+  failure is "not run";
+- beside every scene that names a row of the paper's Table 2 (``paper = "Glove (Fig.18)"``),
+  that row's figures and the ratios ours / paper's (the paper's machine: dual Xeon X5690).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import sys
+
+import h5py
+import numpy as np
+
+from stitchmesh.config import load_pipeline
+from stitchmesh.paper_table import TABLE2
+
+STITCH_STAGES = ("mesh-relax", "pattern", "tessellate")      # the last stitch mesh, first found
+YARN_STAGES = ("yarn-relax", "yarn-gen")
+
+COLUMNS = ["scene", "status", "stages", "seconds", "peak_memory_gib", "stitch_faces",
+           "control_points", "mesh_relax_steps", "mesh_relax_residual", "inverted_faces",
+           "yarn_relax_steps", "yarn_relax_residual", "pullthrough_hits", "failure"]
+
+
+def _record(folder: str, stage: str) -> dict | None:
+    try:
+        with open(os.path.join(folder, f"{stage}.run.json"), encoding="utf-8") as fh:
+            return json.load(fh)
+    except (OSError, ValueError):
+        return None
+
+
+def _error_line(folder: str, stage: str) -> str:
+    """The log's last ``<program>: error: ...`` line with the ``fix:`` line after it (else its
+    last line)."""
+    try:
+        with open(os.path.join(folder, f"{stage}.log"), encoding="utf-8", errors="replace") as fh:
+            lines = [ln.strip() for ln in fh if ln.strip()]
+    except OSError:
+        return "no log"
+    at = [i for i, ln in enumerate(lines) if ": error:" in ln]
+    if not at:
+        return (lines or ["(empty log)"])[-1][:300]
+    i = at[-1]
+    text = lines[i].split(": error:", 1)[1].strip()
+    fix = next((ln for ln in lines[i + 1:i + 4] if ln.startswith("fix:")), "")
+    return (text + (f" ({fix})" if fix else ""))[:400]
+
+
+def _count(path: str, dataset: str) -> int | None:
+    try:
+        with h5py.File(path, "r") as fh:
+            return int(fh[dataset].shape[0])
+    except (OSError, KeyError):
+        return None
+
+
+def _history(path: str) -> tuple[dict, dict] | None:
+    if not os.path.exists(path):
+        return None
+    from stitchmesh.formats.history import read_history
+
+    try:
+        return read_history(path)
+    except OSError:
+        return None
+
+
+def scene_row(build: str, scene) -> dict:
+    """One scene's figures (COLUMNS) from what its build left in ``build``/<scene>."""
+    folder = os.path.join(build, scene.name)
+    row = {k: "" for k in COLUMNS}
+    row["scene"] = scene.name
+    seconds, peak, done, failure = {}, 0, [], ""
+    for stage in scene.stages:
+        rec = _record(folder, stage)
+        made = os.path.exists(os.path.join(folder, f"{stage}.h5"))
+        if failure:
+            break
+        if rec is not None and rec.get("exit", 0) != 0:
+            failure = f"{stage}: " + (f"interrupted by {rec['signal']}" if rec.get("signal")
+                                      else _error_line(folder, stage))
+            break
+        if not made:
+            break
+        done.append(stage)
+        if rec is not None:
+            seconds[stage] = float(rec.get("seconds", 0.0))
+            peak = max(peak, int(rec.get("peak_memory_bytes", 0)))
+    row["status"] = ("failed" if failure else "ok" if len(done) == len(scene.stages)
+                     else "not built" if not done else "incomplete")
+    row["failure"] = failure
+    row["stages"] = " ".join(f"{s}={seconds[s]:.1f}" for s in done if s in seconds)
+    row["seconds"] = f"{sum(seconds.values()):.1f}" if seconds else ""
+    row["peak_memory_gib"] = f"{peak / 2 ** 30:.2f}" if peak else ""
+    for stage in STITCH_STAGES:
+        if stage in done:
+            n = _count(os.path.join(folder, f"{stage}.h5"), "mesh/face_offsets")
+            row["stitch_faces"] = "" if n is None else n - 1
+            break
+    for stage in YARN_STAGES:
+        if stage in done:
+            n = _count(os.path.join(folder, f"{stage}.h5"), "yarns/point_position")
+            row["control_points"] = "" if n is None else n
+            break
+    if "mesh-relax" in done and (h := _history(os.path.join(folder, "mesh-relax-history.nc"))):
+        data, attrs = h
+        row["mesh_relax_steps"] = len(data.get("step", []))
+        if len(data.get("residual", [])):
+            row["mesh_relax_residual"] = f"{float(data['residual'][-1]):.3g}"
+        row["inverted_faces"] = int(attrs.get("inverted_faces", 0))
+    if "yarn-relax" in done and (h := _history(os.path.join(folder, "yarn-relax-history.nc"))):
+        data, attrs = h
+        row["yarn_relax_steps"] = len(data.get("step", []))
+        if len(data.get("residual", [])):
+            row["yarn_relax_residual"] = f"{float(data['residual'][-1]):.3g}"
+        if "pullthrough_hits" in data:
+            row["pullthrough_hits"] = int(np.sum(data["pullthrough_hits"]))
+    return row
+
+
+def paper_rows(rows: list[dict], scenes: dict) -> list[list[str]]:
+    """Table 2 beside the scenes that name a row: the paper's faces, control points and mesh
+    relaxation time, ours, and the ratios."""
+    out = []
+    for row in rows:
+        name = scenes[row["scene"]].paper
+        if not name:
+            continue
+        faces, points, mesh_s, _, _, yarn_total = TABLE2[name]
+        ours_faces = row["stitch_faces"] or 0
+        ours_points = row["control_points"] or 0
+        out.append([row["scene"], name, f"{faces:,}", f"{ours_faces:,}" if ours_faces else "",
+                    f"{ours_faces / faces:.2f}" if ours_faces else "", f"{points:,}",
+                    f"{ours_points:,}" if ours_points else "",
+                    f"{ours_points / points:.2f}" if ours_points else "",
+                    f"{(mesh_s + yarn_total) / 60:.0f}", row["seconds"] and
+                    f"{float(row['seconds']) / 60:.1f}"])
+    return out
+
+
+def markdown(rows: list[dict], scenes: dict) -> str:
+    lines = ["# stitchmesh batch report", "",
+             f"{sum(r['status'] == 'ok' for r in rows)} of {len(rows)} scenes built; "
+             f"{sum(r['status'] == 'failed' for r in rows)} failed.", "",
+             "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for r in rows:
+        lines.append("| " + " | ".join(str(r[c]).replace("|", "/") for c in COLUMNS) + " |")
+    failed = [r for r in rows if r["status"] == "failed"]
+    if failed:
+        lines += ["", "## Failures", ""]
+        lines += [f"- **{r['scene']}**: {r['failure']}" for r in failed]
+    table = paper_rows(rows, scenes)
+    if table:
+        lines += ["", "## Against the paper's Table 2",
+                  "", "The paper's machine: dual Intel Xeon X5690 @ 3.46 GHz, 48 GB; ours: this "
+                  f"machine ({os.cpu_count()} cores). Ratios are ours / the paper's.", "",
+                  "| scene | paper row | faces (paper) | faces (ours) | ratio | control points "
+                  "(paper) | control points (ours) | ratio | total minutes (paper) | total "
+                  "minutes (ours) |", "|" + "---|" * 10]
+        lines += ["| " + " | ".join(x) + " |" for x in table]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(config: str, build: str, names: list[str] | None = None) -> list[dict]:
+    """Write <build>/report.md and report.csv; returns the rows."""
+    pipe = load_pipeline(config)
+    names = names or list(pipe.scenes)
+    rows = [scene_row(build, pipe.scenes[n]) for n in names]
+    os.makedirs(build, exist_ok=True)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    for name, text in (("report.csv", buf.getvalue()), ("report.md", markdown(rows, pipe.scenes))):
+        tmp = os.path.join(build, name + ".tmp")
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, os.path.join(build, name))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m stitchmesh.report", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default="pipeline.toml")
+    parser.add_argument("--build", default="build")
+    parser.add_argument("--scenes", nargs="*", help="scene names (default: all)")
+    args = parser.parse_args(argv)
+    from stitchmesh.errors import StitchMeshError
+
+    try:
+        rows = write_report(args.config, args.build, args.scenes or None)
+    except StitchMeshError as err:
+        print(f"stitchmesh.report: error: {err}", file=sys.stderr)
+        return 2
+    failed = [r for r in rows if r["status"] == "failed"]
+    print(f"report: {args.build}/report.md and report.csv ({len(rows) - len(failed)} of "
+          f"{len(rows)} scenes without failure)", file=sys.stderr)
+    for r in failed:
+        print(f"  FAILED {r['scene']}: {r['failure']}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -39,6 +39,7 @@ endif
 
 scene: $(INSTALLED)
 	@$(MAKE) --no-print-directory scene-$(or $(SCENE),$(DEFAULT_SCENE))
+	@$(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD) --where $(or $(SCENE),$(DEFAULT_SCENE))
 
 # every scene, each on its own (-k: a failing scene does not stop the others, and -j runs them
 # side by side), then the batch report (build/report.md, .csv): what each made and cost, and

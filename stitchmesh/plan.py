@@ -136,7 +136,10 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                         else f"$({spec.make_variable})")
             made = [h5] + [f"{out}/{name}{s.suffix}" for s in spec.side_outputs_for(params)]
             deps = [d for d in (previous, stamp, cmd_stamp) if d] + files
-            lines += [f"{cmd_stamp}: FORCE", f"\t@mkdir -p {out}",
+            lines += [f"{stamp}:", f"\t@{bin_dir}/python -m stitchmesh.plan stamp --config "
+                      f"{make_escape(shlex.quote(pipe.path))} --scene {scene.name} --stage "
+                      f"{name} --output $@", "",
+                      f"{cmd_stamp}: FORCE", f"\t@mkdir -p {out}",
                       f"\t@$(call STITCHMESH_STAMP,$@,{recorded})", "",
                       f"{' '.join(made)} &: {' '.join(deps)} $(INSTALLED)",
                       f"\t@rm -f {' '.join(made[1:])}" if len(made) > 1 else None,
@@ -212,10 +215,19 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--build", default="build")
     r.add_argument("--bin", default=".venv/bin")
     sub.add_parser("docs", help="print the parameter reference (docs/PARAMETERS.md)")
+    st = sub.add_parser("stamp", help="write one stage's parameter stamp (a deleted build "
+                                      "folder's stamps are made again by make)")
+    st.add_argument("--config", default="pipeline.toml")
+    st.add_argument("--scene", required=True)
+    st.add_argument("--stage", required=True)
+    st.add_argument("--output", required=True)
     args = parser.parse_args(argv)
     try:
         if args.command == "rules":
             sys.stdout.write(rules(args.config, args.build, args.bin))
+        elif args.command == "stamp":
+            pipe = load_pipeline(args.config)
+            write_if_changed(args.output, stamp_text(pipe, pipe.scene(args.scene), args.stage))
         else:
             sys.stdout.write(parameter_reference())
     except StitchMeshError as err:

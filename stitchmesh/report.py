@@ -32,8 +32,9 @@ STITCH_STAGES = ("mesh-relax", "pattern", "tessellate")      # the last stitch m
 YARN_STAGES = ("yarn-relax", "yarn-gen")
 
 COLUMNS = ["scene", "status", "stages", "seconds", "peak_memory_gib", "stitch_faces",
-           "control_points", "mesh_relax_steps", "mesh_relax_residual", "inverted_faces",
-           "yarn_relax_steps", "yarn_relax_residual", "pullthrough_hits", "failure"]
+           "control_points", "mesh_relax_steps", "mesh_relax_residual", "mesh_relax_converged",
+           "inverted_faces", "yarn_relax_steps", "yarn_relax_residual", "yarn_relax_converged",
+           "pullthrough_hits", "failure"]
 
 
 def _record(folder: str, stage: str) -> dict | None:
@@ -86,6 +87,8 @@ def scene_row(build: str, scene) -> dict:
     row = {k: "" for k in COLUMNS}
     row["scene"] = scene.name
     seconds, peak, done, failure = {}, 0, [], ""
+    if isinstance(scene.input, str) and not os.path.exists(scene.input):
+        failure = f"input: {scene.input} not found"
     for stage in scene.stages:
         rec = _record(folder, stage)
         made = os.path.exists(os.path.join(folder, f"{stage}.h5"))
@@ -123,11 +126,13 @@ def scene_row(build: str, scene) -> dict:
         if len(data.get("residual", [])):
             row["mesh_relax_residual"] = f"{float(data['residual'][-1]):.3g}"
         row["inverted_faces"] = int(attrs.get("inverted_faces", 0))
+        row["mesh_relax_converged"] = "yes" if int(attrs.get("converged", 0)) else "no"
     if "yarn-relax" in done and (h := _history(os.path.join(folder, "yarn-relax-history.nc"))):
         data, attrs = h
         row["yarn_relax_steps"] = len(data.get("step", []))
         if len(data.get("residual", [])):
             row["yarn_relax_residual"] = f"{float(data['residual'][-1]):.3g}"
+        row["yarn_relax_converged"] = "yes" if int(attrs.get("converged", 0)) else "no"
         if "pullthrough_hits" in data:
             row["pullthrough_hits"] = int(np.sum(data["pullthrough_hits"]))
     return row
@@ -194,14 +199,49 @@ def write_report(config: str, build: str, names: list[str] | None = None) -> lis
     return rows
 
 
+def where(config: str, build: str, name: str | None) -> str:
+    """What one scene's build made, and how to open it in ParaView (``make`` prints it)."""
+    pipe = load_pipeline(config)
+    scene = pipe.scene(name)
+    folder = os.path.join(build, scene.name)
+    views = sorted(f for f in os.listdir(folder) if f.endswith((".vtu", ".vtp"))) \
+        if os.path.isdir(folder) else []
+    files = [s for s in scene.stages if os.path.exists(os.path.join(folder, f"{s}.h5"))]
+    lines = [f"scene {scene.name}: {len(files)} of {len(scene.stages)} stages built in {folder}/"]
+    lines += [f"  {s}.h5" for s in files]
+    if views:
+        last = next((v for v in (f"{files[-1]}.vtp", f"{files[-1]}.vtu") if v in views),
+                    views[-1]) if files else views[-1]
+        lines += [f"  views: {' '.join(views)}",
+                  f"open in ParaView: paraview {os.path.join(folder, last)} (File > Open "
+                  "takes every .vtu/.vtp there; colour by stitch_type, stretch or kind; yarns "
+                  "as tubes: Filters > Tube)"]
+    pictures = os.path.join(build, "pictures")
+    if os.path.isdir(pictures):
+        pngs = sorted(f for f in os.listdir(pictures) if f.startswith(scene.name + "-"))
+        if pngs:
+            lines.append(f"  pictures: {pictures}/{{{','.join(pngs)}}}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m stitchmesh.report", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default="pipeline.toml")
     parser.add_argument("--build", default="build")
     parser.add_argument("--scenes", nargs="*", help="scene names (default: all)")
+    parser.add_argument("--where", metavar="SCENE", nargs="?", const="",
+                        help="print what one scene's build made and how to open it instead")
     args = parser.parse_args(argv)
     from stitchmesh.errors import StitchMeshError
+
+    if args.where is not None:
+        try:
+            print(where(args.config, args.build, args.where or None))
+        except StitchMeshError as err:
+            print(f"stitchmesh.report: error: {err}", file=sys.stderr)
+            return 2
+        return 0
 
     try:
         rows = write_report(args.config, args.build, args.scenes or None)

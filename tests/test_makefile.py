@@ -51,6 +51,8 @@ def test_scene_builds_and_reruns_only_on_change(tmp_path):
     out = tmp_path / "build" / "one"
     for name in ("label.h5", "label.vtu", "label-edges.vtu"):
         assert (out / name).exists(), name
+    # make ends by saying what the scene made and how to open it
+    assert f"built in {out}/" in res.stdout and "open in ParaView: paraview " in res.stdout
     mtime = (out / "label.h5").stat().st_mtime_ns
     again = make(tmp_path, "scene")
     assert "stitchmesh-label" not in again.stdout
@@ -63,6 +65,11 @@ def test_scene_builds_and_reruns_only_on_change(tmp_path):
     (tmp_path / "pipeline.toml").write_text(CONFIG.replace("rows = 2 }", "rows = 3 }", 1))
     res = make(tmp_path, "scene")
     assert res.returncode == 0 and "stitchmesh-label" in res.stdout
+    # a scene's build folder deleted by hand (its parameter stamps with it) is built again
+    shutil.rmtree(out)
+    res = make(tmp_path, "scene")
+    assert res.returncode == 0, res.stderr
+    assert (out / "label.h5").exists() and (out / "label.params").exists()
 
 
 def test_named_scene_outputs_and_failure(tmp_path):

@@ -306,3 +306,28 @@ def test_the_line_search_energy_equals_the_energy_at_each_trial_point(swatch):
     for f in (0.0, 0.03125, 0.25, 1.0):
         want = total_energy(Xs + f * dX, model, near)
         assert abs(along(f) - want) <= 1e-11 * abs(want)
+
+
+def test_a_relaxation_locked_by_the_pull_through_detector_stops_and_says_so(monkeypatch):
+    """A state where the detector cuts every step to nothing (seen on a tea cozy's crown,
+    which went on for 2,000 steps at 1e-12 of a step) ends after STUCK_STEPS such steps with
+    a RelaxError that says it stalled, not at max_steps as if it were merely slow."""
+    from stitchmesh.errors import RelaxError
+    from stitchmesh.registry import stage_defaults
+    from stitchmesh.stages.yarn_relax import kernel as yk
+
+    calls = []
+
+    def locked(X, model):
+        calls.append(1)
+        record = {k: 0.0 for k in yk.HISTORY_KEYS}
+        record.update(energy=1.0, pullthrough_hits=1, step_fraction=1e-9,
+                      pullthrough_fraction=1e-9, max_proposed_motion=1.0,
+                      rms_proposed_motion=1.0)
+        return X, record
+
+    monkeypatch.setattr(yk, "step_once", locked)
+    params = dict(stage_defaults("yarn-relax"), max_steps=1000)
+    with pytest.raises(RelaxError, match="stalled"):
+        yk.relax(np.zeros((4, 3)), None, params, None, model=object())
+    assert len(calls) == yk.STUCK_STEPS

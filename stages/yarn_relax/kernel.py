@@ -93,6 +93,8 @@ class RelaxResult:
     history: dict = field(default_factory=dict)
 
 
+STUCK_FRACTION = 1e-6    # steps cut by the pull-through detector to under this of themselves ...
+STUCK_STEPS = 25         # ... this many in a row: the relaxation is stalled, and says so
 HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "energy_bend",
                 "energy_contact", "energy_patch", "max_motion", "rms_motion",
                 "max_proposed_motion", "rms_proposed_motion", "quiet_steps", "cg_iterations",
@@ -396,6 +398,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
     step = start_step
     lowest = np.inf
     quiet = int(start_quiet)
+    stuck = 0
     converged, reason = False, ""
     while step < params["max_steps"]:
         X, record = step_once(X, model)
@@ -423,6 +426,17 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
             history[k].append(record[k])
         if on_step is not None:
             on_step(step, record, X)
+        stuck = stuck + 1 if (record["pullthrough_hits"] > 0
+                              and record["step_fraction"] < STUCK_FRACTION) else 0
+        if stuck >= STUCK_STEPS:
+            raise RelaxError(f"step {step}: stalled: for {STUCK_STEPS} steps in a row the "
+                             "pull-through detector cut every step to under "
+                             f"{STUCK_FRACTION:g} of itself (hits each step: "
+                             f"{record['pullthrough_hits']}); the yarns are locked where a "
+                             "step in any direction would pass one through another",
+                             fix="look at the yarns where they cross in the yarn-gen view "
+                                 "(a crown or another place where stitches crowd), or lower "
+                                 "pullthrough_resolution")
         if quiet >= params.get("patience", 1):
             converged = True
             reason = (f"converged at step {step}: the steps proposed moved "

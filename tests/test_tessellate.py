@@ -17,6 +17,7 @@ from stitchmesh.registry import stage_defaults
 from stitchmesh.errors import ConfigError, TessellateError
 from stitchmesh.formats.schema import EDGE_WALE, FLAG_MISMATCH, FLAG_SEAM
 from stitchmesh.sources import generate
+from stitchmesh.sources import read_mesh_file
 from stitchmesh.stages.label.kernel import label_mesh
 from stitchmesh.stages.remesh.kernel import remesh
 from stitchmesh.stages.tessellate.kernel import tessellate
@@ -34,7 +35,13 @@ def params(**overrides) -> dict:
 def scene_meshes(name: str):
     """(labelled mesh, stitch-mesh result, scene) of a pipeline.toml scene."""
     scene = PIPELINE.scene(name)
-    src = generate(scene.input["generator"], {k: v for k, v in scene.input.items() if k != "generator"})
+    if isinstance(scene.input, str):                   # a mesh file (../shared's, for two)
+        if not os.path.exists(scene.input):
+            pytest.skip(f"{scene.input} is absent (../shared/data is not laid out here)")
+        src = read_mesh_file(scene.input)
+    else:
+        src = generate(scene.input["generator"],
+                       {k: v for k, v in scene.input.items() if k != "generator"})
     if scene.stages[0] == "remesh":
         lm = remesh(src.vertices, src.offsets, src.corners,
                     PIPELINE.stage_parameters(scene, "remesh"), scene.stitch_size).mesh

@@ -310,9 +310,8 @@ def test_the_line_search_energy_equals_the_energy_at_each_trial_point(swatch):
 
 def test_a_relaxation_locked_by_the_pull_through_detector_stops_and_says_so(monkeypatch):
     """A state where the detector cuts every step to nothing (seen on a tea cozy's crown,
-    which went on for 2,000 steps at 1e-12 of a step) ends after STUCK_STEPS such steps with
-    a RelaxError that says it stalled, not at max_steps as if it were merely slow."""
-    from stitchmesh.errors import RelaxError
+    which went on for 2,000 steps at 1e-12 of a step) ends after STUCK_STEPS such steps, not
+    converged, saying it stalled, not at max_steps as if it were merely slow."""
     from stitchmesh.registry import stage_defaults
     from stitchmesh.stages.yarn_relax import kernel as yk
 
@@ -328,6 +327,6 @@ def test_a_relaxation_locked_by_the_pull_through_detector_stops_and_says_so(monk
 
     monkeypatch.setattr(yk, "step_once", locked)
     params = dict(stage_defaults("yarn-relax"), max_steps=1000)
-    with pytest.raises(RelaxError, match="stalled"):
-        yk.relax(np.zeros((4, 3)), None, params, None, model=object())
-    assert len(calls) == yk.STUCK_STEPS
+    res = yk.relax(np.zeros((4, 3)), None, params, None, model=object())
+    assert not res.converged and "stalled at step 25" in res.stop_reason
+    assert len(calls) == yk.STUCK_STEPS == len(res.history["step"])

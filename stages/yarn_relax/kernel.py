@@ -429,14 +429,13 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         stuck = stuck + 1 if (record["pullthrough_hits"] > 0
                               and record["step_fraction"] < STUCK_FRACTION) else 0
         if stuck >= STUCK_STEPS:
-            raise RelaxError(f"step {step}: stalled: for {STUCK_STEPS} steps in a row the "
-                             "pull-through detector cut every step to under "
-                             f"{STUCK_FRACTION:g} of itself (hits each step: "
-                             f"{record['pullthrough_hits']}); the yarns are locked where a "
-                             "step in any direction would pass one through another",
-                             fix="look at the yarns where they cross in the yarn-gen view "
-                                 "(a crown or another place where stitches crowd), or lower "
-                                 "pullthrough_resolution")
+            reason = (f"not converged: stalled at step {step}: for {STUCK_STEPS} steps in a row "
+                      "the pull-through detector cut every step to under "
+                      f"{STUCK_FRACTION:g} of itself (hits each step: "
+                      f"{record['pullthrough_hits']}); the yarns are locked where any step "
+                      "would pass one through another (look where they cross in the yarn-gen "
+                      "view: a crown, or another place where stitches crowd)")
+            break
         if quiet >= params.get("patience", 1):
             converged = True
             reason = (f"converged at step {step}: the steps proposed moved "
@@ -445,7 +444,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
                       + f" less than {params['tolerance']:g} yarn radii, "
                       + f"{params.get('patience', 1)} steps in a row")
             break
-    if not converged:
+    if not converged and not reason:
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "
                   f"motion of the last step {history['max_motion'][-1] if history['max_motion'] else float('nan'):.3g} radii)")
     return RelaxResult(X, step, converged, reason, {k: np.array(v) for k, v in history.items()})

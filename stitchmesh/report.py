@@ -2,8 +2,9 @@
 writes ``<build>/report.md`` and ``<build>/report.csv`` on what every scene's build made and
 cost, read back from the files the build left (nothing is recomputed):
 
-- per stage, from ``<stage>.run.json`` (stitchmesh.timed): exit status and wall seconds, and
-  the scene's peak memory (the largest stage's resident set);
+- per stage, from ``<stage>.run.json`` (stitchmesh.timed): exit status and wall seconds of its
+  last run (a resumed run counts only its own), and the scene's peak memory (the largest
+  stage's resident set);
 - from the stage files: stitch-mesh faces (the last stitch-mesh file), yarn control points
   (the last yarn file), and from the histories mesh relaxation steps, final residual and
   inverted faces, yarn relaxation steps, final residual and pull-through hits;
@@ -127,6 +128,11 @@ def scene_row(build: str, scene) -> dict:
             row["mesh_relax_residual"] = f"{float(data['residual'][-1]):.3g}"
         row["inverted_faces"] = int(attrs.get("inverted_faces", 0))
         row["mesh_relax_converged"] = "yes" if int(attrs.get("converged", 0)) else "no"
+    try:
+        with open(os.path.join(folder, "yarn-relax.log"), encoding="utf-8", errors="replace") as fh:
+            row["_resumed"] = "resuming at step" in fh.read()
+    except OSError:
+        pass
     if "yarn-relax" in done and (h := _history(os.path.join(folder, "yarn-relax-history.nc"))):
         data, attrs = h
         row["yarn_relax_steps"] = len(data.get("step", []))
@@ -146,16 +152,33 @@ def paper_rows(rows: list[dict], scenes: dict) -> list[list[str]]:
         name = scenes[row["scene"]].paper
         if not name:
             continue
-        faces, points, mesh_s, _, _, yarn_total = TABLE2[name]
+        faces, points, mesh_s, yarn_step, _, yarn_total = TABLE2[name]
         ours_faces = row["stitch_faces"] or 0
         ours_points = row["control_points"] or 0
+        total = (mesh_s + yarn_total) / 60
+        ours_total = float(row["seconds"]) / 60 if row["seconds"] else 0.0
+        step = _yarn_seconds_per_step(row)
         out.append([row["scene"], name, f"{faces:,}", f"{ours_faces:,}" if ours_faces else "",
                     f"{ours_faces / faces:.2f}" if ours_faces else "", f"{points:,}",
                     f"{ours_points:,}" if ours_points else "",
                     f"{ours_points / points:.2f}" if ours_points else "",
-                    f"{(mesh_s + yarn_total) / 60:.0f}", row["seconds"] and
-                    f"{float(row['seconds']) / 60:.1f}"])
+                    f"{yarn_step:.0f}", f"{step:.2f}" if step else "",
+                    f"{step / yarn_step:.4f}" if step else "",
+                    f"{total:.0f}", f"{ours_total:.1f}" if ours_total else "",
+                    f"{ours_total / total:.4f}" if ours_total else ""])
     return out
+
+
+def _yarn_seconds_per_step(row: dict) -> float:
+    """yarn-relax's seconds per step in the scene's last run (0 when it did not run, or
+    resumed an earlier run, whose time the record does not hold)."""
+    if row.get("_resumed"):
+        return 0.0
+    for part in row["stages"].split():
+        stage, _, sec = part.partition("=")
+        if stage == "yarn-relax" and row["yarn_relax_steps"]:
+            return float(sec) / int(row["yarn_relax_steps"])
+    return 0.0
 
 
 def markdown(rows: list[dict], scenes: dict) -> str:
@@ -175,8 +198,9 @@ def markdown(rows: list[dict], scenes: dict) -> str:
                   "", "The paper's machine: dual Intel Xeon X5690 @ 3.46 GHz, 48 GB; ours: this "
                   f"machine ({os.cpu_count()} cores). Ratios are ours / the paper's.", "",
                   "| scene | paper row | faces (paper) | faces (ours) | ratio | control points "
-                  "(paper) | control points (ours) | ratio | total minutes (paper) | total "
-                  "minutes (ours) |", "|" + "---|" * 10]
+                  "(paper) | control points (ours) | ratio | yarn s/step (paper) | yarn s/step "
+                  "(ours) | ratio | total minutes (paper) | total minutes (ours) | ratio |",
+                  "|" + "---|" * 14]
         lines += ["| " + " | ".join(x) + " |" for x in table]
     return "\n".join(lines) + "\n"
 
@@ -188,7 +212,7 @@ def write_report(config: str, build: str, names: list[str] | None = None) -> lis
     rows = [scene_row(build, pipe.scenes[n]) for n in names]
     os.makedirs(build, exist_ok=True)
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n", extrasaction="ignore")
     writer.writeheader()
     writer.writerows(rows)
     for name, text in (("report.csv", buf.getvalue()), ("report.md", markdown(rows, pipe.scenes))):
@@ -249,8 +273,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"stitchmesh.report: error: {err}", file=sys.stderr)
         return 2
     failed = [r for r in rows if r["status"] == "failed"]
-    print(f"report: {args.build}/report.md and report.csv ({len(rows) - len(failed)} of "
-          f"{len(rows)} scenes without failure)", file=sys.stderr)
+    counts = {k: sum(r["status"] == k for r in rows) for k in ("ok", "incomplete", "not built")}
+    print(f"report: {args.build}/report.md and report.csv ({counts['ok']} of {len(rows)} scenes "
+          f"built, {len(failed)} failed, {counts['incomplete']} incomplete, "
+          f"{counts['not built']} not built)", file=sys.stderr)
     for r in failed:
         print(f"  FAILED {r['scene']}: {r['failure']}", file=sys.stderr)
     return 0

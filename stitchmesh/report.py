@@ -234,12 +234,18 @@ def where(config: str, build: str, name: str | None) -> str:
     lines = [f"scene {scene.name}: {len(files)} of {len(scene.stages)} stages built in {folder}/"]
     lines += [f"  {s}.h5" for s in files]
     if views:
+        from stitchmesh.paraview_script import write_script
+
+        opener = write_script(scene.name, folder, files)
         last = next((v for v in (f"{files[-1]}.vtp", f"{files[-1]}.vtu") if v in views),
                     views[-1]) if files else views[-1]
         lines += [f"  views: {' '.join(views)}",
                   f"open in ParaView: paraview {os.path.join(folder, last)} (File > Open "
                   "takes every .vtu/.vtp there; colour by stitch_type, stretch or kind; yarns "
                   "as tubes: Filters > Tube)"]
+        if opener:
+            lines.append(f"  or every stage at once, coloured, yarns as tubes: paraview "
+                         f"--script={opener}")
     pictures = os.path.join(build, "pictures")
     if os.path.isdir(pictures):
         pngs = sorted(f for f in os.listdir(pictures) if f.startswith(scene.name + "-"))

@@ -53,6 +53,11 @@ def test_scene_builds_and_reruns_only_on_change(tmp_path):
         assert (out / name).exists(), name
     # make ends by saying what the scene made and how to open it
     assert f"built in {out}/" in res.stdout and "open in ParaView: paraview " in res.stdout
+    opener = out / "open-in-paraview.py"                  # every stage at once (pvpython)
+    assert f"paraview --script={opener}" in res.stdout
+    text = opener.read_text()
+    compile(text, str(opener), "exec")
+    assert "('label.vtu', ('CELLS', 'row'), False)" in text
     mtime = (out / "label.h5").stat().st_mtime_ns
     again = make(tmp_path, "scene")
     assert "stitchmesh-label" not in again.stdout

@@ -93,3 +93,24 @@ def test_paraview_reads_mesh_relax_outputs(tmp_path):
     assert line, res.stdout + res.stderr
     faces = json.loads(line[4:])[files[0]]
     assert {"stretch_area", "stretch_course", "stretch_wale"} <= set(faces["cell_arrays"])
+
+
+def test_the_scene_script_opens_every_stage_in_pvpython_with_yarns_as_tubes(tmp_path):
+    """make writes build/<scene>/open-in-paraview.py; pvpython runs it: every stage's view
+    opened and coloured, yarns as tubes of their radius (not rendered: Debian's pvpython
+    needs a display to render)."""
+    from test_makefile import RELAX_CONFIG, make
+
+    (tmp_path / "pipeline.toml").write_text(RELAX_CONFIG.replace("outputs = []",
+                                                                 'outputs = ["vtk"]'))
+    res = make(tmp_path, "scene")
+    assert res.returncode == 0, res.stderr
+    opener = tmp_path / "build" / "relax" / "open-in-paraview.py"
+    run = subprocess.run([PVPYTHON, "--force-offscreen-rendering", str(opener)],
+                         capture_output=True, text=True, timeout=300,
+                         env=dict(os.environ, STITCHMESH_NO_RENDER="1"))
+    assert run.returncode == 0, run.stdout + run.stderr
+    views = [f"{stage}{ext}" for stage in ("label", "tessellate", "yarn-gen", "yarn-relax")
+             for ext in (".vtu", ".vtp") if (opener.parent / f"{stage}{ext}").exists()]
+    assert len(views) == 6                    # a stitch mesh each, yarns for the last two
+    assert "opened 6 views of scene relax" in run.stdout

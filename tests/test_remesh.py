@@ -230,7 +230,7 @@ def stitch_size_share(sm, size) -> float:
     return float(ok.mean())
 
 
-def through_the_pipeline(v, o, c, size=SIZE, **remesh_params):
+def through_the_pipeline(v, o, c, size=SIZE, max_steps=200, **remesh_params):
     """remesh -> tessellate -> 2x2 rib -> mesh-relax, checking every stage's output; returns
     (remesh result, stitch mesh, relax result)."""
     params = dict(stage_defaults("remesh"), **remesh_params)
@@ -241,7 +241,7 @@ def through_the_pipeline(v, o, c, size=SIZE, **remesh_params):
     pm = run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": "rib-2x2",
                                                "tiling": "partial"}], cat, PatternLibrary(cat)).mesh
     assert_valid_stitch_mesh(pm, res.input_mesh, cat)
-    rr = relax(pm, res.input_mesh, dict(stage_defaults("mesh-relax"), max_steps=200))
+    rr = relax(pm, res.input_mesh, dict(stage_defaults("mesh-relax"), max_steps=max_steps))
     assert len(rr.inverted) == 0
     return r, res.mesh, rr
 
@@ -327,7 +327,8 @@ def test_arcsim_garments_keep_their_shape_and_stitch_size_and_relax_unfolded(nam
     target (1.10 %: one strip ends on a long, nearly level border side under an armhole,
     which becomes a single slanted wale edge); its bound here is what it meets."""
     m = read_mesh_file(shared_file("arcsim-garments", f"{name}.obj"))
-    r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners)
+    # 120 steps: the folds seen while this was built came in the first 30 (the scenes run 300)
+    r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners, max_steps=120)
     error = shape_error(m.vertices, m.offsets, m.corners, sm)
     print(f"{name}: Hausdorff {100 * error:.2f} % of the diagonal")
     assert error < (0.01 if name == "pants3" else 0.012)

@@ -82,6 +82,21 @@ def _history(path: str) -> tuple[dict, dict] | None:
         return None
 
 
+def _relaxation(folder: str, stage: str, row: dict) -> tuple[dict, dict] | None:
+    """Fill row's <stage>_steps, _residual and _converged from the stage's history; returns
+    (variables, attributes) of the history, or None without one."""
+    h = _history(os.path.join(folder, f"{stage}-history.nc"))
+    if h is None:
+        return None
+    data, attrs = h
+    key = stage.replace("-", "_")
+    row[f"{key}_steps"] = len(data.get("step", []))
+    if len(data.get("residual", [])):
+        row[f"{key}_residual"] = f"{float(data['residual'][-1]):.3g}"
+    row[f"{key}_converged"] = "yes" if int(attrs.get("converged", 0)) else "no"
+    return h
+
+
 def scene_row(build: str, scene) -> dict:
     """One scene's figures (COLUMNS) from what its build left in ``build``/<scene>."""
     folder = os.path.join(build, scene.name)
@@ -121,26 +136,16 @@ def scene_row(build: str, scene) -> dict:
             n = _count(os.path.join(folder, f"{stage}.h5"), "yarns/point_position")
             row["control_points"] = "" if n is None else n
             break
-    if "mesh-relax" in done and (h := _history(os.path.join(folder, "mesh-relax-history.nc"))):
-        data, attrs = h
-        row["mesh_relax_steps"] = len(data.get("step", []))
-        if len(data.get("residual", [])):
-            row["mesh_relax_residual"] = f"{float(data['residual'][-1]):.3g}"
-        row["inverted_faces"] = int(attrs.get("inverted_faces", 0))
-        row["mesh_relax_converged"] = "yes" if int(attrs.get("converged", 0)) else "no"
+    if "mesh-relax" in done and (h := _relaxation(folder, "mesh-relax", row)):
+        row["inverted_faces"] = int(h[1].get("inverted_faces", 0))
     try:
         with open(os.path.join(folder, "yarn-relax.log"), encoding="utf-8", errors="replace") as fh:
             row["_resumed"] = "resuming at step" in fh.read()
     except OSError:
         pass
-    if "yarn-relax" in done and (h := _history(os.path.join(folder, "yarn-relax-history.nc"))):
-        data, attrs = h
-        row["yarn_relax_steps"] = len(data.get("step", []))
-        if len(data.get("residual", [])):
-            row["yarn_relax_residual"] = f"{float(data['residual'][-1]):.3g}"
-        row["yarn_relax_converged"] = "yes" if int(attrs.get("converged", 0)) else "no"
-        if "pullthrough_hits" in data:
-            row["pullthrough_hits"] = int(np.sum(data["pullthrough_hits"]))
+    if "yarn-relax" in done and (h := _relaxation(folder, "yarn-relax", row)):
+        if "pullthrough_hits" in h[0]:
+            row["pullthrough_hits"] = int(np.sum(h[0]["pullthrough_hits"]))
     return row
 
 

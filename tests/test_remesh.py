@@ -255,6 +255,41 @@ def shape_error(v, o, c, sm) -> float:
     return hausdorff(v, T1, sm.vertices, T2, diagonal / 600) / diagonal
 
 
+def _polyline(*corners, step=0.001):
+    """A fine polyline through the corners (k, 3), with its arc length."""
+    pts = [np.asarray(corners[0], float)]
+    for a, b in zip(corners[:-1], corners[1:]):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        pts += [a + (b - a) * k / n for k in range(1, n + 1)]
+    seq = np.array(pts)
+    return seq, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seq, axis=0), axis=1))])
+
+
+def test_a_bent_strip_end_keeps_one_wale_edge_and_lengthens_the_lines_along_the_border():
+    """A strip's end side that runs level 5 cm and then climbs a row (a slanted hem round a
+    crease): its wale edge is the climb, and the level part lengthens the lower line, the
+    way that line was going, in whole faces. Where that would turn the lower line back on
+    itself (a strap's base), the level part is the wale edge and the climb goes to the upper
+    line instead. A straight side stays one edge."""
+    unit, spacing = 0.006, 0.024
+    seq, s = _polyline([0, 0, 0], [0.05, 0, 0], [0.05, 0.015, 0])
+    t = seq[:, 1]                                     # the time function rises with y
+    pos, k = kernel.side_positions(seq, s, t, 1.5 * unit, unit, spacing,
+                                   np.array([1.0, 0, 0]), np.array([1.0, 0, 0]))
+    P = np.array([kernel._point_at(seq, s, x) for x in pos])
+    # (the corner moves to a whole number of stitches from the line's end: 8, at 4.8 cm)
+    assert np.allclose(P[k], [0.048, 0, 0], atol=1e-9) and np.allclose(P[k + 1], P[-1])
+    assert k == 2 and np.allclose(P[:k + 1, 1], 0)    # two level edges of 2.4 cm
+    pos, k = kernel.side_positions(seq, s, t, 1.5 * unit, unit, spacing,
+                                   np.array([-1.0, 0, 0]), np.array([0.5, -1.0, 0]))
+    P = np.array([kernel._point_at(seq, s, x) for x in pos])
+    assert k == 0 and np.allclose(P[1], [0.048, 0, 0], atol=1e-9) and len(P) == 3
+    straight, s2 = _polyline([0, 0, 0], [0.01, 0.015, 0])
+    assert kernel.side_positions(straight, s2, straight[:, 1], 1.5 * unit, unit, spacing,
+                                 np.array([1.0, 0, 0]), np.array([1.0, 0, 0])) is None
+
+
 def test_cylinder_from_arcsim_becomes_rings_of_quads():
     m = read_mesh_file(shared_file("arcsim-garments", "cylinder.obj"))
     r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners,
@@ -323,15 +358,14 @@ def test_the_arcsim_sleeve_keeps_its_shape_and_stitch_size():
 def test_arcsim_garments_keep_their_shape_and_stitch_size_and_relax_unfolded(name):
     """Trousers (a split into legs, the waist seeded) and a dress (armholes, neck and shoulder
     ridges) through remesh, tessellate, 2x2 rib and mesh-relax: every invariant, no inverted
-    face, the stitch size on 95 % of the faces, and the shape. The dress misses the 1 % shape
-    target (1.10 %: one strip ends on a long, nearly level border side under an armhole,
-    which becomes a single slanted wale edge); its bound here is what it meets."""
+    face, the stitch size on 95 % of the faces, and the shape (the dress's strap, narrower
+    than a face, leaves its row's end side bent round its base: see side_positions)."""
     m = read_mesh_file(shared_file("arcsim-garments", f"{name}.obj"))
     # 120 steps: the folds seen while this was built came in the first 30 (the scenes run 300)
     r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners, max_steps=120)
     error = shape_error(m.vertices, m.offsets, m.corners, sm)
     print(f"{name}: Hausdorff {100 * error:.2f} % of the diagonal")
-    assert error < (0.01 if name == "pants3" else 0.012)
+    assert error < 0.01
     assert stitch_size_share(sm, SIZE) >= 0.95
     if name == "pants3":
         assert r.report["row_kinds"].get("split ring (bridge course edges)") == 1

@@ -306,7 +306,16 @@ class _Builder:
             np.linalg.norm(pts[:, None, :] - self.saddles[None], axis=2).min()
             < SADDLE_REACH * self.spacing)
         tol = (SADDLE_TOL if near_saddle else CREASE_TOL) * self.unit
-        targets = corner_positions(seq, s, targets, closed, tol, self.unit)
+        self.mark_at(verts, closed, corner_positions(seq, s, targets, closed, tol, self.unit))
+
+    def mark_at(self, verts: np.ndarray, closed: bool, targets: np.ndarray) -> None:
+        """Place coarse vertices at the arc-length positions ``targets`` along the fine
+        polyline ``verts`` (closed: back to its first vertex)."""
+        V = self.cut.V
+        pts = V[verts]
+        seq = np.vstack([pts, pts[:1]]) if closed else pts
+        seg = np.linalg.norm(np.diff(seq, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
         for target in targets:
             i = int(np.clip(np.searchsorted(s, target, side="right") - 1, 0, len(seg) - 1))
             f = (target - s[i]) / max(seg[i], 1e-300)
@@ -549,18 +558,88 @@ def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
     s1, s2 = sides
     first = [c[i] for i in range(s1 + 1, s2)]
     second = [c[i % n] for i in range(s2 + 1, s1 + n)]
+    right, left = c[s2], c[s1]         # the sides from the bottom's end, from the top's end
     if any(r.kind == "T" for r in first) or ("T" not in kinds and
                                              _mean_t(cut, _line(first)) > _mean_t(cut, _line(second))):
         first, second = second, first
+        right, left = left, right
     for r in first + second:
         if r.kind == "W":
             b.mark(r.vertices, False)
     bottom = b.course(_line(first), False)
-    top = b.course(_line(second), False)
+    top = b.course(_line(second), False)[::-1]
     if len(bottom) < 2 or len(top) < 2:
         raise _refuse(band, cut, parent, "a course line too short for one face")
-    b.add(rows.strip(bottom, top[::-1], b.xyz()))
+    bottom, top = _bent_ends(b, bottom, top, right, left)
+    b.add(rows.strip(bottom, top, b.xyz()))
     return "strip" if "T" in kinds else "ridge strip (mismatched course line)"
+
+
+def side_positions(seq: np.ndarray, s: np.ndarray, t_seq: np.ndarray, tol: float, unit: float,
+                   spacing: float, before: np.ndarray, after: np.ndarray
+                   ) -> tuple[np.ndarray, int] | None:
+    """A strip's end side, the border polyline seq (n, 3) (s: (n,) its arc length, t_seq: (n,)
+    the time function on it) from one course line's end to the other's, where it bends more
+    than ``tol`` from its chord (a slanted hem round a crease, a strap's base): (the
+    arc-length positions of coarse vertices along it, the index k of the one where the end's
+    wale edge starts). The wale edge is one piece of the bent side, from its k-th to its
+    (k + 1)-th position; the pieces before it lengthen the first line along the border, those
+    after it the second, about ``spacing`` apart. It is the steepest piece (in the time
+    function) whose lengthened lines go on the way they came: ``before`` (3,) is the first
+    line's direction into the side, ``after`` (3,) the second line's direction into it
+    (a line that turned back on itself would fold its face). None where the side is straight
+    enough to be one edge, or no piece keeps both lines going on."""
+    corners = corner_positions(seq, s, np.array([0.0, float(s[-1])]), False, tol, unit)
+    if len(corners) <= 2:
+        return None
+    rise = np.abs(np.diff(np.interp(corners, s, t_seq)))
+    for k in np.argsort(-rise, kind="stable"):
+        out, wale = [float(corners[0])], 0
+        for i, (a, b) in enumerate(zip(corners[:-1], corners[1:])):
+            if i == k:
+                wale = len(out) - 1
+            m = 1 if i == k else max(1, int(np.floor((b - a) / spacing + 0.5)))
+            out += [a + (b - a) * j / m for j in range(1, m + 1)]
+        P = np.array([_point_at(seq, s, x) for x in out])
+        if wale > 0 and float(before @ (P[1] - P[0])) <= 0:
+            continue
+        if wale < len(out) - 2 and float(after @ (P[-2] - P[-1])) <= 0:
+            continue
+        return np.asarray(out), wale
+    return None
+
+
+def _bent_ends(b: _Builder, bottom: list[int], top: list[int], right: Run,
+               left: Run) -> tuple[list[int], list[int]]:
+    """A strip's course lines (both left to right) lengthened along its bent end sides (see
+    side_positions): ``right`` runs from the bottom's last vertex to the top's, ``left`` from
+    the top's first to the bottom's."""
+    cut = b.cut
+    xyz = b.xyz()
+    for side, at_right in ((right, True), (left, False)):
+        seq = cut.V[side.vertices]
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seq, axis=0), axis=1))])
+        if at_right:
+            ends = (bottom[-1], top[-1])
+            before, after = xyz[bottom[-1]] - xyz[bottom[-2]], xyz[top[-1]] - xyz[top[-2]]
+        else:
+            ends = (top[0], bottom[0])
+            before, after = xyz[top[0]] - xyz[top[1]], xyz[bottom[0]] - xyz[bottom[1]]
+        found = side_positions(seq, s, cut.t[side.vertices], CREASE_TOL * b.unit, b.unit,
+                               b.spacing, before, after)
+        if found is None:
+            continue
+        positions, k = found
+        b.mark_at(side.vertices, False, positions[1:-1])
+        ids = b.course(side.vertices, False)
+        if len(ids) != len(positions) or (ids[0], ids[-1]) != ends:
+            continue                       # (crowded vertices merged: the side stays one edge)
+        if at_right:
+            bottom, top = bottom + ids[1:k + 1], top + ids[k + 1:-1][::-1]
+        else:
+            top, bottom = ids[1:k + 1][::-1] + top, ids[k + 1:-1] + bottom
+        xyz = b.xyz()
+    return bottom, top
 
 
 def _two_strips(c: list[Run], sides: list[int], b: _Builder, row: int) -> str:

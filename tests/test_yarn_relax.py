@@ -64,6 +64,25 @@ def test_a_stretched_yarn_returns_to_its_rest_length():
     assert np.abs(length / 1.5 - 1).max() < LENGTH_TOLERANCE
 
 
+def test_one_point_far_from_rest_is_not_rest_though_the_rms_motion_is_small():
+    """A straight yarn with one point pulled 20 radii aside: tau scales every step down to
+    0.25 radii at that point, so the RMS of the proposed motions is under the tolerance from
+    the first step (0.25 sqrt(3 / 40) = 0.07 < 0.1). That is not rest: the run goes on until
+    its springs are back at rest, and the steps tau scaled down are marked in the history."""
+    rest = np.column_stack([np.arange(40) * 1.5, np.zeros(40), np.zeros(40)])
+    topo = ye.topology(np.array([0, 40]), np.array([False]), rest)
+    X0 = rest.copy()
+    X0[20, 1] = 20.0
+    res = relax(X0, topo, params(k_bend=0.0, k_contact=0.0, step=10.0, tau=0.25, max_steps=2000,
+                                 tolerance=0.1), Constraint([]))
+    assert res.converged
+    assert res.history["rms_proposed_motion"][0] < 0.1 and res.history["rate_limited"][0] == 1
+    assert res.steps > 20 / 0.25 * 0.5                # the point travels at most tau a step
+    length = np.linalg.norm(np.diff(res.X, axis=0), axis=1)
+    assert np.abs(length / 1.5 - 1).max() < 0.01      # its springs back at rest (no bending
+                                                      # here: a kink is free)
+
+
 def test_the_border_constraint_holds_at_every_step_and_no_point_moves_more_than_tau(swatch):
     sf, X, _ = load(swatch[1])
     y, mesh = sf.yarns, sf.mesh

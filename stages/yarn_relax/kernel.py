@@ -97,8 +97,8 @@ STUCK_FRACTION = 1e-6    # steps cut by the pull-through detector to under this 
 STUCK_STEPS = 25         # ... this many in a row: the relaxation is stalled, and says so
 HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "energy_bend",
                 "energy_contact", "energy_patch", "max_motion", "rms_motion",
-                "max_proposed_motion", "rms_proposed_motion", "quiet_steps", "cg_iterations",
-                "contacts", "length_drift", "deepest_penetration", "step_fraction",
+                "max_proposed_motion", "rms_proposed_motion", "quiet_steps", "rate_limited",
+                "cg_iterations", "contacts", "length_drift", "deepest_penetration", "step_fraction",
                 "pullthrough_candidates", "pullthrough_tested", "pullthrough_skipped",
                 "pullthrough_sphere_tests", "pullthrough_hits", "pullthrough_fraction",
                 "seconds_contacts", "seconds_assembly", "seconds_solve", "seconds_detection",
@@ -328,7 +328,8 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
                          fix="lower k_stretch or k_contact, or the step")
     t_solve = clock()
     motion = np.linalg.norm(dx, axis=1)
-    if motion.max() > params["tau"]:             # the rate limit of section 6.3
+    rate_limited = bool(motion.max() > params["tau"])
+    if rate_limited:                             # the rate limit of section 6.3
         dx *= params["tau"] / motion.max()
         motion *= params["tau"] / motion.max()
     proposed = (float(motion.max()), float(np.sqrt(np.mean(motion ** 2))))
@@ -374,7 +375,7 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
               "pullthrough_hits": report.hits, "pullthrough_fraction": report.fraction,
               "seconds_contacts": t_contacts - t0, "seconds_assembly": t_assembly - t_contacts,
               "seconds_solve": t_solve - t_assembly, "seconds_detection": t_detect - t_solve,
-              "seconds_line_search": t_search - t_detect}
+              "seconds_line_search": t_search - t_detect, "rate_limited": int(rate_limited)}
     return X_new, record
 
 
@@ -383,7 +384,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
           memory: LbfgsMemory | None = None, start_quiet: int = 0,
           model: Model | None = None) -> RelaxResult:
     """Steps from X0 (radii) until the proposed motion of ``patience`` steps in a row (none
-    cut by the pull-through detector: the RMS of the points' motions, or with stop_on =
+    scaled down by tau nor cut by the pull-through detector: the RMS of the points' motions, or with stop_on =
     "max" the largest) is under ``tolerance`` radii (converged), or ``max_steps`` steps have
     been made in all (start_step counts those of an earlier run, start_quiet its last steps
     that counted). on_step(step, record, X) is called after every step (history,
@@ -418,9 +419,11 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         # rest is a small step as the solver proposes it (after tau): a step the line search
         # or the detector shortened moves little without being small, so it is the proposal
         # that is measured, the detector must not have cut it, and ``patience`` such steps
-        # must come in a row (one small inexact solve is not rest either)
+        # must come in a row (one small inexact solve is not rest either); nor may tau have
+        # scaled it down: one point far from rest makes every other point's motion small
         quiet = quiet + 1 if (record[measure] < params["tolerance"]
-                              and record["pullthrough_fraction"] == 1.0) else 0
+                              and record["pullthrough_fraction"] == 1.0
+                              and not record["rate_limited"]) else 0
         record["quiet_steps"] = quiet          # for a checkpoint: a resumed run counts on
         for k in HISTORY_KEYS:
             history[k].append(record[k])

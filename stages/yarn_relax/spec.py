@@ -27,6 +27,9 @@ HISTORY = {
     "quiet_steps": HistoryVariable("1", "steps in a row, this one included, whose proposed "
                                         "motion was under the tolerance (patience of them: "
                                         "converged)", "i4"),
+    "rate_limited": HistoryVariable("1", "1 where tau scaled the proposed step down (such a "
+                                         "step is not quiet: one point far from rest makes "
+                                         "every other point's motion small), else 0", "i4"),
     "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step (solver "
                                           "lbfgs: the L-BFGS curvature pairs it used)", "i4"),
     "contacts": HistoryVariable("1", "pairs of curve samples in contact", "i4"),
@@ -140,8 +143,8 @@ STAGE = StageSpec(
                   "as the solver proposes it (stop_on = \"rms\": the change of the garment's "
                   "shape) or the largest one (\"max\") falls below this", kind="float",
                   low=0.0, low_open=True, unit="yarn radii"),
-        Parameter("patience", 3, "that many steps in a row, none of them cut by the "
-                  "pull-through detector", kind="int", low=1, high=1000),
+        Parameter("patience", 3, "that many steps in a row, none of them scaled down by "
+                  "tau or cut by the pull-through detector", kind="int", low=1, high=1000),
         Parameter("stop_on", "rms", "\"rms\" or \"max\" motion of a step", kind="choice",
                   choices=("rms", "max")),
         Parameter("max_steps", 2000, "or after this many steps (reported as not converged)",

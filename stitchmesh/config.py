@@ -22,7 +22,7 @@ from stitchmesh.errors import ConfigError
 from stitchmesh.formats.schema import UNITS
 from stitchmesh.stagespec import POLYGON_MESH, StageSpec, check_make_safe_path, expect, unknown_keys
 
-OUTPUTS = ("vtk", "pictures")
+OUTPUTS = ("vtk", "pictures", "checks")
 MAX_GENERATOR_COUNT = 100_000
 MAX_GENERATOR_FACES = 10_000_000
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands",
@@ -311,6 +311,10 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
         if o not in OUTPUTS:
             raise ConfigError(f"unknown output {o!r}", path=path, element=f"key {key}.outputs[{i}]",
                               fix=f"outputs are {', '.join(OUTPUTS)}")
+    if "checks" in outputs and "yarn-gen" not in stages:
+        raise ConfigError("the checks output checks yarns, and this scene makes none", path=path,
+                          element=f"key {key}.outputs[{outputs.index('checks')}]",
+                          fix="add the yarn stages to stages, or leave checks out")
     overrides = {stage: installed[stage].check_table(table[stage], f"{key}.{stage}", path)
                  for stage in installed if stage in table}
     commands = _check_commands(table.get("commands", {}), stages, f"{key}.commands", path)

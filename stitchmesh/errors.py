@@ -58,3 +58,10 @@ class TessellateError(StitchMeshError):
 
 class RelaxError(StitchMeshError):
     """A relaxation cannot run or went wrong (non-finite values)."""
+
+
+class CheckFailed(StitchMeshError):
+    """Built outputs fail a check of what they must be (stitchmesh.checks): exit 1, not 2,
+    since the input was valid and the stage that made them is at fault."""
+
+    exit_code = 1

@@ -163,6 +163,12 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                               "", f"PICTURES += {png}"]
                     targets.append(png)
             previous = h5
+        if "checks" in scene.outputs:          # the yarn checks of stitchmesh.checks
+            yarn_files = [f"{out}/{n}.h5" for n in ("yarn-gen", "yarn-relax") if n in scene.stages]
+            lines += [f"{out}/checks.json: {' '.join(yarn_files)} $(INSTALLED)",
+                      f"\t{_timed(f'{bin_dir}/stitchmesh-checks {out}', False, out, 'checks')}",
+                      ""]
+            targets.append(f"{out}/checks.json")
         lines += [f".PHONY: scene-{scene.name}", f"scene-{scene.name}: {' '.join(targets)}", ""]
     sources = sorted(registry.sources().values())
     lines += [f"{build}/rules.mk: {' '.join(sorted(rules_deps) + sources)}", ""]

@@ -9,7 +9,10 @@ cost, read back from the files the build left (nothing is recomputed):
   (the last yarn file), and from the histories mesh relaxation steps, final residual and
   inverted faces, yarn relaxation steps, final residual and pull-through hits;
 - a failed scene's stage and the error line of its log (``<stage>.log``); a stage after a
-  failure is "not run";
+  failure is "not run"; a stage file that cannot be read fails its scene, named;
+- with the ``checks`` output, the yarn checks' figures (stitchmesh.checks: deepest
+  penetration, crossings flipped) from ``checks.json``, or their failure from
+  ``checks-failed.json``;
 - beside every scene that names a row of the paper's Table 2 (``paper = "Glove (Fig.18)"``),
   that row's figures and the ratios ours / paper's (the paper's machine: dual Xeon X5690).
 """
@@ -35,7 +38,7 @@ YARN_STAGES = ("yarn-relax", "yarn-gen")
 COLUMNS = ["scene", "status", "stages", "seconds", "peak_memory_gib", "stitch_faces",
            "control_points", "mesh_relax_steps", "mesh_relax_residual", "mesh_relax_converged",
            "inverted_faces", "yarn_relax_steps", "yarn_relax_residual", "yarn_relax_converged",
-           "pullthrough_hits", "failure"]
+           "pullthrough_hits", "deepest_penetration", "crossings_flipped", "checks", "failure"]
 
 
 def _record(folder: str, stage: str) -> dict | None:
@@ -63,12 +66,43 @@ def _error_line(folder: str, stage: str) -> str:
     return (text + (f" ({fix})" if fix else ""))[:400]
 
 
-def _count(path: str, dataset: str) -> int | None:
+class Unreadable(Exception):
+    """A file the build left that cannot be read (truncated, corrupt, not the schema)."""
+
+
+def _count(path: str, dataset: str) -> int:
     try:
         with h5py.File(path, "r") as fh:
             return int(fh[dataset].shape[0])
-    except (OSError, KeyError):
-        return None
+    except (OSError, KeyError) as exc:
+        raise Unreadable(f"{path}: unreadable ({exc.__class__.__name__}: truncated, corrupt "
+                         "or not a stage file); rebuild it (delete it and run make)") from None
+
+
+def _checks(folder: str, row: dict) -> str:
+    """Fill row's checks columns from checks.json / checks-failed.json (stitchmesh.checks);
+    returns the failure text, or "" when the checks passed."""
+    for name, passed in (("checks.json", True), ("checks-failed.json", False)):
+        try:
+            with open(os.path.join(folder, name), encoding="utf-8") as fh:
+                result = json.load(fh)
+        except FileNotFoundError:
+            continue
+        except (OSError, ValueError):
+            return f"checks: {os.path.join(folder, name)} unreadable; rebuild it"
+        if "deepest_penetration" in result:
+            row["deepest_penetration"] = f"{float(result['deepest_penetration']):.3f}"
+        if "crossings_flipped" in result:
+            row["crossings_flipped"] = (f"{int(result['crossings_flipped'])} of "
+                                        f"{int(result['crossings_checked'])}")
+        row["checks"] = "passed" if passed else "failed"
+        return "" if passed else "checks: " + "; ".join(result.get("problems", []))[:400]
+    rec = _record(folder, "checks")
+    if rec is not None and rec.get("exit", 0) != 0:
+        row["checks"] = "failed"
+        return "checks: " + _error_line(folder, "checks")
+    row["checks"] = "not run"
+    return ""
 
 
 def _history(path: str) -> tuple[dict, dict] | None:
@@ -97,6 +131,21 @@ def _relaxation(folder: str, stage: str, row: dict) -> tuple[dict, dict] | None:
     return h
 
 
+def _files(folder: str, done: list[str], row: dict) -> None:
+    """Fill row's stitch faces (the last stitch mesh) and control points (the last yarns);
+    raises Unreadable naming a file that cannot be read."""
+    for stage in STITCH_STAGES:
+        if stage in done:
+            row["stitch_faces"] = _count(os.path.join(folder, f"{stage}.h5"),
+                                         "mesh/face_offsets") - 1
+            break
+    for stage in YARN_STAGES:
+        if stage in done:
+            row["control_points"] = _count(os.path.join(folder, f"{stage}.h5"),
+                                           "yarns/point_position")
+            break
+
+
 def scene_row(build: str, scene) -> dict:
     """One scene's figures (COLUMNS) from what its build left in ``build``/<scene>."""
     folder = os.path.join(build, scene.name)
@@ -120,22 +169,21 @@ def scene_row(build: str, scene) -> dict:
         if rec is not None:
             seconds[stage] = float(rec.get("seconds", 0.0))
             peak = max(peak, int(rec.get("peak_memory_bytes", 0)))
-    row["status"] = ("failed" if failure else "ok" if len(done) == len(scene.stages)
+    complete = len(done) == len(scene.stages)
+    try:
+        _files(folder, done, row)
+    except Unreadable as exc:
+        failure = failure or str(exc)
+    if complete and not failure and "checks" in scene.outputs:
+        failure = _checks(folder, row)
+        if row["checks"] == "not run":
+            complete = False
+    row["status"] = ("failed" if failure else "ok" if complete
                      else "not built" if not done else "incomplete")
     row["failure"] = failure
     row["stages"] = " ".join(f"{s}={seconds[s]:.1f}" for s in done if s in seconds)
     row["seconds"] = f"{sum(seconds.values()):.1f}" if seconds else ""
     row["peak_memory_gib"] = f"{peak / 2 ** 30:.2f}" if peak else ""
-    for stage in STITCH_STAGES:
-        if stage in done:
-            n = _count(os.path.join(folder, f"{stage}.h5"), "mesh/face_offsets")
-            row["stitch_faces"] = "" if n is None else n - 1
-            break
-    for stage in YARN_STAGES:
-        if stage in done:
-            n = _count(os.path.join(folder, f"{stage}.h5"), "yarns/point_position")
-            row["control_points"] = "" if n is None else n
-            break
     if "mesh-relax" in done and (h := _relaxation(folder, "mesh-relax", row)):
         row["inverted_faces"] = int(h[1].get("inverted_faces", 0))
     try:

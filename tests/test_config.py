@@ -111,6 +111,8 @@ def test_parameters_resolve_in_order_and_stamps_track_them():
     (BASE + "[scenes.a.knot-tie]\nsteps = 1\n", ["no stage named 'knot-tie' is installed",
                                                    "installed stages: remesh, label, tessellate"]),
     (BASE + "commands = { label = \"x {out}\" }\n", ["unknown field {out}", "{output}"]),
+    (BASE + "stages = [\"label\", \"tessellate\"]\noutputs = [\"checks\"]\n",
+     ["checks yarns, and this scene makes none", "outputs[0]"]),
 ])
 def test_stage_list_and_command_refusals_say_why(text, words):
     with pytest.raises(ConfigError) as info:

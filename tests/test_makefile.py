@@ -97,7 +97,8 @@ def test_make_scenes_builds_the_others_past_a_failure_and_reports_it(tmp_path):
 
     from stitchmesh.paper_table import TABLE2
 
-    config = CONFIG.replace('[scenes.one]\n', '[scenes.one]\npaper = "Glove (Fig.18)"\n')
+    config = CONFIG.replace('[scenes.one]\n', '[scenes.one]\npaper = "Glove (Fig.18)"\n'
+                                               'outputs = ["vtk", "checks"]\n')
     config = config.replace("outputs = []", 'outputs = []\nstages = ["label", "tessellate"]')
     (tmp_path / "pipeline.toml").write_text(config)
     res = make(tmp_path, "-j2", "scenes")
@@ -125,6 +126,21 @@ def test_make_scenes_builds_the_others_past_a_failure_and_reports_it(tmp_path):
     assert "2 of 3 scenes built; 1 failed." in md
     assert f"| one | Glove (Fig.18) | {TABLE2['Glove (Fig.18)'][0]:,} | {faces:,} | " \
            f"{faces / TABLE2['Glove (Fig.18)'][0]:.2f} |" in md
+    # the yarn checks ran for the scene that asks for them, and passed
+    checks = json.loads((build / "one" / "checks.json").read_text())
+    assert checks["ok"] and rows["one"]["checks"] == "passed"
+    assert rows["one"]["crossings_flipped"] == f"0 of {checks['crossings_checked']}"
+    assert float(rows["one"]["deepest_penetration"]) <= checks["penetration_bound"]
+    assert rows["two"]["checks"] == "" and not (build / "two" / "checks.json").exists()
+    # a stage file cut short after the build: the report names it instead of calling it ok
+    path = build / "two" / "tessellate.h5"
+    path.write_bytes(path.read_bytes()[:200])
+    subprocess.run([os.path.join(ROOT, ".venv", "bin", "python"), "-m", "stitchmesh.report",
+                    "--config", str(tmp_path / "pipeline.toml"), "--build", str(build),
+                    "--scenes", "one", "two", "bad"], capture_output=True, text=True, check=False)
+    rows = {r["scene"]: r for r in csv.DictReader(open(build / "report.csv"))}
+    assert rows["two"]["status"] == "failed"
+    assert str(path) in rows["two"]["failure"] and "unreadable" in rows["two"]["failure"]
 
 
 RELAX_CONFIG = """

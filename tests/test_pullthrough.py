@@ -10,7 +10,7 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from pullthrough_checks import chords, polylines, sign_flips
+from stitchmesh.checks.crossings import chords, polylines, sign_flips
 from stitchmesh.numerics import pullthrough as pt
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.yarn_relax.kernel import Constraint, relax

@@ -237,7 +237,7 @@ def test_small_swatches_relax_to_convergence_keeping_their_yarns(name, pattern, 
     states: a state is saved once the steps since the last have moved points by tau in all
     (so no point moves more than 2 tau = 0.5 radii, a quarter of a diameter, between two),
     which is every step or two early on and every few in the slow tail, and the last state."""
-    from pullthrough_checks import chords, polylines, sign_flips
+    from stitchmesh.checks.crossings import chords, polylines, sign_flips
 
     y, mesh = swatch_builder.swatch(pattern, generator, **kw)
     radius = float(np.median(y.point_radius))

@@ -5,15 +5,12 @@ normal, found from the sampled curves alone."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from stitchmesh.checks.yarns import GENERATED_CLEARANCE
+from stitchmesh.checks.yarns import closest_approach as checked_closest_approach
 from stitchmesh.numerics.splines import sample, tangent
 
-# Generated (unrelaxed) yarns may touch and overlap, as the paper's do before yarn-relax; their
-# centre lines never come closer than this fraction of the yarn diameter, which keeps every
-# crossing a crossing (measured: sheet 0.24, tube 0.14, hat 0.14 on the built-in scenes).
-CLEARANCE = 0.12
-NEIGHBOUR_ARC = 6.0          # samples closer than this (yarn radii) along one yarn are neighbours
+CLEARANCE = GENERATED_CLEARANCE   # (of a diameter: see stitchmesh.checks.yarns)
 
 
 def yarn_curves(yarns, per_segment: int = 8):
@@ -87,28 +84,9 @@ def _on_edge_of(mesh, yarns, point: int, face: int) -> bool:
 
 def closest_approach(yarns) -> float:
     """Smallest distance between samples of different yarns, or of one yarn more than
-    NEIGHBOUR_ARC radii apart along it, as a fraction of the yarn diameter."""
-    curves = yarn_curves(yarns)
-    pts = np.concatenate([c[0] for c in curves])
-    yarn = np.concatenate([np.full(len(c[0]), i) for i, c in enumerate(curves)])
-    arc = np.concatenate([np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c[0], axis=0),
-                                                                          axis=1))])
-                          for c in curves])
-    length = np.array([a[-1] for a in (np.concatenate([[0.0], np.cumsum(np.linalg.norm(
-        np.diff(c[0], axis=0), axis=1))]) for c in curves)])
-    closed = np.array([c[3] for c in curves])
-    r = float(np.median(yarns.point_radius))
-    tree = cKDTree(pts)
-    pairs = tree.query_pairs(2.0 * r, output_type="ndarray")
-    if not len(pairs):
-        return np.inf
-    i, j = pairs[:, 0], pairs[:, 1]
-    gap = np.abs(arc[i] - arc[j])
-    gap = np.where(closed[yarn[i]], np.minimum(gap, length[yarn[i]] - gap), gap)
-    far = (yarn[i] != yarn[j]) | (gap > NEIGHBOUR_ARC * r)
-    if not far.any():
-        return np.inf
-    return float(np.linalg.norm(pts[i[far]] - pts[j[far]], axis=1).min() / (2 * r))
+    stitchmesh.checks.yarns.NEIGHBOUR_ARC radii apart along it, as a fraction of the yarn diameter."""
+    return checked_closest_approach(yarns.point_position, yarns.yarn_offsets, yarns.yarn_closed,
+                                    float(np.median(yarns.point_radius)))
 
 
 def crossings_2d(a: np.ndarray, b: np.ndarray):

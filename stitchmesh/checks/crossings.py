@@ -92,7 +92,10 @@ def contact_chords(X: np.ndarray, segs: np.ndarray, diameter: float) -> np.ndarr
 
 def sign_flips(X0: np.ndarray, X1: np.ndarray, segs: np.ndarray,
                diameter: float) -> tuple[int, int]:
-    """(pairs checked, pairs whose sign flipped) between two consecutive states (P, 3)."""
+    """(pairs checked, pairs whose sign flipped) between two states (P, 3): the chord pairs
+    closer than ``diameter`` in both (consecutive steps of a run; or the generated and the
+    relaxed yarns, with a reach of a few radii, as stitchmesh.checks does: a crossing of a
+    knit stays a crossing however far the run goes)."""
     pairs = contact_chords(X0, segs, diameter)
     if not len(pairs):
         return 0, 0

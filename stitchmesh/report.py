@@ -281,11 +281,16 @@ def where(config: str, build: str, name: str | None) -> str:
     pipe = load_pipeline(config)
     scene = pipe.scene(name)
     folder = os.path.join(build, scene.name)
-    views = sorted(f for f in os.listdir(folder) if f.endswith((".vtu", ".vtp"))) \
+    # only the views of this scene's stages (a folder may keep those of stages it once had)
+    views = sorted(f for f in os.listdir(folder) if f.endswith((".vtu", ".vtp"))
+                   and any(f.startswith(s) and f[len(s)] in "-." for s in scene.stages)) \
         if os.path.isdir(folder) else []
     files = [s for s in scene.stages if os.path.exists(os.path.join(folder, f"{s}.h5"))]
     lines = [f"scene {scene.name}: {len(files)} of {len(scene.stages)} stages built in {folder}/"]
     lines += [f"  {s}.h5" for s in files]
+    for name in ("checks.json", "checks-failed.json"):
+        if "checks" in scene.outputs and os.path.exists(os.path.join(folder, name)):
+            lines.append(f"  {name} (the yarn checks, stitchmesh-checks)")
     if views:
         from stitchmesh.paraview_script import write_script
 
@@ -301,7 +306,9 @@ def where(config: str, build: str, name: str | None) -> str:
                          f"--script={opener}")
     pictures = os.path.join(build, "pictures")
     if os.path.isdir(pictures):
-        pngs = sorted(f for f in os.listdir(pictures) if f.startswith(scene.name + "-"))
+        pngs = sorted(f for f in os.listdir(pictures) if f.startswith(scene.name + "-")
+                      and any(f[len(scene.name) + 1:].startswith(s + x) for s in scene.stages
+                              for x in "-."))
         if pngs:
             lines.append(f"  pictures: {pictures}/{{{','.join(pngs)}}}")
     return "\n".join(lines)

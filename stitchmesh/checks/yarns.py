@@ -8,8 +8,11 @@ from scipy.spatial import cKDTree
 
 from stitchmesh.numerics.splines import sample
 
-MAX_SEGMENT = 20.0           # radii: yarn-gen places control points 3 to 10 radii apart; a
-                             # segment twice the longest is a yarn torn open, not relaxed
+MAX_SEGMENT = 40.0           # radii: yarn-gen places control points 3 to 10 radii apart in a
+                             # face of the stitch size (median 3.1 on the dress), and up to 27
+                             # where a yarn crosses stitch faces stretched twice their size (the
+                             # dress's strap bases); beyond 40, three stitch widths at the
+                             # scenes' sizes, the yarn is torn open
 MIN_SEGMENT = 1e-6           # radii: points closer than this are a degenerate segment
 MAX_PENETRATION = 0.25       # of a diameter: after yarn-relax no two pieces of yarn have centre
                              # lines closer than 0.75 diameters (measured on the built scenes:

@@ -132,32 +132,30 @@ def _outwards(P: np.ndarray, T: np.ndarray, a: np.ndarray, b: np.ndarray) -> Mes
     return _triangles(P, T)
 
 
-def branching_tube(radius: float = 0.05, trunk: float = 0.2, branch: float = 0.2,
-                   spread: float = 0.12, cells: int = 48) -> Mesh:
-    """An open triangle mesh of a tube that splits into two (trousers, a sleeve into fingers):
-    the isosurface (marching cubes on a grid of ``cells`` across, so its triangles are
-    irregular) of a smooth union of a trunk along y from -trunk to 0 and two branches from
-    the origin to (+-spread, branch), cut open by the grid's bottom and top planes."""
+def _skeleton_surface(a: np.ndarray, b: np.ndarray, radii: np.ndarray, lo: np.ndarray,
+                      hi: np.ndarray, cells: int, blend: float) -> tuple[np.ndarray, np.ndarray]:
+    """(P (n, 3), T (m, 3)): the isosurface (marching cubes, so its triangles are irregular)
+    of a smooth union of capsules round the bones a[i] -> b[i] (k, 3) of radii (k,), blended
+    over ``blend`` (an exponential smooth minimum), on a grid of ``cells`` across the box lo
+    to hi (3,), whose planes cut the shape open where it leaves the box; triangles oriented
+    away from the bones."""
     import vtk
     from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
-    _check_counts(cells=cells)
-    if not (radius > 0 and trunk > radius and branch > radius and spread > radius):
-        raise ValueError("the trunk, branch and spread must be longer than the radius")
-    a = np.array([[0.0, -trunk - radius, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    b = np.array([[0.0, 0.0, 0.0], [spread, branch + radius, 0.0], [-spread, branch + radius, 0.0]])
-    lo = np.array([-spread - 2 * radius, -trunk, -2 * radius])
-    hi = np.array([spread + 2 * radius, branch, 2 * radius])
     step = (hi - lo).max() / cells
     dims = np.ceil((hi - lo) / step).astype(int) + 1
     axes = [lo[k] + step * np.arange(dims[k]) for k in range(3)]
     X, Y, Z = np.meshgrid(*axes, indexing="ij")
     p = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+    field = np.empty(len(p))
     ab = b - a
-    f = np.clip(np.einsum("psi,si->ps", p[:, None, :] - a[None], ab) / (ab * ab).sum(1), 0, 1)
-    d = np.linalg.norm(p[:, None, :] - (a[None] + f[:, :, None] * ab[None]), axis=2)
-    k = 0.5 * radius                        # smooth minimum (exponential), blends the crotch
-    field = -k * np.log(np.exp(-d / k).sum(axis=1)) - radius
+    for lo_i in range(0, len(p), 200_000):                # bounded memory per block
+        q = p[lo_i:lo_i + 200_000]
+        f = np.clip(np.einsum("psi,si->ps", q[:, None, :] - a[None], ab) / (ab * ab).sum(1),
+                    0, 1)
+        d = np.linalg.norm(q[:, None, :] - (a[None] + f[:, :, None] * ab[None]), axis=2) - radii
+        m = d.min(axis=1, keepdims=True)
+        field[lo_i:lo_i + 200_000] = m[:, 0] - blend * np.log(np.exp(-(d - m) / blend).sum(axis=1))
     img = vtk.vtkImageData()
     img.SetDimensions(*dims)
     img.SetOrigin(*lo)
@@ -180,8 +178,81 @@ def branching_tube(radius: float = 0.05, trunk: float = 0.2, branch: float = 0.2
     used = np.unique(T)
     remap = np.full(len(P), -1)
     remap[used] = np.arange(len(used))
-    return _outwards(P[used], remap[T], a, b)
+    return P[used], remap[T]
+
+
+def branching_tube(radius: float = 0.05, trunk: float = 0.2, branch: float = 0.2,
+                   spread: float = 0.12, cells: int = 48) -> Mesh:
+    """An open triangle mesh of a tube that splits into two (trousers, a sleeve into fingers):
+    the isosurface (marching cubes on a grid of ``cells`` across, so its triangles are
+    irregular) of a smooth union of a trunk along y from -trunk to 0 and two branches from
+    the origin to (+-spread, branch), cut open by the grid's bottom and top planes."""
+    _check_counts(cells=cells)
+    if not (radius > 0 and trunk > radius and branch > radius and spread > radius):
+        raise ValueError("the trunk, branch and spread must be longer than the radius")
+    a = np.array([[0.0, -trunk - radius, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    b = np.array([[0.0, 0.0, 0.0], [spread, branch + radius, 0.0], [-spread, branch + radius, 0.0]])
+    lo = np.array([-spread - 2 * radius, -trunk, -2 * radius])
+    hi = np.array([spread + 2 * radius, branch, 2 * radius])
+    P, T = _skeleton_surface(a, b, np.full(3, radius), lo, hi, cells, 0.5 * radius)
+    return _outwards(P, T, a, b)
+
+
+def glove(finger: float = 0.009, palm: float = 0.09, cells: int = 96) -> Mesh:
+    """An open triangle mesh of a glove: a flat palm (three capsules side by side, blended)
+    open at the wrist (y = 0), four fingers of radius ``finger`` whose bases and lengths
+    differ as a hand's do, and a thumb leaving the palm's side lower down, angled out; the
+    tips are closed. ``palm``: the palm's height, wrist to the finger bases; the hand is about
+    ``palm`` wide."""
+    _check_counts(cells=cells)
+    if not (finger > 0 and palm > 4 * finger):
+        raise ValueError("the palm must be more than four finger radii tall")
+    w = palm / 4                                   # finger spacing across the palm
+    thick = 1.6 * finger                           # the palm's half thickness
+    a = [[x, -thick, 0.0] for x in (-1.2 * w, 0.0, 1.2 * w)]
+    b = [[x, palm, 0.0] for x in (-1.2 * w, 0.0, 1.2 * w)]
+    radii = [thick] * 3
+    for x, base, length in ((-1.5 * w, 0.96, 0.62), (-0.5 * w, 1.0, 0.8), (0.5 * w, 0.98, 0.74),
+                            (1.5 * w, 0.92, 0.56)):        # little, ring, middle, index
+        a.append([x, base * palm, 0.0])
+        b.append([x * 1.08, (base + length) * palm, 0.0])
+        radii.append(finger)
+    a.append([1.5 * w, 0.35 * palm, 0.0])                  # the thumb
+    b.append([2.9 * w, 0.8 * palm, 0.0])
+    radii.append(1.1 * finger)
+    a, b, radii = np.asarray(a), np.asarray(b), np.asarray(radii)
+    ends = np.vstack([a, b])
+    lo = np.array([ends[:, 0].min() - 2 * thick, 0.0, -2 * thick])
+    hi = np.array([ends[:, 0].max() + 2 * thick, ends[:, 1].max() + 2 * finger, 2 * thick])
+    P, T = _skeleton_surface(a, b, radii, lo, hi, cells, 0.4 * finger)
+    return _outwards(P, T, a, b)
+
+
+def sweater(body: float = 0.16, length: float = 0.5, sleeve: float = 0.05,
+            sleeve_length: float = 0.45, neck: float = 0.07, cells: int = 110) -> Mesh:
+    """An open triangle mesh of a sweater: a body (two capsules side by side, a flattened
+    tube of half width ``body``) from the hem (y = 0) up to the shoulders, open at the hem,
+    the neck (a short collar of radius ``neck`` on top) and the cuffs of two sleeves of
+    radius ``sleeve`` that leave the shoulders sloping down and out."""
+    _check_counts(cells=cells)
+    if not (body > sleeve > 0 and neck > 0 and length > 2 * body and sleeve_length > body):
+        raise ValueError("the body must be wider than a sleeve and longer than it is wide")
+    thick = 0.55 * body
+    top = length - thick
+    a = np.array([[-0.45 * body, -thick, 0.0], [0.45 * body, -thick, 0.0],
+                  [0.0, top, 0.0],
+                  [-0.75 * body, length - 1.2 * sleeve, 0.0], [0.75 * body, length - 1.2 * sleeve, 0.0]])
+    b = np.array([[-0.45 * body, top, 0.0], [0.45 * body, top, 0.0],
+                  [0.0, length + 0.6 * neck, 0.0],
+                  [-0.75 * body - sleeve_length, length - 1.2 * sleeve - 0.45 * sleeve_length, 0.0],
+                  [0.75 * body + sleeve_length, length - 1.2 * sleeve - 0.45 * sleeve_length, 0.0]])
+    radii = np.array([thick, thick, neck, sleeve, sleeve])
+    lo = np.array([-0.75 * body - 0.9 * sleeve_length, 0.0, -2 * thick])
+    hi = np.array([0.75 * body + 0.9 * sleeve_length, length + 0.45 * neck, 2 * thick])
+    P, T = _skeleton_surface(a, b, radii, lo, hi, cells, 0.3 * sleeve)
+    return _outwards(P, T, a, b)
 
 
 GENERATORS = {"sheet": sheet, "tube": tube, "tapered_tube": tapered_tube, "hat": hat,
-              "ellipsoid": ellipsoid, "branching_tube": branching_tube}
+              "ellipsoid": ellipsoid, "branching_tube": branching_tube, "glove": glove,
+              "sweater": sweater}

@@ -28,7 +28,7 @@ MAX_GENERATOR_FACES = 10_000_000
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands",
               "up", "closeups", "paper"}
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
-CLOSEUP_KEYS = {"stage": None, "focus": ("top", "bottom"), "view": ("top", "bottom", "front",
+CLOSEUP_KEYS = {"stage": None, "focus": ("top", "bottom", "cable"), "view": ("top", "bottom", "front",
                 "back", "side", "iso"), "zoom": None, "color": None}
 # the fields a scene's stage command may name, filled in by the generated Make rules
 COMMAND_FIELDS = {"input": "the input file (empty for a generator input)",

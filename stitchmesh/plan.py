@@ -7,7 +7,9 @@ mesh), on a parameter stamp ``<stage>.params`` rewritten only when what the stag
 pipeline.toml changes, on a command stamp ``<stage>.cmd`` rewritten only when the program that
 runs the stage changes, and on the files its parameters name (labels files, pattern files,
 stitch-type folders). With the ``vtk`` output, the views the stage declares are made from the
-.h5 by stitchmesh-export; with ``pictures``, its pictures by stitchmesh-render.
+.h5 by stitchmesh-export; with ``pictures``, its pictures by stitchmesh-render and the
+scene's contact sheet of them all (stitchmesh.contact_sheet); with ``checks``, the yarn
+checks (stitchmesh-checks) into ``<build>/<scene>/checks.json``.
 
 A stage runs as ``$(VAR) [INPUT] --config CONFIG --scene SCENE --output OUTPUT`` where VAR is
 its make variable (``MESH_RELAX`` for mesh-relax), so ``make TESSELLATE=./my-tessellate`` swaps
@@ -119,7 +121,7 @@ def rules(config: str, build: str, bin_dir: str) -> str:
     rules_deps = set()
     for scene in pipe.scenes.values():
         out = f"{build}/{scene.name}"
-        targets = []
+        targets, pngs = [], []
         previous = scene.input if isinstance(scene.input, str) else ""
         for name in scene.stages:
             spec = stages[name]
@@ -162,7 +164,14 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                               f"\t{bin_dir}/stitchmesh-render $< -o $@ {options} --up {scene.up}",
                               "", f"PICTURES += {png}"]
                     targets.append(png)
+                    pngs.append(png)
             previous = h5
+        if pngs:                               # every picture of the scene on one sheet
+            sheet = f"{build}/pictures/{scene.name}-contact-sheet.png"
+            lines += [f"{sheet}: {' '.join(pngs)}",
+                      f"\t{bin_dir}/python -m stitchmesh.contact_sheet $@ $^", "",
+                      f"PICTURES += {sheet}"]
+            targets.append(sheet)
         if "checks" in scene.outputs:          # the yarn checks of stitchmesh.checks
             yarn_files = [f"{out}/{n}.h5" for n in ("yarn-gen", "yarn-relax") if n in scene.stages]
             lines += [f"{out}/checks.json: {' '.join(yarn_files)} $(INSTALLED)",

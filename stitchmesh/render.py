@@ -29,7 +29,7 @@ COLOURS = PICTURE_COLOURS
 VIEWS = ("front", "back", "side", "top", "bottom", "iso")
 AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0),
         "-z": (0, 0, -1)}
-FOCUS = ("all", "top", "bottom")
+FOCUS = ("all", "top", "bottom", "cable")
 
 
 FRONT = {"x": (0, 0, 1), "y": (0, 0, 1), "z": (0, -1, 0)}
@@ -46,11 +46,17 @@ def view_frame(up: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             "bottom": (-u, f), "iso": (f + 0.6 * u + side, u)}
 
 
-def focus_point(points: np.ndarray, up: str, focus: str) -> np.ndarray:
-    """The point the camera looks at: the centre of the whole mesh, or the point of the mesh
-    highest (lowest) along the up axis, for close-ups of a crown or a hem."""
+def focus_point(points: np.ndarray, up: str, focus: str,
+                cable_points: np.ndarray | None = None) -> np.ndarray:
+    """The point the camera looks at: the centre of the whole mesh, the point of the mesh
+    highest (lowest) along the up axis, for close-ups of a crown or a hem, or the centre of
+    ``cable_points`` (k, 3), the ends of the cable edges, for a cable panel."""
     if focus == "all":
         return 0.5 * (points.min(axis=0) + points.max(axis=0))
+    if focus == "cable":
+        if cable_points is None or not len(cable_points):
+            raise ValueError("focus cable: the mesh has no cable edges")
+        return 0.5 * (cable_points.min(axis=0) + cable_points.max(axis=0))
     height = points @ np.array(AXES[up], dtype=float)
     return points[np.argmax(height) if focus == "top" else np.argmin(height)]
 YARN_COLOURS = ("yarn", "yarn_stitch")
@@ -157,7 +163,12 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
         pl.add_text(f"{os.path.basename(path)}  {view}", font_size=10)
         direction, camera_up = frames[view]
         direction = direction / np.linalg.norm(direction)
-        centre = focus_point(sf.mesh.vertices, up, focus)
+        cable_ends = sf.mesh.vertices[sf.mesh.edges[
+            np.flatnonzero(sf.mesh.edge_flags & FLAG_CABLE)].ravel()]
+        if focus == "cable" and not len(cable_ends):
+            raise ConfigError("this mesh has no cable edges to focus on", path=path,
+                              element="--focus cable", fix="focus on top, bottom or all")
+        centre = focus_point(sf.mesh.vertices, up, focus, cable_ends)
         pl.camera_position = [tuple(centre + direction * grid.length * 1.6), tuple(centre),
                               tuple(camera_up)]
         if focus == "all":
@@ -186,7 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--up", default="y", choices=list(AXES),
                         help="the scene's up axis, which the views are taken about (default y)")
     parser.add_argument("--focus", default="all", choices=FOCUS,
-                        help="look at the whole mesh, or at its highest (top) or lowest point")
+                        help="look at the whole mesh, at its highest (top) or lowest point, or "
+                             "at its cable edges")
     parser.add_argument("--zoom", type=float, default=1.0,
                         help="magnification, for close-ups with --focus (default 1)")
     args = parser.parse_args(argv)

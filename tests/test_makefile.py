@@ -45,7 +45,10 @@ def make(tmp_path, *goals: str) -> subprocess.CompletedProcess:
 
 
 def test_scene_builds_and_reruns_only_on_change(tmp_path):
-    (tmp_path / "pipeline.toml").write_text(CONFIG)
+    # two stages are enough to see what reruns (the whole pipeline is built by make scenes)
+    config = CONFIG.replace("stitch_size = 0.1\n", 'stitch_size = 0.1\nstages = ["label", '
+                            '"tessellate"]\n', 1)
+    (tmp_path / "pipeline.toml").write_text(config)
     res = make(tmp_path, "scene")
     assert res.returncode == 0, res.stderr + res.stdout
     out = tmp_path / "build" / "one"
@@ -63,11 +66,11 @@ def test_scene_builds_and_reruns_only_on_change(tmp_path):
     assert "stitchmesh-label" not in again.stdout
     assert (out / "label.h5").stat().st_mtime_ns == mtime
     # an edit elsewhere in pipeline.toml does not rebuild scene one ...
-    (tmp_path / "pipeline.toml").write_text(CONFIG.replace("segments = 6", "segments = 7"))
+    (tmp_path / "pipeline.toml").write_text(config.replace("segments = 6", "segments = 7"))
     res = make(tmp_path, "scene")
     assert res.returncode == 0 and "stitchmesh-label" not in res.stdout
     # ... a change of its own parameters does
-    (tmp_path / "pipeline.toml").write_text(CONFIG.replace("rows = 2 }", "rows = 3 }", 1))
+    (tmp_path / "pipeline.toml").write_text(config.replace("rows = 2 }", "rows = 3 }", 1))
     res = make(tmp_path, "scene")
     assert res.returncode == 0 and "stitchmesh-label" in res.stdout
     # a scene's build folder deleted by hand (its parameter stamps with it) is built again

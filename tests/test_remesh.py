@@ -361,8 +361,8 @@ def test_arcsim_garments_keep_their_shape_and_stitch_size_and_relax_unfolded(nam
     face, the stitch size on 95 % of the faces, and the shape (the dress's strap, narrower
     than a face, leaves its row's end side bent round its base: see side_positions)."""
     m = read_mesh_file(shared_file("arcsim-garments", f"{name}.obj"))
-    # 120 steps: the folds seen while this was built came in the first 30 (the scenes run 300)
-    r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners, max_steps=120)
+    # 60 steps: the folds seen while this was built came in the first 30 (the scenes run 300)
+    r, sm, rr = through_the_pipeline(m.vertices, m.offsets, m.corners, max_steps=60)
     error = shape_error(m.vertices, m.offsets, m.corners, sm)
     print(f"{name}: Hausdorff {100 * error:.2f} % of the diagonal")
     assert error < 0.01
@@ -395,10 +395,9 @@ def test_a_seed_point_far_from_the_mesh_names_nothing():
     assert "seeds[0].point" in info.value.element
 
 
-def test_a_band_with_more_loops_than_a_row_can_carry_is_refused_with_its_faces():
-    """A square seeded along its whole outline, with three small holes about as far from it:
-    the last band holds its lower course line and the three holes (two would be joined by a
-    bridge, as a split is)."""
+def _square_with_three_holes():
+    """A square (0.2 across) with three small holes about as far from its outline, which
+    seeds it: the last band holds its lower course line and the three holes."""
     V, T, idx = grid(41, 0.2)
     centre = [(20, 13), (20, 27), (27, 20)]                # three holes of 2 x 2 cells
     holes = np.zeros(len(T), bool)
@@ -407,10 +406,31 @@ def test_a_band_with_more_loops_than_a_row_can_carry_is_refused_with_its_faces()
     for r0, c0 in centre:
         holes |= (row >= r0) & (row < r0 + 2) & (col >= c0) & (col < c0 + 2)
     T = T[~holes]
-    o = np.arange(0, 3 * len(T) + 1, 3)
+    return V, np.arange(0, 3 * len(T) + 1, 3), T.ravel()
+
+
+def test_a_sweater_body_that_splits_into_body_and_both_sleeves_in_one_row_is_bridged():
+    """The generated sweater (marching cubes) seeded at its hem: at the armpits the body's
+    ring splits into three at once (the body going on up to the neck, and both sleeves),
+    which one row carries, its top a line round all three joined by two bridges at the
+    saddles; every tessellate invariant, and the shape within 1 %."""
+    v, o, c = generators.sweater()
+    size = (0.006, 0.005)
+    r = remesh(v, o, c, dict(stage_defaults("remesh"), seeds=[{"lowest": "y"}]), size)
+    assert r.report["row_kinds"].get("split ring into 3 (bridge course edges)") == 1
+    res = tessellate(r.mesh, size, stage_defaults("tessellate"))
+    assert_valid_stitch_mesh(res.mesh, res.input_mesh)
+    assert shape_error(v, o, c, res.mesh) < 0.01
+
+
+def test_a_band_with_more_loops_than_a_row_can_carry_is_refused_with_its_faces(monkeypatch):
+    """A square seeded along its outline with three small holes about as far from it, where
+    a row may split into two at most: refused, its faces named."""
+    V, o, c = _square_with_three_holes()
+    monkeypatch.setattr(kernel, "MAX_BRANCHES", 2)
     params = dict(stage_defaults("remesh"), seeds=[{"lowest": "y"}])
     with pytest.raises(RemeshError, match="boundary loops") as info:
-        remesh(V, o, T.ravel(), params, (0.01, 0.02))
+        remesh(V, o, c, params, (0.01, 0.02))
     assert info.value.faces
 
 

@@ -119,12 +119,14 @@ def _runs(chain: list[int], kinds: list[str], src) -> list[Run]:
     return runs
 
 
-def saddle(cut: LevelCut, band: Band, a: np.ndarray, b: np.ndarray, split: bool) -> int:
-    """The band's vertex where the time function's level sets join the cycles a and b (cut
-    mesh vertex ids): for a split (a and b upper lines), the lowest vertex of the path from a
-    to b whose lowest value is highest (the saddle that the level sets pass on their way up);
-    for a merge (a and b lower lines), the same with the time function reversed. Found by
-    joining the band's edges from the top down (bottom up), Kruskal-wise, until a and b meet."""
+def saddles(cut: LevelCut, band: Band, loops: list[np.ndarray],
+            split: bool) -> list[tuple[list[int], list[int], int]]:
+    """Where the time function's level sets join the cycles ``loops`` (cut mesh vertex ids,
+    two or more): for a split (upper lines), joining the band's edges from the top down,
+    Kruskal-wise, each time two groups of loops first meet, (the loops of one group, of the
+    other, the joining edge's lower vertex: the saddle the level sets pass on their way up);
+    for a merge (lower lines) the same with the time function reversed. len(loops) - 1 joins,
+    in the order the level sets make them."""
     T = cut.T[band.triangles]
     e = np.unique(np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1),
                   axis=0)
@@ -141,16 +143,28 @@ def saddle(cut: LevelCut, band: Band, a: np.ndarray, b: np.ndarray, split: bool)
             parent[x], x = root, parent[x]
         return root
 
-    for loop in (a, b):                          # each line is one piece from the start
+    group: dict[int, list[int]] = {}             # root -> the loops in its piece
+    for i, loop in enumerate(loops):             # each line is one piece from the start
         r0 = find(int(loop[0]))
         for v in loop[1:]:
             parent[find(int(v))] = r0
-    ra, rb = int(a[0]), int(b[0])
+        group[find(r0)] = group.pop(find(r0), []) + [i]
+    joins = []
     for k in order:
         u, v = int(e[k, 0]), int(e[k, 1])
         pu, pv = find(u), find(v)
-        if pu != pv:
-            parent[pu] = pv
-            if find(ra) == find(rb):
-                return int(low_end[k])
-    raise ValueError("the two lines are not joined through the band")
+        if pu == pv:
+            continue
+        parent[pu] = pv
+        gu, gv = group.pop(pu, []), group.pop(pv, [])
+        if gu and gv:
+            joins.append((gu, gv, int(low_end[k])))
+            if len(joins) == len(loops) - 1:
+                return joins
+        group[pv] = gu + gv
+    raise ValueError("the lines are not joined through the band")
+
+
+def saddle(cut: LevelCut, band: Band, a: np.ndarray, b: np.ndarray, split: bool) -> int:
+    """The band's vertex where the level sets join the two cycles a and b (see saddles)."""
+    return saddles(cut, band, [a, b], split)[0][2]

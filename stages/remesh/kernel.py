@@ -33,7 +33,7 @@ from stitchmesh.numerics.topology import (boundary_loops, build_edges, check_fac
                                           misoriented_edges, non_manifold_vertices,
                                           orient_consistently, require_manifold_vertices)
 from stitchmesh.stages.remesh import rows
-from stitchmesh.stages.remesh.bands import Band, Run, bands, saddle
+from stitchmesh.stages.remesh.bands import Band, Run, bands, saddle, saddles
 from stitchmesh.stages.remesh.seeds import source_vertices
 
 MAX_TRIANGLES = 2_000_000      # subdivision stops before the fine mesh exceeds this
@@ -43,6 +43,7 @@ CREASE_TOL = 1.5               # course lines keep a crease where it strays this
                                # from the chord (corner_positions)
 SADDLE_TOL = 0.5               # ... and this many within SADDLE_REACH faces of a saddle, where
 SADDLE_REACH = 2.0             # course lines bend sharply round the split
+MAX_BRANCHES = 8               # a ring splits into (or merges from) at most this many in one row
 EPS = 1e-6                     # of a row height: field values this close to a level move off it
 
 
@@ -371,22 +372,21 @@ class _Builder:
 
 
 def _saddle_points(all_bands: list[Band], cut) -> np.ndarray:
-    """(k, 3) the saddles of the bands where a ring splits in two or two merge (two upper or
-    two lower course lines and one of the other)."""
+    """(k, 3) the saddles of the bands where a ring splits (two or more upper course lines
+    and one lower) or rings merge (the other way up)."""
     out = []
     for band in all_bands:
-        if len(band.cycles) != 3:
+        if not 3 <= len(band.cycles) <= MAX_BRANCHES + 1:
             continue
         kinds = [{r.kind for r in c} for c in band.cycles]
-        for kind, split in (({"T"}, True), ({"B"}, False)):
-            pair = [c for c, k in zip(band.cycles, kinds) if k == kind]
-            if len(pair) == 2:
+        for kind, other, split in (({"T"}, {"B"}, True), ({"B"}, {"T"}, False)):
+            several = [c for c, k in zip(band.cycles, kinds) if k == kind]
+            if len(several) >= 2 and sum(k == other for k in kinds) == 1:
                 try:
-                    v = saddle(cut, band, _cycle_vertices(pair[0]), _cycle_vertices(pair[1]),
-                               split)
+                    joins = saddles(cut, band, [_cycle_vertices(c) for c in several], split)
                 except ValueError:
                     continue
-                out.append(cut.V[v])
+                out += [cut.V[v] for _, _, v in joins]
     return np.asarray(out).reshape(-1, 3)
 
 
@@ -504,24 +504,29 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
         else:
             kind = "ring"
         bottom, top = lines[lower[0]], lines[upper[0]]
-    elif len(cycles) == 3 and (len(lower) == 1 or len(upper) == 1):
+    elif len(cycles) <= MAX_BRANCHES + 1 and (len(lower) == 1 or len(upper) == 1):
         split = len(lower) == 1
-        pair = upper if split else lower
-        s = saddle(cut, band, _cycle_vertices(cycles[pair[0]]), _cycle_vertices(cycles[pair[1]]),
-                   split)
+        several = upper if split else lower
+        joins = saddles(cut, band, [_cycle_vertices(cycles[i]) for i in several], split)
         on_lines = np.concatenate([_cycle_vertices(c) for c in cycles])
-        if np.isin(s, on_lines):
-            raise _refuse(band, cut, parent, "the two course lines touch: no room for the faces "
+        if np.isin([s for _, _, s in joins], on_lines).any():
+            raise _refuse(band, cut, parent, "two course lines touch: no room for the faces "
                           "between them")
-        b.coarse[s] = True
+        joined = {k: lines[i] for k, i in enumerate(several)}   # a line round each group
+        for group_a, group_b, s in joins:      # bridged in the order the level sets join
+            b.coarse[s] = True
+            joined[min(group_a + group_b)] = _bridge(joined.pop(min(group_a)),
+                                                     joined.pop(min(group_b)), xyz, s)
+        (round_all,) = joined.values()
+        n = len(several)
         if split:
-            bottom = lines[lower[0]]
-            top = _bridge(lines[upper[0]], lines[upper[1]], xyz, s)
-            kind = "split ring (bridge course edges)"
+            bottom, top = lines[lower[0]], round_all
+            kind = f"split ring into {n} (bridge course edges)" if n > 2 else \
+                "split ring (bridge course edges)"
         else:
-            bottom = _bridge(lines[lower[0]], lines[lower[1]], xyz, s)
-            top = lines[upper[0]]
-            kind = "merge ring (bridge course edges)"
+            bottom, top = round_all, lines[upper[0]]
+            kind = f"merge ring of {n} (bridge course edges)" if n > 2 else \
+                "merge ring (bridge course edges)"
     else:
         raise _refuse(band, cut, parent, f"{len(cycles)} boundary loops ({len(lower)} below, "
                       f"{len(upper)} above): more rows split or merge in one band than one "

@@ -114,6 +114,29 @@ def test_alternate_types_over_columns_and_rows():
     assert set(names[m.face_row == 5]) == {"k"} and set(names[m.face_row == 6]) == {"p"}
 
 
+def test_a_pattern_in_a_box_changes_exactly_the_faces_whose_centre_is_in_it():
+    """A region by position (a panel on a remeshed garment, whose face ids are not known
+    beforehand): reverse stockinette in a box over the sheet's middle makes the faces whose
+    corner mean lies in the box purl, and only those; a box that is not one is refused."""
+    centre = np.array([SM.vertices[SM.face_vertices[SM.face_offsets[f]:SM.face_offsets[f + 1]]]
+                       .mean(axis=0) for f in range(SM.n_faces)])
+    lo, hi = centre.min(axis=0), centre.max(axis=0)
+    box_lo = lo + 0.3 * (hi - lo) - [0, 0, 1]
+    box_hi = lo + 0.6 * (hi - lo) + [0, 0, 1]
+    m = edit({"op": "pattern", "pattern": "reverse-stockinette",
+              "box": [box_lo.tolist(), box_hi.tolist()]})
+    names = np.array(m.stitch_type_names)[m.face_stitch_type]
+    inside = np.all((centre >= box_lo) & (centre <= box_hi), axis=1)
+    assert inside.sum() > 10 and (~inside).sum() > 10
+    assert set(names[inside]) == {"p"} and "p" not in set(names[~inside])
+    from stitchmesh.stages.pattern.spec import check_region
+
+    for bad in ([box_hi.tolist(), box_lo.tolist()], [[0, 0], [1, 1]], [[0, 0, float("nan")],
+                                                                       [1, 1, 1]]):
+        with pytest.raises(ConfigError, match="box must be"):
+            check_region({"box": bad}, "pattern.edits[0]", "pipeline.toml")
+
+
 def test_an_edit_that_breaks_an_invariant_is_named():
     f = face_at(10, 5)
     with pytest.raises(ConfigError) as err:

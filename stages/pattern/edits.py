@@ -158,13 +158,13 @@ class Editor:
         pattern: Pattern = self.patterns(edit["pattern"], key)
         mode = edit.get("tiling", pattern.tiling)
         regionless = not any(k in edit for k in ("rows", "tag", "input_faces", "input_rows",
-                                                 "piece", "columns"))
+                                                 "piece", "columns", "box"))
         if regionless and len(self.piece_rows()) > 1:
             # without a region a pattern covers the whole mesh: every piece, each on its own
             return "; ".join(f"piece {k}: " + self._pattern(dict(edit, piece=k), key)
                              for k in range(len(self.piece_rows())))
         if pattern.changes_topology and not any(k in edit for k in ("rows", "tag", "input_faces",
-                                                                     "input_rows")):
+                                                                     "input_rows", "box")):
             edit = dict(edit, rows=self._plain_rows(pattern, key, edit.get("piece")))
         region, closed = self._region(edit, key)
         if pattern.changes_topology:

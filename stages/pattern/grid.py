@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from stitchmesh.errors import ConfigError
 from stitchmesh.numerics.topology import edge_key
 from stitchmesh.stages.pattern.sides import Faces
@@ -83,7 +85,9 @@ def select(fs: Faces, rows: Rows, spec: dict, tags: dict, key: str, path: str | 
 
     spec may hold rows = [start, stop) stitch rows, columns = [start, stop), input_faces = [...],
     input_rows = [start, stop) (rows of the input mesh: needs input_row), tag = name (a table in
-    [pattern] tags holding input_faces or input_rows). Without any, the whole mesh.
+    [pattern] tags holding input_faces or input_rows), box = [[x0, y0, z0], [x1, y1, z1]] (the
+    faces whose centre, the mean of their corners, lies in it: a panel on a remeshed garment,
+    whose face ids are not known beforehand). Without any, the whole mesh.
     """
     n_rows = max(rows.chains) + 1
     r_lo, r_hi = spec.get("rows", [min(rows.chains), n_rows])
@@ -121,6 +125,10 @@ def select(fs: Faces, rows: Rows, spec: dict, tags: dict, key: str, path: str | 
             picked = list(range(lo, hi))
         if wanted_inputs is not None:
             picked = [c for c in picked if fs.parent[chain[c]] in wanted_inputs]
+        if "box" in spec:
+            lo_corner, hi_corner = (np.asarray(c, np.float64) for c in spec["box"])
+            picked = [c for c in picked
+                      if _inside(_centre(fs, chain[c]), lo_corner, hi_corner)]
         if not picked:
             continue
         if rows.closed[r] and len(picked) < len(chain):
@@ -138,3 +146,12 @@ def select(fs: Faces, rows: Rows, spec: dict, tags: dict, key: str, path: str | 
         raise ConfigError("the selection is empty", path=path, element=f"key {key}",
                           fix="check rows, columns, input_faces or tag")
     return out
+
+
+def _centre(fs: Faces, face: int) -> np.ndarray:
+    """(3,) the mean of a face's corners."""
+    return fs.vertices[np.asarray(fs.bottom[face] + fs.top[face])].mean(axis=0)
+
+
+def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    return bool(np.all(p >= lo) and np.all(p <= hi))

@@ -4,12 +4,13 @@ its edit list."""
 from __future__ import annotations
 
 import difflib
+import math
 
 from stitchmesh.errors import ConfigError
 from stitchmesh.stages.pattern.textformat import MAX_CABLE_SHIFT
 from stitchmesh.stagespec import Parameter, Picture, StageSpec, expect, is_index, unknown_keys
 
-REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag", "piece"}
+REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag", "piece", "box"}
 EDGE_KEYS = {"edge", "vertices"}
 # allowed keys of each edit, besides "op"
 EDIT_KEYS = {
@@ -53,6 +54,17 @@ def check_region(edit: dict, key: str, path: str) -> None:
         _index_list(edit["input_faces"], f"{key}.input_faces", path, "input_faces")
     if "tag" in edit:
         expect(edit["tag"], str, f"{key}.tag", path, "a tag name")
+    if "box" in edit:
+        box = edit["box"]
+        ok = (isinstance(box, list) and len(box) == 2
+              and all(isinstance(c, list) and len(c) == 3 and all(
+                  isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                  for x in c) for c in box)
+              and all(box[0][k] < box[1][k] for k in range(3)))
+        if not ok:
+            _fail("box must be [[x0, y0, z0], [x1, y1, z1]] with x0 < x1, y0 < y1, z0 < z1 "
+                  "(scene units)", f"{key}.box", path,
+                  "write e.g. box = [[-0.03, 0.1, 0.0], [0.03, 0.3, 0.2]]")
     if "piece" in edit and not is_index(edit["piece"]):
         _fail("piece must be a piece number (0, 1, ... in the order of their first face)",
               f"{key}.piece", path, "write piece = 0")

@@ -253,6 +253,26 @@ def sweater(body: float = 0.16, length: float = 0.5, sleeve: float = 0.05,
     return _outwards(P, T, a, b)
 
 
+def poncho(width: float = 0.8, neck: float = 0.12, slope: float = 0.7, segments: int = 96,
+           rings: int = 24) -> Mesh:
+    """A poncho: a square of side ``width`` with a round neck hole of radius ``neck`` at its
+    centre, draped as a cone from the neck (falling ``slope`` per unit out); quads between
+    ``segments`` rays from the neck to the square's border and ``rings`` steps along each."""
+    _check_counts(segments=segments, rings=rings)
+    if not (0 < neck < 0.4 * width and slope >= 0 and segments >= 8):
+        raise ValueError("the neck must be narrower than the poncho, with 8 segments or more")
+    theta = 2 * np.pi * np.arange(segments) / segments
+    d = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    border = 0.5 * width / np.abs(d).max(axis=1)             # the ray's distance to the square
+    u = np.linspace(0.0, 1.0, rings + 1)
+    r = neck + u[:, None] * (border - neck)[None]            # (rings + 1, segments)
+    x, z = r * d[None, :, 0], r * d[None, :, 1]
+    y = -slope * (r - neck)
+    vertices = np.stack([x.ravel(), y.ravel(), -z.ravel()], axis=1)
+    quads = _grid_quads(rings, segments, wrap=True)
+    return (vertices, *_as_polygons(quads))
+
+
 GENERATORS = {"sheet": sheet, "tube": tube, "tapered_tube": tapered_tube, "hat": hat,
               "ellipsoid": ellipsoid, "branching_tube": branching_tube, "glove": glove,
-              "sweater": sweater}
+              "sweater": sweater, "poncho": poncho}

@@ -423,6 +423,23 @@ def test_a_sweater_body_that_splits_into_body_and_both_sleeves_in_one_row_is_bri
     assert shape_error(v, o, c, res.mesh) < 0.01
 
 
+def test_a_glove_splits_off_its_thumb_then_four_fingers_each_closing_at_a_tip():
+    """The generated glove seeded at the wrist, as its scene has it: one split for the thumb,
+    one row splitting into the palm's four fingers, five fans at the tips; every tessellate
+    invariant, and the shape within 2 % (the finger tips' domes, 9 mm across, under fans of
+    rows 9.6 mm tall)."""
+    v, o, c = generators.glove()
+    size = (0.004, 0.0032)
+    params = dict(stage_defaults("remesh"), seeds=[{"lowest": "y"}], face_stitches=[2, 3])
+    r = remesh(v, o, c, params, size)
+    kinds = r.report["row_kinds"]
+    assert kinds["fan to a tip"] == 5 and kinds["split ring (bridge course edges)"] == 1
+    assert kinds["split ring into 4 (bridge course edges)"] == 1
+    res = tessellate(r.mesh, size, stage_defaults("tessellate"))
+    assert_valid_stitch_mesh(res.mesh, res.input_mesh)
+    assert shape_error(v, o, c, res.mesh) < 0.02
+
+
 def test_a_band_with_more_loops_than_a_row_can_carry_is_refused_with_its_faces(monkeypatch):
     """A square seeded along its outline with three small holes about as far from it, where
     a row may split into two at most: refused, its faces named."""

@@ -259,7 +259,15 @@ def _check_closeups(items, stages: list[str], outputs: list[str], key: str, path
         c = {"stage": item["stage"], "focus": item.get("focus", "top"),
              "view": item.get("view", "top"), "zoom": item.get("zoom", 4.0),
              "color": item.get("color", "shape")}
-        for name in ("focus", "view"):
+        f = c["focus"]
+        if isinstance(f, list):               # a point, in scene units
+            if not (len(f) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                        and math.isfinite(x) for x in f)):
+                raise ConfigError("focus must be top, bottom, cable or a point [x, y, z]",
+                                  path=path, element=f"key {k}.focus",
+                                  fix="write focus = [0.0, 0.04, -0.41]")
+            c["focus"] = [float(x) for x in f]
+        for name in ("focus", "view") if not isinstance(c["focus"], list) else ("view",):
             if c[name] not in CLOSEUP_KEYS[name]:
                 raise ConfigError(f"{name} must be one of {', '.join(CLOSEUP_KEYS[name])}",
                                   path=path, element=f"key {k}.{name}", fix=f"write {name} = \"top\"")

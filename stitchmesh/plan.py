@@ -108,6 +108,15 @@ def _timed(line: str, shell: bool, out: str, stage: str) -> str:
     return f"$(STITCHMESH_TIMED) {out}/{stage}.run.json {out}/{stage}.log -- {command}"
 
 
+def _focus_name(focus) -> str:
+    """A close-up's name: its focus (top, bottom, cable), or "point" for a point."""
+    return "point" if isinstance(focus, list) else str(focus)
+
+
+def _focus_arg(focus) -> str:
+    return ",".join(f"{x:.9g}" for x in focus) if isinstance(focus, list) else str(focus)
+
+
 def rules(config: str, build: str, bin_dir: str) -> str:
     pipe = load_pipeline(config)
     stages = registry.stages()
@@ -154,8 +163,9 @@ def rules(config: str, build: str, bin_dir: str) -> str:
             if "pictures" in scene.outputs:
                 shots = [(f"{name}{pic.suffix}", f"--color {pic.color} --views {pic.views}")
                          for pic in spec.pictures]
-                shots += [(f"{name}-closeup-{c['focus']}{'-' + str(i) if i else ''}",
-                           f"--color {c['color']} --views {c['view']} --focus {c['focus']} "
+                shots += [(f"{name}-closeup-{_focus_name(c['focus'])}{'-' + str(i) if i else ''}",
+                           f"--color {c['color']} --views {c['view']} "
+                           f"--focus {_focus_arg(c['focus'])} "
                            f"--zoom {c['zoom']:g}")
                           for i, c in enumerate(x for x in scene.closeups if x["stage"] == name)]
                 for stem, options in shots:

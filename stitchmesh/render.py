@@ -46,11 +46,30 @@ def view_frame(up: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             "bottom": (-u, f), "iso": (f + 0.6 * u + side, u)}
 
 
-def focus_point(points: np.ndarray, up: str, focus: str,
+def _focus(text: str):
+    """--focus: a name of FOCUS, or a point x,y,z in scene units."""
+    if text in FOCUS:
+        return text
+    try:
+        point = [float(x) for x in text.split(",")]
+    except ValueError:
+        point = []
+    if len(point) != 3 or not all(np.isfinite(point)):
+        import argparse
+
+        raise argparse.ArgumentTypeError(f"{text!r}: use one of {', '.join(FOCUS)} or a point "
+                                         "x,y,z")
+    return point
+
+
+def focus_point(points: np.ndarray, up: str, focus,
                 cable_points: np.ndarray | None = None) -> np.ndarray:
     """The point the camera looks at: the centre of the whole mesh, the point of the mesh
-    highest (lowest) along the up axis, for close-ups of a crown or a hem, or the centre of
-    ``cable_points`` (k, 3), the ends of the cable edges, for a cable panel."""
+    highest (lowest) along the up axis, for close-ups of a crown or a hem, the centre of
+    ``cable_points`` (k, 3), the ends of the cable edges, for a cable panel, or a point
+    [x, y, z] given in scene units (a crotch, a strap's base)."""
+    if isinstance(focus, list):
+        return np.asarray(focus, np.float64)
     if focus == "all":
         return 0.5 * (points.min(axis=0) + points.max(axis=0))
     if focus == "cable":
@@ -196,9 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", type=int, default=900, help="pixels per panel (default 900)")
     parser.add_argument("--up", default="y", choices=list(AXES),
                         help="the scene's up axis, which the views are taken about (default y)")
-    parser.add_argument("--focus", default="all", choices=FOCUS,
-                        help="look at the whole mesh, at its highest (top) or lowest point, or "
-                             "at its cable edges")
+    parser.add_argument("--focus", default="all", type=_focus,
+                        help="look at the whole mesh, at its highest (top) or lowest point, "
+                             "at its cable edges (cable), or at a point x,y,z")
     parser.add_argument("--zoom", type=float, default=1.0,
                         help="magnification, for close-ups with --focus (default 1)")
     args = parser.parse_args(argv)

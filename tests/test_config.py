@@ -78,6 +78,10 @@ def test_project_pipeline_is_valid():
      "scenes.a.closeups[0].zoom"),
     (BASE + "outputs = [\"pictures\"]\ncloseups = [{ stage = \"label\", focus = \"side\" }]\n",
      "scenes.a.closeups[0].focus"),
+    (BASE + "outputs = [\"pictures\"]\ncloseups = [{ stage = \"label\", focus = [1, 2] }]\n",
+     "scenes.a.closeups[0].focus"),
+    (BASE + "outputs = [\"pictures\"]\ncloseups = [{ stage = \"label\", focus = [1, 2, nan] }]\n",
+     "scenes.a.closeups[0].focus"),
 ])
 def test_bad_config_names_the_key(text, key):
     with pytest.raises(ConfigError) as info:

@@ -110,3 +110,20 @@ def test_views_are_taken_about_the_scenes_up_axis(files, tmp_path, up):
         assert res.returncode == 0, res.stderr
         tallness = _tallness(out)
         assert (tallness > 0.95) if upright else (tallness < 0.6), (view, tallness)
+
+
+def test_a_close_up_looks_at_a_named_place_or_a_point():
+    """--focus: the highest or lowest point along the up axis, the middle of the cable edges,
+    or a point x,y,z; anything else is refused by the argument parser."""
+    import argparse
+
+    from stitchmesh.render import _focus, focus_point
+
+    pts = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 0.0], [3.0, -1.0, 4.0]])
+    assert np.allclose(focus_point(pts, "y", "top"), [1, 2, 0])
+    assert np.allclose(focus_point(pts, "z", "bottom"), [0, 0, 0])
+    assert np.allclose(focus_point(pts, "y", "cable", pts[1:]), [2, 0.5, 2])
+    assert np.allclose(focus_point(pts, "y", _focus("0.5,-1,2.25")), [0.5, -1, 2.25])
+    for bad in ("side", "1,2", "1,2,nan", "a,b,c"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _focus(bad)

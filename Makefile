@@ -13,7 +13,7 @@ CONFIG ?= pipeline.toml
 BUILD ?= build
 SCENE ?=
 
-.PHONY: all scene scenes report pictures atlas swatches docs test bench clean distclean venv help FORCE
+.PHONY: all scene scenes report check-vtk pictures atlas swatches docs test bench clean distclean venv help FORCE
 
 all: scene
 
@@ -51,6 +51,13 @@ scenes: $(INSTALLED)
 
 report: $(INSTALLED)
 	$(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD)
+
+# every .vtu and .vtp under the build folder opened in ParaView's pvpython (apt-get install
+# paraview), as our users open them
+PVPYTHON ?= pvpython
+check-vtk:
+	@command -v $(PVPYTHON) >/dev/null || { echo "check-vtk needs pvpython (apt-get install paraview)"; exit 2; }
+	@find $(BUILD) -name '*.vtu' -o -name '*.vtp' | sort | xargs $(PVPYTHON) --force-offscreen-rendering stitchmesh/pvcheck.py
 
 # PNG pictures (rendered off screen) of every scene whose outputs include "pictures": each
 # stage renders the pictures it declares (stitch meshes by face shape, patterns by stitch

@@ -114,3 +114,13 @@ def test_the_scene_script_opens_every_stage_in_pvpython_with_yarns_as_tubes(tmp_
              for ext in (".vtu", ".vtp") if (opener.parent / f"{stage}{ext}").exists()]
     assert len(views) == 6                    # a stitch mesh each, yarns for the last two
     assert "opened 6 views of scene relax" in run.stdout
+    # make check-vtk opens every VTK file of the build in pvpython, and names one it cannot
+    vtk_files = sorted((tmp_path / "build").rglob("*.vt[up]"))
+    assert len(vtk_files) >= 12
+    res = make(tmp_path, "check-vtk")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"{len(vtk_files)} of {len(vtk_files)} files open in ParaView" in res.stdout
+    cut = tmp_path / "build" / "relax" / "yarn-gen.vtp"
+    cut.write_bytes(cut.read_bytes()[:300])
+    res = make(tmp_path, "check-vtk")
+    assert res.returncode != 0 and f"FAILED {cut}" in res.stdout

@@ -228,12 +228,17 @@ def glove(finger: float = 0.009, palm: float = 0.09, cells: int = 96) -> Mesh:
     return _outwards(P, T, a, b)
 
 
+SWEATER_BLEND = 0.8                    # the sweater's armpits, blended over this many sleeve radii
+
+
 def sweater(body: float = 0.16, length: float = 0.5, sleeve: float = 0.05,
-            sleeve_length: float = 0.45, neck: float = 0.07, cells: int = 110) -> Mesh:
+            sleeve_length: float = 0.45, neck: float = 0.07, drop: float = 0.3,
+            cells: int = 110) -> Mesh:
     """An open triangle mesh of a sweater: a body (two capsules side by side, a flattened
     tube of half width ``body``) from the hem (y = 0) up to the shoulders, open at the hem,
     the neck (a short collar of radius ``neck`` on top) and the cuffs of two sleeves of
-    radius ``sleeve`` that leave the shoulders sloping down and out."""
+    radius ``sleeve`` that leave the shoulders sloping down and out (``drop`` per unit out),
+    blended into the body over a sleeve's radius (a smooth armpit)."""
     _check_counts(cells=cells)
     if not (body > sleeve > 0 and neck > 0 and length > 2 * body and sleeve_length > body):
         raise ValueError("the body must be wider than a sleeve and longer than it is wide")
@@ -244,12 +249,12 @@ def sweater(body: float = 0.16, length: float = 0.5, sleeve: float = 0.05,
                   [-0.75 * body, length - 1.2 * sleeve, 0.0], [0.75 * body, length - 1.2 * sleeve, 0.0]])
     b = np.array([[-0.45 * body, top, 0.0], [0.45 * body, top, 0.0],
                   [0.0, length + 0.6 * neck, 0.0],
-                  [-0.75 * body - sleeve_length, length - 1.2 * sleeve - 0.45 * sleeve_length, 0.0],
-                  [0.75 * body + sleeve_length, length - 1.2 * sleeve - 0.45 * sleeve_length, 0.0]])
+                  [-0.75 * body - sleeve_length, length - 1.2 * sleeve - drop * sleeve_length, 0.0],
+                  [0.75 * body + sleeve_length, length - 1.2 * sleeve - drop * sleeve_length, 0.0]])
     radii = np.array([thick, thick, neck, sleeve, sleeve])
     lo = np.array([-0.75 * body - 0.9 * sleeve_length, 0.0, -2 * thick])
     hi = np.array([0.75 * body + 0.9 * sleeve_length, length + 0.45 * neck, 2 * thick])
-    P, T = _skeleton_surface(a, b, radii, lo, hi, cells, 0.3 * sleeve)
+    P, T = _skeleton_surface(a, b, radii, lo, hi, cells, SWEATER_BLEND * sleeve)
     return _outwards(P, T, a, b)
 
 

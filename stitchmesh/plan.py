@@ -114,6 +114,7 @@ def _focus_name(focus) -> str:
 
 
 def _focus_arg(focus) -> str:
+    """--focus's value (written --focus=VALUE: a point's x may be negative, like an option)."""
     return ",".join(f"{x:.9g}" for x in focus) if isinstance(focus, list) else str(focus)
 
 
@@ -165,7 +166,7 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                          for pic in spec.pictures]
                 shots += [(f"{name}-closeup-{_focus_name(c['focus'])}{'-' + str(i) if i else ''}",
                            f"--color {c['color']} --views {c['view']} "
-                           f"--focus {_focus_arg(c['focus'])} "
+                           f"--focus={_focus_arg(c['focus'])} "
                            f"--zoom {c['zoom']:g}")
                           for i, c in enumerate(x for x in scene.closeups if x["stage"] == name)]
                 for stem, options in shots:

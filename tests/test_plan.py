@@ -123,16 +123,16 @@ def test_closeups_and_the_up_axis_reach_the_picture_rules(tmp_path):
                     extra='up = "z"\ncloseups = [{ stage = "mesh-relax", focus = "top", zoom = 5 }]')
     png = f"{tmp_path}/build/pictures/a-mesh-relax-closeup-top.png"
     _, recipe = rule(text, png)
-    assert recipe[-1].endswith("--color shape --views top --focus top --zoom 5 --up z")
+    assert recipe[-1].endswith("--color shape --views top --focus=top --zoom 5 --up z")
     assert f"PICTURES += {png}" in text
     _, other = rule(text, f"{tmp_path}/build/pictures/a-tessellate.png")
     assert other[-1].endswith("--up z")
     # a close-up at a point (a crotch, a strap's base), and the contact sheet of every picture
     text = generate(tmp_path, outputs='["pictures"]',
-                    extra='closeups = [{ stage = "mesh-relax", focus = [0.5, -1, 2.25] }]')
+                    extra='closeups = [{ stage = "mesh-relax", focus = [-0.5, -1, 2.25] }]')
     png = f"{tmp_path}/build/pictures/a-mesh-relax-closeup-point.png"
     _, recipe = rule(text, png)
-    assert "--focus 0.5,-1,2.25 " in recipe[-1]
+    assert "--focus=-0.5,-1,2.25 " in recipe[-1]
     sheet = f"{tmp_path}/build/pictures/a-contact-sheet.png"
     deps, recipe = rule(text, sheet)
     assert png in deps and f"{tmp_path}/build/pictures/a-tessellate.png" in deps

@@ -62,8 +62,8 @@ def check_scene(folder: str) -> dict:
                             f"(the bound is {bound:g}" + (")" if X1 is not None else
                                                           " for generated yarns)"))
     if X1 is not None and np.isfinite(X1).all() and np.isfinite(X0).all():
-        checked, flipped = sign_flips(X0 / radius, X1 / radius, chords(offsets, closed),
-                                      yc.CROSSING_REACH)
+        checked, flipped = sign_flips(X0 / radius, X1 / radius, chords(offsets, closed), 2.0,
+                                      start_reach=yc.CROSSING_REACH)
         out["crossings_checked"], out["crossings_flipped"] = checked, flipped
         if flipped:
             problems.append(f"{relaxed}: {flipped} of {checked} crossings in contact changed "

@@ -90,13 +90,16 @@ def contact_chords(X: np.ndarray, segs: np.ndarray, diameter: float) -> np.ndarr
     return pairs[dist < diameter]
 
 
-def sign_flips(X0: np.ndarray, X1: np.ndarray, segs: np.ndarray,
-               diameter: float) -> tuple[int, int]:
+def sign_flips(X0: np.ndarray, X1: np.ndarray, segs: np.ndarray, diameter: float,
+               start_reach: float | None = None) -> tuple[int, int]:
     """(pairs checked, pairs whose sign flipped) between two states (P, 3): the chord pairs
-    closer than ``diameter`` in both (consecutive steps of a run; or the generated and the
-    relaxed yarns, with a reach of a few radii, as stitchmesh.checks does: a crossing of a
-    knit stays a crossing however far the run goes)."""
-    pairs = contact_chords(X0, segs, diameter)
+    in contact (closer than ``diameter``) in X1 that were within ``start_reach`` (default: in
+    contact too) in X0. Consecutive steps of a run use the default; the generated and the
+    relaxed yarns a start reach of a few radii, as stitchmesh.checks does (yarn-gen puts
+    crossings 3 radii apart, and relaxing brings them into contact). Pairs not in contact at
+    the end are left out: control-polygon chords that do not touch may pass each other while
+    their curves do not."""
+    pairs = contact_chords(X0, segs, diameter if start_reach is None else start_reach)
     if not len(pairs):
         return 0, 0
     d0, s0, ok0 = _measure(X0, segs, pairs)

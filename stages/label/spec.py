@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from stitchmesh.errors import ConfigError
-from stitchmesh.stagespec import POLYGON_MESH, Parameter, SideOutput, StageSpec, check_point, \
+from stitchmesh.stagespec import POLYGON_MESH, Parameter, Picture, SideOutput, StageSpec, check_point, \
     expect, is_index, unknown_keys
 
 SEED_KEYS = {"lowest", "point", "vertices", "extent", "per_piece"}
@@ -80,6 +80,8 @@ STAGE = StageSpec(
                   "line), relative to pipeline.toml", kind="file"),
     ),
     views=("", "-edges"),
+    pictures=(Picture("", "row", "iso,front", "the input mesh by knitting row (the labels: "
+                      "rows of faces joined by wale edges)"),),
     side_outputs=(SideOutput("-error.vtu", "the faces that could not be labelled (cell array "
                              "offending), written only when the stage fails", on_failure=True),),
 )

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from stitchmesh.errors import ConfigError
-from stitchmesh.stagespec import POLYGON_MESH, Parameter, SideOutput, StageSpec, expect
+from stitchmesh.stagespec import POLYGON_MESH, Parameter, Picture, SideOutput, StageSpec, expect
 from stitchmesh.stages.remesh.seeds import check_seeds
 
 MAX_FACE_STITCHES = 64
@@ -47,6 +47,7 @@ STAGE = StageSpec(
                   "their midpoints until none is left", kind="float", low=1.0, high=50.0),
     ),
     views=("", "-edges"),
+    pictures=(Picture("", "row", "iso,front", "the remeshed (labelled) mesh by knitting row"),),
     side_outputs=(SideOutput("-error.vtu", "the input faces where no rows could be made (cell "
                              "array offending), written only when the stage fails",
                              on_failure=True),),

@@ -116,6 +116,11 @@ def test_yarns_of_another_scene_and_a_missing_file_are_refused(relaxed, tmp_path
     assert res.returncode == 1 and "not those of" in res.stderr
     res = run_tool("stitchmesh-checks", str(other))         # no yarn-gen.h5
     assert res.returncode == 2 and "yarn-gen.h5" in res.stderr and "fix:" in res.stderr
+    relaxed_copy = folder / "yarn-relax.h5"                 # a file cut short: exit 2, named
+    relaxed_copy.write_bytes((relaxed / "yarn-relax.h5").read_bytes()[:5000])
+    res = run_tool("stitchmesh-checks", str(folder))
+    assert res.returncode == 2 and "yarn-relax.h5" in res.stderr and "truncated" in res.stderr
+    assert not (folder / "checks.json").exists() and not (folder / "checks-failed.json").exists()
 
 
 def test_the_closest_approach_of_two_crossing_yarns_is_their_distance():

@@ -82,11 +82,11 @@ def main(argv: list[str] | None = None) -> int:
         if not os.path.exists(os.path.join(args.folder, "yarn-gen.h5")):
             raise SchemaError("no yarn-gen.h5 here", path=args.folder,
                               fix="build the scene's yarn stages first (make SCENE=...)")
-        result = check_scene(args.folder)
         good, bad = (os.path.join(args.folder, n) for n in ("checks.json", "checks-failed.json"))
-        for stale in (good, bad):
+        for stale in (good, bad):          # an earlier result must not outlive this run
             if os.path.exists(stale):
                 os.remove(stale)
+        result = check_scene(args.folder)
         with atomic_path(good if result["ok"] else bad) as tmp:
             with open(tmp, "w") as fh:
                 json.dump(result, fh, indent=1)

@@ -1,0 +1,355 @@
+"""KnitSpeak (the stitch-maps.com way of writing knitting patterns in words) read into a syntax
+tree: rows and rounds, their numbers and side, and their instructions (stitches with counts,
+``[...] N times``, ``*...; rep from * [to end | to last N sts]``, ``Knit.`` / ``Purl to last
+N sts``), with the line and column of everything, so that what cannot be read is refused
+where it is. Turning the tree into a pattern (stitch counts, wrong-side rows, the mapping to
+our stitch types) is the next step and not here yet.
+
+    Row 1 (RS): *k2, p2; rep from * to last 2 sts, k2.
+    Rows 2 and 4: Purl.
+    Rounds 5-9: [k2tog, yo] 4 times, k1 tbl.
+
+Comments are parenthesised text anywhere (``(a comment)``) except a row's side, ``(RS)`` or
+``[WS]``. Sizes a user types are bounded before anything is built: row numbers and counts at
+most MAX_NUMBER, at most MAX_ROWS numbers per statement, brackets nested at most MAX_DEPTH.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from stitchmesh.errors import StitchMeshError
+
+MAX_NUMBER = 10_000
+MAX_ROWS = 10_000
+MAX_DEPTH = 16
+MAX_TEXT = 1_000_000
+
+# stitch names -> (stitches taken from the row below, stitches made), as stitch-maps counts
+# them; names are matched longest first, without regard to case
+STITCHES: dict[str, tuple[int, int]] = {
+    "k": (1, 1), "p": (1, 1), "k1 tbl": (1, 1), "p1 tbl": (1, 1), "k tbl": (1, 1),
+    "p tbl": (1, 1), "sl1": (1, 1), "sl 1": (1, 1), "sl1 wyif": (1, 1), "sl1 wyib": (1, 1),
+    "sl 1 wyif": (1, 1), "sl 1 wyib": (1, 1), "sl 1 wyif tbl": (1, 1), "sl1 wb": (1, 1),
+    "yo": (0, 1), "m1": (0, 1), "m1l": (0, 1), "m1r": (0, 1), "m1lp": (0, 1), "m1rp": (0, 1),
+    "incl": (0, 1), "incr": (0, 1), "inclp": (0, 1), "incrp": (0, 1),
+    "kfb": (1, 2), "pfb": (1, 2), "ctr dbl inc": (1, 3),
+    "ssk": (2, 1), "sssk": (3, 1), "ssp": (2, 1), "sssp": (3, 1), "sk2p": (3, 1),
+    "cdd": (3, 1), "cddp": (3, 1), "sl1-k2tog-psso": (3, 1), "sl2-k1-p2sso": (3, 1),
+    "s2kp": (3, 1), "cdd twisted": (3, 1),
+    "cddp twisted": (3, 1), "k1 below": (1, 1), "p1 below": (1, 1), "mb": (1, 1),
+    "co": (0, 1), "bo": (1, 0),
+}
+STITCHES.update({"bindoff": (1, 0), "sl1 wyif tbl": (1, 1), "sl1 wyib tbl": (1, 1)})
+# families, matched before the names above: (pattern, name, (in, out) from the match)
+FAMILIES: list[tuple[re.Pattern, callable]] = [
+    # cables and twists, A/B or A/B/C stitches crossing (as many in as out)
+    (re.compile(r"(\d)/(\d)(?:/(\d))?\s+(LC|RC|LPC|RPC|LT|RT|LPT|RPT|LSC|RSC|LSAC|RSAC|LCC|"
+                r"RCC)\b", re.IGNORECASE),
+     lambda m: (m.group(0).upper(), *[sum(int(g) for g in m.groups()[:3] if g)] * 2)),
+    (re.compile(r"(\d)/(\d) (purled )?(left|right) thread thru\b", re.IGNORECASE),
+     lambda m: (m.group(0).lower(), int(m.group(1)) + int(m.group(2)),
+                int(m.group(1)) + int(m.group(2)))),
+    (re.compile(r"1-to-(\d) inc\b", re.IGNORECASE),
+     lambda m: (m.group(0).lower(), 1, int(m.group(1)))),
+    (re.compile(r"(\d)-to-(\d) gather\b", re.IGNORECASE),
+     lambda m: (m.group(0).lower(), int(m.group(1)), int(m.group(2)))),
+    (re.compile(r"([kp])([2-9])tog( twisted)?(?![a-z])", re.IGNORECASE),
+     lambda m: (m.group(0).lower(), int(m.group(2)), 1)),
+    (re.compile(r"wrap ([2-9]) sts\b", re.IGNORECASE),
+     lambda m: (m.group(0).lower(), int(m.group(1)), int(m.group(1)))),
+    (re.compile(r"sl1-([kp])([2-9])-psso(?![a-z-])", re.IGNORECASE),     # n + 1 in, n out
+     lambda m: (m.group(0).lower(), int(m.group(2)) + 1, int(m.group(2)))),
+]
+FILLS = {"knit": "k", "purl": "p"}
+HEADER = re.compile(r"\s*(?P<word>rows?|rounds?)\s+(?P<numbers>[0-9][0-9\s,\-]*(?:and\s+[0-9]"
+                    r"[0-9\s,\-]*)*)\s*(?:[(\[]\s*(?P<side>rs|ws)\s*[)\]])?\s*:", re.IGNORECASE)
+
+
+class KnitSpeakError(StitchMeshError):
+    """KnitSpeak text that cannot be read (its line and column named)."""
+
+
+@dataclass(frozen=True)
+class Stitch:
+    name: str           # as in STITCHES, lower case; or "A/B LC" for a cable
+    count: int          # in a row: k10 is k ten times
+    line: int
+    column: int
+
+
+@dataclass(frozen=True)
+class Group:
+    items: tuple        # [ ... ] times times
+    times: int
+    line: int
+    column: int
+
+
+@dataclass(frozen=True)
+class Repeat:
+    items: tuple        # *...; rep from * (to_last: None to end of the row, else that many sts
+    to_last: int | None  # are left after the last repeat)
+    line: int
+    column: int
+
+
+@dataclass(frozen=True)
+class Fill:
+    name: str           # "k" or "p": knit or purl across (to_last stitches are left)
+    to_last: int | None
+    line: int
+    column: int
+
+
+@dataclass(frozen=True)
+class Row:
+    kind: str           # "row" or "round"
+    numbers: tuple[int, ...]
+    side: str | None    # "RS", "WS", or not said
+    items: tuple
+    line: int
+
+
+def stitch_counts(name: str) -> tuple[int, int]:
+    """(stitches taken from the row below, stitches made) of a stitch name as parsed."""
+    if name in STITCHES:
+        return STITCHES[name]
+    for pattern, counts in FAMILIES:
+        m = pattern.fullmatch(name)
+        if m:
+            return counts(m)[1:]
+    raise KeyError(name)
+
+
+def _fail(message: str, path: str, line: int, column: int, fix: str) -> None:
+    raise KnitSpeakError(message, path=path, element=f"line {line}, column {column}", fix=fix)
+
+
+def strip_comments(text: str, path: str, line: int, depth: int = 0) -> tuple[str, int, int]:
+    """(the line with every parenthesised comment blanked, columns kept, a row's side
+    ((RS), (WS)) left in place; the comment depth at its end, for a comment that goes on to
+    the next line; the column where the open comment began)."""
+    out, start = list(text), 0
+    for i, ch in enumerate(text):
+        if depth:
+            out[i] = " "
+        if ch == "(":
+            if depth == 0:
+                start = i
+            depth += 1
+            out[i] = " "
+        elif ch == ")":
+            if depth == 0:
+                _fail("a ')' closes no comment", path, line, i + 1, "remove it")
+            depth -= 1
+            if depth == 0 and re.fullmatch(r"\(\s*(rs|ws)\s*\)", text[start:i + 1],
+                                           re.IGNORECASE):
+                out[start:i + 1] = list(text[start:i + 1])
+    return "".join(out), depth, start + 1
+
+
+def _number(text: str, path: str, line: int, column: int, low: int = 1) -> int:
+    if len(text) > 6:                                  # bounded before int() of a long text
+        _fail(f"{text[:12]}... is too large", path, line, column, f"use at most {MAX_NUMBER}")
+    value = int(text)
+    if not low <= value <= MAX_NUMBER:
+        _fail(f"{value} is not a number from {low} to {MAX_NUMBER}", path, line, column,
+              f"use {low} to {MAX_NUMBER}")
+    return value
+
+
+def row_numbers(text: str, path: str, line: int, column: int) -> tuple[int, ...]:
+    """'2, 4 and 6' / '9-14' / '1,2' -> the row numbers (a range's ends included)."""
+    out: list[int] = []
+    for part in re.split(r",|\band\b", text):
+        part = part.strip()
+        if not part:
+            continue
+        m = re.fullmatch(r"(\d+)\s*(?:-\s*(\d+))?", part)
+        if not m:
+            _fail(f"{part!r} is not a row number or range", path, line, column,
+                  "write e.g. Rows 3, 5 and 9 or Rows 3-9")
+        lo = _number(m.group(1), path, line, column, low=0)     # (round 0: a cast-on)
+        hi = _number(m.group(2), path, line, column, low=0) if m.group(2) else lo
+        if hi < lo:
+            _fail(f"the range {lo}-{hi} runs backwards", path, line, column,
+                  f"write {hi}-{lo}")
+        if len(out) + hi - lo + 1 > MAX_ROWS:
+            _fail(f"more than {MAX_ROWS} rows in one statement", path, line, column,
+                  "write fewer rows")
+        out += range(lo, hi + 1)
+    if len(set(out)) != len(out):
+        _fail("a row is named twice in one statement", path, line, column, "name each once")
+    return tuple(out)
+
+
+class _Body:
+    """Recursive descent over one statement's instructions."""
+
+    def __init__(self, text: str, path: str, line: int, offset: int):
+        self.text, self.path, self.line, self.offset = text, path, line, offset
+        self.i = 0
+
+    def col(self) -> int:
+        return self.offset + self.i + 1
+
+    def skip(self) -> None:
+        while self.i < len(self.text) and self.text[self.i].isspace():
+            self.i += 1
+
+    def peek(self, pattern: str) -> re.Match | None:
+        self.skip()
+        return re.compile(pattern, re.IGNORECASE).match(self.text, self.i)
+
+    def take(self, pattern: str) -> re.Match | None:
+        m = self.peek(pattern)
+        if m:
+            self.i = m.end()
+        return m
+
+    def fail(self, message: str, fix: str) -> None:
+        _fail(message, self.path, self.line, self.col(), fix)
+
+    def items(self, depth: int, closer: str | None, in_star: bool) -> tuple:
+        if depth > MAX_DEPTH:
+            self.fail(f"brackets nest more than {MAX_DEPTH} deep", "nest less")
+        out: list = []
+        while True:
+            if in_star and self.peek(r"(rep|repeat)\b"):
+                return tuple(out)
+            out.append(self.item(depth, in_star))
+            if self.take(r"[,;]"):
+                continue
+            if closer and self.peek(re.escape(closer)):
+                return tuple(out)
+            if closer and self.i >= len(self.text):
+                self.fail(f"a '{'[' if closer == ']' else closer}' is not closed",
+                          f"close it with '{closer}'")
+            if not closer and not in_star:
+                self.skip()
+                if self.i == len(self.text):
+                    return tuple(out)
+            if in_star and self.peek(r"(rep|repeat)\b"):
+                return tuple(out)
+            self.fail(f"expected ',' here, found {self.text[self.i:self.i + 12]!r}",
+                      "separate instructions with commas")
+
+    def _to_last(self) -> int | None:
+        if self.take(r"to\s+end\b"):
+            return None
+        m = self.take(r"to\s+last\s+(\d+\s+)?(sts?)\b")
+        if m:
+            return _number(m.group(1), self.path, self.line, self.col()) if m.group(1) else 1
+        return None
+
+    def item(self, depth: int, in_star: bool):
+        self.skip()
+        line, column = self.line, self.col()
+        if self.take(r"\["):
+            if self.peek(r"\]"):
+                self.fail("an empty bracket '[]'", "put stitches in it, or leave it out")
+            items = self.items(depth + 1, "]", False)
+            if not self.take(r"\]"):
+                self.fail("a '[' is not closed", "close it with ']'")
+            if self.take(r"twice\b"):
+                times = 2
+            else:
+                m = self.take(r"(\d+)\s+times?\b")
+                if not m:
+                    self.fail("a bracket must say how many times: [k2, p2] 3 times",
+                              "add N times after the ']'")
+                if len(m.group(1)) > 6 or not 1 <= int(m.group(1)) <= MAX_NUMBER:
+                    _fail(f"[...] {m.group(1)} times: a repeat is done 1 to {MAX_NUMBER} "
+                          "times", self.path, line, column,
+                          "repeat it at least once, or leave it out")
+                times = int(m.group(1))
+            return Group(items, times, line, column)
+        if self.take(r"\*"):
+            if in_star:
+                self.fail("a '*' repeat inside another", "close the first one first")
+            items = self.items(depth + 1, None, True)
+            if not self.take(r"(rep|repeat)\s+from\s+\*"):
+                self.fail("a '*' repeat must end with 'rep from *'", "add 'rep from *'")
+            return Repeat(items, self._to_last(), line, column)
+        m = self.take(r"(knit|purl)\b")
+        if m:
+            return Fill(FILLS[m.group(1).lower()], self._to_last(), line, column)
+        return self.stitch(line, column)
+
+    def stitch(self, line: int, column: int) -> Stitch:
+        rest = self.text[self.i:]
+        for pattern, counts in FAMILIES:
+            m = pattern.match(rest)
+            if m:
+                self.i += m.end()
+                return Stitch(counts(m)[0], 1, line, column)
+        low = rest.lower()
+        for name in sorted(STITCHES, key=len, reverse=True):
+            if low.startswith(name) and not low[len(name):len(name) + 1].isalpha():
+                self.i += len(name)
+                count = 1
+                c = self.take(r"(\d+)(?!\s*(?:/|-to-))")
+                if c:
+                    count = _number(c.group(1), self.path, line, self.col())
+                return Stitch(name, count, line, column)
+        word = re.match(r"[^,;\[\]*.]*", rest).group(0).strip() or rest[:1]
+        _fail(f"unknown stitch {word!r}", self.path, line, column,
+              "use a stitch-maps.com name (k, p, yo, k2tog, ssk, 2/2 RC, ...)")
+        raise AssertionError  # unreachable
+
+
+def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
+    """The statements of a KnitSpeak text, in order. Raises KnitSpeakError naming the line and
+    column of anything it cannot read (an unknown stitch, a bracket without its count, two
+    repeats 'to the end' in one row, a row named twice)."""
+    if len(text) > MAX_TEXT:
+        raise KnitSpeakError(f"more than {MAX_TEXT} characters", path=path,
+                             fix="split the pattern")
+    rows: list[Row] = []
+    depth, opened, lines = 0, (0, 0), []
+    for n, raw in enumerate(text.splitlines(), start=1):      # comments first: they may span
+        was_open = depth                                      # lines
+        line, depth, column = strip_comments(raw, path, n, depth)
+        if depth and not was_open:
+            opened = (n, column)
+        lines.append(line)
+    if depth:
+        _fail("a comment '(' is never closed", path, opened[0], opened[1], "close it with ')'")
+    for n, line in enumerate(lines, start=1):
+        if not line.strip() or re.match(r"\s*chart\b", line, re.IGNORECASE):
+            continue
+        m = HEADER.match(line)
+        if not m:
+            _fail("expected 'Row N:' or 'Round N:' at the start of the line", path, n,
+                  len(line) - len(line.lstrip()) + 1, "start each statement with Row or Round")
+        kind = "round" if m.group("word").lower().startswith("round") else "row"
+        numbers = row_numbers(m.group("numbers"), path, n, m.start("numbers") + 1)
+        body = line[m.end():].rstrip()
+        if body.endswith("."):
+            body = body[:-1]
+        if not body.strip():
+            _fail(f"no instructions after '{line[:m.end()].strip()}'", path, n, m.end() + 1,
+                  "write the row's stitches, or Knit. / Purl.")
+        parser = _Body(body, path, n, m.end())
+        items = parser.items(0, None, False)
+        variable = _variable_repeats(items)
+        if len(variable) > 1:
+            _fail("two repeats in one row run to the end of it (or to its last stitches): "
+                  "how far each goes is not known", path, n, variable[1].column,
+                  "give all but one a count ([...] N times)")
+        side = m.group("side").upper() if m.group("side") else None
+        rows.append(Row(kind, numbers, side, items, n))
+    return rows
+
+
+def _variable_repeats(items: tuple) -> list:
+    """The repeats and fills of a row that run as far as the row allows."""
+    out = []
+    for it in items:
+        if isinstance(it, (Repeat, Fill)):
+            out.append(it)
+        elif isinstance(it, Group):
+            out += _variable_repeats(it.items)
+    return out

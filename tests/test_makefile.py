@@ -44,10 +44,14 @@ def make(tmp_path, *goals: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
-def test_scene_builds_and_reruns_only_on_change(tmp_path):
-    # two stages are enough to see what reruns (the whole pipeline is built by make scenes)
-    config = CONFIG.replace("stitch_size = 0.1\n", 'stitch_size = 0.1\nstages = ["label", '
+# scene one with two stages: enough to see what reruns and what a named scene makes (the
+# whole pipeline is built by the make scenes test)
+TWO_STAGES = CONFIG.replace("stitch_size = 0.1\n", 'stitch_size = 0.1\nstages = ["label", '
                             '"tessellate"]\n', 1)
+
+
+def test_scene_builds_and_reruns_only_on_change(tmp_path):
+    config = TWO_STAGES
     (tmp_path / "pipeline.toml").write_text(config)
     res = make(tmp_path, "scene")
     assert res.returncode == 0, res.stderr + res.stdout
@@ -81,7 +85,7 @@ def test_scene_builds_and_reruns_only_on_change(tmp_path):
 
 
 def test_named_scene_outputs_and_failure(tmp_path):
-    (tmp_path / "pipeline.toml").write_text(CONFIG)
+    (tmp_path / "pipeline.toml").write_text(TWO_STAGES)
     res = make(tmp_path, "-j2", "scene-one", "scene-two")
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "build" / "two" / "label.h5").exists()

@@ -139,7 +139,7 @@ def test_random_text_is_parsed_or_cleanly_refused(text):
     try:
         rows = parse_knitspeak(text)
     except KnitSpeakError as err:
-        assert "line " in str(err) or "characters" in str(err)
+        assert ": line " in str(err) and ", column " in str(err)   # (60 tokens: never too long)
         return
     for r in rows:
         assert all(0 <= n <= 10_000 for n in r.numbers)

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from stitchmesh import registry
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.schema import UNITS
-from stitchmesh.stagespec import POLYGON_MESH, StageSpec, check_make_safe_path, expect, unknown_keys
+from stitchmesh.stagespec import (POLYGON_MESH, StageSpec, check_make_safe_path, expect, is_point,
+                                  unknown_keys)
 
 OUTPUTS = ("vtk", "pictures", "checks")
 MAX_GENERATOR_COUNT = 100_000
@@ -261,8 +262,7 @@ def _check_closeups(items, stages: list[str], outputs: list[str], key: str, path
              "color": item.get("color", "shape")}
         f = c["focus"]
         if isinstance(f, list):               # a point, in scene units
-            if not (len(f) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                        and math.isfinite(x) for x in f)):
+            if not is_point(f):
                 raise ConfigError("focus must be top, bottom, cable or a point [x, y, z]",
                                   path=path, element=f"key {k}.focus",
                                   fix="write focus = [0.0, 0.04, -0.41]")

@@ -68,11 +68,17 @@ def check_make_safe_path(value: str, key: str, path: str) -> None:
                           fix="rename the file or folder (letters, digits, - _ . / only are safe)")
 
 
+def is_point(value) -> bool:
+    """A list of three finite numbers (not bools)."""
+    return (isinstance(value, list) and len(value) == 3
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                    for x in value))
+
+
 def check_point(value, key: str, path: str) -> list:
     """A point: a list of three finite numbers (not bools), else a ConfigError naming ``key``."""
     p = expect(value, list, key, path, "a list of three numbers")
-    if len(p) != 3 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                              and math.isfinite(x) for x in p):
+    if not is_point(p):
         raise ConfigError("point must be three finite numbers", path=path,
                           element=f"key {key}", fix="write point = [x, y, z]")
     return p

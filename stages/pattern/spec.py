@@ -4,11 +4,11 @@ its edit list."""
 from __future__ import annotations
 
 import difflib
-import math
 
 from stitchmesh.errors import ConfigError
 from stitchmesh.stages.pattern.textformat import MAX_CABLE_SHIFT
-from stitchmesh.stagespec import Parameter, Picture, StageSpec, expect, is_index, unknown_keys
+from stitchmesh.stagespec import (Parameter, Picture, StageSpec, expect, is_index, is_point,
+                                  unknown_keys)
 
 REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag", "piece", "box"}
 EDGE_KEYS = {"edge", "vertices"}
@@ -56,10 +56,7 @@ def check_region(edit: dict, key: str, path: str) -> None:
         expect(edit["tag"], str, f"{key}.tag", path, "a tag name")
     if "box" in edit:
         box = edit["box"]
-        ok = (isinstance(box, list) and len(box) == 2
-              and all(isinstance(c, list) and len(c) == 3 and all(
-                  isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                  for x in c) for c in box)
+        ok = (isinstance(box, list) and len(box) == 2 and all(is_point(c) for c in box)
               and all(box[0][k] < box[1][k] for k in range(3)))
         if not ok:
             _fail("box must be [[x0, y0, z0], [x1, y1, z1]] with x0 < x1, y0 < y1, z0 < z1 "

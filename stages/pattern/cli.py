@@ -11,7 +11,9 @@ examples:
   stitchmesh-pattern build/tube/tessellate.h5 --config pipeline.toml --scene tube -o pattern.h5
   stitchmesh-pattern stitches.h5 -o ribbed.h5 --set 'edits=[{op="pattern", pattern="rib-2x2"}]'
   stitchmesh-pattern --list-stitches          # the catalog, with shapes and colours
-  stitchmesh-pattern --check my.pattern       # parse and validate a pattern file
+  stitchmesh-pattern --check my.pattern       # parse and validate a pattern file (or .ks)
+  stitchmesh-pattern --from-knitspeak lace.ks # a KnitSpeak file in our text format
+  stitchmesh-pattern --to-knitspeak rib-2x2   # a pattern (name or file) as KnitSpeak
   stitchmesh-pattern pattern.h5 --extract 1:7 # the text of stitch rows 1..6
 """
 
@@ -29,6 +31,7 @@ from stitchmesh.errors import ConfigError
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
+from stitchmesh.stages.pattern.knitspeak_pattern import MAX_REPEATS, format_knitspeak
 from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.pattern.textformat import format_pattern
 
@@ -56,11 +59,23 @@ def _listings(args) -> int | None:
             print(f"{name:<22} {p.width:>3} x {p.height:<3} {p.tiling:<8} {kind}"
                   f"{', cables' if p.has_cables else ''}  {p.description}")
         return 0
+    if not 0 <= args.repeats <= MAX_REPEATS:
+        raise ConfigError(f"--repeats {args.repeats} is not 0 to {MAX_REPEATS}",
+                          element="--repeats", fix="use 0 (one period) or 1 to 64")
     if args.check:
         lib = PatternLibrary(_catalog(params, base))
         for path in args.check:
-            p = lib.load_file(path)
+            p = lib.load_file(path, args.repeats if path.endswith(".ks") else 0)
             print(f"{path}: {p.width} stitches x {p.height} rows, ok")
+        return 0
+    if args.from_knitspeak:
+        lib = PatternLibrary(_catalog(params, base))
+        sys.stdout.write(format_pattern(lib.load_file(args.from_knitspeak, args.repeats)))
+        return 0
+    if args.to_knitspeak:
+        catalog = _catalog(params, base)
+        p = PatternLibrary(catalog)(args.to_knitspeak, "--to-knitspeak")
+        sys.stdout.write(format_knitspeak(p, catalog, flat=args.flat))
         return 0
     return None
 
@@ -101,7 +116,7 @@ def _pattern(args, log, run: cli.StageRun) -> None:
     # patterns named in the edit list are parsed before any work
     for i, edit in enumerate(params["edits"]):
         if edit["op"] == "pattern":
-            library(edit["pattern"], f"{run.key('edits')}[{i}]")
+            library(edit["pattern"], f"{run.key('edits')}[{i}]", edit.get("repeats", 0))
     result = run_edits(sf.mesh, sf.input_mesh, params["edits"], catalog, library,
                        params.get("tags", {}), path=config or source, log=log.info,
                        key=run.key("edits"))
@@ -121,6 +136,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--list-stitches", action="store_true", help="print the stitch-type catalog")
     parser.add_argument("--list-patterns", action="store_true", help="print the pattern library")
     parser.add_argument("--check", nargs="+", metavar="FILE", help="parse and validate pattern files")
+    parser.add_argument("--from-knitspeak", metavar="FILE.ks",
+                        help="print a KnitSpeak file as a pattern in our text format")
+    parser.add_argument("--to-knitspeak", metavar="PATTERN",
+                        help="print a pattern (library name or file) as KnitSpeak")
+    parser.add_argument("--flat", action="store_true",
+                        help="with --to-knitspeak: flat rows, the even ones worked from the "
+                             "wrong side (default: rounds)")
+    parser.add_argument("--repeats", type=int, default=0, metavar="N",
+                        help="KnitSpeak: 0 cuts one period of the *...* repeat (default); N "
+                             "keeps whole rows with N repeats and the edge stitches")
     parser.add_argument("--extract", metavar="START:STOP",
                         help="print stitch rows START..STOP-1 of the input as pattern text")
     args = parser.parse_args(argv)

@@ -155,7 +155,7 @@ class Editor:
         return region, closed
 
     def _pattern(self, edit: dict, key: str) -> str:
-        pattern: Pattern = self.patterns(edit["pattern"], key)
+        pattern: Pattern = self.patterns(edit["pattern"], key, edit.get("repeats", 0))
         mode = edit.get("tiling", pattern.tiling)
         regionless = not any(k in edit for k in ("rows", "tag", "input_faces", "input_rows",
                                                  "piece", "columns", "box"))

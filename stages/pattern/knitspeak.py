@@ -42,6 +42,36 @@ STITCHES: dict[str, tuple[int, int]] = {
     "co": (0, 1), "bo": (1, 0),
 }
 STITCHES.update({"bindoff": (1, 0), "sl1 wyif tbl": (1, 1), "sl1 wyib tbl": (1, 1)})
+# the rest of the stitch-maps vocabulary (test-all-knames.ks): bunny ears, beads, brioche, drops,
+# short rows; counts as knotty-stitch.xml gives them where it has the stitch (bed, bebd, beyo,
+# bebyo, brsl, drop-st, w&t, mb), else as stitch-maps defines it
+STITCHES.update({
+    "bunny ears dec": (3, 2), "bunny ears back dec": (3, 2), "bunny ears yo": (3, 3),
+    "bunny ears back yo": (3, 3), "kbl": (1, 1), "kbr": (1, 1), "pb": (1, 1), "pbk": (1, 1),
+    "pbp": (1, 1), "pbsl": (1, 1), "sb": (0, 0), "brsl": (1, 1), "dip st": (1, 1),
+    "drop st": (1, 0), "mk": (1, 1), "w&t": (0, 0),
+})
+# the pieces of a combined operation ("sl1-k2-psso", "yo-k2-pyo", "p3so-k1-yo-ssk"): what each
+# takes and makes; "pNso" passes the Nth stitch on the left needle over the ones before it (it
+# takes that stitch and makes none), "psso" / "p2sso" / "pyo" pass made stitches over (-1, -2)
+_PIECES = [(re.compile(r"sl(\d)"), lambda n: (n, n)), (re.compile(r"[kp](\d)"), lambda n: (n, n)),
+           (re.compile(r"[kp](\d)tog"), lambda n: (n, 1)), (re.compile(r"ssk"), lambda n: (2, 1)),
+           (re.compile(r"yo"), lambda n: (0, 1)), (re.compile(r"psso|pyo"), lambda n: (0, -1)),
+           (re.compile(r"p(\d)sso"), lambda n: (0, -n)), (re.compile(r"p(\d)so"), lambda n: (1, 0))]
+_PIECE = r"(?:sl\d|[kp]\dtog|[kp]\d|ssk|yo|psso|pyo|p\dsso|p\dso)"
+
+
+def combined_counts(name: str) -> tuple[int, int]:
+    """(in, out) of a combined operation, summed over its pieces."""
+    taken = made = 0
+    for piece in name.lower().split("-"):
+        for pattern, counts in _PIECES:
+            m = pattern.fullmatch(piece)
+            if m:
+                a, b = counts(int(m.group(1)) if m.groups() else 0)
+                taken, made = taken + a, made + b
+                break
+    return taken, made
 # families, matched before the names above: (pattern, name, (in, out) from the match)
 FAMILIES: list[tuple[re.Pattern, callable]] = [
     # cables and twists, A/B or A/B/C stitches crossing (as many in as out)
@@ -59,8 +89,10 @@ FAMILIES: list[tuple[re.Pattern, callable]] = [
      lambda m: (m.group(0).lower(), int(m.group(2)), 1)),
     (re.compile(r"wrap ([2-9]) sts\b", re.IGNORECASE),
      lambda m: (m.group(0).lower(), int(m.group(1)), int(m.group(1)))),
-    (re.compile(r"sl1-([kp])([2-9])-psso(?![a-z-])", re.IGNORECASE),     # n + 1 in, n out
-     lambda m: (m.group(0).lower(), int(m.group(2)) + 1, int(m.group(2)))),
+    # combined operations with a pass-over in them (list-of-combined-operations)
+    (re.compile(rf"(?=[a-z0-9-]*(?:psso|pyo|p\dso))(?:{_PIECE}(?:-{_PIECE})+)(?![a-z0-9-])",
+                re.IGNORECASE),
+     lambda m: (m.group(0).lower(), *combined_counts(m.group(0)))),
 ]
 FILLS = {"knit": "k", "purl": "p"}
 HEADER = re.compile(r"\s*(?P<word>rows?|rounds?)\s+(?P<numbers>[0-9][0-9\s,\-]*(?:and\s+[0-9]"

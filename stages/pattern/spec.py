@@ -14,7 +14,7 @@ REGION_KEYS = {"rows", "columns", "input_faces", "input_rows", "tag", "piece", "
 EDGE_KEYS = {"edge", "vertices"}
 # allowed keys of each edit, besides "op"
 EDIT_KEYS = {
-    "pattern": {"pattern", "tiling"} | REGION_KEYS,
+    "pattern": {"pattern", "tiling", "repeats"} | REGION_KEYS,
     "alternate": {"types", "over", "period"} | REGION_KEYS,
     "set_type": {"faces", "type"},
     "set_cable": {"edges", "shifts", "orders"},
@@ -106,6 +106,10 @@ def check_edit(edit, key: str, path: str) -> None:
                   path, f"write {name} = \"{choices[-1]}\"")
     if edit.get("by", 1) not in (1, -1) or isinstance(edit.get("by"), bool):
         _fail("by must be 1 or -1", f"{key}.by", path, "write by = 1")
+    if "repeats" in edit and not (is_index(edit["repeats"]) and edit["repeats"] <= 64):
+        _fail("repeats must be a whole number from 0 to 64", f"{key}.repeats", path,
+              "write repeats = 0 (one period of a KnitSpeak *...* repeat) or 1 to 64 (whole "
+              "rows with that many repeats)")
     if "period" in edit and not (is_index(edit["period"]) and edit["period"] >= 1):
         _fail("period must be a whole number >= 1", f"{key}.period", path, "write period = 2")
     if "types" in edit and not (isinstance(edit["types"], list) and edit["types"]
@@ -170,15 +174,15 @@ STAGE = StageSpec(
     main="stitchmesh.stages.pattern.cli:main",
     command="stitchmesh-pattern",
     parameters=(
-        Parameter("edits", [], "the ordered edit list: { op = \"pattern\", pattern = NAME, "
-                  "rows = [start, stop) }, alternate, set_type, set_cable, split_course, "
+        Parameter("edits", [], "the ordered edit list: { op = \"pattern\", pattern = NAME "
+                  "(or a .ks KnitSpeak file, with repeats = N), rows = [start, stop) }, alternate, set_type, set_cable, split_course, "
                   "collapse_course, add_wale, remove_wale, shift_wale (see pipeline.toml)",
                   check=_check_edits),
         Parameter("tags", {}, "named selections for regions, e.g. { cuff = { input_rows = "
                   "[0, 2] } }", check=_check_tags),
         Parameter("stitch_types", [], "extra stitch-type folders (TOML files, "
                   "stitch_types/README.md)", kind="folders"),
-        Parameter("pattern_dirs", [], "extra pattern folders (*.pattern, patterns/README.md)",
+        Parameter("pattern_dirs", [], "extra pattern folders (*.pattern, *.ks, patterns/README.md)",
                   kind="folders"),
     ),
     views=("", "-edges", "-input"),

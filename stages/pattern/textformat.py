@@ -226,12 +226,12 @@ def parse_pattern(text: str, catalog: Catalog, path: str = "<pattern>", name: st
                "a pattern is a quad with equal counts at bottom and top: balance its increases "
                "and decreases")
     for row in rows:
-        _check_cables(row, path)
+        check_cables(row, path)
     return Pattern(header.get("name", name), rows, tiling, header.get("description", ""), path,
                    header)
 
 
-def _check_cables(row: list[Stitch], path: str) -> None:
+def check_cables(row: list[Stitch], path: str) -> None:
     """Each run of cable stitches must move its loops to a permutation of their positions."""
     i = 0
     while i < len(row):

@@ -42,7 +42,7 @@ def test_twisted_variants_special_border_and_cable():
     assert (0, 1) in cat.get("cast-on").shapes and (1, 1) in cat.get("cast-on").shapes
     assert (1, 0) in cat.get("bind-off").shapes
     assert cat.get("cable").kind == "cable-face"
-    assert cat.find("k_2") is None and cat.find("kk") is None and cat.find("q_1") is None
+    assert cat.find("k_2") is None and cat.find("kyy") is None and cat.find("q_1") is None
 
 
 def test_unknown_name_lists_the_nearest():

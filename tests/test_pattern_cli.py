@@ -84,7 +84,7 @@ def test_refusals_write_nothing(tmp_path):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "uneven.pattern").write_text("k p\nk kyk p\n")
-    (mine / "typo.pattern").write_text("k p\nk pp\n")
+    (mine / "typo.pattern").write_text("k p\nk pq\n")
 
     def run(edits: str, *words):
         cfg = tmp_path / "c.toml"
@@ -94,7 +94,7 @@ def test_refusals_write_nothing(tmp_path):
     run('{ op = "pattern", pattern = "uneven" }', "uneven.pattern: line 2",
         "row 2 takes 3 stitches from below, but row 1 (line 1) gives 2")
     run('{ op = "pattern", pattern = "typo" }', "typo.pattern: line 2, column 3",
-        "unknown stitch type 'pp'", "nearest known")
+        "unknown stitch type 'pq'", "nearest known")
     run('{ op = "pattern", pattern = "basketweave", tiling = "full" }',
         "8 stitches wide", "does not divide the region's 12 stitches")
     run('{ op = "pattern", pattern = "flame-ribbing", rows = [1, 5] }', "6 rows high",

@@ -2,8 +2,8 @@
 tree: rows and rounds, their numbers and side, and their instructions (stitches with counts,
 ``[...] N times``, ``*...; rep from * [to end | to last N sts]``, ``Knit.`` / ``Purl to last
 N sts``), with the line and column of everything, so that what cannot be read is refused
-where it is. Turning the tree into a pattern (stitch counts, wrong-side rows, the mapping to
-our stitch types) is the next step and not here yet.
+where it is. knitspeak_pattern.py turns the tree into a pattern (wrong-side rows, the mapping
+to our stitch types, one repeat cut out).
 
     Row 1 (RS): *k2, p2; rep from * to last 2 sts, k2.
     Rows 2 and 4: Purl.

@@ -30,6 +30,7 @@ from stitchmesh.stages.pattern.textformat import Stitch as PatternStitch
 
 MAX_REPEATS = 64            # repeats = N: copies of each *...* kept with the edge stitches
 MIN_PERIODS = 3             # a cut-out period has a copy on both sides (repeats = 0)
+MAX_UNROLL = 16             # passes through the rows when a repeat drifts along
 _SEARCH = 256               # row widths tried when sizing the rows
 
 
@@ -56,7 +57,7 @@ class Face:
 
     @property
     def top(self) -> int:
-        return 1 if self.stack else len(self.actions)
+        return 1 if self.stack or self.special else len(self.actions)   # (specials are 1-1)
 
     def type_name(self) -> str:
         """The catalog name of the face's stitch type."""
@@ -83,10 +84,11 @@ class Face:
 
 
 def _other_side(action: str) -> str:
-    """k <-> p, a twist seen from the other side turning the other way."""
+    """k <-> p. A twist keeps its sign: legs crossed left over right seen from the front are
+    crossed left over right seen from the back too (the front leg moves right and behind)."""
     letter, _, twist = action.partition("_")
     letter = {"k": "p", "p": "k"}.get(letter, letter)
-    return f"{letter}_{-int(twist)}" if twist else letter
+    return f"{letter}_{twist}" if twist else letter
 
 
 # --- the meaning of each stitch ------------------------------------------------------------
@@ -239,40 +241,21 @@ def row_faces(row: Row, reps: int, side: str, path: str) -> list[Face]:
         _fail(f"the row has more than {MAX_ROW_STITCHES} stitches", path, row.line, 1,
               "write fewer repeats")
     working: list[Face] = []          # faces in working order
-    waiting: list = []                # made loops waiting for the next face: (action, token)
+    runs: list[list] = [[]]           # runs[i]: the loops made from nothing just before face i
     group = 0
     for name, line, column in tokens:
-        if name in ("co", "bo", "bindoff"):
-            _fail(f"'{name.upper()}' inside a pattern row: a pattern has no cast-on or bind-off "
-                  "(the garment's borders make them)", path, line, column,
-                  "leave CO and BO rows out of the pattern, or write them as rows of their own")
         group += 1
         meaning = stitch_meaning(name, side, group)
-        if meaning is None:
-            _fail(f"'{name}' on a {side} row has no stitch type in our catalog", path, line,
-                  column, "use a stitch that patterns/README.md maps (k, p, yo, k2tog, ssk, "
-                          "cdd, kfb, m1l, sl1, 2/2 RC, ...), or add the stitch type")
+        if meaning is None or name in ("co", "bo", "bindoff"):
+            _check_stitches(row, side, path)          # refuses it, naming the stitch
         if isinstance(meaning, str):
-            prev = working[-1] if working and not waiting else None
-            if prev is not None and prev.takes_loop() and len(prev.actions) == 1:
-                # made after it in working order: on its left seen from the side worked
-                working[-1] = replace(prev, actions=(meaning, *prev.actions))
-            else:
-                waiting.append((meaning, name, line, column))
+            runs[-1].append((meaning, name, line, column))
             continue
         faces = [replace(f, line=line, column=column, source=name) for f in meaning]
-        if waiting:
-            target = faces[-1]           # the first worked, the rightmost seen from that side
-            if _room(target) >= len(waiting):
-                # made before it in working order: on its right, the first made rightmost
-                faces[-1] = replace(target, actions=(*target.actions,
-                                                     *(w[0] for w in reversed(waiting))))
-            else:
-                _join_previous(working, waiting, path)
-            waiting = []
-        working.extend(reversed(faces))
-    if waiting:
-        _join_previous(working, waiting, path)
+        for f in reversed(faces):     # working order: the rightmost (seen from that side) first
+            working.append(f)
+            runs.append([])
+    working = _join_made_loops(working, runs, path)
     seen = list(reversed(working))    # left to right seen from the side worked
     if side == "WS":
         seen = [f.mirrored() for f in reversed(seen)]
@@ -284,16 +267,69 @@ def _room(face: Face) -> int:
     return 3 - len(face.actions) if face.takes_loop() else 0
 
 
-def _join_previous(working: list[Face], waiting: list, path: str) -> None:
-    """Loops made after the last face in working order (none after them could take them) join
-    it, on its left seen from the side worked; refused when it cannot take them."""
-    prev = working[-1] if working else None
-    if prev is None or _room(prev) < len(waiting):
-        _, name, line, column = waiting[0]
-        _fail(f"'{name}' has no knit or purl beside it to join (a face needs a loop below; "
-              "its neighbours are decreases, cables or already make three loops)", path, line,
-              column, "put a k or p beside it")
-    working[-1] = replace(prev, actions=(*(w[0] for w in reversed(waiting)), *prev.actions))
+def _cost(loops: int) -> int:
+    """How much a face making ``loops`` loops is avoided: one loop 0, two 1, three 4."""
+    return (loops - 1) ** 2
+
+
+def _join_made_loops(working: list[Face], runs: list[list], path: str) -> list[Face]:
+    """Each loop made from nothing (yo, m1l) joins one of the two faces worked beside it.
+
+    working: faces in working order; runs[i]: the made loops between face i - 1 and face i
+    (runs[0] before the first, runs[-1] after the last). The loops of a run go, in order, the
+    first ones to the face before and the rest to the face after; over the row the split
+    makes as few faces with three loops (then two) as it can, and on a tie more loops join
+    the stitch worked before them. Dynamic programming along the row, exact; a run no split
+    can place is refused with its first loop's line and column."""
+    n = len(working)
+    if not any(runs):
+        return working
+    if n == 0:
+        _, name, line, column = runs[0][0]
+        _fail(f"'{name}' has no stitch beside it to join", path, line, column,
+              "put a k or p beside it")
+    rooms = [_room(f) for f in working]
+    base = [len(f.actions) for f in working]
+    m = [len(r) for r in runs]
+    inf = (1 << 60, 0)
+    # best[i][s]: (cost, loops joined forward) of faces before i, with s loops of run i given
+    # to face i; choice[i][s]: the x (loops of run i given to face i - 1) that reached it
+    best: list[dict[int, tuple[int, int]]] = [{m[0]: (0, m[0])}] if m[0] <= rooms[0] else [{}]
+    choice: list[dict[int, int]] = [{}]
+    for i in range(n):
+        nxt: dict[int, tuple[int, int]] = {}
+        how: dict[int, int] = {}
+        last = i == n - 1
+        for s_in, (cost, forward) in best[i].items():
+            for x in ([m[i + 1]] if last else range(m[i + 1], -1, -1)):
+                if s_in + x > rooms[i]:
+                    continue
+                given = 0 if last else m[i + 1] - x
+                if not last and given > rooms[i + 1]:
+                    continue
+                c = (cost + _cost(base[i] + s_in + x), forward + given)
+                if c < nxt.get(given, inf):
+                    nxt[given], how[given] = c, (s_in, x)
+        best.append(nxt)
+        choice.append(how)
+        if not nxt:
+            run = next((r for r in runs[:i + 2][::-1] if r), runs[i + 1] or runs[i])
+            _, name, line, column = run[0]
+            _fail(f"'{name}' has no knit or purl beside it to join (a face needs a loop "
+                  "below; its neighbours are decreases, cables or already make three loops)",
+                  path, line, column, "put a k or p beside it")
+    # walk back: face i gets s_i loops before it and x_{i+1} after it
+    given = min(best[n], key=best[n].get)
+    out = list(working)
+    for i in range(n - 1, -1, -1):
+        s_in, x = choice[i + 1][given]
+        after = runs[i + 1][:x]              # made after face i: on its left, last made leftmost
+        before = runs[i][len(runs[i]) - s_in:]   # made before it: on its right
+        f = out[i]
+        out[i] = replace(f, actions=(*(a[0] for a in reversed(after)), *f.actions,
+                                     *(b[0] for b in reversed(before))))
+        given = s_in
+    return out
 
 
 def _sides(rows: list[Row], path: str) -> dict[int, str]:
@@ -412,24 +448,34 @@ def _period(faces: list[Face], start: int, width: int) -> list[Face] | None:
 
 def _cut_period(rows_faces: list[list[Face]], period: int, phase: int) -> list[list[Face]] | None:
     """One period of every row, starting from a cut of the first row (those at ``phase``
-    modulo the period first, nearest the middle first), or None."""
+    modulo the period first, nearest the middle first), or None. Where a pass through the
+    rows ends shifted along (the columns of a lace drift by a stitch each time its rows are
+    worked), the rows are worked again until the shift comes round to a whole period (at most
+    MAX_UNROLL times): the pattern is then that many times as tall."""
     starts, cuts = _boundaries(rows_faces[0])
     total = sum(f.bottom for f in rows_faces[0])
     middle = total // 2 - period // 2
     order = sorted(cuts, key=lambda c: ((c - phase) % period != 0, abs(c - middle)))
     for first in order:
         start, width, out = first, period, []
-        for faces in rows_faces:
-            piece = _period(faces, start, width)
-            if piece is None:
-                break
-            out.append(piece)
-            i = next(k for k, f in enumerate(faces) if f is piece[0])
-            start = sum(f.top for f in faces[:i])
-            width = sum(f.top for f in piece)
-        else:
-            if width == period and (start - first) % period == 0:
-                return out
+        for _ in range(MAX_UNROLL):
+            for faces in rows_faces:
+                # the rows of a later pass lie at the same places (every row is periodic)
+                start = start % width + width * ((sum(f.bottom for f in faces) // width) // 2)
+                piece = _period(faces, start, width)
+                if piece is None:
+                    break
+                out.append(piece)
+                i = next(k for k, f in enumerate(faces) if f is piece[0])
+                start = sum(f.top for f in faces[:i])
+                width = sum(f.top for f in piece)
+            else:
+                if width != period:
+                    break
+                if (start - first) % period == 0:
+                    return out
+                continue
+            break
     return None
 
 
@@ -444,44 +490,82 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
     statements = parse_knitspeak(text, path)
     rows = ordered_rows(statements, path)
     sides = _sides([r for _, r in rows], path)
+    for n, r in rows:
+        _check_stitches(r, sides[n], path)
+    if not repeats and not any(_has_variable(r.items) for _, r in rows):
+        _check_fixed_counts(rows, path)
+        # rows of fixed stitches are tiled across the region, so a row's last stitch sits
+        # beside the next repeat's first, as in a *...* repeat: read them as one
+        rows = [(n, replace(r, items=(Repeat(r.items, None, r.line, 1),))) for n, r in rows]
     units = [_unit(r, path) for _, r in rows]
     v0, u_in0, _, f_in0, _ = units[0]
     periods = [u[1] for u in units if isinstance(u[0], Repeat)]
     widths = [f_in0] if v0 is None else [f_in0 + k * u_in0 for k in range(_SEARCH)]
     widths = [w for w in widths if 0 < w <= MAX_ROW_STITCHES]
-    first_error = None
+    first_error, cut_tries = None, 0
     for width in widths:
         try:
             faces, reps = _size(rows, units, width, sides, path)
         except KnitSpeakError as exc:
             first_error = first_error or exc
             continue
+        star = [r for r in reps if r is not None]
         if repeats:
-            star = [r for r in reps if r is not None]
             if star and star[0] != repeats:
                 continue
-            chosen = faces
-        elif not periods:
-            chosen = faces if v0 is None else _cut_period(faces, 1, 0)
-        else:
-            star = [r for r in reps if r is not None]
-            if min(star) < MIN_PERIODS + 2:
-                continue
-            chosen = _cut_period(faces, periods[0], _phase(rows[0][1], faces[0], units[0],
-                                                           sides[rows[0][0]]))
-            if chosen is None:
-                first_error = KnitSpeakError(
-                    "the rows do not repeat every "
-                    f"{periods[0]} stitches in step (a decrease or cable crosses every place "
-                    "the repeat could be cut, or the repeat moves from one row to the next)",
-                    path=path, element=f"line {rows[0][1].line}",
-                    fix="set repeats = N to keep whole rows with N repeats")
-                break
-        return _to_pattern(chosen, catalog, path, name)
+            return _to_pattern(faces, catalog, path, name)
+        if v0 is None and not periods:
+            return _to_pattern(faces, catalog, path, name)        # fixed rows: kept whole
+        if star and min(star) < MIN_PERIODS + 2:
+            continue
+        period = periods[0] if periods else 1
+        phase = _phase(rows[0][1], faces[0], units[0], sides[rows[0][0]]) if periods else 0
+        chosen = _cut_period(faces, period, phase)
+        if chosen is not None:
+            return _to_pattern(chosen, catalog, path, name)
+        cut_tries += 1
+        if cut_tries == 4:
+            raise KnitSpeakError(
+                f"the rows do not repeat every {period} stitches in step (a decrease or cable "
+                "crosses every place the repeat could be cut, or the repeat moves along from "
+                "one row to the next)", path=path, element=f"line {rows[0][1].line}",
+                fix="set repeats = N to keep whole rows with N repeats")
     if first_error is not None:
         raise first_error
     raise KnitSpeakError("no row width fits every row's repeats", path=path,
                          element=f"line {rows[0][1].line}", fix="check the stitch counts")
+
+
+def _check_stitches(row: Row, side: str, path: str) -> None:
+    """Every stitch of a row has a face in our catalog (refused by name, line and column)."""
+    tokens: list = []
+    _tokens(row.items, 1, tokens)
+    for name, line, column in dict.fromkeys(tokens):
+        if name in ("co", "bo", "bindoff"):
+            _fail(f"'{name.upper()}' inside a pattern row: a pattern has no cast-on or bind-off "
+                  "(the garment's borders make them)", path, line, column,
+                  "leave CO and BO rows out of the pattern, or write them as rows of their own")
+        if stitch_meaning(name, side, 0) is None:
+            _fail(f"'{name}' on a {side} row has no stitch type in our catalog", path, line,
+                  column, "use a stitch that patterns/README.md maps (k, p, yo, k2tog, ssk, "
+                          "cdd, kfb, m1l, sl1, 2/2 RC, ...), or add the stitch type")
+
+
+def _check_fixed_counts(rows: list[tuple[int, Row]], path: str) -> None:
+    """Rows of fixed stitches: each takes what the one below gives, and the last gives what
+    the first takes (so they stack on themselves)."""
+    below = None
+    for n, row in rows:
+        taken, made = _counts(row.items)
+        if below is not None and taken != below:
+            _fail(f"{row.kind} {n} takes {taken} stitches, but the {row.kind} below gives "
+                  f"{below}", path, row.line, 1, "make the stitch counts agree")
+        below = made
+    first = _counts(rows[0][1].items)[0]
+    if first != below:
+        _fail(f"the pattern starts with {first} stitches and ends with {below}, so it cannot be "
+              "stacked on itself", path, rows[-1][1].line, 1,
+              "balance the increases and decreases over the rows")
 
 
 def _phase(row: Row, faces: list[Face], unit, side: str) -> int:
@@ -510,6 +594,12 @@ def _to_pattern(rows: list[list[Face]], catalog: Catalog, path: str, name: str) 
                                      f.column))
         check_cables(row, path)
         out.append(row)
+    first, last = sum(s.bottom for s in out[0]), sum(s.top for s in out[-1])
+    if first != last:
+        f = rows[-1][0]
+        _fail(f"the pattern starts with {first} stitches and ends with {last}, so it cannot be "
+              "stacked on itself", path, f.line, f.column,
+              "balance the increases and decreases over the rows")
     return Pattern(name, out, "full", "from KnitSpeak", path, {})
 
 

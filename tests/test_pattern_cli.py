@@ -106,3 +106,41 @@ def test_refusals_write_nothing(tmp_path):
     run(f'{{ op = "collapse_course", edge = {inner_course} }}', "edit 0 (collapse_course) breaks "
         "an invariant", "stitch type matches counts")
     run('{ op = "splt_course", edge = 30 }', "unknown edit op", "split_course")
+
+
+def test_knitspeak_files_in_edits_and_both_ways(tmp_path):
+    """A .ks file named in an edit is tiled like a pattern (and with repeats = N); a broken
+    one is refused naming its line and column, and nothing is written; --from-knitspeak and
+    --to-knitspeak convert both ways."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "rib.ks").write_text("(rib)\nRow 1 (RS): *k2, p2; rep from * to last 2 sts, k2.\n"
+                                 "Row 2 (WS): *p2, k2; rep from * to last 2 sts, p2.\n")
+    (mine / "bad.ks").write_text("Row 1 (RS): k2, bunny ears dec.\n")
+    cfg, tess = build(tmp_path, 'edits = [{ op = "pattern", pattern = "mine/rib.ks" }]')
+    out = str(tmp_path / "p.h5")
+    res = run_tool("stitchmesh-pattern", tess, "--config", cfg, "-o", out)
+    assert res.returncode == 0, res.stderr
+    sm = read_stage_file(out).mesh
+    names = [sm.stitch_type_names[t] for t in sm.face_stitch_type]
+    assert names.count("k") == names.count("p") > 0          # a 2x2 rib: as many k as p
+
+    def refused_with(edits, *words):
+        c = tmp_path / "c.toml"
+        c.write_text(CONFIG.format(pattern=f"edits = [{edits}]"))
+        refused(run_tool("stitchmesh-pattern", tess, "--config", str(c), "-o", out), out, *words)
+
+    os.remove(out)
+    refused_with('{ op = "pattern", pattern = "mine/bad.ks" }', "bad.ks: line 1, column 17",
+                 "'bunny ears dec' on a RS row has no stitch type")
+    refused_with('{ op = "pattern", pattern = "rib-2x2", repeats = 2 }',
+                 "repeats applies to KnitSpeak")
+    refused_with('{ op = "pattern", pattern = "mine/rib.ks", repeats = 99 }',
+                 "repeats must be a whole number from 0 to 64")
+    res = run_tool("stitchmesh-pattern", "--from-knitspeak", str(mine / "rib.ks"),
+                   "--repeats", "1")
+    assert res.returncode == 0 and res.stdout.splitlines()[-2:] == ["k2 p2 k2"] * 2, res.stdout
+    res = run_tool("stitchmesh-pattern", "--to-knitspeak", "braid-cable", "--flat")
+    assert res.returncode == 0 and "Row 1 (RS): *p2, k2, 2/2 RC, p2; rep from *." in res.stdout
+    res = run_tool("stitchmesh-pattern", "--check", str(mine / "rib.ks"))
+    assert res.returncode == 0 and "4 stitches x 2 rows, ok" in res.stdout

@@ -13,7 +13,7 @@ CONFIG ?= pipeline.toml
 BUILD ?= build
 SCENE ?=
 
-.PHONY: all scene scenes report check-vtk pictures atlas swatches docs test bench clean distclean venv help FORCE
+.PHONY: all scene scenes batch report check-vtk pictures atlas swatches docs test bench clean distclean venv help FORCE
 
 all: scene
 
@@ -44,9 +44,26 @@ scene: $(INSTALLED)
 # every scene, each on its own (-k: a failing scene does not stop the others, and -j runs them
 # side by side), then the batch report (build/report.md, .csv): what each made and cost, and
 # which failed and why; exits non-zero when one failed
+# (SWEEP=name: the scenes a [sweeps.name] table of pipeline.toml expands into)
+SCENE_LIST = $(if $(SWEEP),$(or $(SWEEP_$(SWEEP)),$(error no sweep named $(SWEEP) in $(CONFIG))),$(or $(SCENES),$(ALL_SCENES)))
 scenes: $(INSTALLED)
-	@$(MAKE) --no-print-directory -k $(addprefix scene-,$(ALL_SCENES)); status=$$?; \
-	  $(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD) --scenes $(ALL_SCENES); \
+	@$(MAKE) --no-print-directory -k $(addprefix scene-,$(SCENE_LIST)); status=$$?; \
+	  $(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD) --scenes $(SCENE_LIST); \
+	  exit $$status
+
+# the same scenes (or SCENES=..., SWEEP=name) on the Snakemake workflow engine, JOBS at a time
+# (pip install -e '.[batch]'; README "Batch builds" shows a cluster run): the workflow is
+# generated from the same stage declarations as the make rules, into $(BUILD)/Snakefile
+SNAKEMAKE ?= $(BIN)/snakemake
+JOBS ?= 2
+batch: $(INSTALLED)
+	@command -v $(SNAKEMAKE) >/dev/null 2>&1 || { echo "make batch needs Snakemake, an optional \
+	  extra: $(PY) -m pip install -e '.[batch]'" >&2; exit 2; }
+	@$(PY) -m stitchmesh.plan snakefile --config $(CONFIG) --build $(BUILD) --bin $(BIN) \
+	  > $(BUILD)/Snakefile.tmp && mv $(BUILD)/Snakefile.tmp $(BUILD)/Snakefile
+	@$(SNAKEMAKE) $(foreach s,$(SCENE_LIST),scene_$(subst -,_,$(s))) -s $(BUILD)/Snakefile \
+	  --cores $(JOBS) --keep-going --printshellcmds $(SNAKEMAKE_FLAGS); status=$$?; \
+	  $(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD) --scenes $(SCENE_LIST); \
 	  exit $$status
 
 report: $(INSTALLED)
@@ -101,6 +118,9 @@ help:
 	@echo "make                 build the default scene (creates .venv when missing)"
 	@echo "make SCENE=name      build one scene;   make scenes   build every scene (-j safe; a failing"
 	@echo "                     scene does not stop the others) and write build/report.md and .csv"
+	@echo "make batch           the same scenes on the Snakemake workflow engine (JOBS=2, SCENES=..., SWEEP=name;"
+	@echo "                     pip install -e '.[batch]'; SNAKEMAKE_FLAGS='--executor slurm ...' for a cluster)"
+	@echo "make scenes SWEEP=x  the scenes a [sweeps.x] table expands into, under make"
 	@echo "make report          the batch report of what is built now"
 	@echo "make pictures        PNGs of the scenes with the pictures output (by shape, stitch type, stretch,"
 	@echo "                     yarn), the stitch-type atlas and a yarn swatch of every built-in pattern"

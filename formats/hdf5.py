@@ -347,6 +347,15 @@ def _write_mesh(grp: h5py.Group, mesh: KnitMesh) -> None:
         _write_array(grp, name, value)
 
 
+def created_time() -> str:
+    """Now in UTC, ISO 8601; or $SOURCE_DATE_EPOCH where set (reproducible builds: two runs
+    of the same stage then write the same bytes)."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "")
+    when = (_dt.datetime.fromtimestamp(int(epoch), _dt.timezone.utc) if epoch.isdigit()
+            and len(epoch) <= 12 else _dt.datetime.now(_dt.timezone.utc))
+    return when.isoformat(timespec="seconds")
+
+
 def provenance(stage: str, parameters: dict, source: str, units: str, scene: str = "",
                source_sha256: str = "", vertices_exact: bool = True) -> dict:
     """Root attributes for a file written by ``stage``; vertices_exact: False for a stage that
@@ -357,7 +366,7 @@ def provenance(stage: str, parameters: dict, source: str, units: str, scene: str
         "stage_parameters": json.dumps(parameters, sort_keys=True),
         "input": source,
         "input_sha256": source_sha256,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": created_time(),
         "software": f"stitchmesh {__version__}",
         "units": units,
         "scene": scene,

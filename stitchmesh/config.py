@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from stitchmesh import registry
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.schema import UNITS
+from stitchmesh.sweeps import expand_sweeps
 from stitchmesh.stagespec import (POLYGON_MESH, StageSpec, check_make_safe_path, expect, is_point,
                                   unknown_keys)
 
@@ -64,6 +65,13 @@ class Pipeline:
     build_dir: str
     scenes: dict[str, Scene]
     stage_tables: dict[str, dict]
+    sweeps: dict[str, list[str]] = field(default_factory=dict)   # sweep -> its scenes
+
+    @property
+    def own_scenes(self) -> list[str]:
+        """The scenes written in the file, without those sweeps expand into."""
+        swept = {n for names in self.sweeps.values() for n in names}
+        return [n for n in self.scenes if n not in swept]
 
     def scene(self, name: str | None) -> Scene:
         name = name or self.default_scene
@@ -352,8 +360,9 @@ def parse_pipeline(text: str, path: str) -> Pipeline:
         raise ConfigError(f"not valid TOML: {exc}", path=path,
                           fix="correct the syntax at the line and column given") from None
     installed = registry.stages()
-    _check_stage_tables_installed(data, {"pipeline", "scenes"} | set(installed), "", path)
-    unknown_keys(data, {"pipeline", "scenes"} | set(installed), "", path)
+    _check_stage_tables_installed(data, {"pipeline", "scenes", "sweeps"} | set(installed), "",
+                                  path)
+    unknown_keys(data, {"pipeline", "scenes", "sweeps"} | set(installed), "", path)
     head = data.get("pipeline", {})
     expect(head, dict, "pipeline", path, "a table")
     unknown_keys(head, {"default_scene", "build_dir"}, "pipeline.", path)
@@ -363,6 +372,10 @@ def parse_pipeline(text: str, path: str) -> Pipeline:
         raise ConfigError("no scenes defined", path=path, element="key scenes",
                           fix="add a [scenes.<name>] table")
     base = os.path.dirname(os.path.abspath(path))
+    sweeps: dict[str, list[str]] = {}
+    if "sweeps" in data:
+        scenes_table, sweeps = expand_sweeps(data["sweeps"], scenes_table, SCENE_KEYS,
+                                             set(installed), path)
     scenes = {}
     for name, table in scenes_table.items():
         if not name.replace("-", "").replace("_", "").isalnum():
@@ -379,7 +392,7 @@ def parse_pipeline(text: str, path: str) -> Pipeline:
                           fix=f"use one of {', '.join(scenes)}")
     build_dir = head.get("build_dir", "build")
     expect(build_dir, str, "pipeline.build_dir", path, "a folder path")
-    return Pipeline(path, default, build_dir, scenes, stage_tables)
+    return Pipeline(path, default, build_dir, scenes, stage_tables, sweeps)
 
 
 def load_pipeline(path: str) -> Pipeline:

@@ -19,9 +19,12 @@ a program in; a scene's ``commands`` table in pipeline.toml names a command line
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import os
 import shlex
 import sys
+from dataclasses import dataclass, field
 
 from stitchmesh import registry
 from stitchmesh.config import Pipeline, Scene, load_pipeline, stamp_text
@@ -85,21 +88,6 @@ def parameter_files(spec: StageSpec, params: dict, base: str) -> tuple[list[str]
     return unique, list(dict.fromkeys(folders))
 
 
-def _command_line(pipe: Pipeline, scene: Scene, spec: StageSpec, source: str, output: str,
-                  stamp: str, out_dir: str) -> str:
-    """The recipe line that runs one stage of one scene."""
-    if spec.name in scene.commands:
-        fields = {"input": source, "output": output, "config": pipe.path, "scene": scene.name,
-                  "stage": spec.name, "params": stamp, "build": out_dir}
-        quoted = {k: shlex.quote(v) if v else "''" for k, v in fields.items()}
-        return make_escape(scene.commands[spec.name].format(**quoted))
-    args = [source] if source else []
-    args += ["--config", pipe.path, "--scene", scene.name, "--output", output]
-    if spec.resume_argument:          # an interrupted run continues from its checkpoint
-        args.append(spec.resume_argument)
-    return f"$({spec.make_variable}) " + " ".join(make_escape(shlex.quote(a)) for a in args)
-
-
 def _timed(line: str, shell: bool, out: str, stage: str) -> str:
     """The recipe line run through stitchmesh.timed, which keeps ``<stage>.log`` (its stderr)
     and ``<stage>.run.json`` (exit status, seconds, peak memory) for the batch report; a
@@ -118,6 +106,109 @@ def _focus_arg(focus) -> str:
     return ",".join(f"{x:.9g}" for x in focus) if isinstance(focus, list) else str(focus)
 
 
+@dataclass
+class Step:
+    """One job of a scene's build, the same for make and for the workflow engine.
+
+    kind: "stage", "view", "picture", "sheet" or "checks"; name: the stage (or the picture's
+    file stem); outputs: the files it makes (a stage's .h5 first, then its side outputs);
+    inputs: the files it reads or depends on (the previous stage's file, files named by its
+    parameters, its stamps); argv: the command (for a stage, without the program: the program
+    is ``spec.make_variable`` / the default command, or the scene's own command line in
+    ``shell``); threads, memory_mb: what it needs from a scheduler; timed: run through
+    stitchmesh.timed, which writes ``<stage>.log`` and ``<stage>.run.json``."""
+
+    kind: str
+    scene: str
+    name: str
+    outputs: list[str]
+    inputs: list[str]
+    argv: list[str] = field(default_factory=list)
+    spec: StageSpec | None = None
+    shell: str = ""
+    params_stamp: str = ""
+    command_stamp: str = ""
+    threads: int = 1
+    memory_mb: int = 1024
+    timed: bool = False
+    previous: str = ""       # a stage's input file ("" for a generator input)
+
+
+def _learned_memory(spec: StageSpec, record: str) -> int:
+    """The declared memory, or 1.5 times the peak of the last run of this stage if larger."""
+    try:
+        with open(record, encoding="utf-8") as fh:
+            peak = int(json.load(fh).get("peak_memory_bytes", 0))
+    except (OSError, ValueError, TypeError):
+        return spec.memory_mb
+    return max(spec.memory_mb, math.ceil(1.5 * peak / 2 ** 20))
+
+
+def scene_steps(pipe: Pipeline, scene: Scene, build: str, bin_dir: str) -> list[Step]:
+    """Every job of one scene, in order; writes the scene's parameter stamps (only where they
+    changed, so their times say when the parameters did)."""
+    stages = registry.stages()
+    out = f"{build}/{scene.name}"
+    steps: list[Step] = []
+    pngs: list[str] = []
+    previous = scene.input if isinstance(scene.input, str) else ""
+    for name in scene.stages:
+        spec = stages[name]
+        params = pipe.stage_parameters(scene, name)
+        stamp, cmd_stamp = f"{out}/{name}.params", f"{out}/{name}.cmd"
+        write_if_changed(stamp, stamp_text(pipe, scene, name))
+        h5 = f"{out}/{name}.h5"
+        files, _ = parameter_files(spec, params, pipe.base)
+        source = previous if (previous or POLYGON_MESH not in spec.reads) else ""
+        argv = [source] if source else []
+        argv += ["--config", pipe.path, "--scene", scene.name, "--output", h5]
+        if spec.resume_argument:          # an interrupted run continues from its checkpoint
+            argv.append(spec.resume_argument)
+        shell = ""
+        if name in scene.commands:
+            fields = {"input": source, "output": h5, "config": pipe.path, "scene": scene.name,
+                      "stage": spec.name, "params": stamp, "build": out}
+            quoted = {k: shlex.quote(v) if v else "''" for k, v in fields.items()}
+            shell = scene.commands[name].format(**quoted)
+        made = [h5] + [f"{out}/{name}{s.suffix}" for s in spec.side_outputs_for(params)]
+        steps.append(Step("stage", scene.name, name, made,
+                          [d for d in (previous,) if d] + files, argv, spec, shell, stamp,
+                          cmd_stamp, spec.threads,
+                          _learned_memory(spec, f"{out}/{name}.run.json"), timed=True,
+                          previous=previous))
+        if "vtk" in scene.outputs and spec.views:
+            steps.append(Step("view", scene.name, name,
+                              [f"{out}/{name}{view_file(v)}" for v in spec.views], [h5],
+                              [f"{bin_dir}/stitchmesh-export", h5]))
+        if "pictures" in scene.outputs:
+            shots = [(f"{name}{pic.suffix}", ["--color", pic.color, "--views", pic.views])
+                     for pic in spec.pictures]
+            shots += [(f"{name}-closeup-{_focus_name(c['focus'])}{'-' + str(i) if i else ''}",
+                       ["--color", c["color"], "--views", c["view"],
+                        f"--focus={_focus_arg(c['focus'])}", "--zoom", f"{c['zoom']:g}"])
+                      for i, c in enumerate(x for x in scene.closeups if x["stage"] == name)]
+            for stem, options in shots:
+                png = f"{build}/pictures/{scene.name}-{stem}.png"
+                steps.append(Step("picture", scene.name, stem, [png], [h5],
+                                  [f"{bin_dir}/stitchmesh-render", h5, "-o", png, *options,
+                                   "--up", scene.up]))
+                pngs.append(png)
+        previous = h5
+    if pngs:                                   # every picture of the scene on one sheet
+        sheet = f"{build}/pictures/{scene.name}-contact-sheet.png"
+        steps.append(Step("sheet", scene.name, "contact-sheet", [sheet], list(pngs),
+                          [f"{bin_dir}/python", "-m", "stitchmesh.contact_sheet", sheet, *pngs]))
+    if "checks" in scene.outputs:              # the yarn checks of stitchmesh.checks
+        yarn_files = [f"{out}/{n}.h5" for n in ("yarn-gen", "yarn-relax") if n in scene.stages]
+        steps.append(Step("checks", scene.name, "checks", [f"{out}/checks.json"], yarn_files,
+                          [f"{bin_dir}/stitchmesh-checks", out], timed=True))
+    return steps
+
+
+def _quoted(argv: list[str]) -> str:
+    return " ".join(make_escape(shlex.quote(a)) for a in argv)
+
+
 def rules(config: str, build: str, bin_dir: str) -> str:
     pipe = load_pipeline(config)
     stages = registry.stages()
@@ -126,73 +217,138 @@ def rules(config: str, build: str, bin_dir: str) -> str:
              STAMP_FUNCTION, ""]
     lines += [f"{spec.make_variable} ?= {default_command(spec, bin_dir)}" for spec in stages.values()]
     lines += [f"STITCHMESH_TIMED ?= {bin_dir}/python -m stitchmesh.timed"]
-    lines += ["", f"DEFAULT_SCENE := {pipe.default_scene}", f"ALL_SCENES := {' '.join(pipe.scenes)}",
+    lines += ["", f"DEFAULT_SCENE := {pipe.default_scene}",
+              f"ALL_SCENES := {' '.join(pipe.own_scenes)}",
+              f"SWEEPS := {' '.join(pipe.sweeps)}",
+              *[f"SWEEP_{name} := {' '.join(names)}" for name, names in pipe.sweeps.items()],
               "PICTURES :=", ""]
     rules_deps = set()
     for scene in pipe.scenes.values():
         out = f"{build}/{scene.name}"
-        targets, pngs = [], []
-        previous = scene.input if isinstance(scene.input, str) else ""
-        for name in scene.stages:
-            spec = stages[name]
-            params = pipe.stage_parameters(scene, name)
-            stamp, cmd_stamp = f"{out}/{name}.params", f"{out}/{name}.cmd"
-            write_if_changed(stamp, stamp_text(pipe, scene, name))
-            h5 = f"{out}/{name}.h5"
-            files, folders = parameter_files(spec, params, pipe.base)
-            rules_deps.update(folders)
-            source = previous if (previous or POLYGON_MESH not in spec.reads) else ""
-            line = _command_line(pipe, scene, spec, source, h5, stamp, out)
-            recorded = (make_escape(scene.commands[name]).translate(CALL_ARGUMENT)
-                        if name in scene.commands
-                        else f"$({spec.make_variable})")
-            made = [h5] + [f"{out}/{name}{s.suffix}" for s in spec.side_outputs_for(params)]
-            deps = [d for d in (previous, stamp, cmd_stamp) if d] + files
-            lines += [f"{stamp}:", f"\t@{bin_dir}/python -m stitchmesh.plan stamp --config "
-                      f"{make_escape(shlex.quote(pipe.path))} --scene {scene.name} --stage "
-                      f"{name} --output $@", "",
-                      f"{cmd_stamp}: FORCE", f"\t@mkdir -p {out}",
-                      f"\t@$(call STITCHMESH_STAMP,$@,{recorded})", "",
-                      f"{' '.join(made)} &: {' '.join(deps)} $(INSTALLED)",
-                      f"\t@rm -f {' '.join(made[1:])}" if len(made) > 1 else None,
-                      f"\t{_timed(line, name in scene.commands, out, name)}", ""]
-            targets += made
-            if "vtk" in scene.outputs and spec.views:
-                vtus = " ".join(f"{out}/{name}{view_file(v)}" for v in spec.views)
-                lines += [f"{vtus} &: {h5}", f"\t{bin_dir}/stitchmesh-export $<", ""]
-                targets += vtus.split()
-            if "pictures" in scene.outputs:
-                shots = [(f"{name}{pic.suffix}", f"--color {pic.color} --views {pic.views}")
-                         for pic in spec.pictures]
-                shots += [(f"{name}-closeup-{_focus_name(c['focus'])}{'-' + str(i) if i else ''}",
-                           f"--color {c['color']} --views {c['view']} "
-                           f"--focus={_focus_arg(c['focus'])} "
-                           f"--zoom {c['zoom']:g}")
-                          for i, c in enumerate(x for x in scene.closeups if x["stage"] == name)]
-                for stem, options in shots:
-                    png = f"{build}/pictures/{scene.name}-{stem}.png"
-                    lines += [f"{png}: {h5}", "\t@mkdir -p $(@D)",
-                              f"\t{bin_dir}/stitchmesh-render $< -o $@ {options} --up {scene.up}",
-                              "", f"PICTURES += {png}"]
-                    targets.append(png)
-                    pngs.append(png)
-            previous = h5
-        if pngs:                               # every picture of the scene on one sheet
-            sheet = f"{build}/pictures/{scene.name}-contact-sheet.png"
-            lines += [f"{sheet}: {' '.join(pngs)}",
-                      f"\t{bin_dir}/python -m stitchmesh.contact_sheet $@ $^", "",
-                      f"PICTURES += {sheet}"]
-            targets.append(sheet)
-        if "checks" in scene.outputs:          # the yarn checks of stitchmesh.checks
-            yarn_files = [f"{out}/{n}.h5" for n in ("yarn-gen", "yarn-relax") if n in scene.stages]
-            lines += [f"{out}/checks.json: {' '.join(yarn_files)} $(INSTALLED)",
-                      f"\t{_timed(f'{bin_dir}/stitchmesh-checks {out}', False, out, 'checks')}",
-                      ""]
-            targets.append(f"{out}/checks.json")
+        targets = []
+        for step in scene_steps(pipe, scene, build, bin_dir):
+            targets += step.outputs
+            if step.kind == "stage":
+                spec, name = step.spec, step.name
+                rules_deps.update(parameter_files(spec, pipe.stage_parameters(scene, name),
+                                                  pipe.base)[1])
+                if step.shell:
+                    line, recorded = make_escape(step.shell), make_escape(
+                        scene.commands[name]).translate(CALL_ARGUMENT)
+                else:
+                    line = f"$({spec.make_variable}) {_quoted(step.argv)}"
+                    recorded = f"$({spec.make_variable})"
+                n_prev = 1 if step.inputs and step.inputs[0] == step.previous else 0
+                deps = (step.inputs[:n_prev] + [step.params_stamp, step.command_stamp]
+                        + step.inputs[n_prev:])
+                made = step.outputs
+                lines += [f"{step.params_stamp}:", f"\t@{bin_dir}/python -m stitchmesh.plan stamp "
+                          f"--config {make_escape(shlex.quote(pipe.path))} --scene {scene.name} "
+                          f"--stage {name} --output $@", "",
+                          f"{step.command_stamp}: FORCE", f"\t@mkdir -p {out}",
+                          f"\t@$(call STITCHMESH_STAMP,$@,{recorded})", "",
+                          f"{' '.join(made)} &: {' '.join(deps)} $(INSTALLED)",
+                          f"\t@rm -f {' '.join(made[1:])}" if len(made) > 1 else None,
+                          f"\t{_timed(line, bool(step.shell), out, name)}", ""]
+            elif step.kind == "view":
+                lines += [f"{' '.join(step.outputs)} &: {step.inputs[0]}",
+                          f"\t{bin_dir}/stitchmesh-export $<", ""]
+            elif step.kind == "picture":
+                png = step.outputs[0]
+                lines += [f"{png}: {step.inputs[0]}", "\t@mkdir -p $(@D)",
+                          f"\t{_quoted(step.argv[:1])} $< -o $@ {_quoted(step.argv[4:])}", "",
+                          f"PICTURES += {png}"]
+            elif step.kind == "sheet":
+                lines += [f"{step.outputs[0]}: {' '.join(step.inputs)}",
+                          f"\t{bin_dir}/python -m stitchmesh.contact_sheet $@ $^", "",
+                          f"PICTURES += {step.outputs[0]}"]
+            elif step.kind == "checks":
+                lines += [f"{step.outputs[0]}: {' '.join(step.inputs)} $(INSTALLED)",
+                          f"\t{_timed(_quoted(step.argv), False, out, 'checks')}", ""]
         lines += [f".PHONY: scene-{scene.name}", f"scene-{scene.name}: {' '.join(targets)}", ""]
     sources = sorted(registry.sources().values())
     lines += [f"{build}/rules.mk: {' '.join(sorted(rules_deps) + sources)}", ""]
     return "\n".join(line for line in lines if line is not None) + "\n"
+
+
+def _rule_name(scene: str, step: Step, seen: set) -> str:
+    """A Snakemake rule name (an identifier) for a step, unique in the workflow."""
+    base = f"{scene}__{step.kind}_{step.name}"
+    base = "".join(c if c.isalnum() else "_" for c in base)
+    name, k = base, 1
+    while name in seen:
+        k += 1
+        name = f"{base}_{k}"
+    seen.add(name)
+    return name
+
+
+def _snake_shell(text: str) -> str:
+    """A shell line for Snakemake, whose shell strings are str.format templates: braces
+    doubled, then the job's thread count passed to our kernels."""
+    return text.replace("{", "{{").replace("}", "}}")
+
+
+def snakefile(config: str, build: str, bin_dir: str) -> str:
+    """The Snakemake workflow of every scene: the same jobs, files, stamps, logs and run
+    records as the Make rules (both come from scene_steps), each with the threads and memory
+    its stage declares, so a cluster executor can place it (docs: README, "Batch builds")."""
+    pipe = load_pipeline(config)
+    timed = f"{bin_dir}/python -m stitchmesh.timed"
+    lines = [f"# generated by python -m stitchmesh.plan snakefile from {config}: do not edit",
+             "# run: snakemake -s THIS_FILE --cores 2 --keep-going [scene_<name> ...]", "",
+             f"SCENES = {pipe.own_scenes!r}",
+             f"SWEEPS = {dict(pipe.sweeps)!r}", "",
+             "localrules: all, " + ", ".join(f"scene_{_ident(n)}" for n in pipe.scenes), "",
+             "rule all:", "    input:", "ALL_TARGETS", ""]
+    seen: set = set()
+    own: list[str] = []
+    for scene in pipe.scenes.values():
+        out = f"{build}/{scene.name}"
+        targets = []
+        for step in scene_steps(pipe, scene, build, bin_dir):
+            targets += step.outputs
+            inputs = list(step.inputs)
+            if step.kind == "stage":
+                spec = step.spec
+                program = default_command(spec, bin_dir)
+                # the command stamp holds what make's would: the program (or the scene's own
+                # command line), so switching between make and the engine rebuilds nothing
+                write_if_changed(step.command_stamp, (scene.commands[step.name]
+                                                      if step.shell else program) + "\n")
+                inputs = inputs[:1] + [step.params_stamp, step.command_stamp] + inputs[1:]
+                line = step.shell or f"{program} {' '.join(shlex.quote(a) for a in step.argv)}"
+                if step.shell:
+                    line = f"/bin/sh -c {shlex.quote(line)}"
+                command = (f"{timed} {out}/{step.name}.run.json {out}/{step.name}.log -- "
+                           f"{_snake_shell(line)}")
+                # the threads the scheduler gave the job, unless STITCHMESH_THREADS is set
+                command = "STITCHMESH_THREADS=${{STITCHMESH_THREADS:-{threads}}} " + command
+                if step.outputs[1:]:
+                    command = f"rm -f {' '.join(step.outputs[1:])}; {command}"
+            elif step.timed:
+                command = (f"{timed} {out}/{step.name}.run.json {out}/{step.name}.log -- "
+                           f"{_snake_shell(' '.join(shlex.quote(a) for a in step.argv))}")
+            else:
+                command = _snake_shell(" ".join(shlex.quote(a) for a in step.argv))
+            lines += [f"rule {_rule_name(scene.name, step, seen)}:",
+                      f"    input: {', '.join(repr(f) for f in inputs)}" if inputs else None,
+                      f"    output: {', '.join(repr(f) for f in step.outputs)}",
+                      f"    log: {out + '/' + step.name + '.log'!r}" if step.timed else None,
+                      f"    threads: {step.threads}",
+                      f"    resources: mem_mb={step.memory_mb}",
+                      f"    shell: {command!r}", ""]
+        lines += [f"rule scene_{_ident(scene.name)}:",
+                  f"    input: {', '.join(repr(f) for f in targets)}", ""]
+        if scene.name in pipe.own_scenes:
+            own += targets
+    at = lines.index("ALL_TARGETS")
+    lines[at:at + 1] = [f"        {f!r}," for f in own]
+    return "\n".join(line for line in lines if line is not None) + "\n"
+
+
+def _ident(name: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in name)
 
 
 def view_file(suffix: str) -> str:
@@ -212,7 +368,8 @@ def parameter_reference() -> str:
                 + (f" (paper {spec.paper})." if spec.paper else "."), "",
                 f"Reads {' or '.join(f'`{k}`' for k in spec.reads)}, writes `{spec.writes}`; "
                 f"command `{spec.command or 'stitchmesh-stage ' + spec.name}`, make variable "
-                f"`{spec.make_variable}`."
+                f"`{spec.make_variable}`; a workflow engine gives it {spec.threads} "
+                f"thread{'s' if spec.threads > 1 else ''} and {spec.memory_mb} MiB."
                 + (f" Reads the scene's {', '.join(f'`{s}`' for s in spec.scene_settings)}."
                    if spec.scene_settings else ""), "",
                 "| parameter | default | kind | allowed | meaning |", "|---|---|---|---|---|"]
@@ -240,6 +397,10 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--config", default="pipeline.toml")
     r.add_argument("--build", default="build")
     r.add_argument("--bin", default=".venv/bin")
+    w = sub.add_parser("snakefile", help="print the Snakemake workflow of every scene")
+    w.add_argument("--config", default="pipeline.toml")
+    w.add_argument("--build", default="build")
+    w.add_argument("--bin", default=".venv/bin")
     sub.add_parser("docs", help="print the parameter reference (docs/PARAMETERS.md)")
     st = sub.add_parser("stamp", help="write one stage's parameter stamp (a deleted build "
                                       "folder's stamps are made again by make)")
@@ -251,6 +412,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "rules":
             sys.stdout.write(rules(args.config, args.build, args.bin))
+        elif args.command == "snakefile":
+            sys.stdout.write(snakefile(args.config, args.build, args.bin))
         elif args.command == "stamp":
             pipe = load_pipeline(args.config)
             write_if_changed(args.output, stamp_text(pipe, pipe.scene(args.scene), args.stage))

@@ -224,7 +224,10 @@ class StageSpec:
     base): files its parameters name beyond ``file`` and ``folders`` parameters (e.g. patterns
     named by name), paths absolute or relative to ``base`` (pipeline.toml's folder);
     resume_argument: the flag the Make rule passes so that a run after an interruption
-    continues from its checkpoint ("" for stages without checkpoints).
+    continues from its checkpoint ("" for stages without checkpoints). threads: the most
+    threads its kernels put to use (a workflow engine reserves them and passes the count in
+    STITCHMESH_THREADS); memory_mb: a first estimate of its peak memory in MiB for a cluster
+    scheduler (raised from the last run's record where there is one).
     """
 
     name: str
@@ -244,6 +247,8 @@ class StageSpec:
     default: bool = True
     depends: Callable[[dict, str], list[str]] | None = None
     resume_argument: str = ""
+    threads: int = 1
+    memory_mb: int = 1024
 
     def __post_init__(self) -> None:
         bad = [k for k in (*self.reads, self.writes) if k not in FILE_KINDS]

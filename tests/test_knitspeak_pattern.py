@@ -134,9 +134,9 @@ def test_baby_cable_from_the_shared_folder():
     ("Row 1: k4.\nRow 1: k4.", "line 2", "row 1 is given twice"),
     ("Row 1: k4.\nRow 3: k4.", "line 2", "row 2 is not given"),
     ("Row 1: k4.\nRow 2: k5.", "line 2", "row 2 takes 5 stitches, but the row below gives 4"),
-    ("Round 1: k2tog, yo, ssk, yo, k1.", "line 1, column 17", "'yo' has no knit or purl beside it"),
+    ("Round 1: k2tog, yo, ssk, yo, k1.", "line 1, column 17", "'yo' cannot join a stitch"),
     ("Round 1: k4tog, 1-to-4 inc.", "line 1, column 10", "'k4tog' on a RS row has no stitch type"),
-    ("Round 1: yo, yo, k1, k3tog.", "line 1, column 18", "face 1-3 'kyy' that our catalog"),
+    ("Round 1: yo, yo, k1, k3tog.", "line 1, column 10", "would make a face our catalog has no"),
     ("Round 1: k1, yo, k1.", "line 1", "starts with 2 stitches and ends with 3"),
     ("Round 1: k1, yo, k1.\nRound 2: k3.", "line 2", "starts with 2 stitches and ends with 3"),
     ("Round 1: *k1, yo, k1; rep from *.", "line 1", "do not repeat every 2 stitches"),
@@ -294,7 +294,7 @@ def width(blocks: list[str]) -> int:
     return row_totals(row.items, stitch_counts)[0]
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(block_rows, min_size=1, max_size=4), st.booleans(), st.booleans())
 def test_parse_export_parse_gives_the_same_pattern(rows, flat, star):
     """Generated patterns (rounds, or flat rows with wrong-side rows; with or without a
@@ -325,7 +325,15 @@ def test_parse_export_parse_gives_the_same_pattern(rows, flat, star):
     except KnitSpeakError as exc:
         assert "has no KnitSpeak name" in str(exc) or "part of no A/B" in str(exc), str(exc)
         return
-    assert same(first, knitspeak_pattern(other, CATALOG, "other.ks", "gen")), (text, other)
+    # worked the other way, a yarn-over between two plain stitches may join the other one:
+    # the same stitches row by row, the same counts
+    back = knitspeak_pattern(other, CATALOG, "other.ks", "gen")
+
+    def loops(p):      # per row: each face's loops below and cable mark, and the loops made
+        return [([(s.bottom, s.cable_shift, s.cable_order) for s in r], sum(s.top for s in r))
+                for r in p.rows]
+
+    assert loops(back) == loops(first), (text, other)
 
 
 @settings(max_examples=300, deadline=None)

@@ -47,6 +47,8 @@ STAGE = StageSpec(
     writes="stitch-mesh",
     main="stitchmesh.stages.mesh_relax.cli:main",
     command="stitchmesh-mesh-relax",
+    threads=4,
+    memory_mb=2000,
     parameters=(
         Parameter("levels", 3, "Catmull-Clark levels of the surface the stitches live on",
                   kind="int", low=1, high=6),

@@ -232,9 +232,11 @@ def _tokens(items: tuple, reps: int, out: list) -> None:
 
 
 # --- rows of faces ------------------------------------------------------------------------
-def row_faces(row: Row, reps: int, side: str, path: str) -> list[Face]:
+def row_faces(row: Row, reps: int, side: str, path: str,
+              catalog: Catalog | None = None) -> list[Face]:
     """The faces of one row seen from the front, left to right (a yo joined to its
-    neighbour), with the row's variable repeat done ``reps`` times."""
+    neighbour), with the row's variable repeat done ``reps`` times; with a catalog, a made
+    loop joins only where the face it makes is a stitch type of the catalog."""
     tokens: list = []
     _tokens(row.items, reps, tokens)
     if len(tokens) > MAX_ROW_STITCHES:
@@ -255,7 +257,7 @@ def row_faces(row: Row, reps: int, side: str, path: str) -> list[Face]:
         for f in reversed(faces):     # working order: the rightmost (seen from that side) first
             working.append(f)
             runs.append([])
-    working = _join_made_loops(working, runs, path)
+    working = _join_made_loops(working, runs, path, side, catalog)
     seen = list(reversed(working))    # left to right seen from the side worked
     if side == "WS":
         seen = [f.mirrored() for f in reversed(seen)]
@@ -272,7 +274,8 @@ def _cost(loops: int) -> int:
     return (loops - 1) ** 2
 
 
-def _join_made_loops(working: list[Face], runs: list[list], path: str) -> list[Face]:
+def _join_made_loops(working: list[Face], runs: list[list], path: str, side: str = "RS",
+                     catalog: Catalog | None = None) -> list[Face]:
     """Each loop made from nothing (yo, m1l) joins one of the two faces worked beside it.
 
     working: faces in working order; runs[i]: the made loops between face i - 1 and face i
@@ -291,6 +294,23 @@ def _join_made_loops(working: list[Face], runs: list[list], path: str) -> list[F
     rooms = [_room(f) for f in working]
     base = [len(f.actions) for f in working]
     m = [len(r) for r in runs]
+    known: dict[str, bool] = {}
+
+    def joined(i: int, s_in: int, x: int) -> Face:
+        """Face i with the last s_in loops of the run before it and the first x after it."""
+        f = working[i]
+        after, before = runs[i + 1][:x], runs[i][len(runs[i]) - s_in:]
+        return replace(f, actions=(*(a[0] for a in reversed(after)), *f.actions,
+                                   *(b[0] for b in reversed(before))))
+
+    def allowed(i: int, s_in: int, x: int) -> bool:
+        if catalog is None or not (s_in or x):
+            return True
+        face = joined(i, s_in, x)
+        name = (face.mirrored() if side == "WS" else face).type_name()
+        if name not in known:
+            known[name] = catalog.find(name) is not None
+        return known[name]
     inf = (1 << 60, 0)
     # best[i][s]: (cost, loops joined forward) of faces before i, with s loops of run i given
     # to face i; choice[i][s]: the x (loops of run i given to face i - 1) that reached it
@@ -302,7 +322,7 @@ def _join_made_loops(working: list[Face], runs: list[list], path: str) -> list[F
         last = i == n - 1
         for s_in, (cost, forward) in best[i].items():
             for x in ([m[i + 1]] if last else range(m[i + 1], -1, -1)):
-                if s_in + x > rooms[i]:
+                if s_in + x > rooms[i] or not allowed(i, s_in, x):
                     continue
                 given = 0 if last else m[i + 1] - x
                 if not last and given > rooms[i + 1]:
@@ -315,19 +335,18 @@ def _join_made_loops(working: list[Face], runs: list[list], path: str) -> list[F
         if not nxt:
             run = next((r for r in runs[:i + 2][::-1] if r), runs[i + 1] or runs[i])
             _, name, line, column = run[0]
-            _fail(f"'{name}' has no knit or purl beside it to join (a face needs a loop "
-                  "below; its neighbours are decreases, cables or already make three loops)",
-                  path, line, column, "put a k or p beside it")
+            _fail(f"'{name}' cannot join a stitch beside it (a face needs a loop below): its "
+                  "neighbours are decreases or cables, already make three loops, or would make "
+                  "a face our catalog has no stitch type for", path, line, column,
+                  "put a k or p beside it")
     # walk back: face i gets s_i loops before it and x_{i+1} after it
     given = min(best[n], key=best[n].get)
     out = list(working)
     for i in range(n - 1, -1, -1):
         s_in, x = choice[i + 1][given]
-        after = runs[i + 1][:x]              # made after face i: on its left, last made leftmost
-        before = runs[i][len(runs[i]) - s_in:]   # made before it: on its right
-        f = out[i]
-        out[i] = replace(f, actions=(*(a[0] for a in reversed(after)), *f.actions,
-                                     *(b[0] for b in reversed(before))))
+        # made after face i in working order: on its left (the last made leftmost); made
+        # before it: on its right
+        out[i] = joined(i, s_in, x)
         given = s_in
     return out
 
@@ -388,7 +407,8 @@ def ordered_rows(statements: list[Row], path: str) -> list[tuple[int, Row]]:
     return [(n, by_number[n]) for n in numbers]
 
 
-def _size(rows: list[tuple[int, Row]], units: list, first_width: int, sides: dict, path: str):
+def _size(rows: list[tuple[int, Row]], units: list, first_width: int, sides: dict, path: str,
+          catalog: Catalog | None = None):
     """The rows' faces (front view) for a first row ``first_width`` stitches wide, and the
     repeats of each row's variable part; KnitSpeakError when they do not fit."""
     width, out, reps_used = first_width, [], []
@@ -405,7 +425,7 @@ def _size(rows: list[tuple[int, Row]], units: list, first_width: int, sides: dic
                       f"stitches left of the {width} the {row.kind} below gives", path,
                       variable.line, variable.column, "make the stitch counts agree")
             reps = rest // u_in
-        faces = row_faces(row, reps, sides[n], path)
+        faces = row_faces(row, reps, sides[n], path, catalog)
         out.append(faces)
         reps_used.append(reps if isinstance(variable, Repeat) else None)
         width = sum(f.top for f in faces)
@@ -505,7 +525,7 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
     first_error, cut_tries = None, 0
     for width in widths:
         try:
-            faces, reps = _size(rows, units, width, sides, path)
+            faces, reps = _size(rows, units, width, sides, path, catalog)
         except KnitSpeakError as exc:
             first_error = first_error or exc
             continue

@@ -14,6 +14,8 @@ STAGE = StageSpec(
     writes="yarn-model",
     main="stitchmesh.stages.yarn_gen.cli:main",
     command="stitchmesh-yarn-gen",
+    threads=1,
+    memory_mb=2000,
     parameters=(
         Parameter("radius", 0.0, "yarn radius; 0: a twelfth of the median course-edge length "
                   "(the proportion of K. Crane's closed-form stockinette)", kind="float",

@@ -69,6 +69,8 @@ STAGE = StageSpec(
     writes="yarn-model",
     main="stitchmesh.stages.yarn_relax.cli:main",
     command="stitchmesh-yarn-relax",
+    threads=4,
+    memory_mb=4000,
     parameters=(
         Parameter("rest_scale", 1.0, "rest length of every segment, as a fraction of its length "
                   "in the generated yarn (per yarn loop: the loop's length times this)",

@@ -57,8 +57,8 @@ scenes: $(INSTALLED)
 SNAKEMAKE ?= $(BIN)/snakemake
 JOBS ?= 2
 batch: $(INSTALLED)
-	@command -v $(SNAKEMAKE) >/dev/null 2>&1 || { echo "make batch needs Snakemake, an optional \
-	  extra: $(PY) -m pip install -e '.[batch]'" >&2; exit 2; }
+	@command -v $(SNAKEMAKE) >/dev/null 2>&1 || { echo "make batch needs Snakemake (an optional"\
+	  "extra): $(PY) -m pip install -e '.[batch]'" >&2; exit 2; }
 	@$(PY) -m stitchmesh.plan snakefile --config $(CONFIG) --build $(BUILD) --bin $(BIN) \
 	  > $(BUILD)/Snakefile.tmp && mv $(BUILD)/Snakefile.tmp $(BUILD)/Snakefile
 	@$(SNAKEMAKE) $(foreach s,$(SCENE_LIST),scene_$(subst -,_,$(s))) -s $(BUILD)/Snakefile \

@@ -221,11 +221,13 @@ def rules(config: str, build: str, bin_dir: str) -> str:
               f"ALL_SCENES := {' '.join(pipe.own_scenes)}",
               f"SWEEPS := {' '.join(pipe.sweeps)}",
               *[f"SWEEP_{name} := {' '.join(names)}" for name, names in pipe.sweeps.items()],
-              "PICTURES :=", ""]
+              "PICTURES :=", "SWEEP_PICTURES :=", ""]
     rules_deps = set()
+    own = set(pipe.own_scenes)          # (make pictures leaves out the sweeps' scenes)
     for scene in pipe.scenes.values():
         out = f"{build}/{scene.name}"
         targets = []
+        picture_list = "PICTURES" if scene.name in own else "SWEEP_PICTURES"
         for step in scene_steps(pipe, scene, build, bin_dir):
             targets += step.outputs
             if step.kind == "stage":
@@ -257,11 +259,11 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                 png = step.outputs[0]
                 lines += [f"{png}: {step.inputs[0]}", "\t@mkdir -p $(@D)",
                           f"\t{_quoted(step.argv[:1])} $< -o $@ {_quoted(step.argv[4:])}", "",
-                          f"PICTURES += {png}"]
+                          f"{picture_list} += {png}"]
             elif step.kind == "sheet":
                 lines += [f"{step.outputs[0]}: {' '.join(step.inputs)}",
                           f"\t{bin_dir}/python -m stitchmesh.contact_sheet $@ $^", "",
-                          f"PICTURES += {step.outputs[0]}"]
+                          f"{picture_list} += {step.outputs[0]}"]
             elif step.kind == "checks":
                 lines += [f"{step.outputs[0]}: {' '.join(step.inputs)} $(INSTALLED)",
                           f"\t{_timed(_quoted(step.argv), False, out, 'checks')}", ""]

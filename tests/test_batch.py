@@ -168,3 +168,15 @@ def test_a_batch_on_the_engine_builds_what_make_builds(tmp_path):
         compared += 1
     assert compared >= 20
     assert any(f.endswith("mesh-relax.h5") for f in files) and "two/checks.json" in files
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
+def test_make_batch_without_the_engine_says_how_to_install_it(tmp_path):
+    (tmp_path / "pipeline.toml").write_text(CONFIG)
+    res = _run(["make", "-C", ROOT, f"CONFIG={tmp_path / 'pipeline.toml'}",
+                f"BUILD={tmp_path / 'build'}", "batch", "SNAKEMAKE=/nonexistent/snakemake"],
+               dict(os.environ))
+    assert res.returncode == 2
+    assert "make batch needs Snakemake (an optional extra)" in res.stderr
+    assert "pip install -e '.[batch]'" in res.stderr
+    assert not (tmp_path / "build" / "Snakefile").exists()

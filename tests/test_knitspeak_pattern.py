@@ -69,7 +69,8 @@ def test_made_loops_join_a_neighbour():
     assert faces("yo, k1, yo, k2tog", "RS") == "d12k yky"
     assert faces("k1, m1l", "RS") == "k_-1k" and faces("k1, m1r", "RS") == "k_1k"
     assert faces("kfb", "RS") == "pk" and faces("kfb", "WS") == "pk"
-    assert faces("1-to-3 inc", "RS") == "kyk"
+    assert faces("1-to-3 inc", "RS") == "kyk" and faces("ctr dbl inc", "RS") == "kkk"
+    assert faces("pfb", "RS") == "kp"
     assert faces("p1, yo", "WS") == "ky"               # WS: left to right, p seen as k
 
 
@@ -150,6 +151,15 @@ def test_refusals_name_the_line_and_column(text, where, words):
     with pytest.raises(KnitSpeakError) as err:
         pattern(text)
     assert where in str(err.value) and words in str(err.value), str(err.value)
+
+
+def test_rows_shaped_at_their_edges_need_whole_rows():
+    """No *...* repeat and decreases beside a fill: no period to cut out, so it is refused
+    saying so; with repeats = N the fill is N stitches wide and the row is kept whole."""
+    text = "Row 1 (RS): ssk, Knit to last st, M1R, k1."
+    with pytest.raises(KnitSpeakError, match="no repeat to cut out"):
+        pattern(text)
+    assert rows_text(text, repeats=4) == ["k k_1k k3 d21k"]   # M1R joins the k before it
 
 
 def test_repeats_are_bounded():

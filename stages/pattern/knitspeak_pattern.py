@@ -98,6 +98,8 @@ _FACES: dict[str, tuple[int, tuple[str, ...], tuple[int, ...]]] = {
     "k1 tbl": (1, ("k_1",), ()), "k tbl": (1, ("k_1",), ()),
     "p1 tbl": (1, ("p_1",), ()), "p tbl": (1, ("p_1",), ()),
     "kfb": (1, ("p", "k"), ()),                 # the bar (purl-like) left of the knit
+    "pfb": (1, ("k", "p"), ()),                 # our reading: the bar (knit-like) left of it
+    "ctr dbl inc": (1, ("k", "k", "k"), ()),    # three knits from one stitch
     "1-to-3 inc": (1, ("k", "y", "k"), ()),     # (k1, yo, k1) in one stitch
     "k2tog": (2, ("k",), (1, 2)), "ssk": (2, ("k",), (2, 1)),
     "k3tog": (3, ("k",), (1, 2, 3)), "sssk": (3, ("k",), (3, 2, 1)),
@@ -533,6 +535,8 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
         if repeats:
             if star and star[0] != repeats:
                 continue
+            if not periods and isinstance(v0, Fill) and width - f_in0 != repeats:
+                continue                # no *...*: the first row's Knit/Purl fill is N wide
             return _to_pattern(faces, catalog, path, name)
         if v0 is None and not periods:
             return _to_pattern(faces, catalog, path, name)        # fixed rows: kept whole
@@ -544,6 +548,12 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
         if chosen is not None:
             return _to_pattern(chosen, catalog, path, name)
         cut_tries += 1
+        if not periods and cut_tries == 4:
+            raise KnitSpeakError(
+                "the rows have no *...* repeat, and their stitches beside a Knit or Purl fill "
+                "(shaping at the edges) do not repeat along the row: there is no repeat to cut "
+                "out", path=path, element=f"line {rows[0][1].line}",
+                fix="set repeats = N to keep whole rows with their fills N stitches wide")
         if cut_tries == 4:
             raise KnitSpeakError(
                 f"the rows do not repeat every {period} stitches in step (a decrease or cable "

@@ -180,3 +180,19 @@ def test_make_batch_without_the_engine_says_how_to_install_it(tmp_path):
     assert "make batch needs Snakemake (an optional extra)" in res.stderr
     assert "pip install -e '.[batch]'" in res.stderr
     assert not (tmp_path / "build" / "Snakefile").exists()
+
+
+def test_a_scene_command_reaches_the_engine_quoted_with_its_braces_kept(tmp_path):
+    """Snakemake formats shell lines ({input}, {threads}): a scene's own command line keeps
+    its braces (doubled in the workflow) and runs in a shell, timed, like make's."""
+    text = CONFIG.replace('stages = ["label", "tessellate"]\n[scenes.bad.label]',
+                          'stages = ["label", "tessellate"]\ncommands = { tessellate = '
+                          '"my-tess {input} -o {output} --x=\'{{a}}\' $HOME" }\n[scenes.bad.label]')
+    (tmp_path / "pipeline.toml").write_text(text)
+    workflow = snakefile(str(tmp_path / "pipeline.toml"), str(tmp_path / "b"), ".venv/bin")
+    rule = re.search(r"rule bad__stage_tessellate:\n(.*?)\n\n", workflow, re.DOTALL).group(1)
+    shell = eval(re.search(r"shell: (.*)", rule).group(1))        # the Python string literal
+    assert "-- /bin/sh -c " in shell and "{{a}}" in shell and "$HOME" in shell
+    assert f"my-tess {tmp_path}/b/bad/label.h5 -o {tmp_path}/b/bad/tessellate.h5" in shell
+    assert shell.startswith("STITCHMESH_THREADS=${{STITCHMESH_THREADS:-{threads}}} ")
+    assert (tmp_path / "b" / "bad" / "tessellate.cmd").read_text().startswith("my-tess {input}")

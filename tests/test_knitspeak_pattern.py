@@ -19,8 +19,8 @@ from stitchmesh.catalog import load_catalog
 from stitchmesh.errors import StitchMeshError
 from stitchmesh.stages.pattern.knitspeak import (KnitSpeakError, Stitch, Group, Repeat,
                                                  parse_knitspeak, stitch_counts)
-from stitchmesh.stages.pattern.knitspeak_pattern import (format_knitspeak, knitspeak_pattern,
-                                                         row_faces)
+from stitchmesh.stages.pattern.knitspeak_export import format_knitspeak
+from stitchmesh.stages.pattern.knitspeak_pattern import knitspeak_pattern, row_faces
 from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.pattern.textformat import format_row
 

@@ -31,7 +31,8 @@ from stitchmesh.errors import ConfigError
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
-from stitchmesh.stages.pattern.knitspeak_pattern import MAX_REPEATS, format_knitspeak
+from stitchmesh.stages.pattern.knitspeak_export import format_knitspeak
+from stitchmesh.stages.pattern.knitspeak_pattern import MAX_REPEATS
 from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.pattern.textformat import format_pattern
 

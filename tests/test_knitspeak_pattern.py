@@ -66,12 +66,23 @@ def test_made_loops_join_a_neighbour():
     assert faces("yo, k1", "RS") == "ky"
     assert faces("k2tog, yo, k1", "RS") == "ky d12k"   # a decrease takes none: the next k does
     assert faces("k1, yo, k1", "RS") == "k yk"         # joins the stitch worked before it
-    assert faces("yo, k1, yo, k2tog", "RS") == "d12k yky"
+    assert faces("yo, k1, yo, k2tog", "RS") == "d12ky ky"   # no face makes three loops
     assert faces("k1, m1l", "RS") == "k_-1k" and faces("k1, m1r", "RS") == "k_1k"
     assert faces("kfb", "RS") == "pk" and faces("kfb", "WS") == "pk"
     assert faces("1-to-3 inc", "RS") == "kyk" and faces("ctr dbl inc", "RS") == "kkk"
     assert faces("pfb", "RS") == "kp"
     assert faces("p1, yo", "WS") == "ky"               # WS: left to right, p seen as k
+
+
+def test_a_decrease_takes_a_yarn_over_only_where_no_plain_stitch_can():
+    """The eyelet row: each k2tog and its yo are one 2-2 face; worked from the wrong side as
+    p2tog, yo it shows as k2tog with the yarn-over on its right. Beside a plain stitch the
+    yarn-over joins that one instead."""
+    assert rows_text("Round 1: *k2tog, yo; rep from *.") == ["d12yk"]
+    assert rows_text("Row 1 (RS): *k2tog, yo; rep from *.\nRow 2 (WS): *p2tog, yo; rep from *."
+                     ) == ["d12yk", "d12ky"]
+    assert faces("k2tog, yo, k1", "RS") == "ky d12k"
+    assert faces("k3tog, yo, ssk, yo, k1", "RS") == "ky d21k d123yk"
 
 
 def test_twisted_and_slipped_stitches():
@@ -135,9 +146,10 @@ def test_baby_cable_from_the_shared_folder():
     ("Row 1: k4.\nRow 1: k4.", "line 2", "row 1 is given twice"),
     ("Row 1: k4.\nRow 3: k4.", "line 2", "row 2 is not given"),
     ("Row 1: k4.\nRow 2: k5.", "line 2", "row 2 takes 5 stitches, but the row below gives 4"),
-    ("Round 1: k2tog, yo, ssk, yo, k1.", "line 1, column 17", "'yo' cannot join a stitch"),
+    ("Round 1: 2/2 RC, yo, 2/2 LC, k2tog.", "line 1, column 18", "'yo' cannot join a stitch"),
     ("Round 1: k4tog, 1-to-4 inc.", "line 1, column 10", "'k4tog' on a RS row has no stitch type"),
-    ("Round 1: yo, yo, k1, k3tog.", "line 1, column 10", "would make a face our catalog has no"),
+    ("Round 1: 2/2 RC, yo, yo, k1, k3tog.", "line 1, column 18",
+     "would make a face our catalog has no"),
     ("Round 1: k1, yo, k1.", "line 1", "starts with 2 stitches and ends with 3"),
     ("Round 1: k1, yo, k1.\nRound 2: k3.", "line 2", "starts with 2 stitches and ends with 3"),
     ("Round 1: *k1, yo, k1; rep from *.", "line 1", "do not repeat every 2 stitches"),
@@ -339,9 +351,10 @@ def test_parse_export_parse_gives_the_same_pattern(rows, flat, star):
     # the same stitches row by row, the same counts
     back = knitspeak_pattern(other, CATALOG, "other.ks", "gen")
 
-    def loops(p):      # per row: each face's loops below and cable mark, and the loops made
-        return [([(s.bottom, s.cable_shift, s.cable_order) for s in r], sum(s.top for s in r))
-                for r in p.rows]
+    def loops(p):      # per row: its faces' loops below and cable marks (the period may be
+        # cut at another place), and the loops made
+        return [(sorted((s.bottom, s.cable_shift, s.cable_order) for s in r),
+                 sum(s.top for s in r)) for r in p.rows]
 
     assert loops(back) == loops(first), (text, other)
 

@@ -53,8 +53,6 @@ def _face_of(st: PatternStitch, catalog: Catalog) -> Face:
     actions = tuple(a + (f"_{w}" if w else "") for a, w in
                     zip(t.actions, t.twists or (0,) * len(t.actions))) if not special else ()
     stack = tuple(t.stack) if st.bottom > 1 else ()
-    if stack:
-        actions = actions[:1]
     return Face(st.bottom, actions, stack, st.cable_shift, st.cable_order, special)
 
 

@@ -44,14 +44,14 @@ class Face:
 
     @property
     def top(self) -> int:
-        return 1 if self.stack or self.special else len(self.actions)   # (specials are 1-1)
+        return 1 if self.special else len(self.actions)   # (the specials are 1-1)
 
     def type_name(self) -> str:
         """The catalog name of the face's stitch type."""
         if self.special:
             return self.special
         if self.stack:
-            return "d" + "".join(map(str, self.stack)) + self.actions[0]
+            return "d" + "".join(map(str, self.stack)) + "".join(self.actions)
         return "".join(self.actions)
 
     def key(self) -> tuple:
@@ -59,9 +59,12 @@ class Face:
         return (self.type_name(), self.bottom, self.shift, self.order)
 
     def takes_loop(self) -> bool:
-        """Whether a made loop (yo, m1) can join this face."""
-        return (self.bottom == 1 and not self.stack and not self.special and not self.shift
-                and len(self.actions) < 3)
+        """Whether a made loop (yo, m1) can join this face: a stitch on one loop making at most
+        two, or a decrease making one (k2tog, yo is one face, 2-2)."""
+        if self.special or self.shift:
+            return False
+        return len(self.actions) < (2 if self.stack else 3) and (self.bottom == 1 or
+                                                                  bool(self.stack))
 
     def mirrored(self) -> "Face":
         """The same face seen from the other side (a wrong-side row seen from the front)."""
@@ -149,13 +152,15 @@ def stitch_meaning(name: str, side: str, group: int) -> list[Face] | str | None:
 
 
 def _room(face: Face) -> int:
-    """How many made loops a face can still take (a face has at most three loops above)."""
-    return 3 - len(face.actions) if face.takes_loop() else 0
+    """How many made loops a face can still take: three loops above at most, two for a
+    decrease."""
+    return (2 if face.stack else 3) - len(face.actions) if face.takes_loop() else 0
 
 
-def _cost(loops: int) -> int:
-    """How much a face making ``loops`` loops is avoided: one loop 0, two 1, three 4."""
-    return (loops - 1) ** 2
+def _cost(face: Face, loops: int) -> int:
+    """How much a face making ``loops`` loops is avoided: one loop 0, two 2, three 8, and a
+    decrease that takes a yarn-over 1 more (it does so only where no plain stitch can)."""
+    return 2 * (loops - 1) ** 2 + (1 if face.stack and loops > 1 else 0)
 
 
 def join_made_loops(working: list[Face], runs: list[list], path: str, side: str = "RS",
@@ -211,7 +216,7 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
                 given = 0 if last else m[i + 1] - x
                 if not last and given > rooms[i + 1]:
                     continue
-                c = (cost + _cost(base[i] + s_in + x), forward + given)
+                c = (cost + _cost(working[i], base[i] + s_in + x), forward + given)
                 if c < nxt.get(given, inf):
                     nxt[given], how[given] = c, (s_in, x)
         best.append(nxt)

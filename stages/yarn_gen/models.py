@@ -208,8 +208,12 @@ def _leg_points(j: int, loops: int, side: str, twisted: bool, cap: bool, hole=No
     return pts
 
 
-def _through(heads: int, loops: int, actions: str) -> list[set[int]]:
-    """For each top loop, the heads it is pulled through (those whose columns overlap its)."""
+def _through(heads: int, loops: int, actions: str, decrease: bool = False) -> list[set[int]]:
+    """For each top loop, the heads it is pulled through (those whose columns overlap its);
+    a decrease's one pulled loop beside yarn-overs (``d12yk``: k2tog, yo) takes every head."""
+    pulled = [j for j in range(loops) if actions[j] != "y"]
+    if decrease and heads > 1 and len(pulled) == 1:
+        return [set(range(heads)) if j == pulled[0] else set() for j in range(loops)]
     out = []
     for j in range(loops):
         if actions[j] == "y" or heads == 0:
@@ -243,7 +247,7 @@ def generated_model(st: StitchType, bottom: int, top: int) -> YarnModel:
                                   "yarn table (stitch_types/README.md)")
         actions, twists, heads, cap = st.actions, st.twists, bottom, False
     loops = len(actions)
-    through = _through(heads, loops, actions)
+    through = _through(heads, loops, actions, decrease=bool(st.stack))
     twisted = [bool(twists[j]) if j < len(twists) else False for j in range(loops)]
     strands: list[Strand] = []
     order = (list(st.stack) if st.stack and len(st.stack) == heads

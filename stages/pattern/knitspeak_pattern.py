@@ -304,12 +304,15 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
     periods = [u[1] for u in units if isinstance(u[0], Repeat)]
     widths = [f_in0] if v0 is None else [f_in0 + k * u_in0 for k in range(_SEARCH)]
     widths = [w for w in widths if 0 < w <= MAX_ROW_STITCHES]
-    first_error, cut_tries = None, 0
+    first_error, cut_tries, repeated = None, 0, 0
     for width in widths:
         try:
             faces, reps = _size(rows, units, width, sides, path, catalog)
         except KnitSpeakError as exc:
             first_error = first_error or exc
+            repeated += str(exc) == str(first_error)
+            if repeated == 3:          # the same refusal at every width: not a matter of size
+                raise first_error from None
             continue
         star = [r for r in reps if r is not None]
         if repeats:

@@ -4,9 +4,11 @@ batch report see them as scenes like any other.
 
     [sweeps.rib-sizes]
     template = "fig16-rib"                  # a scene of this file
-    vary = { stitch_size = [[0.004, 0.0032], [0.006, 0.005]],
-             "pattern.edits" = [[{ op = "pattern", pattern = "rib-2x2" }],
-                                [{ op = "pattern", pattern = "seed" }]] }
+
+    [sweeps.rib-sizes.vary]
+    stitch_size = [[0.004, 0.0032], [0.006, 0.005]]
+    "pattern.edits" = [[{ op = "pattern", pattern = "rib-2x2" }],
+                       [{ op = "pattern", pattern = "seed" }]]
 
 gives the scenes ``rib-sizes-1`` to ``rib-sizes-4``. A key is a scene key (``stitch_size``,
 ``input``, ``stages``, ...) or ``<stage>.<parameter>`` for the scene's stage table. The

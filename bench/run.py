@@ -13,7 +13,8 @@ mesh-relax (relax_bench.py), yarn-gen (yarn_bench.py: a sweater-sized stitch mes
 under 2 s, beside the time to write the same arrays to HDF5), yarn-relax (yarn_relax_bench.py:
 error against run time) and its pull-through detection (pullthrough_bench.py: against ipctk,
 and the safe bounds) and remesh (remesh_bench.py: a 50,000-triangle input under 10 s, and the
-shape kept on every mesh issue 14 names) follow.
+shape kept on every mesh issue 14 names) follow, then two yarn relaxations side by side
+(threads_bench.py: the thread governor against the start-up race and one thread each).
 """
 
 from __future__ import annotations
@@ -168,6 +169,11 @@ def main() -> int:
     import remesh_bench
 
     remesh_bench.report()
+    print()
+    sys.stdout.flush()
+    import threads_bench
+
+    threads_bench.report()
     return 0
 
 

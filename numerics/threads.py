@@ -75,3 +75,73 @@ def use_free_cores() -> int:
     n = min(free_cores(), numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(n)
     return n
+
+
+class ThreadGovernor:
+    """Keeps a long run's numba thread count at the cores other work leaves free.
+
+    free_cores() is measured once, at the start: two relaxations that ``make -j2`` starts at
+    the same moment each see both cores free and take both, and then every parallel region
+    waits for a descheduled thread (the collapse measured above). update(), called between
+    steps, looks again every ``interval`` seconds: the cores busy over that time, less what
+    this process used itself, are other work's; it sets the thread count to the rest (at least
+    1, at most numba's maximum) and returns the new count when it changed. It does nothing
+    where STITCHMESH_THREADS is set.
+
+    clock, cpu_time, busy_ticks, set_threads: injectable for tests (seconds, this process's
+    CPU seconds, {cpu: (idle, total)} ticks, numba.set_num_threads)."""
+
+    def __init__(self, threads: int, interval: float = 2.0, clock=time.monotonic,
+                 cpu_time=time.process_time, busy_ticks=None, set_threads=None,
+                 maximum: int | None = None) -> None:
+        self.threads = threads
+        self.interval = interval
+        self.clock, self.cpu_time = clock, cpu_time
+        self.busy_ticks = busy_ticks or _cpu_times
+        self.cpus = allowed_cpus()
+        self.enabled = not os.environ.get(ENV_VAR, "").strip()
+        if set_threads is None or maximum is None:
+            import numba
+            set_threads = set_threads or numba.set_num_threads
+            maximum = maximum or numba.config.NUMBA_NUM_THREADS
+        self.set_threads, self.maximum = set_threads, maximum
+        self._mark()
+
+    def _mark(self) -> None:
+        self.t, self.cpu = self.clock(), self.cpu_time()
+        try:
+            self.ticks = self.busy_ticks()
+        except (OSError, ValueError, IndexError):
+            self.ticks = {}
+
+    def others_busy(self) -> float | None:
+        """Cores other processes kept busy since the last look (None: nothing to measure)."""
+        wall = self.clock() - self.t
+        try:
+            now = self.busy_ticks()
+        except (OSError, ValueError, IndexError):
+            return None
+        if wall <= 0 or not now or not self.ticks:
+            return None
+        busy = 0.0
+        for c in self.cpus:
+            if c in now and c in self.ticks:
+                total = now[c][1] - self.ticks[c][1]
+                if total > 0:
+                    busy += 1.0 - (now[c][0] - self.ticks[c][0]) / total
+        own = (self.cpu_time() - self.cpu) / wall
+        return max(0.0, busy - own)
+
+    def update(self) -> int | None:
+        if not self.enabled or self.clock() - self.t < self.interval:
+            return None
+        others = self.others_busy()
+        self._mark()
+        if others is None:
+            return None
+        n = max(1, min(self.maximum, len(self.cpus), int(round(len(self.cpus) - others))))
+        if n == self.threads:
+            return None
+        self.threads = n
+        self.set_threads(n)
+        return n

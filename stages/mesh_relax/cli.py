@@ -29,7 +29,7 @@ from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, proven
                                      read_stage_file, write_stage_file)
 from stitchmesh.errors import RelaxError
 from stitchmesh.formats.history import HistoryWriter
-from stitchmesh.numerics.threads import use_free_cores
+from stitchmesh.numerics.threads import ThreadGovernor, use_free_cores
 from stitchmesh.stages.mesh_relax.spec import STAGE
 
 PROG = "stitchmesh-mesh-relax"
@@ -85,7 +85,13 @@ def _relax(args, log, source, params, scene, output, history_path, base) -> None
 
         bar = tqdm(total=int(params["max_steps"]), desc="mesh-relax", file=sys.stderr, leave=False)
 
+    governor = ThreadGovernor(threads)
+
     def on_step(step, record, _positions):
+        changed = governor.update()
+        if changed:
+            log.info("step %d: %d thread(s) now, the cores other work leaves free", step,
+                     changed)
         interrupt.check()                     # a signal stops the run between steps
         if history is not None:
             history.append(record)

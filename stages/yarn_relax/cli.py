@@ -153,7 +153,7 @@ def _body(args) -> int:
 
 def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_path, print_, ck):
     from stitchmesh.numerics import yarn_energy as ye
-    from stitchmesh.numerics.threads import use_free_cores
+    from stitchmesh.numerics.threads import ThreadGovernor, use_free_cores
     from stitchmesh.numerics.lbfgs import LbfgsMemory
     from stitchmesh.stages.yarn_relax.kernel import Constraint, Model, border_groups, relax
 
@@ -172,7 +172,7 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
              "(Eq. 5)%s; %d threads for compiled kernels", source, y.n_yarns, y.n_points,
              radius, sf.attrs.get("units", ""), len(groups),
              f"; resuming at step {start} from {checkpoint_path}" if ck else "",
-             use_free_cores())
+             threads := use_free_cores())
     history = None
     if params["history"]:
         history = HistoryWriter(history_path, STAGE.history, {
@@ -209,8 +209,14 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
                          model.neighbours.state())
         last_save[0] = time.monotonic()
 
+    governor = ThreadGovernor(threads)
+
     def on_step(step, record, X):
         state["X"], state["step"], state["quiet"] = X, step, record["quiet_steps"]
+        changed = governor.update()
+        if changed:
+            log.info("step %d: %d thread(s) now, the cores other work leaves free", step,
+                     changed)
         if history is not None:
             history.append(record)
         log.debug("step %d: RMS motion %.3g, energy %.6g, CG iterations or L-BFGS pairs %d; "

@@ -345,7 +345,7 @@ def test_parse_export_parse_gives_the_same_pattern(rows, flat, star):
     try:                    # the other way of working: some stitches have no name on a WS row
         other = format_knitspeak(first, CATALOG, flat=not flat)
     except KnitSpeakError as exc:
-        assert "has no KnitSpeak name" in str(exc) or "part of no A/B" in str(exc), str(exc)
+        assert "has no KnitSpeak name" in str(exc), str(exc)
         return
     # worked the other way, a yarn-over between two plain stitches may join the other one:
     # the same stitches row by row, the same counts

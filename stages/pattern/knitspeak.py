@@ -155,7 +155,8 @@ def stitch_counts(name: str) -> tuple[int, int]:
     raise KeyError(name)
 
 
-def _fail(message: str, path: str, line: int, column: int, fix: str) -> None:
+def fail_at(message: str, path: str, line: int, column: int, fix: str) -> None:
+    """Raise KnitSpeakError naming the line and column."""
     raise KnitSpeakError(message, path=path, element=f"line {line}, column {column}", fix=fix)
 
 
@@ -174,7 +175,7 @@ def strip_comments(text: str, path: str, line: int, depth: int = 0) -> tuple[str
             out[i] = " "
         elif ch == ")":
             if depth == 0:
-                _fail("a ')' closes no comment", path, line, i + 1, "remove it")
+                fail_at("a ')' closes no comment", path, line, i + 1, "remove it")
             depth -= 1
             if depth == 0 and re.fullmatch(r"\(\s*(rs|ws)\s*\)", text[start:i + 1],
                                            re.IGNORECASE):
@@ -184,10 +185,10 @@ def strip_comments(text: str, path: str, line: int, depth: int = 0) -> tuple[str
 
 def _number(text: str, path: str, line: int, column: int, low: int = 1) -> int:
     if len(text) > 6:                                  # bounded before int() of a long text
-        _fail(f"{text[:12]}... is too large", path, line, column, f"use at most {MAX_NUMBER}")
+        fail_at(f"{text[:12]}... is too large", path, line, column, f"use at most {MAX_NUMBER}")
     value = int(text)
     if not low <= value <= MAX_NUMBER:
-        _fail(f"{value} is not a number from {low} to {MAX_NUMBER}", path, line, column,
+        fail_at(f"{value} is not a number from {low} to {MAX_NUMBER}", path, line, column,
               f"use {low} to {MAX_NUMBER}")
     return value
 
@@ -201,19 +202,19 @@ def row_numbers(text: str, path: str, line: int, column: int) -> tuple[int, ...]
             continue
         m = re.fullmatch(r"(\d+)\s*(?:-\s*(\d+))?", part)
         if not m:
-            _fail(f"{part!r} is not a row number or range", path, line, column,
+            fail_at(f"{part!r} is not a row number or range", path, line, column,
                   "write e.g. Rows 3, 5 and 9 or Rows 3-9")
         lo = _number(m.group(1), path, line, column, low=0)     # (round 0: a cast-on)
         hi = _number(m.group(2), path, line, column, low=0) if m.group(2) else lo
         if hi < lo:
-            _fail(f"the range {lo}-{hi} runs backwards", path, line, column,
+            fail_at(f"the range {lo}-{hi} runs backwards", path, line, column,
                   f"write {hi}-{lo}")
         if len(out) + hi - lo + 1 > MAX_ROWS:
-            _fail(f"more than {MAX_ROWS} rows in one statement", path, line, column,
+            fail_at(f"more than {MAX_ROWS} rows in one statement", path, line, column,
                   "write fewer rows")
         out += range(lo, hi + 1)
     if len(set(out)) != len(out):
-        _fail("a row is named twice in one statement", path, line, column, "name each once")
+        fail_at("a row is named twice in one statement", path, line, column, "name each once")
     return tuple(out)
 
 
@@ -242,7 +243,7 @@ class _Body:
         return m
 
     def fail(self, message: str, fix: str) -> None:
-        _fail(message, self.path, self.line, self.col(), fix)
+        fail_at(message, self.path, self.line, self.col(), fix)
 
     def items(self, depth: int, closer: str | None, in_star: bool) -> tuple:
         if depth > MAX_DEPTH:
@@ -293,7 +294,7 @@ class _Body:
                     self.fail("a bracket must say how many times: [k2, p2] 3 times",
                               "add N times after the ']'")
                 if len(m.group(1)) > 6 or not 1 <= int(m.group(1)) <= MAX_NUMBER:
-                    _fail(f"[...] {m.group(1)} times: a repeat is done 1 to {MAX_NUMBER} "
+                    fail_at(f"[...] {m.group(1)} times: a repeat is done 1 to {MAX_NUMBER} "
                           "times", self.path, line, column,
                           "repeat it at least once, or leave it out")
                 times = int(m.group(1))
@@ -327,7 +328,7 @@ class _Body:
                     count = _number(c.group(1), self.path, line, self.col())
                 return Stitch(name, count, line, column)
         word = re.match(r"[^,;\[\]*.]*", rest).group(0).strip() or rest[:1]
-        _fail(f"unknown stitch {word!r}", self.path, line, column,
+        fail_at(f"unknown stitch {word!r}", self.path, line, column,
               "use a stitch-maps.com name (k, p, yo, k2tog, ssk, 2/2 RC, ...)")
         raise AssertionError  # unreachable
 
@@ -348,13 +349,13 @@ def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
             opened = (n, column)
         lines.append(line)
     if depth:
-        _fail("a comment '(' is never closed", path, opened[0], opened[1], "close it with ')'")
+        fail_at("a comment '(' is never closed", path, opened[0], opened[1], "close it with ')'")
     for n, line in enumerate(lines, start=1):
         if not line.strip() or re.match(r"\s*chart\b", line, re.IGNORECASE):
             continue
         m = HEADER.match(line)
         if not m:
-            _fail("expected 'Row N:' or 'Round N:' at the start of the line", path, n,
+            fail_at("expected 'Row N:' or 'Round N:' at the start of the line", path, n,
                   len(line) - len(line.lstrip()) + 1, "start each statement with Row or Round")
         kind = "round" if m.group("word").lower().startswith("round") else "row"
         numbers = row_numbers(m.group("numbers"), path, n, m.start("numbers") + 1)
@@ -362,13 +363,13 @@ def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
         if body.endswith("."):
             body = body[:-1]
         if not body.strip():
-            _fail(f"no instructions after '{line[:m.end()].strip()}'", path, n, m.end() + 1,
+            fail_at(f"no instructions after '{line[:m.end()].strip()}'", path, n, m.end() + 1,
                   "write the row's stitches, or Knit. / Purl.")
         parser = _Body(body, path, n, m.end())
         items = parser.items(0, None, False)
         variable = _variable_repeats(items)
         if len(variable) > 1:
-            _fail("two repeats in one row run to the end of it (or to its last stitches): "
+            fail_at("two repeats in one row run to the end of it (or to its last stitches): "
                   "how far each goes is not known", path, n, variable[1].column,
                   "give all but one a count ([...] N times)")
         side = m.group("side").upper() if m.group("side") else None

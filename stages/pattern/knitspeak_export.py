@@ -70,8 +70,8 @@ def _row_tokens(faces: list[Face], number: int, path: str) -> list[str]:
                          if (c := _cable_name(faces[i - n + 1:i + 1]))), None)
             if not name:
                 raise KnitSpeakError(f"the cable mark on stitch {i + 1} (from the left) of row "
-                                     f"{number} has no KnitSpeak name: it is part of no A/B RC, LC, RPC or LPC",
-                                     path=path,
+                                     f"{number} has no KnitSpeak name: it is part of no A/B "
+                                     "RC, LC, RPC or LPC", path=path,
                                      fix="export patterns whose cables KnitSpeak names")
             out.append(name)
             i -= int(name.split()[0].split("/")[0]) + int(name.split()[0].split("/")[1])

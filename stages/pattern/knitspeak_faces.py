@@ -14,11 +14,7 @@ import re
 from dataclasses import dataclass, replace
 
 from stitchmesh.catalog import Catalog
-from stitchmesh.stages.pattern.knitspeak import KnitSpeakError
-
-
-def _fail(message: str, path: str, line: int, column: int, fix: str) -> None:
-    raise KnitSpeakError(message, path=path, element=f"line {line}, column {column}", fix=fix)
+from stitchmesh.stages.pattern.knitspeak import fail_at
 
 
 @dataclass(frozen=True)
@@ -178,7 +174,7 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
         return working
     if n == 0:
         _, name, line, column = runs[0][0]
-        _fail(f"'{name}' has no stitch beside it to join", path, line, column,
+        fail_at(f"'{name}' has no stitch beside it to join", path, line, column,
               "put a k or p beside it")
     rooms = [_room(f) for f in working]
     base = [len(f.actions) for f in working]
@@ -224,7 +220,7 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
         if not nxt:
             run = next((r for r in runs[:i + 2][::-1] if r), runs[i + 1] or runs[i])
             _, name, line, column = run[0]
-            _fail(f"'{name}' cannot join a stitch beside it (a face needs a loop below): its "
+            fail_at(f"'{name}' cannot join a stitch beside it (a face needs a loop below): its "
                   "neighbours are decreases or cables, already make three loops, or would make "
                   "a face our catalog has no stitch type for", path, line, column,
                   "put a k or p beside it")

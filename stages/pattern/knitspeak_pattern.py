@@ -17,7 +17,8 @@ from dataclasses import replace
 
 from stitchmesh.catalog import Catalog
 from stitchmesh.stages.pattern.knitspeak import (Fill, Group, KnitSpeakError, Repeat, Row,
-                                                 Stitch, parse_knitspeak, stitch_counts)
+                                                 Stitch, fail_at, parse_knitspeak,
+                                                 stitch_counts)
 from stitchmesh.stages.pattern.knitspeak_faces import Face, join_made_loops, stitch_meaning
 from stitchmesh.stages.pattern.textformat import MAX_ROW_STITCHES, Pattern, check_cables
 from stitchmesh.stages.pattern.textformat import Stitch as PatternStitch
@@ -52,22 +53,22 @@ def _unit(row: Row, path: str) -> tuple[object | None, int, int, int, int]:
             after = _counts(row.items[k + 1:])[0]
             wanted = it.to_last or 0
             if after != wanted:
-                _fail(f"the repeat runs to {'the end' if not it.to_last else f'the last {wanted} sts'}"
+                fail_at(f"the repeat runs to {'the end' if not it.to_last else f'the last {wanted} sts'}"
                       f" but {after} stitch{'es' if after != 1 else ''} follow it", path,
                       it.line, it.column, "make 'to last N sts' agree with what follows")
             continue
         if isinstance(it, Group) and _has_variable(it.items):
-            _fail("a '*' repeat or Knit/Purl fill inside a bracket cannot be sized", path,
+            fail_at("a '*' repeat or Knit/Purl fill inside a bracket cannot be sized", path,
                   it.line, it.column, "take the repeat out of the bracket")
         a, b = _counts((it,))
         fixed_in, fixed_out = fixed_in + a, fixed_out + b
     if isinstance(variable, Repeat):
         if _has_variable(variable.items):
-            _fail("a repeat inside a '*' repeat cannot be sized", path, variable.line,
+            fail_at("a repeat inside a '*' repeat cannot be sized", path, variable.line,
                   variable.column, "give the inner one a count")
         u_in, u_out = _counts(variable.items)
         if u_in == 0:
-            _fail("a '*' repeat that takes no stitches never ends", path, variable.line,
+            fail_at("a '*' repeat that takes no stitches never ends", path, variable.line,
                   variable.column, "put a stitch that takes a loop in it")
     elif isinstance(variable, Fill):
         u_in = u_out = 1
@@ -79,10 +80,6 @@ def _unit(row: Row, path: str) -> tuple[object | None, int, int, int, int]:
 def _has_variable(items: tuple) -> bool:
     return any(isinstance(it, (Repeat, Fill)) or (isinstance(it, Group)
                                                    and _has_variable(it.items)) for it in items)
-
-
-def _fail(message: str, path: str, line: int, column: int, fix: str) -> None:
-    raise KnitSpeakError(message, path=path, element=f"line {line}, column {column}", fix=fix)
 
 
 def _tokens(items: tuple, reps: int, out: list) -> None:
@@ -109,7 +106,7 @@ def row_faces(row: Row, reps: int, side: str, path: str,
     tokens: list = []
     _tokens(row.items, reps, tokens)
     if len(tokens) > MAX_ROW_STITCHES:
-        _fail(f"the row has more than {MAX_ROW_STITCHES} stitches", path, row.line, 1,
+        fail_at(f"the row has more than {MAX_ROW_STITCHES} stitches", path, row.line, 1,
               "write fewer repeats")
     working: list[Face] = []          # faces in working order
     runs: list[list] = [[]]           # runs[i]: the loops made from nothing just before face i
@@ -146,7 +143,7 @@ def _sides(rows: list[Row], path: str) -> dict[int, str]:
         for n in r.numbers:
             if r.kind == "round":
                 if r.side == "WS":
-                    _fail("a round is worked on the right side", path, r.line, 1,
+                    fail_at("a round is worked on the right side", path, r.line, 1,
                           "drop (WS), or write it as a row")
                 out[n] = "RS"
             else:
@@ -170,7 +167,7 @@ def ordered_rows(statements: list[Row], path: str) -> list[tuple[int, Row]]:
             continue
         for n in r.numbers:
             if n in by_number:
-                _fail(f"{r.kind} {n} is given twice (first on line {by_number[n].line})", path,
+                fail_at(f"{r.kind} {n} is given twice (first on line {by_number[n].line})", path,
                       r.line, 1, "give each row once")
             by_number[n] = r
     if not by_number:
@@ -179,12 +176,12 @@ def ordered_rows(statements: list[Row], path: str) -> list[tuple[int, Row]]:
     kinds = {r.kind for r in by_number.values()}
     if len(kinds) > 1:
         first = min(by_number.values(), key=lambda r: r.line)
-        _fail("rows and rounds are mixed", path, first.line, 1,
+        fail_at("rows and rounds are mixed", path, first.line, 1,
               "write all rows, or all rounds")
     numbers = sorted(by_number)
     for a, b in zip(numbers, numbers[1:]):
         if b != a + 1:
-            _fail(f"{by_number[b].kind} {a + 1} is not given", path, by_number[b].line, 1,
+            fail_at(f"{by_number[b].kind} {a + 1} is not given", path, by_number[b].line, 1,
                   f"write {by_number[b].kind} {a + 1}")
     return [(n, by_number[n]) for n in numbers]
 
@@ -198,12 +195,12 @@ def _size(rows: list[tuple[int, Row]], units: list, first_width: int, sides: dic
         if variable is None:
             reps = 0
             if f_in != width:
-                _fail(f"{row.kind} {n} takes {f_in} stitches, but the {row.kind} below gives "
+                fail_at(f"{row.kind} {n} takes {f_in} stitches, but the {row.kind} below gives "
                       f"{width}", path, row.line, 1, "make the stitch counts agree")
         else:
             rest = width - f_in
             if rest < 0 or rest % u_in:
-                _fail(f"{row.kind} {n}'s repeat of {u_in} stitches does not fit the {rest} "
+                fail_at(f"{row.kind} {n}'s repeat of {u_in} stitches does not fit the {rest} "
                       f"stitches left of the {width} the {row.kind} below gives", path,
                       variable.line, variable.column, "make the stitch counts agree")
             reps = rest // u_in
@@ -355,11 +352,11 @@ def _check_stitches(row: Row, side: str, path: str) -> None:
     _tokens(row.items, 1, tokens)
     for name, line, column in dict.fromkeys(tokens):
         if name in ("co", "bo", "bindoff"):
-            _fail(f"'{name.upper()}' inside a pattern row: a pattern has no cast-on or bind-off "
+            fail_at(f"'{name.upper()}' inside a pattern row: a pattern has no cast-on or bind-off "
                   "(the garment's borders make them)", path, line, column,
                   "leave CO and BO rows out of the pattern, or write them as rows of their own")
         if stitch_meaning(name, side, 0) is None:
-            _fail(f"'{name}' on a {side} row has no stitch type in our catalog", path, line,
+            fail_at(f"'{name}' on a {side} row has no stitch type in our catalog", path, line,
                   column, "use a stitch that patterns/README.md maps (k, p, yo, k2tog, ssk, "
                           "cdd, kfb, m1l, sl1, 2/2 RC, ...), or add the stitch type")
 
@@ -371,12 +368,12 @@ def _check_fixed_counts(rows: list[tuple[int, Row]], path: str) -> None:
     for n, row in rows:
         taken, made = _counts(row.items)
         if below is not None and taken != below:
-            _fail(f"{row.kind} {n} takes {taken} stitches, but the {row.kind} below gives "
+            fail_at(f"{row.kind} {n} takes {taken} stitches, but the {row.kind} below gives "
                   f"{below}", path, row.line, 1, "make the stitch counts agree")
         below = made
     first = _counts(rows[0][1].items)[0]
     if first != below:
-        _fail(f"the pattern starts with {first} stitches and ends with {below}, so it cannot be "
+        fail_at(f"the pattern starts with {first} stitches and ends with {below}, so it cannot be "
               "stacked on itself", path, rows[-1][1].line, 1,
               "balance the increases and decreases over the rows")
 
@@ -399,7 +396,7 @@ def _to_pattern(rows: list[list[Face]], catalog: Catalog, path: str, name: str) 
             type_name = f.type_name()
             st = catalog.find(type_name)
             if st is None or st.kind != "face":
-                _fail(f"'{f.source}' and the loops made beside it give a face "
+                fail_at(f"'{f.source}' and the loops made beside it give a face "
                       f"{f.bottom}-{f.top} '{type_name}' that our catalog has no stitch type for",
                       path, f.line, f.column, "write the yarn-overs beside plain k or p stitches, "
                       "or add the stitch type to stitch_types/")
@@ -410,7 +407,7 @@ def _to_pattern(rows: list[list[Face]], catalog: Catalog, path: str, name: str) 
     first, last = sum(s.bottom for s in out[0]), sum(s.top for s in out[-1])
     if first != last:
         f = rows[-1][0]
-        _fail(f"the pattern starts with {first} stitches and ends with {last}, so it cannot be "
+        fail_at(f"the pattern starts with {first} stitches and ends with {last}, so it cannot be "
               "stacked on itself", path, f.line, f.column,
               "balance the increases and decreases over the rows")
     return Pattern(name, out, "full", "from KnitSpeak", path, {})

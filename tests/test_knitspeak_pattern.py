@@ -349,7 +349,13 @@ def test_parse_export_parse_gives_the_same_pattern(rows, flat, star):
         return
     # worked the other way, a yarn-over between two plain stitches may join the other one:
     # the same stitches row by row, the same counts
-    back = knitspeak_pattern(other, CATALOG, "other.ks", "gen")
+    try:
+        back = knitspeak_pattern(other, CATALOG, "other.ks", "gen")
+    except KnitSpeakError as exc:
+        # worked the other way, yarn-overs may join the other neighbour, and the faces may then
+        # leave no place to cut a repeat beside a cable: refused as such
+        assert "do not repeat every" in str(exc), (text, other, str(exc))
+        return
 
     def loops(p):      # per row: its faces' loops below and cable marks (the period may be
         # cut at another place), and the loops made

@@ -132,6 +132,7 @@ class Step:
     memory_mb: int = 1024
     timed: bool = False
     previous: str = ""       # a stage's input file ("" for a generator input)
+    folders: list[str] = field(default_factory=list)   # folders its parameters name
 
 
 def _learned_memory(spec: StageSpec, record: str) -> int:
@@ -158,7 +159,7 @@ def scene_steps(pipe: Pipeline, scene: Scene, build: str, bin_dir: str) -> list[
         stamp, cmd_stamp = f"{out}/{name}.params", f"{out}/{name}.cmd"
         write_if_changed(stamp, stamp_text(pipe, scene, name))
         h5 = f"{out}/{name}.h5"
-        files, _ = parameter_files(spec, params, pipe.base)
+        files, folders = parameter_files(spec, params, pipe.base)
         source = previous if (previous or POLYGON_MESH not in spec.reads) else ""
         argv = [source] if source else []
         argv += ["--config", pipe.path, "--scene", scene.name, "--output", h5]
@@ -175,7 +176,7 @@ def scene_steps(pipe: Pipeline, scene: Scene, build: str, bin_dir: str) -> list[
                           [d for d in (previous,) if d] + files, argv, spec, shell, stamp,
                           cmd_stamp, spec.threads,
                           _learned_memory(spec, f"{out}/{name}.run.json"), timed=True,
-                          previous=previous))
+                          previous=previous, folders=folders))
         if "vtk" in scene.outputs and spec.views:
             steps.append(Step("view", scene.name, name,
                               [f"{out}/{name}{view_file(v)}" for v in spec.views], [h5],
@@ -205,8 +206,13 @@ def scene_steps(pipe: Pipeline, scene: Scene, build: str, bin_dir: str) -> list[
     return steps
 
 
+def _shell_words(argv: list[str]) -> str:
+    return " ".join(shlex.quote(a) for a in argv)
+
+
 def _quoted(argv: list[str]) -> str:
-    return " ".join(make_escape(shlex.quote(a)) for a in argv)
+    """argv as a make recipe line."""
+    return make_escape(_shell_words(argv))
 
 
 def rules(config: str, build: str, bin_dir: str) -> str:
@@ -232,8 +238,7 @@ def rules(config: str, build: str, bin_dir: str) -> str:
             targets += step.outputs
             if step.kind == "stage":
                 spec, name = step.spec, step.name
-                rules_deps.update(parameter_files(spec, pipe.stage_parameters(scene, name),
-                                                  pipe.base)[1])
+                rules_deps.update(step.folders)
                 if step.shell:
                     line, recorded = make_escape(step.shell), make_escape(
                         scene.commands[name]).translate(CALL_ARGUMENT)
@@ -275,8 +280,7 @@ def rules(config: str, build: str, bin_dir: str) -> str:
 
 def _rule_name(scene: str, step: Step, seen: set) -> str:
     """A Snakemake rule name (an identifier) for a step, unique in the workflow."""
-    base = f"{scene}__{step.kind}_{step.name}"
-    base = "".join(c if c.isalnum() else "_" for c in base)
+    base = _ident(f"{scene}__{step.kind}_{step.name}")
     name, k = base, 1
     while name in seen:
         k += 1
@@ -319,7 +323,7 @@ def snakefile(config: str, build: str, bin_dir: str) -> str:
                 write_if_changed(step.command_stamp, (scene.commands[step.name]
                                                       if step.shell else program) + "\n")
                 inputs = inputs[:1] + [step.params_stamp, step.command_stamp] + inputs[1:]
-                line = step.shell or f"{program} {' '.join(shlex.quote(a) for a in step.argv)}"
+                line = step.shell or f"{program} {_shell_words(step.argv)}"
                 if step.shell:
                     line = f"/bin/sh -c {shlex.quote(line)}"
                 command = (f"{timed} {out}/{step.name}.run.json {out}/{step.name}.log -- "
@@ -330,9 +334,9 @@ def snakefile(config: str, build: str, bin_dir: str) -> str:
                     command = f"rm -f {' '.join(step.outputs[1:])}; {command}"
             elif step.timed:
                 command = (f"{timed} {out}/{step.name}.run.json {out}/{step.name}.log -- "
-                           f"{_snake_shell(' '.join(shlex.quote(a) for a in step.argv))}")
+                           f"{_snake_shell(_shell_words(step.argv))}")
             else:
-                command = _snake_shell(" ".join(shlex.quote(a) for a in step.argv))
+                command = _snake_shell(_shell_words(step.argv))
             lines += [f"rule {_rule_name(scene.name, step, seen)}:",
                       f"    input: {', '.join(repr(f) for f in inputs)}" if inputs else None,
                       f"    output: {', '.join(repr(f) for f in step.outputs)}",

@@ -11,7 +11,12 @@ to our stitch types, one repeat cut out).
 
 Comments are parenthesised text anywhere (``(a comment)``) except a row's side, ``(RS)`` or
 ``[WS]``. Sizes a user types are bounded before anything is built: row numbers and counts at
-most MAX_NUMBER, at most MAX_ROWS numbers per statement, brackets nested at most MAX_DEPTH.
+most MAX_NUMBER, at most MAX_ROWS numbers per statement, brackets nested at most MAX_DEPTH, and
+a row at most MAX_ROW_STITCHES stitches once its brackets are expanded (counted from the tree
+while it is read, counts times repeat counts, so nothing is ever expanded to find out; a
+``*...*`` repeat counts once here, and the pattern stage counts it again once its number of
+repeats is known). Numbers are written with the digits 0-9 (others, such as ``١٢``, are
+refused); a byte-order mark at the start of the text is dropped.
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from stitchmesh import interrupt
 from stitchmesh.errors import StitchMeshError
+from stitchmesh.stages.pattern.textformat import MAX_ROW_STITCHES
 
 MAX_NUMBER = 10_000
 MAX_ROWS = 10_000
@@ -54,11 +61,13 @@ STITCHES.update({
 # the pieces of a combined operation ("sl1-k2-psso", "yo-k2-pyo", "p3so-k1-yo-ssk"): what each
 # takes and makes; "pNso" passes the Nth stitch on the left needle over the ones before it (it
 # takes that stitch and makes none), "psso" / "p2sso" / "pyo" pass made stitches over (-1, -2)
-_PIECES = [(re.compile(r"sl(\d)"), lambda n: (n, n)), (re.compile(r"[kp](\d)"), lambda n: (n, n)),
-           (re.compile(r"[kp](\d)tog"), lambda n: (n, 1)), (re.compile(r"ssk"), lambda n: (2, 1)),
+_D = "([0-9])"
+_PIECES = [(re.compile(rf"sl{_D}"), lambda n: (n, n)), (re.compile(rf"[kp]{_D}"), lambda n: (n, n)),
+           (re.compile(rf"[kp]{_D}tog"), lambda n: (n, 1)), (re.compile(r"ssk"), lambda n: (2, 1)),
            (re.compile(r"yo"), lambda n: (0, 1)), (re.compile(r"psso|pyo"), lambda n: (0, -1)),
-           (re.compile(r"p(\d)sso"), lambda n: (0, -n)), (re.compile(r"p(\d)so"), lambda n: (1, 0))]
-_PIECE = r"(?:sl\d|[kp]\dtog|[kp]\d|ssk|yo|psso|pyo|p\dsso|p\dso)"
+           (re.compile(rf"p{_D}sso"), lambda n: (0, -n)),
+           (re.compile(rf"p{_D}so"), lambda n: (1, 0))]
+_PIECE = r"(?:sl[0-9]|[kp][0-9]tog|[kp][0-9]|ssk|yo|psso|pyo|p[0-9]sso|p[0-9]so)"
 
 
 def combined_counts(name: str) -> tuple[int, int]:
@@ -75,26 +84,32 @@ def combined_counts(name: str) -> tuple[int, int]:
 # families, matched before the names above: (pattern, name, (in, out) from the match)
 FAMILIES: list[tuple[re.Pattern, callable]] = [
     # cables and twists, A/B or A/B/C stitches crossing (as many in as out)
-    (re.compile(r"(\d)/(\d)(?:/(\d))?\s+(LC|RC|LPC|RPC|LT|RT|LPT|RPT|LSC|RSC|LSAC|RSAC|LCC|"
-                r"RCC)\b", re.IGNORECASE),
+    (re.compile(r"([0-9])/([0-9])(?:/([0-9]))?\s+(LC|RC|LPC|RPC|LT|RT|LPT|RPT|LSC|RSC|LSAC|"
+                r"RSAC|LCC|RCC)\b", re.IGNORECASE),
      lambda m: (m.group(0).upper(), *[sum(int(g) for g in m.groups()[:3] if g)] * 2)),
-    (re.compile(r"(\d)/(\d) (purled )?(left|right) thread thru\b", re.IGNORECASE),
+    (re.compile(r"([0-9])/([0-9]) (purled )?(left|right) thread thru\b", re.IGNORECASE),
      lambda m: (m.group(0).lower(), int(m.group(1)) + int(m.group(2)),
                 int(m.group(1)) + int(m.group(2)))),
-    (re.compile(r"1-to-(\d) inc\b", re.IGNORECASE),
+    (re.compile(r"1-to-([0-9]) inc\b", re.IGNORECASE),
      lambda m: (m.group(0).lower(), 1, int(m.group(1)))),
-    (re.compile(r"(\d)-to-(\d) gather\b", re.IGNORECASE),
+    (re.compile(r"([0-9])-to-([0-9]) gather\b", re.IGNORECASE),
      lambda m: (m.group(0).lower(), int(m.group(1)), int(m.group(2)))),
     (re.compile(r"([kp])([2-9])tog( twisted)?(?![a-z])", re.IGNORECASE),
      lambda m: (m.group(0).lower(), int(m.group(2)), 1)),
     (re.compile(r"wrap ([2-9]) sts\b", re.IGNORECASE),
      lambda m: (m.group(0).lower(), int(m.group(1)), int(m.group(1)))),
     # combined operations with a pass-over in them (list-of-combined-operations)
-    (re.compile(rf"(?=[a-z0-9-]*(?:psso|pyo|p\dso))(?:{_PIECE}(?:-{_PIECE})+)(?![a-z0-9-])",
+    (re.compile(rf"(?=[a-z0-9-]*(?:psso|pyo|p[0-9]so))(?:{_PIECE}(?:-{_PIECE})+)(?![a-z0-9-])",
                 re.IGNORECASE),
      lambda m: (m.group(0).lower(), *combined_counts(m.group(0)))),
 ]
 FILLS = {"knit": "k", "purl": "p"}
+# the names above as one expression, longest first, matched where the parser stands (ASCII case
+# folding only; a letter right after a name makes it some other word)
+_NAMES = re.compile("(?a:" + "|".join(re.escape(n) for n in sorted(STITCHES, key=len, reverse=True))
+                    + r")(?![^\W\d_])", re.IGNORECASE)
+_FOREIGN_DIGIT = re.compile(r"(?![0-9])\d")     # a decimal digit of another script (١, ５)
+_ZERO = re.compile(r"(?<![0-9])0")
 HEADER = re.compile(r"\s*(?P<word>rows?|rounds?)\s+(?P<numbers>[0-9][0-9\s,\-]*(?:and\s+[0-9]"
                     r"[0-9\s,\-]*)*)\s*(?:[(\[]\s*(?P<side>rs|ws)\s*[)\]])?\s*:", re.IGNORECASE)
 
@@ -155,6 +170,28 @@ def stitch_counts(name: str) -> tuple[int, int]:
     raise KeyError(name)
 
 
+def stitch_size(name: str) -> int:
+    """How many stitches one stitch of this name counts for in a row's size: the most it takes
+    or makes, at least one (so a row's size bounds both its work and its width)."""
+    return max(1, *stitch_counts(name))
+
+
+def expanded_size(items: tuple, reps: int = 1) -> int:
+    """A row's size with its brackets expanded, from the tree (counts times repeat counts):
+    a ``*...*`` repeat or a Knit/Purl fill is done ``reps`` times."""
+    size = 0
+    for it in items:
+        if isinstance(it, Stitch):
+            size += stitch_size(it.name) * it.count
+        elif isinstance(it, Group):
+            size += expanded_size(it.items, reps) * it.times
+        elif isinstance(it, Repeat):
+            size += expanded_size(it.items, reps) * reps
+        elif isinstance(it, Fill):
+            size += reps
+    return size
+
+
 def fail_at(message: str, path: str, line: int, column: int, fix: str) -> None:
     """Raise KnitSpeakError naming the line and column."""
     raise KnitSpeakError(message, path=path, element=f"line {line}, column {column}", fix=fix)
@@ -200,7 +237,7 @@ def row_numbers(text: str, path: str, line: int, column: int) -> tuple[int, ...]
         part = part.strip()
         if not part:
             continue
-        m = re.fullmatch(r"(\d+)\s*(?:-\s*(\d+))?", part)
+        m = re.fullmatch(r"([0-9]+)\s*(?:-\s*([0-9]+))?", part)
         if not m:
             fail_at(f"{part!r} is not a row number or range", path, line, column,
                   "write e.g. Rows 3, 5 and 9 or Rows 3-9")
@@ -245,51 +282,62 @@ class _Body:
     def fail(self, message: str, fix: str) -> None:
         fail_at(message, self.path, self.line, self.col(), fix)
 
-    def items(self, depth: int, closer: str | None, in_star: bool) -> tuple:
+    def items(self, depth: int, closer: str | None, in_star: bool) -> tuple[tuple, int]:
+        """(the instructions up to the closer, their size expanded: expanded_size). The size
+        is bounded as each instruction is read: the one that takes the row past
+        MAX_ROW_STITCHES is refused where it is written."""
         if depth > MAX_DEPTH:
             self.fail(f"brackets nest more than {MAX_DEPTH} deep", "nest less")
         out: list = []
+        size = 0
         while True:
+            interrupt.check()
             if in_star and self.peek(r"(rep|repeat)\b"):
-                return tuple(out)
-            out.append(self.item(depth, in_star))
+                return tuple(out), size
+            node, grown = self.item(depth, in_star)
+            out.append(node)
+            size += grown
+            if size > MAX_ROW_STITCHES:
+                fail_at(f"the row expands to more than {MAX_ROW_STITCHES} stitches here",
+                        self.path, node.line, node.column, _FEWER)
             if self.take(r"[,;]"):
                 continue
             if closer and self.peek(re.escape(closer)):
-                return tuple(out)
+                return tuple(out), size
             if closer and self.i >= len(self.text):
                 self.fail(f"a '{'[' if closer == ']' else closer}' is not closed",
                           f"close it with '{closer}'")
             if not closer and not in_star:
                 self.skip()
                 if self.i == len(self.text):
-                    return tuple(out)
+                    return tuple(out), size
             if in_star and self.peek(r"(rep|repeat)\b"):
-                return tuple(out)
+                return tuple(out), size
             self.fail(f"expected ',' here, found {self.text[self.i:self.i + 12]!r}",
                       "separate instructions with commas")
 
     def _to_last(self) -> int | None:
         if self.take(r"to\s+end\b"):
             return None
-        m = self.take(r"to\s+last\s+(\d+\s+)?(sts?)\b")
+        m = self.take(r"to\s+last\s+([0-9]+\s+)?(sts?)\b")
         if m:
             return _number(m.group(1), self.path, self.line, self.col()) if m.group(1) else 1
         return None
 
-    def item(self, depth: int, in_star: bool):
+    def item(self, depth: int, in_star: bool) -> tuple[object, int]:
+        """(one instruction, its size expanded)."""
         self.skip()
         line, column = self.line, self.col()
         if self.take(r"\["):
             if self.peek(r"\]"):
                 self.fail("an empty bracket '[]'", "put stitches in it, or leave it out")
-            items = self.items(depth + 1, "]", False)
+            items, inner = self.items(depth + 1, "]", False)
             if not self.take(r"\]"):
                 self.fail("a '[' is not closed", "close it with ']'")
             if self.take(r"twice\b"):
                 times = 2
             else:
-                m = self.take(r"(\d+)\s+times?\b")
+                m = self.take(r"([0-9]+)\s+times?\b")
                 if not m:
                     self.fail("a bracket must say how many times: [k2, p2] 3 times",
                               "add N times after the ']'")
@@ -298,39 +346,60 @@ class _Body:
                           "times", self.path, line, column,
                           "repeat it at least once, or leave it out")
                 times = int(m.group(1))
-            return Group(items, times, line, column)
+            if inner * times > MAX_ROW_STITCHES:
+                fail_at(f"[...] {times} times expands the row to {inner * times} stitches, more "
+                        f"than the limit of {MAX_ROW_STITCHES}", self.path, line, column, _FEWER)
+            return Group(items, times, line, column), inner * times
         if self.take(r"\*"):
             if in_star:
                 self.fail("a '*' repeat inside another", "close the first one first")
-            items = self.items(depth + 1, None, True)
+            items, inner = self.items(depth + 1, None, True)
             if not self.take(r"(rep|repeat)\s+from\s+\*"):
                 self.fail("a '*' repeat must end with 'rep from *'", "add 'rep from *'")
-            return Repeat(items, self._to_last(), line, column)
+            return Repeat(items, self._to_last(), line, column), inner
         m = self.take(r"(knit|purl)\b")
         if m:
-            return Fill(FILLS[m.group(1).lower()], self._to_last(), line, column)
-        return self.stitch(line, column)
+            return Fill(FILLS[m.group(1).lower()], self._to_last(), line, column), 1
+        st = self.stitch(line, column)
+        return st, stitch_size(st.name) * st.count
 
     def stitch(self, line: int, column: int) -> Stitch:
-        rest = self.text[self.i:]
-        for pattern, counts in FAMILIES:
-            m = pattern.match(rest)
+        """One stitch where the parser stands (matched in place: the rest of the text is never
+        copied, so a long row is read in time linear in its length)."""
+        for k, (pattern, counts) in enumerate(FAMILIES):
+            m = pattern.match(self.text, self.i)
             if m:
-                self.i += m.end()
-                return Stitch(counts(m)[0], 1, line, column)
-        low = rest.lower()
-        for name in sorted(STITCHES, key=len, reverse=True):
-            if low.startswith(name) and not low[len(name):len(name) + 1].isalpha():
-                self.i += len(name)
-                count = 1
-                c = self.take(r"(\d+)(?!\s*(?:/|-to-))")
-                if c:
-                    count = _number(c.group(1), self.path, line, self.col())
-                return Stitch(name, count, line, column)
+                name = counts(m)[0]
+                if _ZERO.search(name):
+                    self._zero(name, k, line, column)
+                self.i = m.end()
+                return Stitch(name, 1, line, column)
+        m = _NAMES.match(self.text, self.i)
+        if m:
+            self.i = m.end()
+            name, count = m.group(0).lower(), 1
+            c = self.take(r"([0-9]+)(?!\s*(?:/|-to-))")
+            if c:
+                count = _number(c.group(1), self.path, line, self.col())
+            return Stitch(name, count, line, column)
+        rest = self.text[self.i:self.i + 200]
         word = re.match(r"[^,;\[\]*.]*", rest).group(0).strip() or rest[:1]
         fail_at(f"unknown stitch {word!r}", self.path, line, column,
               "use a stitch-maps.com name (k, p, yo, k2tog, ssk, 2/2 RC, ...)")
         raise AssertionError  # unreachable
+
+    def _zero(self, name: str, family: int, line: int, column: int) -> None:
+        """Refuse a stitch whose numbers include a 0 (0/2 RC would move no stitch)."""
+        if family < 2:
+            fail_at(f"'{name}' crosses no stitches over others: a cable must move a stitch",
+                    self.path, line, column, "write A/B with A and B from 1 to 9 (e.g. 1/2 RC), "
+                                             "or k or p for stitches that do not cross")
+        fail_at(f"'{name}' takes or makes no stitch where it names 0", self.path, line, column,
+                "use the numbers 1 to 9 in it")
+
+
+_FEWER = (f"a row holds at most {MAX_ROW_STITCHES} stitches: write one repeat (a pattern region "
+          "tiles it across), or repeat fewer times")
 
 
 def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
@@ -340,13 +409,20 @@ def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
     if len(text) > MAX_TEXT:
         raise KnitSpeakError(f"more than {MAX_TEXT} characters", path=path,
                              fix="split the pattern")
+    if text.startswith("\ufeff"):                            # a byte-order mark: not text
+        text = text[1:]
     rows: list[Row] = []
     depth, opened, lines = 0, (0, 0), []
     for n, raw in enumerate(text.splitlines(), start=1):      # comments first: they may span
         was_open = depth                                      # lines
+        interrupt.check()
         line, depth, column = strip_comments(raw, path, n, depth)
         if depth and not was_open:
             opened = (n, column)
+        digit = _FOREIGN_DIGIT.search(line)
+        if digit:
+            fail_at(f"{digit.group(0)!r} is not one of the digits 0-9", path, n, digit.start() + 1,
+                    "write numbers with the digits 0 to 9")
         lines.append(line)
     if depth:
         fail_at("a comment '(' is never closed", path, opened[0], opened[1], "close it with ')'")
@@ -366,7 +442,7 @@ def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
             fail_at(f"no instructions after '{line[:m.end()].strip()}'", path, n, m.end() + 1,
                   "write the row's stitches, or Knit. / Purl.")
         parser = _Body(body, path, n, m.end())
-        items = parser.items(0, None, False)
+        items, _ = parser.items(0, None, False)
         variable = _variable_repeats(items)
         if len(variable) > 1:
             fail_at("two repeats in one row run to the end of it (or to its last stitches): "

@@ -6,7 +6,8 @@ nothing). A must be symmetric positive definite on the filtered space.
 Two implementations of one algorithm:
 
 - :func:`filtered_pcg`, the production solver: fused, multi-threaded kernels (numba) for every
-  vector operation, a matrix-free product passed in as ``product(v, out)`` (out = A v; any
+  vector operation (dot products summed over fixed blocks of rows in block order, so the
+  result is bit for bit the same at every thread count), a matrix-free product passed in as ``product(v, out)`` (out = A v; any
   stage's system plugs in, typically a compiled kernel), and the filter given per vertex by a
   mode (0 free, 1 surface: the normal component removed, 2 border: only the tangent kept).
 - :func:`modified_pcg`, the plain numpy reference it is tested against, for any callables.
@@ -53,12 +54,34 @@ def filter_vectors(v, mode, normal, tangent, out):
                 out[i, t] = v[i, t]
 
 
+BLOCK = 1024     # rows per partial sum: a dot product's order is fixed whatever the thread count
+
+
+@njit(cache=True, inline="always")
+def _block_count(n):
+    return max(1, (n + BLOCK - 1) // BLOCK)
+
+
+@njit(cache=True)
+def _sum_in_order(partial):
+    total = 0.0
+    for k in range(partial.shape[0]):
+        total += partial[k]
+    return total
+
+
 @njit(cache=True, parallel=True)
 def _dot(a, b):
-    s = 0.0
-    for i in prange(a.shape[0]):
-        s += a[i, 0] * b[i, 0] + a[i, 1] * b[i, 1] + a[i, 2] * b[i, 2]
-    return s
+    """sum over rows of a_i . b_i: partial sums over fixed blocks of BLOCK rows, added in
+    block order (so the result does not depend on the thread count)."""
+    n = a.shape[0]
+    partial = np.zeros(_block_count(n))
+    for k in prange(partial.shape[0]):
+        s = 0.0
+        for i in range(k * BLOCK, min(n, (k + 1) * BLOCK)):
+            s += a[i, 0] * b[i, 0] + a[i, 1] * b[i, 1] + a[i, 2] * b[i, 2]
+        partial[k] = s
+    return _sum_in_order(partial)
 
 
 @njit(cache=True, parallel=True)
@@ -70,15 +93,19 @@ def _precondition(r, diag, s):
 
 @njit(cache=True, parallel=True)
 def _advance(x, r, s, c, q, diag, alpha):
-    """x += alpha c, r -= alpha q, s = r / diag; returns r . s."""
-    delta = 0.0
-    for i in prange(x.shape[0]):
-        for t in range(3):
-            x[i, t] += alpha * c[i, t]
-            r[i, t] -= alpha * q[i, t]
-            s[i, t] = r[i, t] / diag[i, t]
-            delta += r[i, t] * s[i, t]
-    return delta
+    """x += alpha c, r -= alpha q, s = r / diag; returns r . s (summed as _dot does)."""
+    n = x.shape[0]
+    partial = np.zeros(_block_count(n))
+    for k in prange(partial.shape[0]):
+        delta = 0.0
+        for i in range(k * BLOCK, min(n, (k + 1) * BLOCK)):
+            for t in range(3):
+                x[i, t] += alpha * c[i, t]
+                r[i, t] -= alpha * q[i, t]
+                s[i, t] = r[i, t] / diag[i, t]
+                delta += r[i, t] * s[i, t]
+        partial[k] = delta
+    return _sum_in_order(partial)
 
 
 @njit(cache=True, parallel=True)

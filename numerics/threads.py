@@ -6,12 +6,21 @@ quiet with two threads, 43 ms beside one busy process; one thread there: 12.6 ms
 is the cores this process may run on, less the ones other processes keep busy, measured over a
 short window from /proc/stat (Linux; elsewhere the cores it may run on), and at least 1.
 STITCHMESH_THREADS overrides it.
+
+The count changes nothing but the speed: every parallel sum in the compiled kernels is taken
+over fixed chunks in a fixed order (docs/DETERMINISM.md). OpenBLAS, which numpy and scipy call,
+splits a dot product among its threads, so its sums do depend on its thread count:
+use_free_cores() and single_blas_thread() hold it to one thread (the stages' BLAS calls are
+small vector operations, no slower on one thread).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import os
 import time
+from collections.abc import Iterator
 
 ENV_VAR = "STITCHMESH_THREADS"
 SAMPLE_SECONDS = 0.1
@@ -69,12 +78,73 @@ def free_cores() -> int:
 
 
 def use_free_cores() -> int:
-    """Set numba's thread count to free_cores() (within its maximum) and return it."""
+    """Set numba's thread count to free_cores() (within its maximum) and return it; hold the
+    BLAS libraries to one thread (set_blas_threads), so results do not depend on either."""
     import numba
+    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS, so it is held too)
 
+    set_blas_threads(1)
     n = min(free_cores(), numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(n)
     return n
+
+
+# the thread-count functions of the OpenBLAS builds numpy and scipy bundle (and plain ones)
+_BLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                 "openblas_set_num_threads64_", "openblas_set_num_threads")
+_BLAS_GETTERS = ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
+                 "openblas_get_num_threads64_", "openblas_get_num_threads")
+
+
+def _blas_libraries() -> list[tuple]:
+    """(set, get) thread-count functions of every OpenBLAS library this process has loaded
+    (from /proc/self/maps: Linux; elsewhere none are found and nothing is changed)."""
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            paths = sorted({line.split(None, 5)[-1].strip() for line in fh
+                            if "openblas" in os.path.basename(line.strip()).lower()})
+    except OSError:
+        return []
+    found = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        setter = next((getattr(lib, n) for n in _BLAS_SETTERS if hasattr(lib, n)), None)
+        getter = next((getattr(lib, n) for n in _BLAS_GETTERS if hasattr(lib, n)), None)
+        if setter is not None and getter is not None:
+            setter.restype, getter.restype = None, ctypes.c_int
+            found.append((setter, getter))
+    return found
+
+
+def blas_threads() -> list[int]:
+    """The thread count of each loaded OpenBLAS library (empty where none is found)."""
+    return [int(get()) for _, get in _blas_libraries()]
+
+
+def set_blas_threads(n: int) -> list[int]:
+    """Set every loaded OpenBLAS library to ``n`` threads; returns their former counts."""
+    before = []
+    for setter, getter in _blas_libraries():
+        before.append(int(getter()))
+        setter(ctypes.c_int(int(n)))
+    return before
+
+
+@contextlib.contextmanager
+def single_blas_thread() -> Iterator[None]:
+    """Hold every loaded OpenBLAS library to one thread inside the block (then restore)."""
+    libs = _blas_libraries()
+    before = [int(get()) for _, get in libs]
+    for setter, _ in libs:
+        setter(ctypes.c_int(1))
+    try:
+        yield
+    finally:
+        for (setter, _), n in zip(libs, before):
+            setter(ctypes.c_int(n))
 
 
 class ThreadGovernor:

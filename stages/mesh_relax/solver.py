@@ -1,12 +1,17 @@
 """The step's linear system (I + h K) x = h f, matrix-free and compiled: the product of the
 clamped Hessians of the springs, struts and shear elements, solved by the shared modified
 conjugate gradient method (numerics.mcg.filtered_pcg) with the per-vertex surface filter.
+
+The product splits the elements into a fixed number of chunks (chunk_count: from the element
+count alone, never the thread count), each added into its own buffer, and the buffers are added
+in chunk order: the product, and so the whole relaxation, is bit for bit the same at every
+thread count (docs/DETERMINISM.md).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 from stitchmesh.numerics.mcg import filtered_pcg
 
@@ -34,8 +39,9 @@ def _pairs(v, h, pairs, col_i, col_j, u, a_coef, b_coef, lo, hi, buf):
 @njit(cache=True, parallel=True)
 def system_product(data, v, out):
     """out = (I + h K) v; data = (h, springs, su, sa, sb, struts, wu, wa, wb, shear, g,
-    k_shear, corners, cg, cc, bufs); each thread adds its share of the elements into its own
-    buffer. Shear corners have the Hessian (k_shear / 2) g g^T, barrier corners cc[e] G G^T."""
+    k_shear, corners, cg, cc, bufs); chunk th of the bufs.shape[0] chunks adds its share of
+    each kind of element into bufs[th], the buffers are then added in chunk order. Shear
+    corners have the Hessian (k_shear / 2) g g^T, barrier corners cc[e] G G^T."""
     h, springs, su, sa, sb, struts, wu, wa, wb, shear, g, k_shear, corners, cg, cc, bufs = data
     nt = bufs.shape[0]
     n_s, n_w, n_h, n_c = springs.shape[0], struts.shape[0], shear.shape[0], corners.shape[0]
@@ -73,10 +79,21 @@ def system_product(data, v, out):
             out[i, t] = acc
 
 
+CHUNK_ELEMENTS = 8192      # elements per chunk of the product, at least ...
+MAX_CHUNKS = 8             # ... and at most this many chunks (threads beyond it idle there)
+
+
+def chunk_count(elements: int) -> int:
+    """How many chunks the product of ``elements`` elements is split into: 1 to MAX_CHUNKS,
+    from the element count alone, so the sums are the same whatever the thread count."""
+    return max(1, min(MAX_CHUNKS, elements // CHUNK_ELEMENTS))
+
+
 def system_data(model, h: float) -> tuple:
     """The product's data tuple for a ForceModel at its last evaluated state."""
-    bufs = np.zeros((max(1, get_num_threads()), model.n, 3))
     corners, cg, cc = model.active_barrier()
+    elements = len(model.springs) + len(model.struts) + len(model.shear) + len(corners)
+    bufs = np.zeros((chunk_count(elements), model.n, 3))
     return (float(h), model.springs, model.su, model.sa, model.sb, model.struts, model.wu,
             model.wa, model.wb, model.shear, model.g, float(model.k_shear), corners, cg, cc, bufs)
 

@@ -499,7 +499,18 @@ def assign_offsets(model: YarnModel, lift: float = CROSSING_LIFT) -> None:
     model gives and put the over strand at least 2 lift above the under one where the curves
     cross. The z at a port is the model's preference there: the edge's node takes the mean of
     its two faces' preferences (kernel). A small quadratic programme per model (SLSQP); a model whose
-    crossings cannot all be ordered so raises ValueError."""
+    crossings cannot all be ordered so raises ValueError. BLAS runs on one thread here: SLSQP's
+    result depends on OpenBLAS's thread count in the last bits (docs/DETERMINISM.md)."""
+    import scipy.optimize  # noqa: F401  (loads scipy's OpenBLAS before it is held)
+
+    from stitchmesh.numerics.threads import single_blas_thread
+
+    with single_blas_thread():
+        _assign_offsets(model, lift)
+
+
+def _assign_offsets(model: YarnModel, lift: float) -> None:
+    """assign_offsets, on whatever BLAS threads the caller left."""
     from scipy.optimize import minimize
 
     strands = model.strands

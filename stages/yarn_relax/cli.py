@@ -1,22 +1,10 @@
 """stitchmesh-yarn-relax: relax the yarns of a yarn-model file (paper 6.3).
 
-Reads a yarn-model file (from yarn-gen) and the [yarn-relax] parameters, and relaxes the yarns
-in implicit, heavily damped steps: stiff length springs (rest length per yarn loop:
-rest_scale times its generated length), isotropic bending with a straight rest shape and
-yarn-yarn contact (Kaldor et al. 2008), no gravity, every border yarn loop holding the sum of
-its points (Eq. 5), no point moving more than tau yarn radii in a step. It stops when no point
-moves more than `tolerance` radii in a step, or at max_steps, and says which. Writes the relaxed
-yarns (same schema; yarn_embedding_exact = 0) and, with history = true, <output>-history.nc.
-
-Long runs: a checkpoint (<output>-checkpoint.h5) every checkpoint_every steps and
-checkpoint_minutes minutes, and on SIGINT or SIGTERM, which then end the run (exit 130 or
-143) saying how to resume. --resume continues from the checkpoint and refuses one written for
-other settings or another input; --auto-resume (what make passes) continues from a matching
-checkpoint and otherwise starts afresh.
-
-examples:
-  stitchmesh-yarn-relax build/sheet/yarn-gen.h5 --config pipeline.toml --scene sheet -o relaxed.h5
-  stitchmesh-yarn-relax yarns.h5 -o relaxed.h5 --set max_steps=500 --resume
+The command's --help text is made by description() from the stage's declaration (spec.STAGE),
+so the solver and the stopping rule it calls the defaults are the declared ones. This module
+runs the stage: it reads the input, resumes from a checked checkpoint (checkpoint.py) or starts
+afresh, relaxes (kernel.relax), writes the checkpoints, the history and the output, and on a
+refusal (a diverging relaxation, bad input, a full disk) removes what the run wrote.
 """
 
 from __future__ import annotations
@@ -26,20 +14,72 @@ import hashlib
 import json
 import os
 import sys
+import textwrap
 import time
+from dataclasses import dataclass
 
-import h5py
 import numpy as np
 
 from stitchmesh import cli, interrupt
-from stitchmesh.errors import RelaxError, SchemaError
+from stitchmesh.errors import RelaxError, SchemaError, StitchMeshError
+from stitchmesh.formats.atomic import remove_stale
 from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
-from stitchmesh.formats.history import HistoryWriter
+from stitchmesh.formats.history import HistoryWriter, check_partial, partial_path
+from stitchmesh.stages.yarn_relax import checkpoint
 from stitchmesh.stages.yarn_relax.spec import STAGE
 
 PROG = "stitchmesh-yarn-relax"
 RUN_KEYS_IGNORED = ("checkpoint_every", "checkpoint_minutes", "history")  # do not change results
+
+# how --help names each choice of the declared solver and stopping rule (description())
+SOLVERS = {"lbfgs": "L-BFGS steps, limited-memory BFGS whose initial inverse Hessian is the "
+                    "preconditioner of the implicit step's matrix",
+           "implicit": "the paper's implicit, heavily damped backward Euler steps, solved by "
+                       "conjugate gradients"}
+STOPPING = {"rms": "the RMS motion of the control points in a step as the solver proposes it",
+            "max": "the largest motion of a control point in a step as the solver proposes it"}
+
+EXAMPLES = """examples:
+  stitchmesh-yarn-relax build/sheet/yarn-gen.h5 --config pipeline.toml --scene sheet -o relaxed.h5
+  stitchmesh-yarn-relax yarns.h5 -o relaxed.h5 --set max_steps=500 --resume
+"""
+
+
+def description(spec=STAGE) -> str:
+    """The --help text, naming the solver and the stopping rule that ``spec`` declares as the
+    defaults (and the other choices as such)."""
+    declared = {p.name: p for p in spec.parameters}
+    solver, stop = declared["solver"], declared["stop_on"]
+    others = "; ".join(f'with solver = "{c}", {SOLVERS[c]}' for c in solver.choices
+                       if c != solver.default)
+    other_stops = "; ".join(f'"{c}": {STOPPING[c]}' for c in stop.choices if c != stop.default)
+    paragraphs = [
+        "Reads a yarn-model file (from yarn-gen) and the [yarn-relax] parameters, and relaxes "
+        "the yarns: stiff length springs (rest length per yarn loop: rest_scale times its "
+        "generated length), isotropic bending with a straight rest shape and yarn-yarn contact "
+        "(Kaldor et al. 2008), no gravity, every border yarn loop holding the sum of its points "
+        "(Eq. 5).",
+        f'Steps: {SOLVERS[solver.default]} (solver = "{solver.default}", the default); or, '
+        f"{others}. No point moves more than tau yarn radii in a step, a step that would pull "
+        "a yarn through another is cut, and a line search ends it. It stops when "
+        f'{STOPPING[stop.default]} (stop_on = "{stop.default}", the default; {other_stops}) '
+        "stays below `tolerance` radii for `patience` steps in a row, or at max_steps, and "
+        "says which. Writes the relaxed yarns (same schema; yarn_embedding_exact = 0) and, "
+        "with history = true, <output>-history.nc.",
+        "Long runs: a checkpoint (<output>-checkpoint.h5) every checkpoint_every steps and "
+        "checkpoint_minutes minutes, and on SIGINT or SIGTERM, which then end the run (exit 130 "
+        "or 143) saying how to resume; the checkpoint and the partial history stay. --resume "
+        "continues from the checkpoint and its history, every attribute and dataset of both "
+        "checked first, and refuses (exit 2, naming the file and what is wrong) one written for "
+        "other settings or another input, one that does not fit the input, or a history that "
+        "does not hold the checkpoint's records; --auto-resume (what make passes) continues "
+        "where it can and otherwise says why and starts afresh. A refused run (a diverging "
+        "relaxation, bad input, a full disk) removes its checkpoint and partial history.",
+    ]
+    head = f"{PROG}: relax the yarns of a yarn-model file (paper {spec.paper})."
+    body = "\n\n".join(textwrap.fill(p, width=95) for p in paragraphs)
+    return f"{head}\n\n{body}\n\n{EXAMPLES}"
 
 
 def fingerprint(input_sha: str, params: dict) -> str:
@@ -49,66 +89,118 @@ def fingerprint(input_sha: str, params: dict) -> str:
     return hashlib.sha256(json.dumps([input_sha, keep], sort_keys=True).encode()).hexdigest()
 
 
-def write_checkpoint(path: str, X: np.ndarray, step: int, records: int, print_: str,
-                     memory: dict | None = None, quiet: int = 0,
-                     neighbours: dict | None = None) -> None:
-    """The relaxation's state: positions (radii), steps made, history records, the last steps
-    that counted toward convergence, the contact list's last build (NeighbourList.state) and
-    (solver = "lbfgs") the L-BFGS memory's arrays, so a resumed run takes the steps the
-    uninterrupted one would have. Written to a
-    temporary file and renamed, even with a signal pending (the checkpoint is what a signal
-    asks for), so a checkpoint on disk is always whole."""
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        with h5py.File(tmp, "w", libver=("earliest", "v110")) as fh:
-            fh.attrs["fingerprint"] = print_
-            fh.attrs["step"] = np.int64(step)
-            fh.attrs["records"] = np.int64(records)
-            fh.attrs["quiet_steps"] = np.int64(quiet)
-            fh.create_dataset("positions", data=X)
-            if neighbours is not None:
-                fh.create_dataset("contact_reference", data=neighbours["reference"])
-                fh.attrs["contact_margin"] = float(neighbours["margin"])
-            if memory is not None:
-                group = fh.create_group("lbfgs")
-                for key, value in memory.items():
-                    group.create_dataset(key, data=value)
-        os.replace(tmp, path)
-    finally:
+write_checkpoint = checkpoint.write          # the names the tests and tools know
+
+
+@dataclass
+class Setup:
+    """What the relaxation of one input runs on: the yarn radius, the generated positions in
+    radii (P, 3), the topology, the Eq. 5 groups and constraint, the patch forces (None: off)
+    and the kernel's model (kernel.Model)."""
+
+    radius: float
+    X_gen: np.ndarray
+    topo: object
+    groups: list
+    constraint: object
+    shape: object
+    model: object
+
+
+def _setup(sf: StageFile, params: dict) -> Setup:
+    from stitchmesh.numerics import yarn_energy as ye
+    from stitchmesh.stages.yarn_relax.kernel import Constraint, Model, border_groups
+
+    y, mesh = sf.yarns, sf.mesh
+    radius = float(np.median(y.point_radius))
+    X_gen = y.point_position / radius
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X_gen, params["rest_scale"])
+    border_faces = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
+    groups = (border_groups(y.point_loop, y.point_face, border_faces)
+              if params["border_constraint"] and len(border_faces) else [])
+    constraint = Constraint(groups)
+    shape = make_shape(y, mesh, X_gen, params) if params["patches"] else None
+    model = Model.build(topo, params, constraint, shape)
+    return Setup(radius, X_gen, topo, groups, constraint, shape, model)
+
+
+def _one_line(err: StitchMeshError) -> str:
+    return ": ".join(str(p) for p in (err.path, err.element, err.message) if p)
+
+
+def _remove(*paths: str) -> None:
+    for path in paths:
         with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
+            os.remove(path)
 
 
-def read_checkpoint(path: str, n_points: int) -> dict:
+def _resume_point(args, log, checkpoint_path: str, history_path: str, setup: Setup,
+                  params: dict, print_: str) -> checkpoint.Checkpoint | None:
+    """The checkpoint to continue from (its L-BFGS memory and contact list put into the model),
+    or None to start afresh. --resume: a checkpoint that cannot be continued is refused;
+    --auto-resume: the log says why and the run starts afresh."""
+    if not (args.resume or args.auto_resume):
+        return None
+    if not os.path.exists(checkpoint_path):
+        if args.resume:
+            raise SchemaError("there is no checkpoint to resume", path=checkpoint_path,
+                              fix="run without --resume")
+        return None
     try:
-        with h5py.File(path, "r") as fh:
-            X = fh["positions"][()]
-            out = {"fingerprint": str(fh.attrs["fingerprint"]), "step": int(fh.attrs["step"]),
-                   "records": int(fh.attrs["records"]), "X": X,
-                   "quiet": int(fh.attrs.get("quiet_steps", 0)),
-                   "neighbours": ({"reference": fh["contact_reference"][()],
-                                   "margin": float(fh.attrs["contact_margin"])}
-                                  if "contact_reference" in fh else None),
-                   "lbfgs": ({k: fh["lbfgs"][k][()] for k in ("s", "y", "last_x", "last_g")}
-                             if "lbfgs" in fh else None)}
-    except (OSError, KeyError, ValueError) as exc:
-        raise SchemaError(f"not a readable yarn-relax checkpoint ({exc})", path=path,
-                          fix="remove it and run again without --resume") from None
-    memory = out["lbfgs"]
-    if memory is not None and not (
-            memory["s"].shape == memory["y"].shape and memory["s"].ndim == 2
-            and memory["s"].shape[1] in (0, 3 * n_points)
-            and memory["last_x"].shape == memory["last_g"].shape
-            and memory["last_x"].shape in ((0,), (3 * n_points,))
-            and all(np.isfinite(v).all() for v in memory.values())
-            and (np.einsum("ij,ij->i", memory["s"], memory["y"]) > 0).all()):
-        raise SchemaError("the checkpoint's L-BFGS memory does not fit its positions", path=path,
-                          fix="remove it and run again without --resume")
-    if out["X"].shape != (n_points, 3) or not np.isfinite(out["X"]).all():
-        raise SchemaError(f"the checkpoint holds {out['X'].shape} positions; the input has "
-                          f"{n_points} control points", path=path,
-                          fix="remove it and run again without --resume")
-    return out
+        ck = _load(checkpoint_path, history_path, setup, params, print_)
+    except SchemaError as err:
+        if args.resume:
+            raise
+        log.warning("%s; starting afresh", _one_line(err))
+        return None
+    _restore(ck, setup, params)
+    return ck
+
+
+def _load(path: str, history_path: str, setup: Setup, params: dict,
+          print_: str) -> checkpoint.Checkpoint:
+    """The checkpoint at ``path``, every attribute and dataset checked, and (history = true)
+    the partial history it continues; raises SchemaError naming the file and the element."""
+    from stitchmesh.numerics.yarn_contact import sample_positions
+
+    ck = checkpoint.read(path)
+    if ck.fingerprint != print_:
+        raise SchemaError("the checkpoint was written for other settings or another input file",
+                          path=path, fix="run with the settings and input it was made with, or "
+                                         "without --resume to start afresh")
+    samples_gen = sample_positions(setup.X_gen, setup.model.samples)
+    checkpoint.check(ck, checkpoint.Expected(setup.X_gen, params, samples_gen))
+    if params["history"]:
+        _check_history(ck, history_path)
+    return ck
+
+
+def _check_history(ck: checkpoint.Checkpoint, history_path: str) -> None:
+    """The partial history must hold the checkpoint's records, numbered 1, 2, ..."""
+    fix = ("remove it and the checkpoint, or run with --auto-resume or without --resume to start "
+           "afresh, or set history = false to continue without a history")
+    if ck.records == 0:
+        if ck.step > 0:
+            raise SchemaError(f"is 0 at step {ck.step}: the run it continues kept no history "
+                              "(history = false), and history = true now", path=ck.path,
+                              element="attribute records", fix=fix)
+        return
+    try:
+        check_partial(partial_path(history_path), STAGE.history, ck.records, counter="step")
+    except SchemaError as err:
+        err.fix = fix
+        raise
+
+
+def _restore(ck: checkpoint.Checkpoint, setup: Setup, params: dict) -> None:
+    """Put the checkpoint's L-BFGS memory and contact list into the model."""
+    from stitchmesh.numerics.lbfgs import LbfgsMemory
+
+    model = setup.model
+    if params["solver"] == "lbfgs":
+        model.memory = LbfgsMemory.from_state(params["lbfgs_memory"], ck.lbfgs)
+    if ck.neighbours is not None:
+        model.neighbours.restore(ck.neighbours)
 
 
 def _body(args) -> int:
@@ -120,66 +212,48 @@ def _body(args) -> int:
     sf = read_stage_file(source, expect=(KIND_YARN,))
     sha = file_sha256(source)
     print_ = fingerprint(sha, params)
-    ck = None
-    if os.path.exists(checkpoint_path) and (args.resume or args.auto_resume):
-        ck = read_checkpoint(checkpoint_path, sf.yarns.n_points)
-        if ck["fingerprint"] != print_:
-            if args.resume:
-                raise SchemaError("the checkpoint was written for other settings or another "
-                                  "input file", path=checkpoint_path,
-                                  fix="run with the settings and input it was made with, or "
-                                      "without --resume to start afresh")
-            log.info("the checkpoint %s is of other settings or another input: starting afresh",
-                     checkpoint_path)
-            ck = None
-    elif args.resume:
-        raise SchemaError("there is no checkpoint to resume", path=checkpoint_path,
-                          fix="run without --resume")
+    setup = _setup(sf, params)
+    remove_stale(checkpoint_path)           # the temporary file of a writer killed outright
+    ck = _resume_point(args, log, checkpoint_path, history_path, setup, params, print_)
     if ck is None:
-        for path in (checkpoint_path, history_path):
-            with contextlib.suppress(FileNotFoundError):
-                os.remove(path)
+        _remove(checkpoint_path, history_path, partial_path(history_path))
+    elif not params["history"]:
+        _remove(partial_path(history_path))
     try:
-        _relax(log, sf, source, sha, params, args.vtk, output, history_path, checkpoint_path,
-               print_, ck)
-    except interrupt.Interrupted:
+        _relax(log, sf, setup, source, sha, params, args.vtk, output, history_path,
+               checkpoint_path, print_, ck)
+    except interrupt.Interrupted:           # the checkpoint and partial history stay
+        raise
+    except StitchMeshError:                 # refused: nothing of this run stays
+        _remove(output, checkpoint_path, partial_path(history_path))
         raise
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(output)
+        _remove(output)
         raise
     return 0
 
 
-def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_path, print_, ck):
-    from stitchmesh.numerics import yarn_energy as ye
+def _relax(log, sf, setup, source, sha, params, vtk, output, history_path, checkpoint_path,
+           print_, ck):
     from stitchmesh.numerics.threads import ThreadGovernor, use_free_cores
-    from stitchmesh.numerics.lbfgs import LbfgsMemory
-    from stitchmesh.stages.yarn_relax.kernel import Constraint, Model, border_groups, relax
+    from stitchmesh.stages.yarn_relax.kernel import relax
 
-    y, mesh = sf.yarns, sf.mesh
-    radius = float(np.median(y.point_radius))
-    X_gen = y.point_position / radius
-    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X_gen, params["rest_scale"])
-    border_faces = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
-    groups = (border_groups(y.point_loop, y.point_face, border_faces)
-              if params["border_constraint"] and len(border_faces) else [])
-    constraint = Constraint(groups)
-    shape = make_shape(y, mesh, X_gen, params) if params["patches"] else None
-    X0 = ck["X"] if ck else X_gen
-    start = ck["step"] if ck else 0
+    y, mesh, model = sf.yarns, sf.mesh, setup.model
+    X0 = ck.X if ck else setup.X_gen
+    start = ck.step if ck else 0
     log.info("input %s: %d yarns, %d control points, radius %.4g %s; %d border loops held "
              "(Eq. 5)%s; %d threads for compiled kernels", source, y.n_yarns, y.n_points,
-             radius, sf.attrs.get("units", ""), len(groups),
+             setup.radius, sf.attrs.get("units", ""), len(setup.groups),
              f"; resuming at step {start} from {checkpoint_path}" if ck else "",
              threads := use_free_cores())
     history = None
     if params["history"]:
+        resumed = ck is not None and ck.records > 0
         history = HistoryWriter(history_path, STAGE.history, {
             "title": "stitchmesh yarn-relax history", "source": source,
-            "units": "yarn radii"}, resume=ck is not None)
-        if ck is not None:
-            history.truncate(ck["records"])
+            "units": "yarn radii"}, resume=resumed)
+        if resumed:
+            history.truncate(ck.records)
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
@@ -187,26 +261,13 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
         bar = tqdm(total=int(params["max_steps"]), initial=start, desc="yarn-relax",
                    file=sys.stderr, leave=False)
     last_save = [time.monotonic()]
-    state = {"X": X0, "step": start, "quiet": ck["quiet"] if ck else 0}
-    memory = None
-    if params["solver"] == "lbfgs":
-        memory = (LbfgsMemory.from_state(params["lbfgs_memory"], ck["lbfgs"])
-                  if ck and ck["lbfgs"] is not None else LbfgsMemory(params["lbfgs_memory"]))
-
-    model = Model.build(topo, params, constraint, shape, memory)
-    if ck and ck["neighbours"] is not None:
-        try:
-            model.neighbours.restore(ck["neighbours"])
-        except ValueError as exc:
-            raise SchemaError(f"the checkpoint's contact list does not fit the input ({exc})",
-                              path=checkpoint_path,
-                              fix="remove it and run again without --resume") from None
+    state = {"X": X0, "step": start, "quiet": ck.quiet if ck else 0}
 
     def save():
-        write_checkpoint(checkpoint_path, state["X"], state["step"],
+        checkpoint.write(checkpoint_path, state["X"], state["step"],
                          len(history) if history is not None else 0, print_,
-                         memory.state() if memory is not None else None, state["quiet"],
-                         model.neighbours.state())
+                         model.memory.state() if model.memory is not None else None,
+                         state["quiet"], model.neighbours.state())
         last_save[0] = time.monotonic()
 
     governor = ThreadGovernor(threads)
@@ -244,10 +305,11 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
 
     t0 = time.perf_counter()
     try:
-        result = relax(X0, topo, params, constraint, start_step=start, on_step=on_step,
-                       shape=shape, memory=memory, start_quiet=state["quiet"], model=model)
-    except RelaxError as err:
-        if not err.path:
+        result = relax(X0, setup.topo, params, setup.constraint, start_step=start,
+                       on_step=on_step, shape=setup.shape, memory=model.memory,
+                       start_quiet=state["quiet"], model=model)
+    except BaseException as err:
+        if isinstance(err, RelaxError) and not err.path:
             err.path = source
         if history is not None:
             history.close()
@@ -255,6 +317,34 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
     finally:
         if bar is not None:
             bar.close()
+    _log_result(log, result, params, t0)
+    yarns = _moved(y, result.X * setup.radius)
+    recorded = dict(params, converged=result.converged, stop_reason=result.stop_reason,
+                    steps=result.steps, border_loops=len(setup.groups))
+    attrs = provenance("yarn-relax", recorded, source, sf.attrs.get("units", "unitless"),
+                       sf.attrs.get("scene", ""), sha,
+                       vertices_exact=bool(sf.attrs.get("vertex_parent_exact", 1)))
+    attrs["yarn_embedding_exact"] = np.int32(0)
+    interrupt.check()
+    try:
+        write_stage_file(output, StageFile(KIND_YARN, mesh, attrs, sf.input_mesh, yarns))
+    except BaseException:
+        if history is not None:
+            history.close()
+        raise
+    if history is not None:
+        history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,
+                        "steps": int(result.steps)})
+        log.info("wrote %s", history_path)
+    _remove(checkpoint_path)
+    log.info("wrote %s", output)
+    if vtk:
+        cli.write_views(output, log)
+
+
+def _log_result(log, result, params: dict, t0: float) -> None:
+    """The run's summary: steps, time per step, residual and energy, pull-through counts, and
+    why it stopped."""
     h = result.history
     n = len(h["step"])
     if n:
@@ -271,24 +361,6 @@ def _relax(log, sf, source, sha, params, vtk, output, history_path, checkpoint_p
                      h["pullthrough_tested"].sum(), h["pullthrough_skipped"].sum(),
                      int((h["pullthrough_fraction"] < 1).sum()), h["pullthrough_hits"].sum())
     (log.info if result.converged else log.warning)(result.stop_reason)
-    yarns = _moved(y, result.X * radius)
-    recorded = dict(params, converged=result.converged, stop_reason=result.stop_reason,
-                    steps=result.steps, border_loops=len(groups))
-    attrs = provenance("yarn-relax", recorded, source, sf.attrs.get("units", "unitless"),
-                       sf.attrs.get("scene", ""), sha,
-                       vertices_exact=bool(sf.attrs.get("vertex_parent_exact", 1)))
-    attrs["yarn_embedding_exact"] = np.int32(0)
-    interrupt.check()
-    write_stage_file(output, StageFile(KIND_YARN, mesh, attrs, sf.input_mesh, yarns))
-    if history is not None:
-        history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,
-                        "steps": int(result.steps)})
-        log.info("wrote %s", history_path)
-    with contextlib.suppress(FileNotFoundError):
-        os.remove(checkpoint_path)
-    log.info("wrote %s", output)
-    if vtk:
-        cli.write_views(output, log)
 
 
 def make_shape(y, mesh, X_gen: np.ndarray, params: dict):
@@ -317,8 +389,8 @@ def _moved(y, positions):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = cli.stage_parser("yarn-relax", __doc__, "yarn-model file (default: the scene's "
-                              "yarn-gen output)")
+    parser = cli.stage_parser("yarn-relax", description(), "yarn-model file (default: the "
+                              "scene's yarn-gen output)")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--resume", action="store_true",
                        help="continue from <output>-checkpoint.h5 (refused if it was written "

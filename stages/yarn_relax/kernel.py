@@ -1,17 +1,26 @@
-"""yarn-relax's kernel (paper 6.3): implicit, heavily damped steps of the yarn model of
-numerics.yarn_energy, arrays in, arrays out. Lengths in yarn radii.
+"""yarn-relax's kernel (paper 6.3): steps of the yarn model of numerics.yarn_energy, arrays
+in, arrays out. Lengths in yarn radii.
 
-Each step, from rest (velocities are not carried: a backward Euler step of a system with
-large mass-proportional damping alpha, which is what relaxation needs):
+Each step starts from rest (velocities are not carried) and takes a direction on the motions
+that keep the hard constraints of Eq. 5 (every border yarn loop keeps the sum of its points:
+the projector subtracts each such loop's mean motion):
+
+- L-BFGS (solver = "lbfgs", the default): the limited-memory BFGS direction of
+  numerics.lbfgs, its initial inverse Hessian the "yarn" preconditioner of the implicit step's
+  matrix below (no conjugate gradients; lbfgs_direction);
+- the paper's implicit, heavily damped step (solver = "implicit"): a backward Euler step of a
+  system with large mass-proportional damping alpha, which is what relaxation needs,
 
     (M (1/h^2 + alpha/h) + K) dx = f,   M = diag(point masses), K = the PSD Hessian, f = -grad E
 
-solved by a preconditioned conjugate gradient restricted to the motions that keep the hard
-constraints of Eq. 5 (every border yarn loop keeps the sum of its points: the projector
-subtracts each such loop's mean motion), then limited so that no point moves more than tau,
-then cut where a yarn would pull through another (guard.PullThroughGuard, section 6.3), then
-halved while the energy would grow (line search). Contact is integrated along the curves
-(numerics.yarn_contact).
+  solved by a preconditioned conjugate gradient (solve_step).
+
+The direction is then limited so that no point moves more than tau, cut where a yarn would
+pull through another (guard.PullThroughGuard, section 6.3), and shortened by the line search
+(sufficient decrease for L-BFGS; halved while the energy would grow). Contact is integrated
+along the curves (numerics.yarn_contact). relax() stops when the RMS motion of the control
+points in a step as the solver proposes it (stop_on = "rms", the default; "max": the largest
+motion) stays below the tolerance for ``patience`` steps in a row, or at max_steps.
 """
 
 from __future__ import annotations

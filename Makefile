@@ -13,6 +13,15 @@ CONFIG ?= pipeline.toml
 BUILD ?= build
 SCENE ?=
 
+# the folders and files named on the command line become targets: make cannot name a path
+# with a space or a % there (the rules generated from pipeline.toml refuse the rest by key)
+define STITCHMESH_PATH_CHECK
+$(if $(filter-out 1,$(words $($(1))))$(findstring %,$($(1))),$(error stitchmesh: error: key \
+  $(1): the path '$($(1))' holds a space or a %, which the Make rules cannot name; fix: use \
+  a path of letters, digits and - _ . / + , @ only))
+endef
+$(foreach v,BUILD CONFIG VENV,$(eval $(call STITCHMESH_PATH_CHECK,$(v))))
+
 .PHONY: all scene scenes batch report check-vtk pictures atlas swatches docs test bench clean distclean venv help FORCE
 
 all: scene
@@ -31,10 +40,13 @@ ifneq ($(RULE_GOALS),)
 $(BUILD)/rules.mk: $(CONFIG) $(INSTALLED) stitchmesh/plan.py stitchmesh/config.py \
                    stitchmesh/stagespec.py stitchmesh/registry.py
 	@mkdir -p $(BUILD)
-	$(PY) -m stitchmesh.plan rules --config $(CONFIG) --build $(BUILD) --bin $(BIN) > $@.tmp \
-	  || { rm -f $@.tmp; exit 2; }
-	@mv $@.tmp $@
+	$(PY) -m stitchmesh.plan rules --config $(CONFIG) --build $(BUILD) --bin $(BIN) > $@.$$$$.tmp \
+	  && mv $@.$$$$.tmp $@ || { rm -f $@.$$$$.tmp; exit 2; }
 include $(BUILD)/rules.mk
+# rules written for another folder (this one was copied from it) are written again
+ifneq ($(STITCHMESH_RULES_BUILD),$(abspath $(BUILD)))
+$(BUILD)/rules.mk: FORCE
+endif
 endif
 
 scene: $(INSTALLED)
@@ -60,7 +72,8 @@ batch: $(INSTALLED)
 	@command -v $(SNAKEMAKE) >/dev/null 2>&1 || { echo "make batch needs Snakemake (an optional"\
 	  "extra): $(PY) -m pip install -e '.[batch]'" >&2; exit 2; }
 	@$(PY) -m stitchmesh.plan snakefile --config $(CONFIG) --build $(BUILD) --bin $(BIN) \
-	  > $(BUILD)/Snakefile.tmp && mv $(BUILD)/Snakefile.tmp $(BUILD)/Snakefile
+	  > $(BUILD)/Snakefile.$$$$.tmp && mv $(BUILD)/Snakefile.$$$$.tmp $(BUILD)/Snakefile \
+	  || { rm -f $(BUILD)/Snakefile.$$$$.tmp; exit 2; }
 	@$(SNAKEMAKE) $(foreach s,$(SCENE_LIST),scene_$(subst -,_,$(s))) -s $(BUILD)/Snakefile \
 	  --cores $(JOBS) --keep-going --printshellcmds $(SNAKEMAKE_FLAGS); status=$$?; \
 	  $(PY) -m stitchmesh.report --config $(CONFIG) --build $(BUILD) --scenes $(SCENE_LIST); \

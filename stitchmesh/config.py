@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from stitchmesh import registry
 from stitchmesh.errors import ConfigError
 from stitchmesh.formats.schema import UNITS
+from stitchmesh.makesafe import check_name
 from stitchmesh.sweeps import expand_sweeps
 from stitchmesh.stagespec import (POLYGON_MESH, StageSpec, check_make_safe_path, expect, is_point,
                                   unknown_keys)
@@ -352,6 +353,20 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
                  desc, overrides, commands, up, closeups, paper)
 
 
+def _check_names_distinct(names: list[str], path: str) -> None:
+    """Scene names that differ only in - and _ (or in case) would share a workflow rule name
+    (``scene_a_b``) or a folder on a case-blind disk: refused."""
+    seen: dict[str, str] = {}
+    for name in names:
+        folded = name.replace("-", "_").lower()
+        if folded in seen:
+            raise ConfigError(f"scenes {seen[folded]!r} and {name!r} differ only in - and _ or "
+                              "in case, which workflow rule names and some disks cannot tell "
+                              "apart", path=path, element=f"key scenes.{name}",
+                              fix="rename one of them")
+        seen[folded] = name
+
+
 def parse_pipeline(text: str, path: str) -> Pipeline:
     """Parse and validate pipeline.toml text; ``path`` is used for messages and relative paths."""
     try:
@@ -378,10 +393,9 @@ def parse_pipeline(text: str, path: str) -> Pipeline:
                                              set(installed), path)
     scenes = {}
     for name, table in scenes_table.items():
-        if not name.replace("-", "").replace("_", "").isalnum():
-            raise ConfigError("scene names may hold letters, digits, - and _ only", path=path,
-                              element=f"key scenes.{name}", fix="rename the scene")
+        check_name(name, f"scenes.{name}", path)
         scenes[name] = _check_scene(name, table, path, base)
+    _check_names_distinct(list(scenes), path)
     stage_tables = {stage: spec.check_table(data[stage], stage, path)
                     for stage, spec in installed.items() if stage in data}
     default = head.get("default_scene", next(iter(scenes)))

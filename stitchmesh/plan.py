@@ -19,21 +19,25 @@ a program in; a scene's ``commands`` table in pipeline.toml names a command line
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import shlex
 import sys
+import tempfile
 from dataclasses import dataclass, field
 
 from stitchmesh import registry
 from stitchmesh.config import Pipeline, Scene, load_pipeline, stamp_text
 from stitchmesh.errors import StitchMeshError
+from stitchmesh.makesafe import recipe_word, rule_path
 from stitchmesh.stagespec import POLYGON_MESH, StageSpec, toml_value
 
 # writes $(2) into file $(1) only when it differs, so the file's time changes with its text
-STAMP_FUNCTION = ("STITCHMESH_STAMP = printf '%s\\n' '$(subst ','\\'',$(2))' > $(1).tmp; "
-                  "if cmp -s $(1).tmp $(1); then rm -f $(1).tmp; else mv $(1).tmp $(1); fi")
+STAMP_FUNCTION = ("STITCHMESH_STAMP = printf '%s\\n' '$(subst ','\\'',$(2))' > $(1).$$$$.tmp; "
+                  "if cmp -s $(1).$$$$.tmp $(1); then rm -f $(1).$$$$.tmp; "
+                  "else mv $(1).$$$$.tmp $(1); fi")
 
 
 # characters a $(call ...) argument cannot hold literally, as make variables
@@ -49,12 +53,26 @@ def write_if_changed(path: str, text: str) -> bool:
                 return False
     except FileNotFoundError:
         pass
-    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    folder = os.path.dirname(path) or "."
+    os.makedirs(folder, exist_ok=True)
+    # a name of its own: two runs of one build folder at once must not share a temporary
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)
+        raise
     return True
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def make_escape(text: str) -> str:
@@ -70,22 +88,52 @@ def parameter_files(spec: StageSpec, params: dict, base: str) -> tuple[list[str]
     """(files, folders) the stage's parameters name: ``file`` parameters, the files in
     ``folders`` parameters, and what the stage's ``depends`` adds. Missing files are left out
     (the stage refuses them itself, naming the key)."""
+    files, folders = _named_files(spec, params, base)
+    return [f for f, _ in files], [f for f, _ in folders]
+
+
+def _named_files(spec: StageSpec, params: dict, base: str
+                 ) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+    """parameter_files with, for each file and folder, the parameter it comes from (a key
+    relative to the stage's table: ``pattern_dirs[0]``, ``pattern_dirs[0]/x.ks``, ...)."""
     files, folders = [], []
     for p in spec.parameters:
         value = params.get(p.name)
         if p.kind == "file" and value:
-            files.append(os.path.normpath(os.path.join(base, value)))
+            files.append((os.path.normpath(os.path.join(base, value)), p.name))
         elif p.kind == "folders":
-            for folder in value or []:
+            for i, folder in enumerate(value or []):
                 folder = os.path.normpath(os.path.join(base, folder))
-                folders.append(folder)
+                folders.append((folder, f"{p.name}[{i}]"))
                 if os.path.isdir(folder):
-                    files += [os.path.join(folder, f) for f in sorted(os.listdir(folder))
+                    files += [(os.path.join(folder, f), f"{p.name}[{i}] (its file {f!r})")
+                              for f in sorted(os.listdir(folder))
                               if os.path.isfile(os.path.join(folder, f))]
     if spec.depends is not None:
-        files += [os.path.normpath(os.path.join(base, f)) for f in spec.depends(params, base)]
-    unique = list(dict.fromkeys(f for f in files if os.path.isfile(f)))
-    return unique, list(dict.fromkeys(folders))
+        files += [(os.path.normpath(os.path.join(base, f)), "(a file its parameters name)")
+                  for f in spec.depends(params, base)]
+    return _first_of_each([x for x in files if os.path.isfile(x[0])]), _first_of_each(folders)
+
+
+def _first_of_each(pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """(path, key) pairs with each path kept once, where it first appears."""
+    out: dict[str, str] = {}
+    for path, key in pairs:
+        out.setdefault(path, key)
+    return list(out.items())
+
+
+def _checked_files(pipe: Pipeline, scene: Scene, spec: StageSpec, params: dict
+                   ) -> tuple[list[str], list[str]]:
+    """parameter_files, each file and folder refused (naming its key) where a Make rule
+    could not name it: a pattern folder holding ``p$(shell ...).ks`` runs nothing."""
+    keys = pipe.parameter_keys(scene, spec.name)
+    named_files, named_folders = _named_files(spec, params, pipe.base)
+    for path, key in named_files + named_folders:
+        param = key.split("[")[0].split(" ")[0]
+        where = keys[param] + key[len(param):] if param in keys else f"{spec.name} {key}"
+        rule_path(path, where, pipe.path)
+    return [f for f, _ in named_files], [f for f, _ in named_folders]
 
 
 def _timed(line: str, shell: bool, out: str, stage: str) -> str:
@@ -149,17 +197,22 @@ def scene_steps(pipe: Pipeline, scene: Scene, build: str, bin_dir: str) -> list[
     """Every job of one scene, in order; writes the scene's parameter stamps (only where they
     changed, so their times say when the parameters did)."""
     stages = registry.stages()
+    rule_path(build, "BUILD (the build folder: make BUILD=... or --build)", pipe.path)
+    rule_path(pipe.path, "CONFIG (the configuration file: make CONFIG=... or --config)",
+              pipe.path, base=pipe.base)
     out = f"{build}/{scene.name}"
     steps: list[Step] = []
     pngs: list[str] = []
     previous = scene.input if isinstance(scene.input, str) else ""
+    if previous:
+        rule_path(previous, f"scenes.{scene.name}.input", pipe.path)
     for name in scene.stages:
         spec = stages[name]
         params = pipe.stage_parameters(scene, name)
         stamp, cmd_stamp = f"{out}/{name}.params", f"{out}/{name}.cmd"
         write_if_changed(stamp, stamp_text(pipe, scene, name))
         h5 = f"{out}/{name}.h5"
-        files, folders = parameter_files(spec, params, pipe.base)
+        files, folders = _checked_files(pipe, scene, spec, params)
         source = previous if (previous or POLYGON_MESH not in spec.reads) else ""
         argv = [source] if source else []
         argv += ["--config", pipe.path, "--scene", scene.name, "--output", h5]
@@ -211,14 +264,17 @@ def _shell_words(argv: list[str]) -> str:
 
 
 def _quoted(argv: list[str]) -> str:
-    """argv as a make recipe line."""
-    return make_escape(_shell_words(argv))
+    """argv as a make recipe line: every word quoted for the shell, ``$`` doubled."""
+    return " ".join(recipe_word(a) for a in argv)
 
 
 def rules(config: str, build: str, bin_dir: str) -> str:
     pipe = load_pipeline(config)
     stages = registry.stages()
     lines = [f"# generated by python -m stitchmesh.plan rules from {config}: do not edit",
+             # the build folder these rules name: the Makefile writes them again for another
+             # (a copied build folder must not build into the one it was copied from)
+             f"STITCHMESH_RULES_BUILD := {os.path.abspath(build)}",
              "STITCHMESH_COMMA := ,", "STITCHMESH_LP := (", "STITCHMESH_RP := )",
              STAMP_FUNCTION, ""]
     lines += [f"{spec.make_variable} ?= {default_command(spec, bin_dir)}" for spec in stages.values()]
@@ -250,8 +306,8 @@ def rules(config: str, build: str, bin_dir: str) -> str:
                         + step.inputs[n_prev:])
                 made = step.outputs
                 lines += [f"{step.params_stamp}:", f"\t@{bin_dir}/python -m stitchmesh.plan stamp "
-                          f"--config {make_escape(shlex.quote(pipe.path))} --scene {scene.name} "
-                          f"--stage {name} --output $@", "",
+                          f"--config {recipe_word(pipe.path)} --scene {recipe_word(scene.name)} "
+                          f"--stage {recipe_word(name)} --output $@", "",
                           f"{step.command_stamp}: FORCE", f"\t@mkdir -p {out}",
                           f"\t@$(call STITCHMESH_STAMP,$@,{recorded})", "",
                           f"{' '.join(made)} &: {' '.join(deps)} $(INSTALLED)",

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from stitchmesh.errors import ConfigError
+from stitchmesh.makesafe import rule_path
 
 POLYGON_MESH = "polygon-mesh"
 FILE_KINDS = (POLYGON_MESH, "labelled-mesh", "stitch-mesh", "yarn-model")
@@ -55,17 +56,11 @@ def unknown_keys(table: dict, allowed, prefix: str, path: str) -> None:
                               fix=f"remove it or correct the spelling ({hint})")
 
 
-MAKE_UNSAFE = set(" \t\n\r$:#%;|*?\\\"'()")
-
-
 def check_make_safe_path(value: str, key: str, path: str) -> None:
-    """A path that a generated Make rule can name: no spaces or characters make or the shell
-    read specially."""
-    bad = sorted(set(value) & MAKE_UNSAFE)
-    if bad:
-        raise ConfigError(f"the path {value!r} holds {' '.join(repr(c) for c in bad)}, which the "
-                          "Make rules cannot name", path=path, element=f"key {key}",
-                          fix="rename the file or folder (letters, digits, - _ . / only are safe)")
+    """A path that a generated Make rule can name (stitchmesh.makesafe.rule_path); "" is
+    none."""
+    if value:
+        rule_path(value, key, path)
 
 
 def is_point(value) -> bool:

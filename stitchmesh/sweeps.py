@@ -22,6 +22,7 @@ import itertools
 import math
 
 from stitchmesh.errors import ConfigError
+from stitchmesh.makesafe import MAX_NAME, check_name
 from stitchmesh.stagespec import expect, unknown_keys
 
 MAX_SWEEP_SCENES = 1000
@@ -42,10 +43,11 @@ def expand_sweeps(sweeps, scenes: dict, scene_keys: set, stages: set,
     out, names = dict(scenes), {}
     for name, sweep in sweeps.items():
         key = f"sweeps.{name}"
+        check_name(name, key, path, "sweep")
         expect(sweep, dict, key, path, 'a table: { template = "scene", vary = { ... } }')
         unknown_keys(sweep, SWEEP_KEYS, key + ".", path)
         template = sweep.get("template")
-        if template not in scenes:
+        if not isinstance(template, str) or template not in scenes:
             _fail(f"template {template!r} is not a scene", f"{key}.template", path,
                   f"name one of {', '.join(scenes)}")
         vary = sweep.get("vary")
@@ -67,6 +69,9 @@ def expand_sweeps(sweeps, scenes: dict, scene_keys: set, stages: set,
         if count > MAX_SWEEP_SCENES:
             _fail(f"the sweep makes {count} scenes, more than {MAX_SWEEP_SCENES}", f"{key}.vary",
                   path, "sweep fewer values, or split the sweep")
+        if len(f"{name}-{count}") > MAX_NAME:
+            _fail(f"the sweep's scene names ({name}-1 to {name}-{count}) would be longer than "
+                  f"{MAX_NAME} characters", key, path, "give the sweep a shorter name")
         names[name] = []
         for i, combo in enumerate(itertools.product(*vary.values()), start=1):
             scene_name = f"{name}-{i}"

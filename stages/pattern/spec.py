@@ -6,6 +6,7 @@ from __future__ import annotations
 import difflib
 
 from stitchmesh.errors import ConfigError
+from stitchmesh.makesafe import rule_path
 from stitchmesh.stages.pattern.textformat import MAX_CABLE_SHIFT
 from stitchmesh.stagespec import (Parameter, Picture, StageSpec, expect, is_index, is_point,
                                   unknown_keys)
@@ -100,6 +101,8 @@ def check_edit(edit, key: str, path: str) -> None:
     for name in ("pattern", "type", "tiling", "over", "end"):
         if name in edit:
             expect(edit[name], str, f"{key}.{name}", path, "a string")
+    if "pattern" in edit:        # a name or a path: either way a file the Make rules depend on
+        rule_path(edit["pattern"], f"{key}.pattern", path)
     for name, choices in CHOICES.items():
         if edit.get(name, choices[0]) not in choices:
             _fail(f"{name} must be {' or '.join(repr(c) for c in choices)}", f"{key}.{name}",

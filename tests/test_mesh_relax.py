@@ -252,9 +252,42 @@ def test_stiff_and_extreme_cases_stay_finite_and_say_how_they_ended(case):
         assert res.converged, res.stop_reason
         assert len(res.inverted) == 0
     else:
-        assert not res.converged and res.stop_reason.startswith("not converged")
+        # a hopeless case ends at the step cap or stalls before it, as the last bits of its
+        # sums fall (rest lengths 10 times too long: one run stalled at step 42, residual
+        # 4.29e+13); either way the diagnosis names the ending, the step and the cause, and the
+        # history holds every step made
+        assert not res.converged
+        made = _steps_made(res.stop_reason, 60)
+        assert list(res.history["step"]) == list(range(1, made + 1)), res.stop_reason
         assert ending in res.stop_reason, res.stop_reason
-        assert len(res.history["step"]) == 60              # it did not stop early
+
+
+def _steps_made(reason: str, cap: int) -> int:
+    """The steps a run that did not converge says it made: the cap, or one less than the step
+    it stalled at; an ending it does not name fails the test."""
+    import re
+
+    m = re.match(rf"not converged: (?:stopped at the step cap max_steps = {cap} |stalled at "
+                 r"step (\d+): no fraction of the step)", reason)
+    assert m, f"the diagnosis names no ending: {reason}"
+    return cap if m.group(1) is None else int(m.group(1)) - 1
+
+
+def test_a_stalled_run_is_told_why_as_a_capped_one(monkeypatch):
+    """Rest lengths 10 times too long, every step refused from step 31 on: the run stalls there,
+    and the diagnosis says so, with the cause a run that reaches the step cap is given."""
+    sm, im = TUBE
+    base = relax(sm, im, params(max_steps=1, step=1e-9)).rest
+    steps = []
+    start, energy = ForceModel.start_step, ForceModel.energy
+    monkeypatch.setattr(ForceModel, "start_step",
+                        lambda self, *a: (steps.append(1), start(self, *a))[1])
+    monkeypatch.setattr(ForceModel, "energy",
+                        lambda self, X: np.inf if len(steps) > 30 else energy(self, X))
+    res = relax(sm, im, params(max_steps=60, rest_lengths=[10.0 * r for r in base]))
+    assert res.stop_reason.startswith("not converged: stalled at step 31: "), res.stop_reason
+    assert list(res.history["step"]) == list(range(1, 31))
+    assert "times what the surface area gives, so the stitches cannot fit it" in res.stop_reason
 
 
 def test_a_diverging_run_says_so_and_names_the_stiffness():

@@ -191,63 +191,61 @@ ENERGY_BLOCK = 1024     # elements per partial sum of energy_only (fixed: see it
 
 
 @njit(cache=True, inline="always")
-def _element_energy(X, q, springs, rest, k_stretch, struts, strut_rest, k_wale, shear, k_shear,
-                    normal, corners, area0, k_area, s_hat):
-    """(energy, folded) of element q of the springs, struts, shear corners and (k_area > 0)
-    barrier corners taken in that order; folded: 1 for a guarded corner with no area left."""
-    n_s, n_w, n_h = springs.shape[0], struts.shape[0], shear.shape[0]
-    if q < n_s:
-        d = _direction(X, springs[q, 0], springs[q, 1])[0]
-        return k_stretch * (d - rest[q] - rest[q] * np.log(d / rest[q])), 0
-    q -= n_s
-    if q < n_w:
-        d = _direction(X, struts[q, 0], struts[q, 2])[0]
-        return 0.5 * k_wale / strut_rest[q] * (d - strut_rest[q]) ** 2, 0
-    q -= n_w
-    if q < n_h:
-        i, j, k = shear[q, 0], shear[q, 1], shear[q, 2]
-        c = 0.0
-        for t in range(3):
-            c += (X[i, t] - X[j, t]) * (X[k, t] - X[j, t])
-        return 0.25 * k_shear * c * c, 0
-    q -= n_h
-    a0 = area0[q]
-    if a0 == 0.0:
-        return 0.0, 0
-    s = _corner_area_only(X, normal, corners[q, 0], corners[q, 1], corners[q, 2]) / a0
-    if s <= 0.0:
-        return 0.0, 1
-    if s < s_hat:
-        return k_area * abs(a0) * (-(s - s_hat) ** 2 * np.log(s / s_hat)), 0
-    return 0.0, 0
+def _blocks(n):
+    """How many blocks of ENERGY_BLOCK elements n elements fill (the last one partly)."""
+    return (n + ENERGY_BLOCK - 1) // ENERGY_BLOCK
 
 
 @njit(cache=True, parallel=True)
 def energy_only(X, springs, rest, k_stretch, struts, strut_rest, k_wale, shear, k_shear,
                 normal, corners, area0, k_area, s_hat):
     """The energy ``evaluate`` and ``barrier`` return, without forces or Hessians (for the line
-    search): the same terms, in parallel, summed over fixed blocks of ENERGY_BLOCK elements
-    that are then added in block order, so the sum is the same whatever the thread count."""
-    n = springs.shape[0] + struts.shape[0] + shear.shape[0]
-    if k_area > 0.0:
-        n += corners.shape[0]
-    blocks = max(1, (n + ENERGY_BLOCK - 1) // ENERGY_BLOCK)
-    partial = np.zeros(blocks)
-    folded = np.zeros(blocks, np.int64)
-    for b in prange(blocks):
+    search): the same terms, in parallel, each kind's summed over fixed blocks of ENERGY_BLOCK
+    elements, the block sums then added in order, so the sum is the same whatever the thread
+    count."""
+    n_s, n_w, n_h = springs.shape[0], struts.shape[0], shear.shape[0]
+    n_c = corners.shape[0] if k_area > 0.0 else 0
+    b_s, b_w, b_h, b_c = _blocks(n_s), _blocks(n_w), _blocks(n_h), _blocks(n_c)
+    partial = np.zeros(b_s + b_w + b_h + b_c)
+    folded = np.zeros(b_c, np.int64)
+    for b in prange(b_s):
+        e = 0.0
+        for s in range(b * ENERGY_BLOCK, min(n_s, (b + 1) * ENERGY_BLOCK)):
+            d = _direction(X, springs[s, 0], springs[s, 1])[0]
+            e += k_stretch * (d - rest[s] - rest[s] * np.log(d / rest[s]))
+        partial[b] = e
+    for b in prange(b_w):
+        e = 0.0
+        for w in range(b * ENERGY_BLOCK, min(n_w, (b + 1) * ENERGY_BLOCK)):
+            d = _direction(X, struts[w, 0], struts[w, 2])[0]
+            e += 0.5 * k_wale / strut_rest[w] * (d - strut_rest[w]) ** 2
+        partial[b_s + b] = e
+    for b in prange(b_h):
+        e = 0.0
+        for h in range(b * ENERGY_BLOCK, min(n_h, (b + 1) * ENERGY_BLOCK)):
+            i, j, k = shear[h, 0], shear[h, 1], shear[h, 2]
+            c = 0.0
+            for t in range(3):
+                c += (X[i, t] - X[j, t]) * (X[k, t] - X[j, t])
+            e += 0.25 * k_shear * c * c
+        partial[b_s + b_w + b] = e
+    for b in prange(b_c):
         e = 0.0
         f = 0
-        for q in range(b * ENERGY_BLOCK, min(n, (b + 1) * ENERGY_BLOCK)):
-            de, df = _element_energy(X, q, springs, rest, k_stretch, struts, strut_rest, k_wale,
-                                     shear, k_shear, normal, corners, area0, k_area, s_hat)
-            e += de
-            f += df
-        partial[b] = e
+        for c in range(b * ENERGY_BLOCK, min(n_c, (b + 1) * ENERGY_BLOCK)):
+            a0 = area0[c]
+            if a0 != 0.0:
+                s = _corner_area_only(X, normal, corners[c, 0], corners[c, 1], corners[c, 2]) / a0
+                if s <= 0.0:
+                    f += 1
+                elif s < s_hat:
+                    e += k_area * abs(a0) * (-(s - s_hat) ** 2 * np.log(s / s_hat))
+        partial[b_s + b_w + b_h + b] = e
         folded[b] = f
+    if folded.sum():
+        return np.inf
     e = 0.0
-    for b in range(blocks):
-        if folded[b]:
-            return np.inf
+    for b in range(partial.shape[0]):
         e += partial[b]
     return e
 

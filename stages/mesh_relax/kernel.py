@@ -195,6 +195,7 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
         return new, t_new, b_new
 
     converged, reason, energy0, residual0, lowest = False, "", None, None, np.inf
+    stalled = False
     t0 = time.perf_counter()
     for step in range(1, int(params["max_steps"]) + 1):
         if constrained:
@@ -236,6 +237,7 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
         else:
             reason = (f"not converged: stalled at step {step}: no fraction of the step down to "
                       f"1/{2 ** MAX_HALVINGS} lowered the energy (residual {residual:.3g})")
+            stalled = True
             break
         motion = float(np.sqrt(np.max(np.sum((new - X) ** 2, axis=1))))
         lengths = np.linalg.norm(new[sm.edges[:, 1]] - new[sm.edges[:, 0]], axis=1)
@@ -265,11 +267,16 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
     if not history["step"]:
         raise RelaxError(reason or "no step was made", element="step 1",
                          fix=_divergence_fix(params))
-    if not converged and not reason:
-        last = history["max_shape_change" if stop_on == "shape" else "max_motion"][-1]
-        what = "change of an edge length" if stop_on == "shape" else "motion"
-        reason = (f"not converged: stopped at the step cap max_steps = {params['max_steps']} "
-                  f"with a largest {what} of {last:.3g} stitch sizes (tolerance {threshold:.3g})")
+    if not converged and (stalled or not reason):
+        # a run that stalls is told why as one that reaches the step cap (which of the two a
+        # hopeless case such as rest lengths far too long for the surface comes to turns on the
+        # last bits of its sums)
+        if not stalled:
+            last = history["max_shape_change" if stop_on == "shape" else "max_motion"][-1]
+            what = "change of an edge length" if stop_on == "shape" else "motion"
+            reason = (f"not converged: stopped at the step cap max_steps = {params['max_steps']} "
+                      f"with a largest {what} of {last:.3g} stitch sizes (tolerance "
+                      f"{threshold:.3g})")
         reason += _not_converged_hints(params, history, time_scale, (rc, rw),
                                        rest_lengths(area, sm.n_faces, float(params["alpha"]),
                                                     float(params["aspect"])))

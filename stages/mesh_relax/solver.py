@@ -79,8 +79,8 @@ def system_product(data, v, out):
             out[i, t] = acc
 
 
-CHUNK_ELEMENTS = 8192      # elements per chunk of the product, at least ...
-MAX_CHUNKS = 8             # ... and at most this many chunks (threads beyond it idle there)
+CHUNK_ELEMENTS = 2048      # elements per chunk of the product, at least ...
+MAX_CHUNKS = 4             # ... and at most this many chunks (threads beyond it idle there)
 
 
 def chunk_count(elements: int) -> int:

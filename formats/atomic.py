@@ -2,14 +2,23 @@
 
 The temporary file is ``.<stem>.<pid>.<random>.tmp<ext>`` beside the target, so a reader never
 sees a half-written file and a failed or interrupted run leaves nothing that looks finished.
-A run killed outright (SIGKILL) cannot clean up; the next write to the same target removes
-the temporary files of writers that are no longer alive. The finished file gets the
-permissions the umask gives (as ``open`` would), not mkstemp's 0600.
+A run killed outright (SIGKILL, a crash) cannot clean up; the next write to the same target,
+or to one of its family (``<stem>.<ext>``, ``<stem>-<suffix>.<ext>``: the views and side outputs
+of one stage file), removes the temporary files of writers that are no longer alive. The
+finished file gets the permissions the umask gives (as ``open`` would), not mkstemp's 0600.
+
+A full disk (ENOSPC, or EDQUOT) anywhere inside :func:`atomic_path` becomes
+:class:`DiskFullError`: one line ``no space left on device: <file>``, exit 2, the temporary
+file removed. Writers build their bytes in memory (HDF5 through the core driver, VTK XML as a
+string, PNG into a buffer) and hand them to :func:`write_bytes`, which writes them with plain
+``os.write`` calls, so a full disk arrives as a clean ``OSError`` and never inside a C library
+that cannot unwind from it (h5py's cleanup crashed with a segmentation fault on a full disk).
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import glob
 import os
 import re
@@ -17,6 +26,38 @@ import tempfile
 from collections.abc import Iterator
 
 from stitchmesh import interrupt
+from stitchmesh.errors import StitchMeshError
+
+DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT)
+_FULL_TEXT = ("no space left on device", "errno = 28", "disk quota exceeded")
+CHUNK = 1 << 20
+
+
+class DiskFullError(StitchMeshError):
+    """The file system of an output is full: ``no space left on device: <file>`` (exit 2);
+    nothing of the output is left behind."""
+
+    def __init__(self, path: str, quota: bool = False) -> None:
+        super().__init__("disk quota exceeded" if quota else "no space left on device", path=path)
+
+    def __str__(self) -> str:
+        return f"{self.message}: {self.path}"
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` says the disk (or the quota) is full: errno ENOSPC or EDQUOT, or an HDF5
+    or VTK error whose text carries that errno."""
+    if not isinstance(exc, OSError):
+        return False
+    if exc.errno in DISK_FULL_ERRNOS:
+        return True
+    text = str(exc).lower()
+    return any(t in text for t in _FULL_TEXT)
+
+
+def disk_full_error(exc: OSError, path: str) -> DiskFullError:
+    """The DiskFullError for ``exc`` raised while writing ``path``."""
+    return DiskFullError(path, quota=exc.errno == errno.EDQUOT or "quota" in str(exc).lower())
 
 
 def _alive(pid: int) -> bool:
@@ -29,14 +70,22 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def stale_pattern(stem: str) -> re.Pattern:
+    """The temporary names of writers of ``<stem>.*`` and ``<stem>-*.*`` (group 1: the pid):
+    ``.<name>.<pid>.<random>.tmp<ext>``, with any chain of extensions after ``.tmp``."""
+    return re.compile(rf"\.{re.escape(stem)}(?:[.-][^/]*)?\.(\d+)\.[^./]+\.tmp(?:\.[^./]+)*$")
+
+
 def remove_stale(path: str) -> list[str]:
-    """Remove the temporary files of dead writers of ``path``; returns what was removed."""
+    """Remove the temporary files of dead writers of ``path`` and of its family (the same stem
+    with another extension or a ``-suffix``); returns what was removed."""
     folder = os.path.dirname(os.path.abspath(path))
-    stem, ext = os.path.splitext(os.path.basename(path))
-    pattern = re.compile(rf"\.{re.escape(stem)}\.(\d+)\.[^.]+\.tmp{re.escape(ext)}$")
+    stem = os.path.splitext(os.path.basename(path))[0]
+    pattern = stale_pattern(stem)
     removed = []
-    for candidate in glob.glob(os.path.join(glob.escape(folder), f".{glob.escape(stem)}.*.tmp*")):
-        m = pattern.search(os.path.basename(candidate))
+    for candidate in sorted(glob.glob(os.path.join(glob.escape(folder),
+                                                   f".{glob.escape(stem)}*.tmp*"))):
+        m = pattern.fullmatch(os.path.basename(candidate))
         if m and not _alive(int(m.group(1))):
             with contextlib.suppress(FileNotFoundError):
                 os.remove(candidate)
@@ -53,19 +102,51 @@ def _umask() -> int:
 @contextlib.contextmanager
 def atomic_path(path: str) -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success rename it to ``path``, on error or
-    interruption remove it."""
+    interruption remove it. A full disk inside becomes DiskFullError naming ``path``."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     remove_stale(path)
     stem, ext = os.path.splitext(os.path.basename(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{stem}.{os.getpid()}.", suffix=f".tmp{ext}", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{stem}.{os.getpid()}.", suffix=f".tmp{ext}",
+                                   dir=folder)
+    except OSError as exc:
+        if is_disk_full(exc):
+            raise disk_full_error(exc, path) from None
+        raise
     os.close(fd)
     try:
         yield tmp
         interrupt.check()                      # an interrupted run renames nothing into place
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
+        if is_disk_full(exc):
+            raise disk_full_error(exc, path) from None
         raise
+
+
+def write_all(fd: int, data) -> None:
+    """Write every byte of ``data`` (bytes-like) to the open descriptor ``fd``."""
+    view = memoryview(data).cast("B")
+    while len(view):
+        n = os.write(fd, view[:CHUNK])
+        view = view[n:]
+
+
+def write_bytes(path: str, data) -> None:
+    """Write ``data`` (bytes-like) to ``path`` atomically with plain os writes (a full disk:
+    DiskFullError, nothing left behind)."""
+    with atomic_path(path) as tmp:
+        fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
+        try:
+            write_all(fd, data)
+        finally:
+            os.close(fd)
+
+
+def write_text(path: str, text: str) -> None:
+    """Write ``text`` as UTF-8 to ``path`` atomically (see write_bytes)."""
+    write_bytes(path, text.encode("utf-8"))

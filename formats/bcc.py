@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stitchmesh.errors import SchemaError
-from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.atomic import write_bytes
 
 MAGIC = b"BCC"
 INT_FLOAT_SIZES = 0x44
@@ -39,7 +39,8 @@ class CurveSet:
 
 
 def write_bcc(path: str, cs: CurveSet) -> None:
-    """Write ``cs`` atomically (positions stored as float32)."""
+    """Write ``cs`` atomically (positions stored as float32), the bytes made in memory first (a
+    full disk: DiskFullError, nothing left behind)."""
     if cs.curve_type not in CURVE_TYPES:
         raise ValueError(f"curve type {cs.curve_type!r} is not one of {CURVE_TYPES}")
     if len(cs.curves) != len(cs.closed):
@@ -47,15 +48,15 @@ def write_bcc(path: str, cs: CurveSet) -> None:
     up = {v: k for k, v in UP_AXES.items()}[cs.up]
     total = sum(len(c) for c in cs.curves)
     info = cs.info.encode("utf-8")[:40].ljust(40, b"\0")
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        fh.write(HEADER.pack(MAGIC, INT_FLOAT_SIZES, cs.curve_type.encode("ascii"), 3, up,
-                             len(cs.curves), total, info))
-        for points, closed in zip(cs.curves, cs.closed):
-            p = np.ascontiguousarray(points, dtype="<f4").reshape(-1, 3)
-            if not len(p) or not np.isfinite(p).all():
-                raise ValueError("every curve needs finite control points")
-            fh.write(struct.pack("<i", -len(p) if closed else len(p)))
-            fh.write(p.tobytes())
+    parts = [HEADER.pack(MAGIC, INT_FLOAT_SIZES, cs.curve_type.encode("ascii"), 3, up,
+                         len(cs.curves), total, info)]
+    for points, closed in zip(cs.curves, cs.closed):
+        p = np.ascontiguousarray(points, dtype="<f4").reshape(-1, 3)
+        if not len(p) or not np.isfinite(p).all():
+            raise ValueError("every curve needs finite control points")
+        parts.append(struct.pack("<i", -len(p) if closed else len(p)))
+        parts.append(p.tobytes())
+    write_bytes(path, b"".join(parts))
 
 
 def _fail(message: str, path: str, element: str) -> None:

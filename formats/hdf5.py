@@ -17,11 +17,12 @@ import numpy as np
 from stitchmesh import __version__
 from stitchmesh.errors import SchemaError
 from stitchmesh.formats import validate
-from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.atomic import write_bytes
 from stitchmesh.formats.mesh import KnitMesh, YarnSet
 from stitchmesh.formats.schema import (INPUT_MESH_GROUP, KIND_LABELLED, KIND_STITCH, KIND_YARN,
                                        KINDS, MESH_GROUP, POINT_ROLE_NAMES, READABLE_MAJORS,
-                                       SCHEMA_NAME, SCHEMA_VERSION, UNITS, YARN_GROUP,
+                                       RECORDED_PARAMETERS, ROOT_ATTRIBUTE_TYPES, SCHEMA_NAME,
+                                       SCHEMA_VERSION, UNITS, YARN_ATTRIBUTE_TYPES, YARN_GROUP,
                                        YARN_KIND_NAMES)
 
 # name: (dtype kind(s), trailing shape, length key)
@@ -84,8 +85,13 @@ DTYPES = {
     "point_loop": np.int64, "point_role": np.int8, "yarn_offsets": np.int64,
     "yarn_closed": np.uint8, "yarn_kind": np.int8, "yarn_row": np.int32,
 }
-ROOT_ATTRIBUTES = ("schema", "schema_version", "kind", "stage", "stage_parameters", "input",
-                   "created", "software", "units")
+ROOT_ATTRIBUTES = tuple(k for k, (_, required) in ROOT_ATTRIBUTE_TYPES.items() if required)
+FLAG_FIXES = {
+    "vertex_parent_exact": "write 1 when the vertices are rebuilt by their mean value "
+                           "coordinates, 0 when the stage moved them",
+    "yarn_embedding_exact": "write 1 when every control point is where its embedding puts it",
+}
+PARAMETERS_FIX = "write the parameters the stage ran with as a JSON object"
 
 
 @dataclass
@@ -113,6 +119,82 @@ def _decode(value, where: str = "", path: str | None = None):
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def _plain(value, where: str, path: str | None):
+    """An attribute the schema does not define, as plain Python (lists for arrays), so that
+    summaries print it; its content is the writer's own."""
+    if isinstance(value, np.ndarray):
+        return [_plain(v, where, path) for v in value.tolist()] if value.ndim else \
+            _plain(value[()], where, path)
+    if isinstance(value, list):
+        return [_plain(v, where, path) for v in value]
+    value = _decode(value, where, path)
+    return value if isinstance(value, (str, int, float, bool)) or value is None else str(value)
+
+
+def _describe(value) -> str:
+    """What an attribute holds, for a refusal: ``an array of shape (2,) (<U10)``, ``float 3.5``."""
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape} ({value.dtype})"
+    if isinstance(value, (bool, np.bool_)):
+        return f"the boolean {bool(value)}"
+    if isinstance(value, (str, bytes)):
+        text = repr(value)
+        return f"the string {text[:60]}{'...' if len(text) > 60 else ''}"
+    if isinstance(value, (int, float, np.number)):
+        return f"{type(value).__name__} {value!r}"
+    return f"a {type(value).__name__}"
+
+
+def attribute_value(value, kind: str, path: str | None, where: str, fix: str = validate.REWRITE):
+    """The value of an attribute the schema defines, checked against its type (schema
+    ROOT_ATTRIBUTE_TYPES: text, json, flag, names) and decoded; SchemaError naming ``where``
+    otherwise."""
+    if kind in ("text", "json"):
+        if isinstance(value, bytes):
+            value = _decode(value, where, path)
+        if not isinstance(value, str):
+            raise SchemaError(f"expected a string, found {_describe(value)}", path=path,
+                              element=where, fix=fix)
+        return str(value)
+    if kind == "flag":
+        if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer))
+                or value not in (0, 1)):
+            raise SchemaError(f"expected an integer 0 or 1, found {_describe(value)}", path=path,
+                              element=where, fix=fix)
+        return int(value)
+    if kind == "names":
+        if not (isinstance(value, np.ndarray) and value.ndim == 1) and not isinstance(value, list):
+            raise SchemaError(f"expected a 1-D array of names, found {_describe(value)}",
+                              path=path, element=where, fix=fix)
+        names = [_decode(v, where, path) for v in list(value)]
+        if not all(isinstance(n, str) for n in names):
+            raise SchemaError(f"expected a 1-D array of names, found {_describe(value)}",
+                              path=path, element=where, fix=fix)
+        return names
+    raise ValueError(f"unknown attribute type {kind!r}")
+
+
+def read_attributes(obj, table: dict, path: str, label: str,
+                    only: tuple[str, ...] | None = None) -> dict:
+    """Every attribute of ``obj`` (a file or group), or those named in ``only``: those
+    ``table`` defines checked against their types, the others as plain Python. ``label``: ``/``
+    or the group's name."""
+    out = {}
+    for key in obj.attrs if only is None else [k for k in only if k in obj.attrs]:
+        where = f"{label} attribute {key}"
+        try:
+            value = obj.attrs[key]
+        except (OSError, TypeError, ValueError) as exc:
+            raise SchemaError(f"cannot read the attribute ({exc})", path=path, element=where,
+                              fix=validate.REWRITE) from None
+        if key in table:
+            out[key] = attribute_value(value, table[key][0], path, where,
+                                       FLAG_FIXES.get(key, validate.REWRITE))
+        else:
+            out[key] = _plain(value, where, path)
+    return out
 
 
 def _check_group_structure(grp: h5py.Group, spec: dict, path: str, sizes: dict,
@@ -177,15 +259,18 @@ def _read_yarns(grp: h5py.Group, path: str) -> YarnSet:
     _check_group_structure(grp, YARN_DATASETS, path, {})
     values = {name: _read_array(grp, name, path) for name in YARN_DATASETS}
     values["yarn_closed"] = values["yarn_closed"].astype(bool)
+    attrs = read_attributes(grp, YARN_ATTRIBUTE_TYPES, path, grp.name)
+    for name, (_, required) in YARN_ATTRIBUTE_TYPES.items():
+        if required and name not in attrs:
+            raise SchemaError("required attribute is missing", path=path,
+                              element=f"{grp.name} attribute {name}", fix=validate.REWRITE)
     for name, expected in (("yarn_kind_names", YARN_KIND_NAMES),
                            ("point_role_names", POINT_ROLE_NAMES)):
-        got = grp.attrs.get(name)
-        got = ([_decode(x, f"{grp.name} attribute {name}", path) for x in got]
-               if isinstance(got, np.ndarray) and got.ndim == 1 else got)
-        if not isinstance(got, list) or got != list(expected):
-            raise SchemaError(f"attribute {name} is {got!r}, expected {list(expected)}", path=path,
-                              element=f"{grp.name} attribute {name}", fix=validate.REWRITE)
-    if _decode(grp.attrs.get("curve", ""), f"{grp.name} attribute curve", path) != "catmull-rom-uniform":
+        if attrs[name] != list(expected):
+            raise SchemaError(f"attribute {name} is {attrs[name]!r}, expected {list(expected)}",
+                              path=path, element=f"{grp.name} attribute {name}",
+                              fix=validate.REWRITE)
+    if attrs["curve"] != "catmull-rom-uniform":
         raise SchemaError("attribute curve must be \"catmull-rom-uniform\"", path=path,
                           element=f"{grp.name} attribute curve", fix=validate.REWRITE)
     return YarnSet(**values)
@@ -212,11 +297,14 @@ def read_stage_file(path: str, expect: tuple[str, ...] | None = None) -> StageFi
                           fix="rerun the stage that wrote it; a finished stage never leaves a "
                               "partial file, so this one was cut short or damaged") from None
     with fh:
-        attrs = {k: _decode(v, f"/ attribute {k}", path) for k, v in fh.attrs.items()}
-        if attrs.get("schema") != SCHEMA_NAME:
+        # is it ours at all? (the schema attribute alone, before any other is looked at)
+        schema = read_attributes(fh, ROOT_ATTRIBUTE_TYPES, path, "/", only=("schema",))
+        if schema.get("schema") != SCHEMA_NAME:
             raise SchemaError(f"not a stitchmesh file (root attribute schema is "
-                              f"{attrs.get('schema')!r})", path=path, element="/ attribute schema",
+                              f"{schema.get('schema')!r})", path=path,
+                              element="/ attribute schema",
                               fix="pass a file written by a stitchmesh stage")
+        attrs = read_attributes(fh, ROOT_ATTRIBUTE_TYPES, path, "/")
         major, minor, _ = parse_version(attrs.get("schema_version", ""), path)
         if major not in READABLE_MAJORS:
             raise SchemaError(f"schema version {attrs['schema_version']} has major version "
@@ -274,39 +362,58 @@ def vertex_parent_exact(attrs: dict) -> bool:
 
 
 def check_root_attributes(attrs: dict, path: str | None) -> None:
-    """Root attributes that later stages read: parameters as a JSON object, known units,
-    text where text is expected."""
-    for key in ("kind", "stage", "input", "created", "software", "units", "scene",
-                "input_sha256"):
-        if key in attrs and not isinstance(attrs[key], str):
-            raise SchemaError(f"expected a string, found {type(attrs[key]).__name__}", path=path,
-                              element=f"/ attribute {key}", fix=validate.REWRITE)
-    if "yarn_embedding_exact" in attrs and attrs["yarn_embedding_exact"] not in (0, 1):
-        raise SchemaError(f"yarn_embedding_exact is {attrs['yarn_embedding_exact']!r}, not 0 or 1",
-                          path=path, element="/ attribute yarn_embedding_exact",
-                          fix="write 1 when every control point is where its embedding puts it")
-    if "vertex_parent_exact" in attrs and attrs["vertex_parent_exact"] not in (0, 1):
-        raise SchemaError(f"vertex_parent_exact is {attrs['vertex_parent_exact']!r}, not 0 or 1",
-                          path=path, element="/ attribute vertex_parent_exact",
-                          fix="write 1 when the vertices are rebuilt by their mean value "
-                              "coordinates, 0 when the stage moved them")
-    try:
-        params = json.loads(attrs.get("stage_parameters", "{}"))
-    except RecursionError:
-        raise SchemaError("stage_parameters nests too deep", path=path,
-                          element="/ attribute stage_parameters",
-                          fix="write the parameters the stage ran with as a JSON object") from None
-    except (TypeError, ValueError) as exc:
-        raise SchemaError(f"stage_parameters is not JSON ({exc})", path=path,
-                          element="/ attribute stage_parameters",
-                          fix="write the parameters the stage ran with as a JSON object") from None
-    if not isinstance(params, dict):
-        raise SchemaError("stage_parameters is not a JSON object", path=path,
-                          element="/ attribute stage_parameters",
-                          fix="write the parameters the stage ran with as a JSON object")
+    """Root attributes that later stages read: every attribute the schema defines of its type
+    (ROOT_ATTRIBUTE_TYPES), parameters as a JSON object whose keys that readers use are of
+    their type (RECORDED_PARAMETERS), known units."""
+    for key, (kind, _) in ROOT_ATTRIBUTE_TYPES.items():
+        if key in attrs:
+            attribute_value(attrs[key], kind, path, f"/ attribute {key}",
+                            FLAG_FIXES.get(key, validate.REWRITE))
+    params = parse_parameters(attrs.get("stage_parameters", "{}"), path)
+    check_recorded_parameters(params, path)
     if attrs.get("units", "unitless") not in UNITS:
         raise SchemaError(f"unknown units {attrs.get('units')!r}", path=path,
                           element="/ attribute units", fix=f"use one of {', '.join(UNITS)}")
+
+
+def parse_parameters(text, path: str | None) -> dict:
+    """The root attribute stage_parameters as a dict (SchemaError unless a JSON object)."""
+    where = "/ attribute stage_parameters"
+    text = attribute_value(text, "json", path, where)
+    try:
+        params = json.loads(text)
+    except RecursionError:
+        raise SchemaError("stage_parameters nests too deep", path=path, element=where,
+                          fix=PARAMETERS_FIX) from None
+    except ValueError as exc:
+        raise SchemaError(f"stage_parameters is not JSON ({exc})", path=path, element=where,
+                          fix=PARAMETERS_FIX) from None
+    if not isinstance(params, dict):
+        raise SchemaError("stage_parameters is not a JSON object", path=path, element=where,
+                          fix=PARAMETERS_FIX)
+    return params
+
+
+def check_recorded_parameters(params: dict, path: str | None) -> None:
+    """The keys of stage_parameters that readers use (RECORDED_PARAMETERS) are of their type:
+    an integer in range (a bool, text, null or 1e999 is not), a list of folder names."""
+    for key, (kind, low, high) in RECORDED_PARAMETERS.items():
+        if key not in params:
+            continue
+        value = params[key]
+        if kind == "int":
+            ok = (isinstance(value, int) and not isinstance(value, bool)
+                  and low <= value <= high)
+            need = f"an integer from {low} to {high}"
+        else:
+            ok = isinstance(value, list) and all(isinstance(v, str) for v in value)
+            need = "a list of folder names"
+        if not ok:
+            shown = json.dumps(value)
+            shown = shown if len(shown) <= 40 else shown[:40] + "..."
+            raise SchemaError(f"stage_parameters key {key!r} is {shown}; readers need {need}",
+                              path=path, element="/ attribute stage_parameters",
+                              fix=f"write {key} as {need} (or rerun the stage that wrote it)")
 
 
 def validate_stage_file(sf: StageFile, path: str | None = None) -> None:
@@ -381,20 +488,45 @@ def write_stage_file(path: str, sf: StageFile) -> None:
     for key in ROOT_ATTRIBUTES:
         if key not in attrs:
             raise ValueError(f"stage file attribute {key!r} not set")
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w", libver=("earliest", "v110")) as fh:
-            for key, value in attrs.items():
-                fh.attrs[key] = value
-            _write_mesh(fh.create_group(MESH_GROUP), sf.mesh)
-            if sf.input_mesh is not None:
-                _write_mesh(fh.create_group(INPUT_MESH_GROUP), sf.input_mesh)
-            if sf.yarns is not None:
-                g = fh.create_group(YARN_GROUP)
-                g.attrs["curve"] = "catmull-rom-uniform"
-                g.attrs["yarn_kind_names"] = np.array(YARN_KIND_NAMES, dtype=h5py.string_dtype("utf-8"))
-                g.attrs["point_role_names"] = np.array(POINT_ROLE_NAMES, dtype=h5py.string_dtype("utf-8"))
-                for name in YARN_DATASETS:
-                    _write_array(g, name, getattr(sf.yarns, name))
+    write_hdf5(path, lambda fh: _fill_stage_file(fh, sf, attrs))
+
+
+def _fill_stage_file(fh: h5py.File, sf: StageFile, attrs: dict) -> None:
+    for key, value in attrs.items():
+        fh.attrs[key] = value
+    _write_mesh(fh.create_group(MESH_GROUP), sf.mesh)
+    if sf.input_mesh is not None:
+        _write_mesh(fh.create_group(INPUT_MESH_GROUP), sf.input_mesh)
+    if sf.yarns is not None:
+        g = fh.create_group(YARN_GROUP)
+        g.attrs["curve"] = "catmull-rom-uniform"
+        g.attrs["yarn_kind_names"] = np.array(YARN_KIND_NAMES, dtype=h5py.string_dtype("utf-8"))
+        g.attrs["point_role_names"] = np.array(POINT_ROLE_NAMES, dtype=h5py.string_dtype("utf-8"))
+        for name in YARN_DATASETS:
+            _write_array(g, name, getattr(sf.yarns, name))
+
+
+def hdf5_image(fill) -> bytes:
+    """The bytes of an HDF5 file that ``fill(h5py.File)`` writes, built in memory (the core
+    driver, no backing store) with the HDF5 1.8-compatible layout; the same bytes as the file
+    h5py would write on disk."""
+    import uuid
+
+    fh = h5py.File(f"stitchmesh-{uuid.uuid4().hex}.h5", "w", driver="core", backing_store=False,
+                   block_size=1 << 20, libver=("earliest", "v110"))
+    try:
+        fill(fh)
+        fh.flush()
+        return fh.id.get_file_image()
+    finally:
+        fh.close()
+
+
+def write_hdf5(path: str, fill) -> None:
+    """Write the HDF5 file that ``fill(h5py.File)`` makes to ``path`` atomically: built in
+    memory, then written with plain os writes, so a full disk is a clean DiskFullError (exit 2,
+    nothing left) and never a failure inside HDF5's own file I/O (which crashed h5py)."""
+    write_bytes(path, hdf5_image(fill))
 
 
 def file_sha256(path: str) -> str:

@@ -51,3 +51,35 @@ MAX_RATIO = 1e6              # largest stretch ratio a face may record
 YARN_KIND_NAMES = ("row", "cable", "tied", "mismatch")
 POINT_ROLE_NAMES = ("stitch", "cable", "end")
 MAX_OFFSET = 1e3             # |normal offset| of a control point, in yarn radii
+
+# Attributes the schema defines (SCHEMA.md), name -> (type, required). Types: "text" a string,
+# "json" a string holding a JSON object, "flag" an integer 0 or 1, "names" a 1-D array of
+# strings. Readers check every one present against its type before using any, so a value of
+# another type or shape (an array where a string belongs, NaN where a flag belongs) is one
+# refusal naming the attribute; tests/test_corruption_attributes.py corrupts each entry.
+ROOT_ATTRIBUTE_TYPES = {
+    "schema": ("text", True),
+    "schema_version": ("text", True),
+    "kind": ("text", True),
+    "stage": ("text", True),
+    "stage_parameters": ("json", True),
+    "input": ("text", True),
+    "input_sha256": ("text", False),
+    "created": ("text", True),
+    "software": ("text", True),
+    "units": ("text", True),
+    "scene": ("text", False),
+    "vertex_parent_exact": ("flag", False),
+    "yarn_embedding_exact": ("flag", False),
+}
+YARN_ATTRIBUTE_TYPES = {
+    "curve": ("text", True),
+    "yarn_kind_names": ("names", True),
+    "point_role_names": ("names", True),
+}
+# Keys of stage_parameters that readers use, key -> (type, low, high): "int" an integer from
+# low to high (not a bool), "folders" a list of strings. Other keys are the writer's own record.
+RECORDED_PARAMETERS = {
+    "samples": ("int", 1, 64),          # yarn-gen: curve samples per interval of the .vtp view
+    "stitch_types": ("folders", None, None),   # pattern, yarn-gen: extra stitch-type folders
+}

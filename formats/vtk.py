@@ -7,7 +7,7 @@ import numpy as np
 import vtk
 from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
 
-from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.atomic import write_bytes, write_text
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import (EDGE_LABEL_NAMES, FLAG_CABLE, FLAG_MISMATCH, FLAG_SEAM,
                                        SHAPE_NAMES)
@@ -117,15 +117,25 @@ def marked_faces_grid(vertices: np.ndarray, offsets: np.ndarray, corners: np.nda
     return cell_grid(vertices, offsets, corners, vtk.VTK_POLYGON, cell_data)
 
 
+def xml_bytes(writer, data, path: str = "") -> bytes:
+    """The binary, zlib-compressed XML that ``writer`` makes of ``data``, built in memory (the
+    same bytes it would write to a file); OSError naming ``path`` where VTK fails."""
+    writer.WriteToOutputStringOn()
+    writer.SetInputData(data)
+    writer.SetDataModeToBinary()
+    writer.SetCompressorTypeToZLib()
+    if writer.Write() != 1 or writer.GetErrorCode() != 0:
+        raise OSError(f"VTK could not write {path or 'the view'} (error code "
+                      f"{writer.GetErrorCode()})")
+    text = writer.GetOutputString()
+    return text if isinstance(text, bytes) else text.encode("utf-8", "surrogateescape")
+
+
 def _write_xml(path: str, writer, data) -> None:
-    """Write VTK data atomically as binary, zlib-compressed XML with ``writer``."""
-    with atomic_path(path) as tmp:
-        writer.SetFileName(tmp)
-        writer.SetInputData(data)
-        writer.SetDataModeToBinary()
-        writer.SetCompressorTypeToZLib()
-        if writer.Write() != 1:
-            raise OSError(f"VTK could not write {path}")
+    """Write VTK data atomically as binary, zlib-compressed XML with ``writer``: the bytes are
+    made in memory and written with plain os writes (a full disk: DiskFullError, nothing
+    left behind)."""
+    write_bytes(path, xml_bytes(writer, data, path))
 
 
 def write_vtu(path: str, grid: vtk.vtkUnstructuredGrid) -> None:
@@ -215,14 +225,15 @@ def yarns_polydata(yarns, per_segment: int = 4, face_stitch_type=None,
 def write_obj_lines(path: str, yarns, per_segment: int = 4) -> None:
     """The sampled yarn centre lines as OBJ poly-lines (``v`` and one ``l`` per yarn), written
     atomically."""
-    from stitchmesh.formats.atomic import atomic_path
+    import io
 
     points, _, _, lines = sample_yarns(yarns, per_segment)
-    with atomic_path(path) as tmp, open(tmp, "w") as fh:
-        fh.write(f"# stitchmesh yarn centre lines: {yarns.n_yarns} yarns\n")
-        np.savetxt(fh, points, fmt="v %.9g %.9g %.9g")
-        for ids in lines:
-            fh.write("l " + " ".join(map(str, ids + 1)) + "\n")
+    out = io.StringIO()
+    out.write(f"# stitchmesh yarn centre lines: {yarns.n_yarns} yarns\n")
+    np.savetxt(out, points, fmt="v %.9g %.9g %.9g")
+    for ids in lines:
+        out.write("l " + " ".join(map(str, ids + 1)) + "\n")
+    write_text(path, out.getvalue())
 
 
 def write_vtp(path: str, poly: vtk.vtkPolyData) -> None:

@@ -265,3 +265,27 @@ def load_catalog(extra_folders: list[str] | tuple[str, ...] = ()) -> Catalog:
                 for st in read_catalog_file(os.path.join(folder, entry)):
                     types[st.name] = st
     return Catalog(types, folders)
+
+
+def recorded_folders(sf) -> list[str]:
+    """The stitch-type folders a stage file records (``stitch_types`` of its stage parameters:
+    pattern's, yarn-gen's), those that exist from here (relative to the working folder, where
+    make runs), for readers that know no pipeline.toml."""
+    folders = sf.stage_parameters.get("stitch_types", []) or []
+    return [f for f in folders if isinstance(f, str) and os.path.isdir(f)]
+
+
+def read_checked(path: str, expect: tuple[str, ...] | None = None,
+                 folders: list[str] | tuple[str, ...] = ()):
+    """Read and validate a stage file (formats.read_stage_file) and, for a stitch-mesh or
+    yarn-model file, check every face's stitch type against the catalog (built-in, entry
+    points, $STITCHMESH_STITCH_TYPES, the folders the file records, ``folders``): a type the
+    catalog lacks, or one that does not fit its face's shape (``d12k`` on a 1-1 face), is a
+    SchemaError naming the face, before the caller writes anything. The reading path of info,
+    export, render and the checks."""
+    from stitchmesh.formats.hdf5 import read_stage_file
+
+    sf = read_stage_file(path, expect)
+    if sf.mesh.is_stitch_mesh:
+        check_mesh_types(sf.mesh, load_catalog([*recorded_folders(sf), *folders]), path)
+    return sf

@@ -83,10 +83,10 @@ def setup_logging(prog: str, quiet: bool = False, verbose: bool = False) -> logg
 
 
 def run(prog: str, body: Callable[[], int]) -> int:
-    """Run a tool's body; input errors become one message on stderr and exit code 2; SIGINT
-    and SIGTERM stop it at the next safe point (interrupt.check: between steps, before an output
-    is renamed into place) with 130 or 143, its outputs removed; a signal that arrives once
-    every output is complete leaves them."""
+    """Run a tool's body; input errors and a full disk become one message on stderr and exit
+    code 2; SIGINT and SIGTERM stop it at the next safe point (interrupt.check: between steps,
+    before an output is renamed into place) with 130 or 143, its outputs removed; a signal that
+    arrives once every output is complete leaves them."""
     interrupt.install()
     try:
         interrupt.check()                      # a signal sent while the modules loaded
@@ -98,6 +98,15 @@ def run(prog: str, body: Callable[[], int]) -> int:
     except StitchMeshError as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return err.exit_code
+    except OSError as err:
+        from stitchmesh.formats.atomic import disk_full_error, is_disk_full
+
+        if not is_disk_full(err):
+            raise
+        # a full disk met outside an atomic write (the writers' own turn it into the error)
+        print(f"{prog}: error: {disk_full_error(err, err.filename or 'an output of this run')}",
+              file=sys.stderr)
+        return 2
     except (interrupt.Interrupted, KeyboardInterrupt) as err:
         interrupt.ignore_further()
         name = err.args[0] if isinstance(err, interrupt.Interrupted) else "SIGINT"
@@ -206,5 +215,5 @@ def write_views(path: str, log: logging.Logger) -> None:
     """The --vtk option: write the .vtu views of a stage file beside it."""
     from stitchmesh.export import export_file
 
-    for written in export_file(path):
+    for written in export_file(path, check_types=False):   # the stage checked its types
         log.info("wrote %s", written)

@@ -9,37 +9,57 @@ mismatch, seam, cable). Stitch-mesh files also get FILE-input.vtu (the labelled 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 
 from stitchmesh import cli
+from stitchmesh.catalog import read_checked
+from stitchmesh.formats.atomic import write_bytes
 from stitchmesh.formats.hdf5 import read_stage_file
-from stitchmesh.formats.vtk import edges_grid, faces_grid, write_vtu
+from stitchmesh.formats.vtk import edges_grid, faces_grid
 
 PROG = "stitchmesh-export"
 
 
-def export_file(path: str, prefix: str | None = None) -> list[str]:
-    """Write the .vtu views of ``path``; returns the paths written."""
-    sf = read_stage_file(path)
-    stem = prefix or os.path.splitext(path)[0]
-    written = []
-    for out, grid in ((f"{stem}.vtu", faces_grid(sf.mesh)), (f"{stem}-edges.vtu", edges_grid(sf.mesh))):
-        write_vtu(out, grid)
-        written.append(out)
-    if sf.input_mesh is not None:
-        out = f"{stem}-input.vtu"
-        write_vtu(out, faces_grid(sf.input_mesh))
-        written.append(out)
-    if sf.yarns is not None:
-        from stitchmesh.formats.vtk import write_vtp, yarns_polydata
+def views(sf, stem: str) -> list[tuple[str, bytes]]:
+    """(path, bytes) of every view of a read stage file, all made in memory, so that nothing
+    is written before every view could be made."""
+    import vtk
 
-        out = f"{stem}.vtp"
-        samples = int(sf.stage_parameters.get("samples", 4))
-        write_vtp(out, yarns_polydata(sf.yarns, max(1, min(samples, 64)),
-                                      sf.mesh.face_stitch_type, sf.mesh.stitch_type_names))
-        written.append(out)
-    return written
+    from stitchmesh.formats.vtk import xml_bytes
+
+    grids = [(f"{stem}.vtu", faces_grid(sf.mesh)), (f"{stem}-edges.vtu", edges_grid(sf.mesh))]
+    if sf.input_mesh is not None:
+        grids.append((f"{stem}-input.vtu", faces_grid(sf.input_mesh)))
+    out = [(p, xml_bytes(vtk.vtkXMLUnstructuredGridWriter(), g, p)) for p, g in grids]
+    if sf.yarns is not None:
+        from stitchmesh.formats.vtk import yarns_polydata
+
+        samples = int(sf.stage_parameters.get("samples", 4))    # checked by the reader: 1..64
+        poly = yarns_polydata(sf.yarns, samples, sf.mesh.face_stitch_type,
+                              sf.mesh.stitch_type_names)
+        out.append((f"{stem}.vtp", xml_bytes(vtk.vtkXMLPolyDataWriter(), poly, f"{stem}.vtp")))
+    return out
+
+
+def export_file(path: str, prefix: str | None = None, check_types: bool = True) -> list[str]:
+    """Write the .vtu (and .vtp) views of ``path``; returns the paths written. The file is
+    validated (with its stitch types against the catalog, unless ``check_types`` is False: a
+    stage writing the views of the file it has just checked) and every view made before the
+    first is written; the views are one unit: when one cannot be written (a full disk), none
+    is left, not even one of an earlier run."""
+    sf = read_checked(path) if check_types else read_stage_file(path)
+    made = views(sf, prefix or os.path.splitext(path)[0])
+    try:
+        for out, data in made:
+            write_bytes(out, data)
+    except BaseException:
+        for out, _ in made:
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(out)
+        raise
+    return [out for out, _ in made]
 
 
 def main(argv: list[str] | None = None) -> int:

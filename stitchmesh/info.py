@@ -10,7 +10,8 @@ from collections import Counter
 import numpy as np
 
 from stitchmesh import cli
-from stitchmesh.formats.hdf5 import StageFile, read_stage_file
+from stitchmesh.catalog import read_checked
+from stitchmesh.formats.hdf5 import StageFile
 from stitchmesh.formats.mesh import KnitMesh
 
 PROG = "stitchmesh-info"
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def body() -> int:
-        s = summary(read_stage_file(args.file))
+        s = summary(read_checked(args.file))
         if args.json:
             print(json.dumps(s, indent=2))
         else:

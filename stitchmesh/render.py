@@ -19,8 +19,8 @@ import numpy as np
 
 from stitchmesh import cli
 from stitchmesh.errors import ConfigError
-from stitchmesh.formats.atomic import atomic_path
-from stitchmesh.formats.hdf5 import read_stage_file
+from stitchmesh.formats.atomic import write_bytes
+from stitchmesh.catalog import read_checked
 from stitchmesh.formats.schema import FLAG_CABLE, PICTURE_COLOURS, SHAPE_NAMES
 from stitchmesh.formats.vtk import faces_grid
 
@@ -129,7 +129,7 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
     vtk.vtkObject.GlobalWarningDisplayOff()   # "bad X server connection": off-screen is intended
     views = views or ["iso"]
     frames = view_frame(up)
-    sf = read_stage_file(path)
+    sf = read_checked(path)
     grid = pv.wrap(faces_grid(sf.mesh))
     if colour in YARN_COLOURS:
         if sf.yarns is None:
@@ -198,11 +198,16 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
 
 
 def save_screenshot(pl, output: str) -> None:
-    """Write a plotter's picture to ``output`` atomically and close the plotter."""
-    with atomic_path(output) as tmp:
-        pl.screenshot(tmp + ".png")
-        os.replace(tmp + ".png", tmp)
-    pl.close()
+    """Write a plotter's picture to ``output`` atomically and close the plotter (a full disk:
+    DiskFullError, nothing left behind)."""
+    import io
+
+    try:
+        buffer = io.BytesIO()
+        pl.screenshot(buffer)                  # PNG made in memory, then written with os writes
+    finally:
+        pl.close()
+    write_bytes(output, buffer.getbuffer())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,8 +12,8 @@ import sys
 
 import numpy as np
 
-from stitchmesh.formats.atomic import atomic_path
-from stitchmesh.formats.hdf5 import read_stage_file
+from stitchmesh.formats.atomic import write_text
+from stitchmesh.catalog import read_checked
 from stitchmesh import cli
 from stitchmesh.checks import yarns as yc
 from stitchmesh.checks.crossings import chords, sign_flips
@@ -23,7 +23,7 @@ PROG = "stitchmesh-checks"
 
 
 def _arrays(path: str):
-    y = read_stage_file(path, expect=("yarn-model",)).yarns
+    y = read_checked(path, expect=("yarn-model",)).yarns
     return (np.asarray(y.point_position, np.float64), np.asarray(y.yarn_offsets, np.int64),
             np.asarray(y.yarn_closed, bool), float(np.median(y.point_radius)))
 
@@ -87,9 +87,7 @@ def main(argv: list[str] | None = None) -> int:
             if os.path.exists(stale):
                 os.remove(stale)
         result = check_scene(args.folder)
-        with atomic_path(good if result["ok"] else bad) as tmp:
-            with open(tmp, "w") as fh:
-                json.dump(result, fh, indent=1)
+        write_text(good if result["ok"] else bad, json.dumps(result, indent=1))
         figures = (f"{result['yarns']} yarns, {result['control_points']} control points; "
                    f"deepest penetration {result.get('deepest_penetration', float('nan')):.3f} "
                    f"of a diameter; crossings flipped {result.get('crossings_flipped', '-')} of "

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stitchmesh import cli, interrupt
+from stitchmesh.catalog import read_checked
 from stitchmesh.errors import RelaxError, SchemaError, StitchMeshError
 from stitchmesh.formats.atomic import remove_stale
 from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenance,
@@ -209,7 +210,7 @@ def _body(args) -> int:
     source, params, output = run.source, run.params, run.output
     history_path = cli.sibling(output, "-history.nc")
     checkpoint_path = cli.sibling(output, "-checkpoint.h5")
-    sf = read_stage_file(source, expect=(KIND_YARN,))
+    sf = read_checked(source, expect=(KIND_YARN,))   # stitch types against the catalog too
     sha = file_sha256(source)
     print_ = fingerprint(sha, params)
     setup = _setup(sf, params)

@@ -49,6 +49,16 @@ def no_space(exc: BaseException) -> bool:
         "no space left on device" in text or "disk quota exceeded" in text)
 
 
+def _failed_header_write(exc: BaseException, path: str) -> bool:
+    """Whether ``exc`` is netCDF's complaint that the file is still in define mode while the
+    disk of ``path`` is all but full: netCDF4 ignores the error of the header write (enddef)
+    that ends each define-mode call, so a full disk there surfaces only at the next call."""
+    if not (isinstance(exc, RuntimeError) and "define mode" in str(exc)):
+        return False
+    stat = os.statvfs(os.path.dirname(os.path.abspath(path)))
+    return stat.f_bavail * stat.f_frsize < 1 << 20
+
+
 def _disk_full(path: str) -> StitchMeshError:
     """``no space left on device: <path>`` (exit 2), as every atomic writer reports it."""
     from stitchmesh.formats.atomic import DiskFullError
@@ -138,15 +148,17 @@ class HistoryWriter:
         self.fields = _variable_fields(variables)
         self.ds = None
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        given = {key: _attribute(value) for key, value in (attributes or {}).items()}
         with self._writing():
             if resume and os.path.exists(self.partial):
                 check_partial(self.partial, variables)
                 self.ds = netCDF4.Dataset(self.partial, "a")
-            else:
-                self.ds = _create(self.partial, self.fields, {"Conventions": "CF-1.8"}, {})
-            for key, value in (attributes or {}).items():
-                self.ds.setncattr(key, _attribute(value))
-            self.ds.sync()
+                for key, value in given.items():
+                    self.ds.setncattr(key, value)
+                self.ds.sync()
+            else:                               # the header written once, by the first flush
+                self.ds = _create(self.partial, self.fields,
+                                  {"Conventions": "CF-1.8", **given}, {})
 
     @contextlib.contextmanager
     def _writing(self) -> Iterator[None]:
@@ -154,7 +166,7 @@ class HistoryWriter:
         try:
             yield
         except (OSError, RuntimeError) as exc:
-            if not no_space(exc):
+            if not (no_space(exc) or _failed_header_write(exc, self.partial)):
                 raise
             self._abandon()
             raise _disk_full(self.partial) from None

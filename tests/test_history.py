@@ -12,9 +12,11 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from stitchmesh.errors import SchemaError
-from stitchmesh.formats.history import HistoryWriter, partial_path, read_history
+from stitchmesh.formats.history import HistoryWriter, check_partial, partial_path, read_history
 from stitchmesh.stagespec import HistoryVariable
 
 VARIABLES = {"step": HistoryVariable("1", "step number", "i4"),
@@ -116,3 +118,128 @@ def test_truncate_keeps_the_first_records_for_a_resumed_run(tmp_path):
     data, attrs = read_history(path)
     assert list(data["step"]) == [1, 2, 3, 4] and list(data["x"]) == [0.0, 0.5, 1.0, 9.0]
     assert attrs["title"] == "t" and data["x"].dtype.kind == "f"
+
+
+def _thirty(tmp_path) -> str:
+    """A partial history of 30 records (an interrupted run's)."""
+    path = str(tmp_path / "h.nc")
+    w = HistoryWriter(path, VARIABLES, {"title": "t"})
+    for k in range(1, 31):
+        w.append({"step": k, "residual": 1.0 / k, "energy": 2.0 * k})
+    w.close()
+    return partial_path(path)
+
+
+def _damaged(partial: str, data: bytes) -> str:
+    with open(partial, "wb") as fh:
+        fh.write(data)
+    return partial
+
+
+def test_a_whole_partial_history_passes_the_check(tmp_path):
+    partial = _thirty(tmp_path)
+    assert check_partial(partial, VARIABLES, 30, counter="step") == 30
+    assert check_partial(partial, VARIABLES, 12, counter="step") == 30
+
+
+def _corruptions(partial: str) -> dict:
+    """name -> bytes of a damaged copy of the 30-record partial history."""
+    import h5py
+
+    raw = open(partial, "rb").read()
+    out = {f"truncated to {n} of {len(raw)} bytes": raw[:n]
+           for n in sorted({0, 1, 3, 4, 8, 32, 100, len(raw) // 4, len(raw) // 2,
+                            len(raw) - 240, len(raw) - 8, len(raw) - 1})}
+    for offset in (0, 3, 4, 12, 40, 200):
+        garbled = bytearray(raw)
+        garbled[offset:offset + 8] = b"\xff\x13\x00\x7f\xee\x01\x80\x42"
+        out[f"garbled at byte {offset}"] = bytes(garbled)
+    out["empty"] = b""
+    out["text"] = b"an older run's history\n"
+    other = partial + ".h5"
+    with h5py.File(other, "w") as fh:
+        fh["step"] = np.arange(30)
+    out["an HDF5 file"] = open(other, "rb").read()
+    os.remove(other)
+    return out
+
+
+@pytest.mark.parametrize("case", ["truncated", "garbled", "empty", "text", "an HDF5 file"])
+def test_a_damaged_partial_history_is_refused_whole(tmp_path, case):
+    """A truncated or garbled partial history (netCDF-C opens some of them and reads the
+    records a truncated one lacks as zeros) is refused by check_partial and by a resuming
+    writer, with a SchemaError naming the file, never an OSError from netCDF."""
+    partial = _thirty(tmp_path)
+    cases = {k: v for k, v in _corruptions(partial).items() if k.startswith(case)}
+    assert cases
+    for name, data in cases.items():
+        _damaged(partial, data)
+        with pytest.raises(SchemaError) as err:
+            check_partial(partial, VARIABLES, 30, counter="step")
+        assert str(err.value).startswith(partial + ": "), (name, str(err.value))
+        with pytest.raises(SchemaError, match="netCDF classic|no variable"):
+            HistoryWriter(str(tmp_path / "h.nc"), VARIABLES, resume=True)
+
+
+def test_a_partial_history_that_does_not_hold_the_records_is_refused(tmp_path):
+    import netCDF4
+
+    partial = _thirty(tmp_path)
+    with pytest.raises(SchemaError, match="holds 30 records; the checkpoint counts 31"):
+        check_partial(partial, VARIABLES, 31, counter="step")
+    with netCDF4.Dataset(partial, "a") as ds:             # records out of order
+        ds.variables["step"][7] = 30
+    with pytest.raises(SchemaError, match="record 8 has step 30, not 8"):
+        check_partial(partial, VARIABLES, 10, counter="step")
+    assert check_partial(partial, VARIABLES, 7, counter="step") == 30
+    os.remove(partial)
+    with pytest.raises(SchemaError, match="there is no history to continue"):
+        check_partial(partial, VARIABLES, 1)
+    w = HistoryWriter(str(tmp_path / "h.nc"), {"step": VARIABLES["step"],
+                                              "residual": HistoryVariable("N", "r", "i4")})
+    w.close()
+    with pytest.raises(SchemaError, match="'residual' is not one f8 value"):
+        check_partial(partial, {"step": VARIABLES["step"], "residual": VARIABLES["residual"]})
+
+
+@given(st.integers(min_value=0, max_value=10_000))
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_every_truncation_of_a_partial_history_is_refused(tmp_path, cut):
+    """Property: a partial history cut anywhere short of its end is refused whole."""
+    partial = partial_path(str(tmp_path / "h.nc"))
+    if not os.path.exists(partial + ".whole"):
+        os.replace(_thirty(tmp_path), partial + ".whole")
+    raw = open(partial + ".whole", "rb").read()
+    _damaged(partial, raw[:cut % len(raw)])
+    with pytest.raises(SchemaError):
+        check_partial(partial, VARIABLES, 1)
+
+
+def test_a_full_disk_ends_the_writer_with_no_partial_file(tmp_path, monkeypatch):
+    """On a 64 KiB file system the writer's flush fails: "no space left on device: <partial
+    file>" (exit 2), the file removed; the netCDF handle is closed once (a second close after
+    the failed one crashed the interpreter). A disk already full refuses the new file alike."""
+    import gc
+
+    from full_disk import full_disk
+    from stitchmesh.errors import StitchMeshError
+
+    folder = str(tmp_path / "small")
+    with full_disk(folder, 64 * 1024, monkeypatch):
+        path = os.path.join(folder, "run-history.nc")
+        w = HistoryWriter(path, VARIABLES)
+        with pytest.raises(StitchMeshError) as err:
+            for k in range(1, 10_000):
+                w.append({"step": k, "residual": 1.0, "energy": 1.0})
+        assert str(err.value) == f"no space left on device: {partial_path(path)}"
+        assert err.value.exit_code == 2 and os.listdir(folder) == []
+        w.close()
+        del w
+        gc.collect()
+        with open(os.path.join(folder, "filler"), "wb") as fh:
+            fh.write(b"x" * (64 * 1024 - 4096))
+        with pytest.raises(StitchMeshError) as err:
+            HistoryWriter(path, VARIABLES, {"title": "x" * 8192})
+        assert str(err.value) == f"no space left on device: {partial_path(path)}"
+        assert os.listdir(folder) == ["filler"]

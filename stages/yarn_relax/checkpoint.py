@@ -287,7 +287,8 @@ def check(ck: Checkpoint, expected: Expected) -> None:
 def _within(path: str, element: str, A: np.ndarray, B, reach: float, where: str,
             why: str) -> None:
     """Every row of A within ``reach`` (plus rounding slack) of B's (``where``)."""
-    far = np.linalg.norm(A - B, axis=-1)
+    with np.errstate(over="ignore"):
+        far = np.linalg.norm(A - B, axis=-1)
     worst = int(np.argmax(far)) if far.size else 0
     if far.size and not far[worst] <= reach * (1 + SLACK) + SLACK:
         raise _bad(path, element, f"point {worst} lies {far[worst]:.4g} radii from {where}; "

@@ -1,5 +1,6 @@
 """A corruption suite for every kind of file the stages write: every dataset and root attribute
-deleted, retyped, reshaped, set to NaN, inf and out of range. Each corrupted file is refused by
+deleted, retyped, reshaped, set to NaN, inf and out of range (tests/test_corruption_attributes.py
+adds every attribute in every shape and type). Each corrupted file is refused by
 the reader every tool uses (SchemaError naming the dataset or attribute), and a sample of them
 by every command-line tool that reads that kind, with exit 2 and that name."""
 
@@ -72,8 +73,7 @@ def mutations(path: str) -> list[tuple]:
             if key not in ("input_sha256", "scene", "vertex_parent_exact",
                            "yarn_embedding_exact"):   # optional
                 cases.append((key, "delete"))
-            if key not in ("vertex_parent_exact", "yarn_embedding_exact"):
-                cases.append((key, "retype"))
+            cases.append((key, "retype"))    # (the flags too: text where 0 or 1 belongs)
         for group in ("mesh", "input_mesh", "yarns"):
             if group not in fh:
                 continue

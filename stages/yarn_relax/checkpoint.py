@@ -133,6 +133,12 @@ def _umask() -> int:
     return mask
 
 
+def _reason(exc: BaseException) -> str:
+    """The first line of a library's error, short (HDF5's run over several lines)."""
+    text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    return text if len(text) <= 100 else f"{text[:97]}..."
+
+
 def _bad(path: str, element: str | None, message: str) -> SchemaError:
     return SchemaError(message, path=path, element=element, fix=FIX)
 
@@ -156,7 +162,7 @@ def _attribute(fh: h5py.File, path: str, name: str, required: bool = True):
     except SchemaError:
         raise
     except Exception as exc:            # a damaged file fails inside h5py in many ways
-        raise _bad(path, element, f"cannot be read ({exc})") from None
+        raise _bad(path, element, f"cannot be read ({_reason(exc)})") from None
     if isinstance(value, np.ndarray) and value.shape == ():
         value = value[()]
     return value
@@ -201,7 +207,7 @@ def _array(fh: h5py.Group, path: str, name: str, ndim: int) -> np.ndarray | None
     except SchemaError:
         raise
     except Exception as exc:
-        raise _bad(path, element, f"cannot be read ({exc})") from None
+        raise _bad(path, element, f"cannot be read ({_reason(exc)})") from None
     if not np.isfinite(data).all():
         raise _bad(path, element, "holds NaN or infinite values")
     return data
@@ -213,7 +219,8 @@ def read(path: str) -> Checkpoint:
     try:
         fh = h5py.File(path, "r")
     except Exception as exc:
-        raise _bad(path, None, f"is not a readable yarn-relax checkpoint ({exc})") from None
+        raise _bad(path, None,
+                   f"is not a readable yarn-relax checkpoint ({_reason(exc)})") from None
     with fh:
         fingerprint = _attribute(fh, path, "fingerprint")
         if not isinstance(fingerprint, str):
@@ -242,7 +249,7 @@ def _read_lbfgs(fh: h5py.File, path: str) -> dict | None:
     try:
         group = fh.get("lbfgs")
     except Exception as exc:
-        raise _bad(path, "group lbfgs", f"cannot be read ({exc})") from None
+        raise _bad(path, "group lbfgs", f"cannot be read ({_reason(exc)})") from None
     if group is None:
         return None
     if not isinstance(group, h5py.Group):

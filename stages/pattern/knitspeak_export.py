@@ -8,6 +8,7 @@ from __future__ import annotations
 import re
 from dataclasses import replace
 
+from stitchmesh import interrupt
 from stitchmesh.catalog import Catalog
 from stitchmesh.stages.pattern.knitspeak import KnitSpeakError
 from stitchmesh.stages.pattern.knitspeak_faces import (FACES, MADE, CABLE_KINDS, Face,
@@ -64,6 +65,7 @@ def _row_tokens(faces: list[Face], number: int, path: str) -> list[str]:
     out: list[str] = []
     i = len(faces) - 1                   # working order: right to left seen from that side
     while i >= 0:
+        interrupt.check()
         f = faces[i]
         if f.shift:
             name = next((c for n in range(2, min(i + 1, 64) + 1)

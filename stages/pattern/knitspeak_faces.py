@@ -13,6 +13,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, replace
 
+from stitchmesh import interrupt
 from stitchmesh.catalog import Catalog
 from stitchmesh.stages.pattern.knitspeak import fail_at
 
@@ -168,7 +169,8 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
     first ones to the face before and the rest to the face after; over the row the split
     makes as few faces with three loops (then two) as it can, and on a tie more loops join
     the stitch worked before them. Dynamic programming along the row, exact; a run no split
-    can place is refused with its first loop's line and column."""
+    can place is refused with its first loop's line and column. Linear in the row: at most
+    four states a face (the loops a face can still take), each trying the loops of one run."""
     n = len(working)
     if not any(runs):
         return working
@@ -179,7 +181,7 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
     rooms = [_room(f) for f in working]
     base = [len(f.actions) for f in working]
     m = [len(r) for r in runs]
-    known: dict[str, bool] = {}
+    known: dict[tuple, bool] = {}
 
     def joined(i: int, s_in: int, x: int) -> Face:
         """Face i with the last s_in loops of the run before it and the first x after it."""
@@ -191,17 +193,21 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
     def allowed(i: int, s_in: int, x: int) -> bool:
         if catalog is None or not (s_in or x):
             return True
-        face = joined(i, s_in, x)
-        name = (face.mirrored() if side == "WS" else face).type_name()
-        if name not in known:
-            known[name] = catalog.find(name) is not None
-        return known[name]
+        f = working[i]        # the answer depends on the face's shape and the loops joined
+        key = (f.bottom, f.actions, f.stack, f.special, f.shift, f.order,
+               tuple(a[0] for a in runs[i + 1][:x]), tuple(b[0] for b in runs[i][m[i] - s_in:]))
+        if key not in known:
+            face = joined(i, s_in, x)
+            name = (face.mirrored() if side == "WS" else face).type_name()
+            known[key] = catalog.find(name) is not None
+        return known[key]
     inf = (1 << 60, 0)
     # best[i][s]: (cost, loops joined forward) of faces before i, with s loops of run i given
     # to face i; choice[i][s]: the x (loops of run i given to face i - 1) that reached it
     best: list[dict[int, tuple[int, int]]] = [{m[0]: (0, m[0])}] if m[0] <= rooms[0] else [{}]
     choice: list[dict[int, int]] = [{}]
     for i in range(n):
+        interrupt.check()
         nxt: dict[int, tuple[int, int]] = {}
         how: dict[int, int] = {}
         last = i == n - 1
@@ -231,6 +237,7 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
         s_in, x = choice[i + 1][given]
         # made after face i in working order: on its left (the last made leftmost); made
         # before it: on its right
-        out[i] = joined(i, s_in, x)
+        if s_in or x:
+            out[i] = joined(i, s_in, x)
         given = s_in
     return out

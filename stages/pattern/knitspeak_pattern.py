@@ -9,16 +9,24 @@ row are laid out left to right from that side, and a WS row is then mirrored.
 A pattern is one repeat wide: the rows are worked out over several repeats and one period is
 cut out (``repeats = 0``), or the whole rows are kept with their edge stitches and ``repeats``
 copies of each ``*...*`` (``repeats >= 1``). The export back to KnitSpeak is knitspeak_export.
+
+Sizes are bounded before anything is built: for each row width tried, every row's number of
+repeats and its size expanded come from the stitch counts alone (``_plan``), a row past
+MAX_ROW_STITCHES or a pattern past MAX_PATTERN_STITCHES is refused, and only then are faces
+made. Every phase is linear in the expanded size, times bounded factors (the widths tried, the
+places a repeat is cut, the passes of a drifting repeat), and checks for signals.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+import logging
+from dataclasses import dataclass, replace
 
+from stitchmesh import interrupt
 from stitchmesh.catalog import Catalog
 from stitchmesh.stages.pattern.knitspeak import (Fill, Group, KnitSpeakError, Repeat, Row,
-                                                 Stitch, fail_at, parse_knitspeak,
-                                                 stitch_counts)
+                                                 Stitch, expanded_size, fail_at,
+                                                 parse_knitspeak, stitch_counts)
 from stitchmesh.stages.pattern.knitspeak_faces import Face, join_made_loops, stitch_meaning
 from stitchmesh.stages.pattern.textformat import MAX_ROW_STITCHES, Pattern, check_cables
 from stitchmesh.stages.pattern.textformat import Stitch as PatternStitch
@@ -26,7 +34,10 @@ from stitchmesh.stages.pattern.textformat import Stitch as PatternStitch
 MAX_REPEATS = 64            # repeats = N: copies of each *...* kept with the edge stitches
 MIN_PERIODS = 3             # a cut-out period has a copy on both sides (repeats = 0)
 MAX_UNROLL = 16             # passes through the rows when a repeat drifts along
-_SEARCH = 256               # row widths tried when sizing the rows
+_SEARCH = 256               # row widths tried when sizing the rows; places a repeat is cut at
+MAX_PATTERN_STITCHES = 1_000_000   # stitches of all rows together, repeats expanded
+_MAX_BUILDS = 8             # row widths whose faces are made and refused before giving up
+_LOG = logging.getLogger("stitchmesh.pattern.knitspeak")
 
 
 # --- sizing the rows ----------------------------------------------------------------------
@@ -83,18 +94,47 @@ def _has_variable(items: tuple) -> bool:
 
 
 def _tokens(items: tuple, reps: int, out: list) -> None:
-    """The single stitches of a row in working order: (name, line, column)."""
+    """The single stitches of a row in working order: (name, line, column). Callers bound
+    the row's expanded size first (expanded_size)."""
     for it in items:
         if isinstance(it, Stitch):
             out.extend([(it.name, it.line, it.column)] * it.count)
         elif isinstance(it, Group):
             for _ in range(it.times):
+                interrupt.check()
                 _tokens(it.items, reps, out)
         elif isinstance(it, Repeat):
             for _ in range(reps):
+                interrupt.check()
                 _tokens(it.items, reps, out)
         elif isinstance(it, Fill):
             out.extend([(it.name, it.line, it.column)] * reps)
+
+
+def _written(items: tuple, out: dict) -> dict:
+    """The stitches of a row as written, (name, line, column) in order of first appearance,
+    each once: a tree walk, nothing expanded (a Knit/Purl fill gives its k or p)."""
+    for it in items:
+        if isinstance(it, Stitch):
+            out.setdefault((it.name, it.line, it.column))
+        elif isinstance(it, (Group, Repeat)):
+            _written(it.items, out)
+        elif isinstance(it, Fill):
+            out.setdefault((it.name, it.line, it.column))
+    return out
+
+
+def _variable_column(row: Row) -> int:
+    """The column of a row's variable repeat or fill (1 where it has none)."""
+    return next((it.column for it in row.items if isinstance(it, (Repeat, Fill))), 1)
+
+
+def _too_big(row: Row, number: int, size: int, reps: int, path: str) -> None:
+    """Refuse a row whose size expanded, ``reps`` repeats, passes MAX_ROW_STITCHES."""
+    fail_at(f"{row.kind} {number} expands to {size} stitches with its repeat done {reps} times, "
+            f"more than the limit of {MAX_ROW_STITCHES}", path, row.line, _variable_column(row),
+            f"a row holds at most {MAX_ROW_STITCHES} stitches: check the stitch counts (a row "
+            "that makes more than it takes widens the rows above it)")
 
 
 # --- rows of faces ------------------------------------------------------------------------
@@ -103,30 +143,44 @@ def row_faces(row: Row, reps: int, side: str, path: str,
     """The faces of one row seen from the front, left to right (a yo joined to its
     neighbour), with the row's variable repeat done ``reps`` times; with a catalog, a made
     loop joins only where the face it makes is a stitch type of the catalog."""
+    size = expanded_size(row.items, reps)
+    if size > MAX_ROW_STITCHES:
+        _too_big(row, row.numbers[0], size, reps, path)
     tokens: list = []
     _tokens(row.items, reps, tokens)
-    if len(tokens) > MAX_ROW_STITCHES:
-        fail_at(f"the row has more than {MAX_ROW_STITCHES} stitches", path, row.line, 1,
-              "write fewer repeats")
     working: list[Face] = []          # faces in working order
     runs: list[list] = [[]]           # runs[i]: the loops made from nothing just before face i
     group = 0
-    for name, line, column in tokens:
+    written: dict[tuple, list[Face] | str] = {}   # a stitch as written -> its meaning (faces
+    for token in tokens:                          # are never changed, so they are shared)
+        name, line, column = token
         group += 1
-        meaning = stitch_meaning(name, side, group)
-        if meaning is None or name in ("co", "bo", "bindoff"):
-            _check_stitches(row, side, path)          # refuses it, naming the stitch
+        if group % 1024 == 0:
+            interrupt.check()
+        meaning = written.get(token)
+        if meaning is None:
+            meaning = stitch_meaning(name, side, group)
+            if meaning is None or name in ("co", "bo", "bindoff"):
+                _check_stitches(row, side, path)          # refuses it, naming the stitch
+            if not isinstance(meaning, str):
+                meaning = [replace(f, line=line, column=column, source=name) for f in meaning]
+                if not any(f.group for f in meaning):     # a cable's faces are its own
+                    written[token] = meaning
+            else:
+                written[token] = meaning
         if isinstance(meaning, str):
             runs[-1].append((meaning, name, line, column))
             continue
-        faces = [replace(f, line=line, column=column, source=name) for f in meaning]
+        faces = meaning
         for f in reversed(faces):     # working order: the rightmost (seen from that side) first
             working.append(f)
             runs.append([])
     working = join_made_loops(working, runs, path, side, catalog)
     seen = list(reversed(working))    # left to right seen from the side worked
     if side == "WS":
-        seen = [f.mirrored() for f in reversed(seen)]
+        mirrored: dict[int, Face] = {}            # by identity: shared faces mirrored once
+        seen = [mirrored.get(id(f)) or mirrored.setdefault(id(f), f.mirrored())
+                for f in reversed(seen)]
     return seen
 
 
@@ -153,9 +207,8 @@ def _sides(rows: list[Row], path: str) -> dict[int, str]:
 
 def _is_border(row: Row) -> bool:
     """A row of cast-on or bind-off stitches only (made by the garment's borders)."""
-    tokens: list = []
-    _tokens(row.items, 1, tokens)
-    return bool(tokens) and all(t[0] in ("co", "bo", "bindoff") for t in tokens)
+    names = _written(row.items, {})
+    return bool(names) and all(t[0] in ("co", "bo", "bindoff") for t in names)
 
 
 def ordered_rows(statements: list[Row], path: str) -> list[tuple[int, Row]]:
@@ -186,63 +239,126 @@ def ordered_rows(statements: list[Row], path: str) -> list[tuple[int, Row]]:
     return [(n, by_number[n]) for n in numbers]
 
 
-def _size(rows: list[tuple[int, Row]], units: list, first_width: int, sides: dict, path: str,
-          catalog: Catalog | None = None):
-    """The rows' faces (front view) for a first row ``first_width`` stitches wide, and the
-    repeats of each row's variable part; KnitSpeakError when they do not fit."""
-    width, out, reps_used = first_width, [], []
-    for (n, row), (variable, u_in, _, f_in, _) in zip(rows, units):
+def _row_sizes(row: Row, unit) -> tuple[int, int]:
+    """(the size expanded of a row's fixed part, that of one of its repeats): a row's size is
+    fixed + repeats * per repeat (a Knit/Purl fill counts one stitch a repeat)."""
+    variable = unit[0]
+    fixed = expanded_size(tuple(it for it in row.items if it is not variable))
+    if isinstance(variable, Repeat):
+        return fixed, expanded_size(variable.items)
+    return fixed, 1 if isinstance(variable, Fill) else 0
+
+
+def _plan(rows: list[tuple[int, Row]], units: list, sizes: list, first_width: int,
+          path: str) -> tuple[list[int], int]:
+    """(the repeats of each row's variable part, the pattern's size expanded) for a first row
+    ``first_width`` stitches wide, from the stitch counts alone: nothing is expanded or built.
+    KnitSpeakError where a row does not take what the row below gives, or a row or the whole
+    pattern expands past its limit (MAX_ROW_STITCHES, MAX_PATTERN_STITCHES)."""
+    width, plan, total = first_width, [], 0
+    for (n, row), (variable, u_in, u_out, f_in, f_out), (fixed, each) in zip(rows, units, sizes):
         if variable is None:
             reps = 0
             if f_in != width:
                 fail_at(f"{row.kind} {n} takes {f_in} stitches, but the {row.kind} below gives "
-                      f"{width}", path, row.line, 1, "make the stitch counts agree")
+                        f"{width}", path, row.line, 1, "make the stitch counts agree")
         else:
             rest = width - f_in
             if rest < 0 or rest % u_in:
                 fail_at(f"{row.kind} {n}'s repeat of {u_in} stitches does not fit the {rest} "
-                      f"stitches left of the {width} the {row.kind} below gives", path,
-                      variable.line, variable.column, "make the stitch counts agree")
+                        f"stitches left of the {width} the {row.kind} below gives", path,
+                        variable.line, variable.column, "make the stitch counts agree")
             reps = rest // u_in
-        faces = row_faces(row, reps, sides[n], path, catalog)
+        size = fixed + reps * each
+        if size > MAX_ROW_STITCHES:
+            _too_big(row, n, size, reps, path)
+        total += size
+        if total > MAX_PATTERN_STITCHES:
+            fail_at(f"the rows up to {row.kind} {n} expand to {total} stitches, more than the "
+                    f"limit of {MAX_PATTERN_STITCHES} for a pattern", path, row.line, 1,
+                    "a pattern is one repeat: write fewer or narrower rows")
+        plan.append(reps)
+        width = f_out + reps * u_out
+    return plan, total
+
+
+def _size(rows: list[tuple[int, Row]], units: list, plan: list[int], sides: dict, path: str,
+          catalog: Catalog | None = None, made: dict | None = None) -> list[list[Face]]:
+    """The rows' faces (front view) with the repeats of ``plan`` (from _plan); KnitSpeakError
+    when they do not fit. ``made`` keeps the faces of a statement at a number of repeats, so
+    that the rows of one statement ("Rows 2-40: Purl") and later widths tried reuse them."""
+    made = {} if made is None else made
+    width, out = None, []
+    for (n, row), (variable, u_in, _, f_in, _), reps in zip(rows, units, plan):
+        interrupt.check()
+        if width is not None and (f_in + reps * u_in if variable is not None else f_in) != width:
+            fail_at(f"{row.kind} {n} takes {f_in + reps * u_in} stitches, but the {row.kind} "
+                    f"below gives {width}", path, row.line, 1, "make the stitch counts agree")
+        key = (id(row), reps, sides[n])
+        if key not in made:
+            made[key] = row_faces(row, reps, sides[n], path, catalog)
+        faces = made[key]
         out.append(faces)
-        reps_used.append(reps if isinstance(variable, Repeat) else None)
         width = sum(f.top for f in faces)
-    return out, reps_used
+    return out
 
 
-def _boundaries(faces: list[Face]) -> tuple[list[int], set[int]]:
-    """(the bottom position where each face starts, the positions a repeat may be cut at)."""
-    starts, cuts, pos = [], set(), 0
+@dataclass(frozen=True)
+class _Layout:
+    """A row's faces indexed for cutting: index maps each place a repeat may be cut at (along
+    the row below; not inside a cable) to the face that starts there (the row's end to the
+    number of faces); tops[i]: the loops made by the faces before face i; keys: each face's
+    key; total: the stitches the row takes."""
+
+    index: dict[int, int]
+    tops: list[int]
+    keys: list[tuple]
+    total: int
+
+
+def _layout(faces: list[Face]) -> _Layout:
+    index, tops, pos = {}, [0], 0
     for i, f in enumerate(faces):
-        starts.append(pos)
         if not (f.group and i and faces[i - 1].group == f.group):
-            cuts.add(pos)
+            index[pos] = i
         pos += f.bottom
-    cuts.add(pos)
-    return starts, cuts
+        tops.append(tops[-1] + f.top)
+    index[pos] = len(faces)
+    return _Layout(index, tops, [f.key() for f in faces], pos)
 
 
-def _period(faces: list[Face], start: int, width: int) -> list[Face] | None:
-    """The faces of a row whose bottoms lie in [start, start + width), if the row is periodic
-    there (the same faces one period on each side) and may be cut at both ends."""
-    starts, cuts = _boundaries(faces)
-    total = starts[-1] + faces[-1].bottom if faces else 0
-    if start - width < 0 or start + 2 * width > total or start not in cuts:
+def _period(row: _Layout, start: int, width: int) -> tuple[int, int] | None:
+    """(first, end) indices of the faces whose bottoms lie in [start, start + width), if the
+    row is periodic there (the same faces one period on each side) and may be cut at both
+    ends; else None. Time linear in the period."""
+    if start - width < 0 or start + 2 * width > row.total:
         return None
+    try:
+        a, b, c, d = (row.index[start + k * width] for k in (-1, 0, 1, 2))
+    except KeyError:
+        return None
+    here = row.keys[b:c]
+    if row.keys[a:b] != here or row.keys[c:d] != here:
+        return None
+    return b, c
 
-    def window(a: int) -> list[Face] | None:
-        if a not in cuts or a + width not in cuts:
+
+def _pass(layouts: list[_Layout], rows_faces: list[list[Face]], residue: int,
+          period: int) -> tuple[list[list[Face]], int] | None:
+    """One pass through the rows from a cut at ``residue`` (modulo the period) of the first
+    row: (one period of every row, where the pass ends modulo the period), or None where a row
+    cannot be cut there or the pass ends with a width other than the period."""
+    start, width, out = residue, period, []
+    for row, faces in zip(layouts, rows_faces):
+        interrupt.check()
+        # the rows of a later pass lie at the same places (every row is periodic)
+        start = start % width + width * ((row.total // width) // 2)
+        cut = _period(row, start, width)
+        if cut is None:
             return None
-        return [f for s, f in zip(starts, faces) if a <= s < a + width]
-
-    here, before, after = window(start), window(start - width), window(start + width)
-    if here is None or before is None or after is None:
-        return None
-    keys = [f.key() for f in here]
-    if [f.key() for f in before] != keys or [f.key() for f in after] != keys:
-        return None
-    return here
+        out.append(faces[cut[0]:cut[1]])
+        start, width = row.tops[cut[0]], row.tops[cut[1]] - row.tops[cut[0]]
+    return (out, start % period) if width == period else None
 
 
 def _cut_period(rows_faces: list[list[Face]], period: int, phase: int) -> list[list[Face]] | None:
@@ -250,31 +366,27 @@ def _cut_period(rows_faces: list[list[Face]], period: int, phase: int) -> list[l
     modulo the period first, nearest the middle first), or None. Where a pass through the
     rows ends shifted along (the columns of a lace drift by a stitch each time its rows are
     worked), the rows are worked again until the shift comes round to a whole period (at most
-    MAX_UNROLL times): the pattern is then that many times as tall."""
-    starts, cuts = _boundaries(rows_faces[0])
-    total = sum(f.bottom for f in rows_faces[0])
-    middle = total // 2 - period // 2
-    order = sorted(cuts, key=lambda c: ((c - phase) % period != 0, abs(c - middle)))
-    for first in order:
-        start, width, out = first, period, []
+    MAX_UNROLL times): the pattern is then that many times as tall.
+
+    A pass depends only on where it starts modulo the period, so each start is worked out
+    once (at most _SEARCH of them), and cuts of the first row a period apart are one try."""
+    layouts = [_layout(faces) for faces in rows_faces]
+    middle = layouts[0].total // 2 - period // 2
+    order = sorted(layouts[0].index, key=lambda c: ((c - phase) % period != 0, abs(c - middle)))
+    passes: dict[int, tuple | None] = {}
+    for first in dict.fromkeys(c % period for c in order):
+        residue, out = first, []
         for _ in range(MAX_UNROLL):
-            for faces in rows_faces:
-                # the rows of a later pass lie at the same places (every row is periodic)
-                start = start % width + width * ((sum(f.bottom for f in faces) // width) // 2)
-                piece = _period(faces, start, width)
-                if piece is None:
-                    break
-                out.append(piece)
-                i = next(k for k, f in enumerate(faces) if f is piece[0])
-                start = sum(f.top for f in faces[:i])
-                width = sum(f.top for f in piece)
-            else:
-                if width != period:
-                    break
-                if (start - first) % period == 0:
-                    return out
-                continue
-            break
+            if residue not in passes:
+                if len(passes) == _SEARCH:
+                    return None
+                passes[residue] = _pass(layouts, rows_faces, residue, period)
+            if passes[residue] is None:
+                break
+            pieces, residue = passes[residue]
+            out += pieces
+            if residue == first:
+                return out
     return None
 
 
@@ -282,7 +394,8 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
                       repeats: int = 0) -> Pattern:
     """The pattern a KnitSpeak text describes: one period of its repeat (``repeats = 0``) or
     its whole rows with ``repeats`` copies of each ``*...*`` and the edge stitches. Raises
-    KnitSpeakError naming the line and column of what cannot be made into faces."""
+    KnitSpeakError naming the line and column of what cannot be made into faces, and refuses
+    a row or pattern that would expand past its limit before expanding it."""
     if not 0 <= repeats <= MAX_REPEATS:
         raise KnitSpeakError(f"repeats = {repeats} is not 0 to {MAX_REPEATS}", path=path,
                              fix="use 0 (one period) or 1 to 64")
@@ -290,6 +403,7 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
     rows = ordered_rows(statements, path)
     sides = _sides([r for _, r in rows], path)
     for n, r in rows:
+        interrupt.check()
         _check_stitches(r, sides[n], path)
     if not repeats and not any(_has_variable(r.items) for _, r in rows):
         _check_fixed_counts(rows, path)
@@ -297,31 +411,31 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
         # beside the next repeat's first, as in a *...* repeat: read them as one
         rows = [(n, replace(r, items=(Repeat(r.items, None, r.line, 1),))) for n, r in rows]
     units = [_unit(r, path) for _, r in rows]
+    sizes = [_row_sizes(r, u) for (_, r), u in zip(rows, units)]
     v0, u_in0, _, f_in0, _ = units[0]
     periods = [u[1] for u in units if isinstance(u[0], Repeat)]
     widths = [f_in0] if v0 is None else [f_in0 + k * u_in0 for k in range(_SEARCH)]
     widths = [w for w in widths if 0 < w <= MAX_ROW_STITCHES]
-    first_error, cut_tries, repeated = None, 0, 0
+    first_error, cut_tries, repeated, builds, made = None, 0, 0, 0, {}
     for width in widths:
+        interrupt.check()
         try:
-            faces, reps = _size(rows, units, width, sides, path, catalog)
+            plan, total = _plan(rows, units, sizes, width, path)
+            star = [r for r, u in zip(plan, units) if isinstance(u[0], Repeat)]
+            if _skipped(star, repeats, periods, v0, width - f_in0):
+                continue
+            builds += 1
+            _LOG.debug("%s: making the faces of %d rows, %d stitches in all, for a first row "
+                       "%d stitches wide", path, len(rows), total, width)
+            faces = _size(rows, units, plan, sides, path, catalog, made)
         except KnitSpeakError as exc:
             first_error = first_error or exc
             repeated += str(exc) == str(first_error)
-            if repeated == 3:          # the same refusal at every width: not a matter of size
-                raise first_error from None
+            if repeated == 3 or builds >= _MAX_BUILDS:   # the same refusal at every width:
+                raise first_error from None                  # not a matter of size
             continue
-        star = [r for r in reps if r is not None]
-        if repeats:
-            if star and star[0] != repeats:
-                continue
-            if not periods and isinstance(v0, Fill) and width - f_in0 != repeats:
-                continue                # no *...*: the first row's Knit/Purl fill is N wide
-            return _to_pattern(faces, catalog, path, name)
-        if v0 is None and not periods:
-            return _to_pattern(faces, catalog, path, name)        # fixed rows: kept whole
-        if star and min(star) < MIN_PERIODS + 2:
-            continue
+        if repeats or (v0 is None and not periods):
+            return _to_pattern(faces, catalog, path, name)        # whole rows kept
         period = periods[0] if periods else 1
         phase = _phase(rows[0][1], faces[0], units[0], sides[rows[0][0]]) if periods else 0
         chosen = _cut_period(faces, period, phase)
@@ -346,11 +460,21 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
                          element=f"line {rows[0][1].line}", fix="check the stitch counts")
 
 
+def _skipped(star: list[int], repeats: int, periods: list, v0, fill: int) -> bool:
+    """Whether a row width is passed over before any face is made: with ``repeats``, the first
+    *...* is not done that many times (or, with no *...*, the first row's fill is not that
+    wide); when cutting a period out, some *...* is done too few times to have a copy on both
+    sides of the one cut out."""
+    if repeats:
+        if star and star[0] != repeats:
+            return True
+        return not periods and isinstance(v0, Fill) and fill != repeats
+    return bool(star) and min(star) < MIN_PERIODS + 2
+
+
 def _check_stitches(row: Row, side: str, path: str) -> None:
     """Every stitch of a row has a face in our catalog (refused by name, line and column)."""
-    tokens: list = []
-    _tokens(row.items, 1, tokens)
-    for name, line, column in dict.fromkeys(tokens):
+    for name, line, column in _written(row.items, {}):
         if name in ("co", "bo", "bindoff"):
             fail_at(f"'{name.upper()}' inside a pattern row: a pattern has no cast-on or bind-off "
                   "(the garment's borders make them)", path, line, column,

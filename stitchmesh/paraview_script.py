@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import os
 
+from stitchmesh.formats.atomic import write_text
+
 COLOUR = {"label": ("CELLS", "row"), "remesh": ("CELLS", "row"),
           "mesh-relax": ("CELLS", "stretch_area")}
 DEFAULT_COLOUR = ("CELLS", "stitch_type")
@@ -80,8 +82,5 @@ def write_script(scene: str, folder: str, stages: list[str]) -> str | None:
     if "VIEWS = []" in text:
         return None
     path = os.path.join(folder, "open-in-paraview.py")
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_text(path, text)
     return path

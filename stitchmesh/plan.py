@@ -19,18 +19,17 @@ a program in; a scene's ``commands`` table in pipeline.toml names a command line
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
 import shlex
 import sys
-import tempfile
 from dataclasses import dataclass, field
 
 from stitchmesh import registry
 from stitchmesh.config import Pipeline, Scene, load_pipeline, stamp_text
 from stitchmesh.errors import StitchMeshError
+from stitchmesh.formats.atomic import write_text
 from stitchmesh.makesafe import recipe_word, rule_path
 from stitchmesh.stagespec import POLYGON_MESH, StageSpec, toml_value
 
@@ -53,26 +52,8 @@ def write_if_changed(path: str, text: str) -> bool:
                 return False
     except FileNotFoundError:
         pass
-    folder = os.path.dirname(path) or "."
-    os.makedirs(folder, exist_ok=True)
-    # a name of its own: two runs of one build folder at once must not share a temporary
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-        raise
+    write_text(path, text)      # a temporary of its own: two runs of one folder at once
     return True
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 def make_escape(text: str) -> str:

@@ -30,6 +30,7 @@ import h5py
 import numpy as np
 
 from stitchmesh.config import load_pipeline
+from stitchmesh.formats.atomic import write_text
 from stitchmesh.paper_table import TABLE2
 
 STITCH_STAGES = ("mesh-relax", "pattern", "tessellate")      # the last stitch mesh, first found
@@ -269,10 +270,7 @@ def write_report(config: str, build: str, names: list[str] | None = None) -> lis
     writer.writeheader()
     writer.writerows(rows)
     for name, text in (("report.csv", buf.getvalue()), ("report.md", markdown(rows, pipe.scenes))):
-        tmp = os.path.join(build, name + ".tmp")
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, os.path.join(build, name))
+        write_text(os.path.join(build, name), text)
     return rows
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -26,9 +27,54 @@ stages = ["label", "tessellate", "mesh-relax"]
 """
 
 
+POLL = 0.02          # seconds between looks for an event (never a wait for a phase)
+SAFETY = 900         # seconds after which a run that never shows the event fails the test
+
+
 @pytest.fixture(scope="module")
 def stitches(tmp_path_factory):
     return label_and_tessellate(tmp_path_factory.mktemp("interrupt"), CONFIG)[2]
+
+
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (SigCgt in /proc/<pid>/status)."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("SigCgt:"):
+                    return bool(int(line.split()[1], 16) >> (int(sig) - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
+def wait_until(proc: subprocess.Popen, event, what: str) -> None:
+    """Look for ``event()`` until it holds; fail if the process ends first or SAFETY passes."""
+    deadline = time.monotonic() + SAFETY
+    while not event():
+        if proc.poll() is not None:
+            _, err = proc.communicate()
+            pytest.fail(f"the run ended (exit {proc.returncode}) before {what}: {err}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"no sign of {what} in {SAFETY} s")
+        time.sleep(POLL)
+
+
+def wait_for_handlers(proc: subprocess.Popen) -> None:
+    """Until the stage has installed stitchmesh.interrupt's handlers: it then catches SIGTERM,
+    which Python alone leaves at its default (and both handlers are installed together)."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("reads /proc/<pid>/status (Linux)")
+    wait_until(proc, lambda: _catches(proc.pid, signal.SIGTERM), "its signal handlers")
+
+
+def _records(path) -> int:
+    """Records in a history file being written (0 while it is absent or its header is new)."""
+    try:
+        return len(read_history(str(path))[0]["step"])
+    except (OSError, KeyError, RuntimeError, ValueError):
+        return 0
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
@@ -41,12 +87,10 @@ def test_a_signal_during_the_solve_stops_the_run_cleanly(stitches, tmp_path, sig
                              "--set", "step=0.01"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     partial = tmp_path / "r-history.partial.nc"
-    deadline = time.monotonic() + 120
-    while not partial.exists() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    time.sleep(1.0)                                  # well inside the steps
+    # inside the steps: two of them recorded (the file alone appears during setup)
+    wait_until(proc, lambda: _records(partial) >= 2, "two steps in the history")
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=SAFETY)
     assert proc.returncode == code, err
     assert f"interrupted by {signal.Signals(sig).name}" in err
     assert "Traceback" not in err and "SystemError" not in err
@@ -101,29 +145,40 @@ def test_outputs_honour_the_umask(tmp_path, mask, mode):
     assert os.stat(tmp_path / "f.vtu").st_mode & 0o777 == mode
 
 
-def test_a_signal_while_the_stage_starts_up_stops_it_cleanly(stitches, tmp_path):
-    for delay in (0.3, 0.8):               # after Python starts, while the stage imports
-        proc = subprocess.Popen([tool("stitchmesh-mesh-relax"), str(stitches), "-o",
-                                 str(tmp_path / "r.h5")], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
-        time.sleep(delay)                            # still importing its modules
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
-        assert proc.returncode == 130 and "Traceback" not in err, err
-        assert not (tmp_path / "r.h5").exists()
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_the_stage_starts_up_stops_it_cleanly(stitches, tmp_path, sig, code):
+    """The signal arrives as soon as the launcher has installed the handlers, before the
+    stage's modules are imported (the earliest point the stage answers for)."""
+    proc = subprocess.Popen([tool("stitchmesh-mesh-relax"), str(stitches), "-o",
+                             str(tmp_path / "r.h5")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    wait_for_handlers(proc)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=SAFETY)
+    assert proc.returncode == code and "Traceback" not in err, err
+    assert not (tmp_path / "r.h5").exists()
 
 
-@pytest.mark.parametrize("delay", [0.3, 0.8, 1.3])
-def test_a_signal_during_yarn_gen_leaves_no_output(stitches, tmp_path, delay):
-    """SIGTERM while yarn-gen starts, builds its stitch models or writes: it exits 143 with a
-    message and leaves no yarn file, no BCC and no OBJ (or, if it finished first, all of them)."""
+def _writing(folder) -> bool:
+    """Whether a temporary file (a write in progress) is in ``folder``."""
+    return any(p.startswith(".") for p in os.listdir(folder))
+
+
+@pytest.mark.parametrize("phase", ["start", "write"])
+def test_a_signal_during_yarn_gen_leaves_no_output(stitches, tmp_path, phase):
+    """SIGTERM as yarn-gen starts (its handlers just installed) or once its first temporary
+    file exists (it writes): it exits 143 with a message and leaves no yarn file, no BCC and no
+    OBJ (or, if it finished before the signal came, all of them)."""
     out = tmp_path / "y.h5"
     proc = subprocess.Popen([tool("stitchmesh-yarn-gen"), str(stitches), "-o", str(out),
                              "--set", "bcc=true", "--set", "obj=true"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(delay)
+    wait_for_handlers(proc)
+    if phase == "write":
+        while proc.poll() is None and not _writing(tmp_path):
+            time.sleep(POLL / 10)
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=SAFETY)
     assert "Traceback" not in err, err
     written = [p.exists() for p in (out, tmp_path / "y.bcc", tmp_path / "y.obj")]
     if proc.returncode == 0:

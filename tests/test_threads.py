@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -23,9 +22,10 @@ def test_override_and_bounds(monkeypatch):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="measures /proc/stat (Linux)")
 def test_a_busy_process_is_seen_and_left_its_core():
     cpus = threads.allowed_cpus()
-    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    spin = "print('spinning', flush=True)\nwhile True: pass"
+    busy = subprocess.Popen([sys.executable, "-c", spin], stdout=subprocess.PIPE, text=True)
     try:
-        time.sleep(0.3)
+        assert busy.stdout.readline().strip() == "spinning"      # it runs: now measure
         seen = threads.busy_cores(cpus, 0.3)
         picked = threads.free_cores()
     finally:
@@ -77,3 +77,25 @@ def test_a_run_gives_back_a_core_another_run_took_and_takes_it_again_when_free(m
     m.others = 1.0
     m.advance(5.0)
     assert fixed.update() is None and set_to == [1, 2]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds OpenBLAS in /proc/self/maps")
+def test_the_stages_hold_openblas_to_one_thread_and_a_block_restores_it():
+    import numba
+    import scipy.linalg  # noqa: F401  (scipy's own OpenBLAS, loaded)
+
+    before, kept = threads.blas_threads(), numba.get_num_threads()
+    assert before                                  # numpy's (and scipy's) OpenBLAS found
+    one = [1] * len(before)
+    try:
+        threads.set_blas_threads(2)
+        outside = threads.blas_threads()
+        with threads.single_blas_thread():
+            assert threads.blas_threads() == one
+        assert threads.blas_threads() == outside
+        threads.use_free_cores()
+        assert threads.blas_threads() == one
+    finally:
+        for (setter, _), n in zip(threads._blas_libraries(), before):
+            setter(n)
+        numba.set_num_threads(kept)

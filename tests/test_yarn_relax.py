@@ -168,9 +168,9 @@ def test_an_interrupted_and_resumed_run_ends_where_an_uninterrupted_one_does(swa
     proc = subprocess.Popen([tool("stitchmesh-yarn-relax"), src, "-o", str(part), *settings],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ck = tmp_path / "part-checkpoint.h5"
-    deadline = time.time() + 120
-    while not ck.exists() and time.time() < deadline and proc.poll() is None:
+    while not ck.exists() and proc.poll() is None:     # the event, however long setup takes
         time.sleep(0.05)
+    assert ck.exists(), "the run ended before its first checkpoint"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "--resume" in err, err

@@ -217,3 +217,17 @@ def write_views(path: str, log: logging.Logger) -> None:
 
     for written in export_file(path, check_types=False):   # the stage checked its types
         log.info("wrote %s", written)
+
+
+def mark_faces(path: str, grid, said: str = "offending faces marked in") -> str:
+    """Write a failed stage's view of the faces at fault (``<output>-error.vtu``) and return
+    what its error's fix adds: ``<said> <path>``, or, on a full disk, that they could not be
+    written, so that the stage's own error stays the one reported."""
+    from stitchmesh.formats.atomic import DiskFullError
+    from stitchmesh.formats.vtk import write_vtu
+
+    try:
+        write_vtu(path, grid)
+    except DiskFullError as err:
+        return f"the faces could not be marked in a view ({err})"
+    return f"{said} {path}"

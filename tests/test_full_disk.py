@@ -311,3 +311,17 @@ def test_an_hdf5_file_made_in_memory_has_the_bytes_h5py_writes_on_disk(tmp_path)
         fill(fh)
     write_hdf5(str(tmp_path / "memory.h5"), fill)
     assert (tmp_path / "memory.h5").read_bytes() == (tmp_path / "direct.h5").read_bytes()
+
+
+def test_a_failed_stage_on_a_full_disk_keeps_its_own_error(full):
+    """A stage that fails marks the faces at fault in <output>-error.vtu; on a full disk the
+    view cannot be written, and the note says so instead of replacing the stage's error."""
+    from stitchmesh import cli
+    from stitchmesh.formats.vtk import marked_faces_grid
+
+    v, o, c = generators.sheet(0.6, 0.5, columns=3, rows=2)
+    path = os.path.join(full.folder, "label-error.vtu")
+    before = full.listing()
+    note = cli.mark_faces(path, marked_faces_grid(v, o, c, [0, 1]))
+    assert note == f"the faces could not be marked in a view (no space left on device: {path})"
+    assert full.listing() == before

@@ -67,16 +67,15 @@ def _label(args, log, spec, params, units, scene, output, config, base, keys) ->
     except LabelError as err:
         prepared = getattr(err, "prepared", None)
         if prepared is not None and err.faces:
-            from stitchmesh.formats.vtk import marked_faces_grid, write_vtu
+            from stitchmesh.formats.vtk import marked_faces_grid
 
             reason = getattr(err, "reason", None)
             if reason is not None and np.ndim(reason) == 0:
                 codes = np.zeros(len(prepared.offsets) - 1, dtype=np.int32)
                 codes[err.faces] = reason
                 reason = codes
-            write_vtu(error_vtu, marked_faces_grid(prepared.vertices, prepared.offsets,
-                                                   prepared.corners, err.faces, reason))
-            err.fix = (err.fix or "") + f"; offending faces marked in {error_vtu}"
+            err.fix = (err.fix or "") + "; " + cli.mark_faces(error_vtu, marked_faces_grid(
+                prepared.vertices, prepared.offsets, prepared.corners, err.faces, reason))
         raise
     for note in result.notes:
         (log.warning if note.startswith("WARNING") else log.info)(note)

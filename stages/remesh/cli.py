@@ -64,11 +64,10 @@ def _remesh(args, log, run, units, size) -> int:
                         path=mesh.source, config_path=run.config)
     except RemeshError as err:
         if err.faces:
-            from stitchmesh.formats.vtk import marked_faces_grid, write_vtu
+            from stitchmesh.formats.vtk import marked_faces_grid
 
-            write_vtu(error_vtu, marked_faces_grid(mesh.vertices, mesh.offsets, mesh.corners,
-                                                   err.faces))
-            err.fix = (err.fix or "") + f"; offending faces marked in {error_vtu}"
+            err.fix = (err.fix or "") + "; " + cli.mark_faces(error_vtu, marked_faces_grid(
+                mesh.vertices, mesh.offsets, mesh.corners, err.faces))
         if err.path is None:
             err.path = mesh.source
         raise

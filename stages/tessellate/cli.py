@@ -76,11 +76,11 @@ def _tessellate(args, log, source, params, size, scene, output, config, error_vt
         result = tessellate(lm, size, params, path=source, config_path=config, keys=keys)
     except TessellateError as err:
         if err.faces:
-            from stitchmesh.formats.vtk import marked_faces_grid, write_vtu
+            from stitchmesh.formats.vtk import marked_faces_grid
 
-            write_vtu(error_vtu, marked_faces_grid(lm.vertices, lm.face_offsets, lm.face_vertices,
-                                                   err.faces))
-            err.fix = (err.fix or "") + f"; the input faces are marked in {error_vtu}"
+            err.fix = (err.fix or "") + "; " + cli.mark_faces(error_vtu, marked_faces_grid(
+                lm.vertices, lm.face_offsets, lm.face_vertices, err.faces),
+                "the input faces are marked in")
         raise
     for note in result.notes:
         (log.warning if note.startswith("WARNING") else log.info)(note)

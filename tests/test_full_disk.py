@@ -181,20 +181,28 @@ def test_the_checks_on_a_full_disk_exit_2_naming_their_json(disk, inputs):
     disk.empty()
 
 
-def test_a_stage_on_a_nearly_full_disk_fails_partway_cleanly(disk, inputs):
-    """The issue's case: tessellate's output begins to be written, then the disk fills (HDF5
-    once printed 53 'Can't decrement id ref count' blocks and crashed here)."""
+NEARLY_FULL = {
+    "stitchmesh-tessellate": ("labelled", ["--stitch-size", "0.05", "0.05"], "tessellate.h5"),
+    # its history (a few kB) fits, the stage file does not: the history goes too
+    "stitchmesh-mesh-relax": ("stitch", ["--set", "max_steps=3"], "mesh-relax.h5"),
+}
+
+
+@pytest.mark.parametrize("tool", sorted(NEARLY_FULL))
+def test_a_stage_on_a_nearly_full_disk_fails_partway_cleanly(disk, inputs, tool):
+    """The issue's case: the output begins to be written, then the disk fills (HDF5 once
+    printed 53 'Can't decrement id ref count' blocks and crashed here, in tessellate)."""
     if disk.mode != "tmpfs":
         pytest.skip("needs a real file system with room for part of the file (tmpfs mount)")
     disk.empty()
     disk.fill()
-    os.truncate(os.path.join(disk.folder, "filler"),
-                os.path.getsize(os.path.join(disk.folder, "filler")) - 16384)
+    filler = os.path.join(disk.folder, "filler")
+    os.truncate(filler, os.path.getsize(filler) - 16384)
     before = disk.listing()
-    out = os.path.join(disk.folder, "tessellate.h5")
-    res = disk.run("stitchmesh-tessellate", inputs["labelled"], "-o", out, "--stitch-size",
-                   "0.05", "0.05", "-q")
-    assert_clean_refusal(res, "stitchmesh-tessellate", out)
+    source, args, name = NEARLY_FULL[tool]
+    out = os.path.join(disk.folder, name)
+    res = disk.run(tool, inputs[source], "-o", out, *args, "-q")
+    assert_clean_refusal(res, tool, out)
     assert disk.listing() == before
     disk.empty()
 

@@ -25,6 +25,7 @@ import time
 
 from stitchmesh import cli, interrupt
 from stitchmesh.catalog import check_mesh_types, load_catalog
+from stitchmesh.formats.atomic import DiskFullError
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.errors import RelaxError
@@ -135,9 +136,11 @@ def _relax(args, log, source, params, scene, output, history_path, base) -> None
                        vertices_exact=False)        # on the subdivision surface, or free
     try:
         write_stage_file(output, StageFile(KIND_STITCH, mesh, attrs, sf.input_mesh))
-    except BaseException:
-        if history is not None:
-            history.close()
+    except BaseException as err:
+        if history is not None and isinstance(err, DiskFullError):
+            history.discard()              # a full disk keeps nothing of the run
+        elif history is not None:
+            history.close()                # kept to look at
         raise
     if history is not None:
         history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,

@@ -285,7 +285,19 @@ def read_checked(path: str, expect: tuple[str, ...] | None = None,
     export, render and the checks."""
     from stitchmesh.formats.hdf5 import read_stage_file
 
+    from stitchmesh.errors import SchemaError
+
     sf = read_stage_file(path, expect)
-    if sf.mesh.is_stitch_mesh:
+    if not sf.mesh.is_stitch_mesh:
+        return sf
+    try:
         check_mesh_types(sf.mesh, load_catalog([*recorded_folders(sf), *folders]), path)
+    except SchemaError as err:
+        missing = [f for f in sf.stage_parameters.get("stitch_types", []) or []
+                   if isinstance(f, str) and not os.path.isdir(f)]
+        if missing:
+            err.fix = (f"the file records stitch-type folders not found from here "
+                       f"({', '.join(missing)}): run from the folder of its pipeline.toml or "
+                       f"name them in ${ENV_VAR}; or {err.fix}")
+        raise
     return sf

@@ -270,3 +270,29 @@ def test_every_stitch_mesh_reader_checks_types_against_the_catalog(files, tmp_pa
         code, err = run_main(main, [*before, target, *after], capsys)
         check_refused(tool, code, err, bad, fragment, tmp_path)
         assert sorted(os.listdir(scene)) == ["yarn-gen.h5"], (tool, os.listdir(scene))
+
+
+def test_a_type_from_a_folder_the_file_records_is_known_where_the_folder_is(files, tmp_path,
+                                                                            capsys, monkeypatch):
+    """A stitch type from the pattern stage's own stitch_types folder (recorded in the file,
+    relative to pipeline.toml, where make runs) reads there; from elsewhere the refusal names
+    the folder it could not find."""
+    from stitchmesh import info
+
+    (tmp_path / "types").mkdir()
+    (tmp_path / "types" / "mine.toml").write_text(
+        '[[stitch]]\nname = "bobble"\nbottom = 1\ntop = 1\ncolour = "#ff00ff"\n')
+    bad = str(tmp_path / "pattern.h5")
+    shutil.copyfile(files["stitch"], bad)
+    face = _plain_face(bad)
+    _retype(bad, {face: "bobble"})
+    corrupt(bad, "/", "stage_parameters", json.dumps({"stitch_types": ["types"]}))
+    monkeypatch.chdir(tmp_path)
+    assert run_main(info.main, [bad], capsys)[0] == 0
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    code, err = run_main(info.main, [bad], capsys)
+    assert code == 2
+    assert f"{bad}: /mesh face {face}: stitch type 'bobble'" in err
+    assert "stitch-type folders not found from here (types)" in err

@@ -1,13 +1,13 @@
 """Harmonic interpolation on a triangle mesh: the function that takes given values at some
 vertices and is harmonic (cotangent Laplacian zero) at the rest, with scipy's sparse LU.
-Free borders get the natural (zero normal derivative) condition. Units are the values'."""
+Free borders get the natural (zero normal derivative) condition. Units are the values'.
+The factorisation answers signals while it runs (heat_geodesic.sparse_solve)."""
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse.linalg import splu
 
-from stitchmesh.numerics.heat_geodesic import cotan_laplacian
+from stitchmesh.numerics.heat_geodesic import cotan_laplacian, sparse_solve
 
 
 def harmonic_fill(V: np.ndarray, T: np.ndarray, fixed: np.ndarray, values: np.ndarray
@@ -29,7 +29,7 @@ def harmonic_fill(V: np.ndarray, T: np.ndarray, fixed: np.ndarray, values: np.nd
         return out
     A = -L[free][:, free]
     rhs = L[free][:, np.flatnonzero(is_fixed)] @ out[is_fixed]
-    out[free] = splu(A.tocsc()).solve(np.asarray(rhs).ravel())
+    out[free] = sparse_solve(A, np.asarray(rhs).ravel())
     return out
 
 

@@ -11,13 +11,73 @@ Laplacian, per-face gradients) are tested here on their own; the accuracy is the
 Boundary: the heat step takes the average of its Neumann and Dirichlet solutions, as the paper
 recommends for meshes with boundary (Neumann alone bends the distance's level sets towards
 the border; Dirichlet alone pulls them away).
+
+Sparse solves (:func:`sparse_solve`) use SuperLU's minimum degree ordering on A + A^T (the
+matrices are symmetric: half the fill and time of its default COLAMD on a tube of 200,000
+triangles). A large one runs in a forked child process while this one answers SIGINT and
+SIGTERM (stitchmesh.interrupt) every POLL seconds and kills the child at a signal, so a run
+on a 2-million-triangle mesh stops within a fraction of a second, not after the minute one
+factorisation takes (a thread would do, as SuperLU releases the GIL, but one left running in
+it breaks the interpreter's exit).
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
+
+from stitchmesh import interrupt
+
+ORDERING = "MMD_AT_PLUS_A"
+POLL = 0.1              # seconds between signal checks while a child process solves
+SEPARATE_FROM = 20_000  # unknowns: smaller systems are solved in this process
+
+
+def sparse_solve(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
+    """x with A x = b (A square and sparse, b (n,)), by SuperLU (ORDERING). From SEPARATE_FROM
+    unknowns on, in a forked child process while this one checks for signals
+    (interrupt.check) every POLL seconds: Interrupted kills the child. RuntimeError for a
+    singular A (as from splu) or a child that ended without an answer (killed: memory)."""
+    A = sp.csc_matrix(A)
+    b = np.asarray(b, np.float64)
+    interrupt.check()
+    if A.shape[0] < SEPARATE_FROM or not hasattr(os, "fork"):
+        return splu(A, permc_spec=ORDERING).solve(b)
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+    child = context.Process(target=_solve_in_child, args=(A, b, send), name="sparse-solve",
+                            daemon=True)
+    child.start()
+    send.close()
+    try:
+        while not receive.poll(POLL):
+            interrupt.check()
+        kind, value = receive.recv()
+    except EOFError:
+        child.join()
+        raise RuntimeError(f"the solver process ended without an answer (exit code "
+                           f"{child.exitcode}: out of memory?)") from None
+    finally:
+        if child.is_alive():                # (a signal: the answer is not wanted)
+            child.kill()
+        child.join()
+        receive.close()
+    if kind == "error":
+        raise RuntimeError(value)
+    return value
+
+
+def _solve_in_child(A: sp.csc_matrix, b: np.ndarray, send) -> None:
+    try:
+        send.send(("x", splu(A, permc_spec=ORDERING).solve(b)))
+    except RuntimeError as err:
+        send.send(("error", str(err)))
+    finally:
+        send.close()
 
 
 def _cotangents(V: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -130,13 +190,14 @@ def geodesic_distance(V: np.ndarray, T: np.ndarray, sources: np.ndarray,
     A = (M - step * L).tocsc()
     delta = np.zeros(n)
     delta[sources] = 1.0
-    u = splu(A).solve(delta)
+    u = sparse_solve(A, delta)
     border = border_vertices(T, n)
     if border.any():                      # the average with the Dirichlet (u = 0) solution
         keep = np.flatnonzero(~border | np.isin(np.arange(n), sources))
         ud = np.zeros(n)
-        ud[keep] = splu(A[keep][:, keep].tocsc()).solve(delta[keep])
+        ud[keep] = sparse_solve(A[keep][:, keep], delta[keep])
         u = 0.5 * (u + ud)
+    interrupt.check()
     g = face_gradients(V, T, u)
     X = -g / np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
     div = _divergence(V, T, X)
@@ -149,8 +210,7 @@ def geodesic_distance(V: np.ndarray, T: np.ndarray, sources: np.ndarray,
     phi = np.full(n, np.inf)
     phi[sources] = 0.0
     if len(idx):
-        Lff = L[idx][:, idx].tocsc()
-        phi[idx] = splu(Lff).solve(div[idx])
+        phi[idx] = sparse_solve(L[idx][:, idx], div[idx])
     if np.isfinite(phi).any() and np.nanmean(phi[np.isfinite(phi)]) < 0:
         phi = -phi
     return phi

@@ -4,7 +4,8 @@ mesh edges and every triangle lies between two consecutive levels (in one "band"
 
 Values within ``eps`` of a level are first moved off it (to level +- eps), so no original vertex
 lies on a level and a level never runs along an original edge: the cut is then a set of simple
-curves, each a closed loop or a chain from border to border.
+curves, each a closed loop or a chain from border to border. A signal (SIGINT, SIGTERM)
+stops the cut between two levels (stitchmesh.interrupt).
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from stitchmesh import interrupt
 
 
 @dataclass(frozen=True)
@@ -35,6 +38,7 @@ def cut_levels(V: np.ndarray, T: np.ndarray, t: np.ndarray, levels: np.ndarray,
     levels = np.asarray(levels, np.float64)
     t = np.array(t, np.float64)
     for value in levels:                   # off the levels
+        interrupt.check()
         near = np.abs(t - value) < eps
         t[near] = np.where(t[near] >= value, value + eps, value - eps)
     V = np.array(V, np.float64)
@@ -42,6 +46,7 @@ def cut_levels(V: np.ndarray, T: np.ndarray, t: np.ndarray, levels: np.ndarray,
     level = np.full(len(V), -1, np.int64)
     parent = np.arange(len(T))
     for k, value in enumerate(levels):
+        interrupt.check()
         V, T, t, level, parent = _cut_one(V, T, t, level, parent, float(value), k)
     centre = t[T].mean(axis=1)
     band = np.searchsorted(levels, centre)

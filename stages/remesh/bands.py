@@ -2,7 +2,7 @@
 consecutive course lines, each with its boundary cycles split into runs along the lower
 course line ("B"), the upper one ("T") and the mesh border ("W"). Every cycle keeps its band
 on the left (the triangles' orientation), so a band's upper line runs the other way to its
-lower one.
+lower one. A signal (SIGINT, SIGTERM) stops the search between two bands (stitchmesh.interrupt).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from stitchmesh import interrupt
 from stitchmesh.numerics.level_cut import LevelCut
 
 
@@ -67,10 +68,13 @@ def bands(cut: LevelCut) -> list[Band]:
     h_of_piece = {}
     for h in np.flatnonzero(boundary):
         h_of_piece.setdefault(int(piece[tri[h]]), []).append(int(h))
+    tris = np.argsort(piece, kind="stable")           # each piece's triangles, in order
+    starts = np.searchsorted(piece[tris], np.arange(piece.max() + 2))
     for p in pieces:
+        interrupt.check()
         k = int(cut.band[first_tri[p]])
         hs = h_of_piece.get(p, [])
-        out.append(Band(k, np.flatnonzero(piece == p), _cycles(hs, src, dst, lv, on_level, k)))
+        out.append(Band(k, tris[starts[p]:starts[p + 1]], _cycles(hs, src, dst, lv, on_level, k)))
     return out
 
 

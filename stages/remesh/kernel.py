@@ -15,14 +15,25 @@
    course edge (paper 4.4), like a crotch seam; where rows from two sides meet (a ridge of the
    time function), a row whose upper line is the other side's top, mismatched the same way.
    Any other band is refused with the place named.
+
+The work is done in a unit frame (the mesh centred and scaled by a power of two into [-1, 1]^3,
+the stitch size with it; results scaled back), so the result does not depend on the units:
+coordinates scaled by 1e-300 or 1e300 remesh as they do in metres, and scaling by a power of
+two scales the result exactly. Before any work the subdivided size is bounded from the input
+and the parameters (refined_bound) and a refine that would pass MAX_REFINED triangles is
+refused with the largest value this mesh takes. Every long phase (subdivision, the
+factorisations, the level cut, the bands, the rows) stops at a signal (stitchmesh.interrupt);
+with -v the command logs each phase as it starts.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from stitchmesh import interrupt
 from stitchmesh.errors import ConfigError, MeshError, StitchMeshError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH
@@ -37,6 +48,10 @@ from stitchmesh.stages.remesh.bands import Band, Run, bands, saddle, saddles
 from stitchmesh.stages.remesh.seeds import source_vertices
 
 MAX_TRIANGLES = 2_000_000      # subdivision stops before the fine mesh exceeds this
+MAX_REFINED = 1_000_000        # refine may make at most this many triangles (or the input's own
+                               # count, when larger): about a minute and 2 GB of remesh
+DEGENERATE = 1e-12             # a triangle twice whose area is below this times its longest
+                               # edge squared has no area (corners on one line or one point)
 MAX_FACES_ACROSS = 5_000       # faces along the mesh's diagonal: more is a stitch size in the
                                # wrong units (a garment of 5,000 rows would be 25 m long)
 CREASE_TOL = 1.5               # course lines keep a crease where it strays this many stitch widths
@@ -45,6 +60,8 @@ SADDLE_TOL = 0.5               # ... and this many within SADDLE_REACH faces of 
 SADDLE_REACH = 2.0             # course lines bend sharply round the split
 MAX_BRANCHES = 8               # a ring splits into (or merges from) at most this many in one row
 EPS = 1e-6                     # of a row height: field values this close to a level move off it
+
+log = logging.getLogger("stitchmesh.remesh")
 
 
 class RemeshError(StitchMeshError):
@@ -85,15 +102,124 @@ def prepare(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
     return T, parent, int(flipped)
 
 
+@dataclass(frozen=True)
+class Frame:
+    """The unit frame: scene point x is (x - centre) / scale in it; scale is a power of two
+    (so scaling the input by a power of two changes no bit of the work)."""
+
+    centre: np.ndarray
+    scale: float
+
+    def to_unit(self, X: np.ndarray) -> np.ndarray:
+        return (X - self.centre) / self.scale
+
+    def to_scene(self, X: np.ndarray) -> np.ndarray:
+        return X * self.scale + self.centre
+
+
+def unit_frame(V: np.ndarray, path: str | None = None) -> Frame:
+    """The frame that centres the finite vertices V (n, 3) on their bounding box and scales
+    its largest half-side into [0.5, 1) (halves taken first: no overflow near 1e308);
+    MeshError when every vertex is at one point (no size to scale)."""
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    half = float((hi / 2 - lo / 2).max())
+    if half == 0.0:
+        raise MeshError(f"all {len(V)} vertices of the faces lie at one point "
+                        f"{np.asarray(lo).tolist()}: the mesh has no size", path=path,
+                        element="vertices", fix="check the file's coordinates")
+    exponent = min(int(np.frexp(half)[1]), 1023)    # 2^1024 is past the float range
+    return Frame(lo / 2 + hi / 2, float(np.ldexp(1.0, exponent)))
+
+
+def check_areas(U: np.ndarray, T: np.ndarray, parent: np.ndarray, path: str | None = None
+                ) -> None:
+    """MeshError naming the first input face with a triangle of no area (its corners on one
+    line or at one point, to DEGENERATE of its size): the time function cannot be solved on
+    it. U: (n, 3) unit-frame vertices; parent: (m,) each triangle's input face."""
+    longest = triangles.edge_lengths(U, T).max(axis=1)
+    twice = np.linalg.norm(np.cross(U[T[:, 1]] - U[T[:, 0]], U[T[:, 2]] - U[T[:, 0]]), axis=1)
+    bad = np.flatnonzero(twice <= DEGENERATE * longest ** 2)
+    if len(bad):
+        faces = np.unique(parent[bad])
+        raise MeshError(f"{len(faces)} face(s) have no area (corners on one line or at one "
+                        "point)",
+                        path=path, element=f"face {int(faces[0])}",
+                        fix="remove the face or move its corners apart (merge coincident "
+                            "vertices)")
+
+
+def _halvings_bound(longest_edges: np.ndarray, longest: float) -> float:
+    """sum over the triangles of 4^k, k the halvings that take its longest edge to
+    ``longest`` or less."""
+    ratio = np.maximum(longest_edges / longest, 1.0)
+    k = np.ceil(np.log2(ratio))
+    return float(np.exp2(2.0 * k).sum())
+
+
+def refined_bound(U: np.ndarray, T: np.ndarray, longest: float) -> float:
+    """The most triangles refine(U, T, ..., longest) makes, from the input alone: every
+    triangle split 1 -> 4 as many times as halving takes its longest edge to ``longest`` (what
+    uniform midpoint subdivision makes; splitting only the long edges makes no more, which
+    tests/test_remesh_bounds.py checks on random meshes)."""
+    return _halvings_bound(triangles.edge_lengths(U, T).max(axis=1), longest)
+
+
+def largest_refine(U: np.ndarray, T: np.ndarray, face: float, limit: float,
+                   low: float = 1.0, high: float = 50.0) -> float | None:
+    """The largest refine in [low, high], to 3 significant digits (rounded down), whose
+    refined_bound for faces of ``face`` (the smaller side) stays within ``limit``; None
+    when even ``low`` passes it."""
+    lengths = triangles.edge_lengths(U, T).max(axis=1)
+    if _halvings_bound(lengths, face / low) > limit:
+        return None
+    a, b = low, high
+    if _halvings_bound(lengths, face / b) <= limit:
+        return high
+    for _ in range(60):                     # the bound only grows with refine
+        mid = 0.5 * (a + b)
+        if _halvings_bound(lengths, face / mid) <= limit:
+            a = mid
+        else:
+            b = mid
+    digits = 2 - int(np.floor(np.log10(a)))
+    return max(low, float(np.floor(a * 10.0 ** digits) / 10.0 ** digits))
+
+
+def check_refined_size(U: np.ndarray, T: np.ndarray, face: float, value: float,
+                       config_path: str | None = None) -> int:
+    """Refuse (ConfigError on key remesh.refine) a refine whose refined_bound passes
+    MAX_REFINED triangles (or the input's count, when larger), naming the largest value this
+    mesh takes, before any work; returns the bound. face: the smaller side of a face, in the
+    frame of U."""
+    limit = max(MAX_REFINED, len(T))
+    bound = refined_bound(U, T, face / value)
+    if bound <= limit:
+        return int(bound)
+    best = largest_refine(U, T, face, limit)
+    if best is None:
+        fix = ("even refine = 1 makes up to "
+               f"{refined_bound(U, T, face):,.0f}: use larger faces (face_stitches) or check "
+               "the stitch size")
+    else:
+        fix = f"use refine = {best:g} or less for this mesh (or larger faces: face_stitches)"
+    raise ConfigError(f"refine = {value:g} would subdivide the {len(T):,} triangles into up to "
+                      f"{bound:,.0f}; a run makes at most {limit:,}", path=config_path,
+                      element="key remesh.refine", fix=fix)
+
+
 def refine(V: np.ndarray, T: np.ndarray, parent: np.ndarray, longest: float
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split edges longer than ``longest`` at their midpoints until none is left (or the next
     step could pass MAX_TRIANGLES): the surface does not move, and only long triangles are
-    refined."""
-    while triangles.edge_lengths(V, T).max() > longest and 4 * len(T) <= MAX_TRIANGLES:
+    refined. A signal stops it between two steps."""
+    while True:
+        interrupt.check()
+        lengths = triangles.edge_lengths(V, T)
+        long = int(np.count_nonzero((lengths > longest).any(axis=1)))
+        if not long or len(T) + 3 * long > MAX_TRIANGLES:
+            return V, T, parent
         V, T, p = triangles.split_long_edges(V, T, longest)
         parent = parent[p]
-    return V, T, parent
 
 
 def _triangle_topology(T: np.ndarray, n: int):
@@ -735,47 +861,60 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
         params = dict(params, seeds=[_remapped_seed(s, remap, config_path, i)
                                      for i, s in enumerate(params["seeds"])])
         V, T = V[on_faces], remap[T]
+    frame = unit_frame(V, path)
+    U = frame.to_unit(V)
+    check_areas(U, T, parent, path)
     notes = [f"flipped {flipped} face(s) to one front side"] if flipped else []
     across, up = params["face_stitches"]
     width, height = across * stitch_size[0], up * stitch_size[1]
-    diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))
-    if diagonal / min(width, height) > MAX_FACES_ACROSS:       # before anything is allocated
-        raise ConfigError(f"faces of {width:.4g} x {height:.4g} would put more than "
-                          f"{MAX_FACES_ACROSS} faces across this mesh (its diagonal is "
-                          f"{diagonal:.4g})", path=config_path, element="key stitch_size",
-                          fix="check the stitch size against the mesh's units, or raise "
-                              "face_stitches")
-    Vf, Tf, parent_f = refine(V, T, parent, min(width, height) / float(params["refine"]))
+    diagonal = frame.scale * float(np.linalg.norm(np.ptp(U, axis=0)))
+    check_face_size(width, height, diagonal, config_path)     # before anything is allocated
+    width, height, unit = width / frame.scale, height / frame.scale, stitch_size[0] / frame.scale
+    refine_by = float(params["refine"])
+    bound = check_refined_size(U, T, min(width, height), refine_by, config_path)
+    log.debug("subdividing %d triangles (at most %d)", len(T), bound)
+    Uf, Tf, parent_f = refine(U, T, parent, min(width, height) / refine_by)
     notes.append(f"{len(T)} triangles, {len(Tf)} after subdivision")
-    offs, cors, topo = _triangle_topology(Tf, len(Vf))
+    offs, cors, topo = _triangle_topology(Tf, len(Uf))
     loops = [vs for vs, _ in boundary_loops(offs, cors, topo)]
-    piece = _pieces(Tf, len(Vf))
+    piece = _pieces(Tf, len(Uf))
     loop_piece = np.array([piece[lp[0]] for lp in loops], np.int64)
-    sources, seed_notes = source_vertices(params["seeds"], Vf, loops, piece, loop_piece, len(V),
-                                          config_path)
+    sources, seed_notes = source_vertices(params["seeds"], Uf, loops, piece, loop_piece,
+                                          len(V), config_path, frame=frame)
     notes += seed_notes
-    t = geodesic_distance(Vf, Tf, sources, float(params["smoothing"]))
+    interrupt.check()
+    log.debug("time function: the heat method on %d vertices", len(Uf))
+    t = _solved(lambda: geodesic_distance(Uf, Tf, sources, float(params["smoothing"])), path)
     if not np.isfinite(t).all():
         missed = np.unique(parent_f[~np.isfinite(t[Tf]).any(axis=1)])
+        if np.isnan(t).any():
+            raise RemeshError("the time function came out NaN on "
+                              f"{len(missed)} face(s): the mesh is too degenerate there",
+                              faces=missed.tolist(), path=path, element=f"face {missed[0]}",
+                              fix="repair the faces (slivers, folds) there")
         raise RemeshError(f"{len(missed)} face(s) lie on pieces that no seed reaches",
                           faces=missed.tolist(), path=path, element=f"face {missed[0]}",
                           fix="add a seed on every piece (lowest seeds take one per piece)")
-    t, leveled = level_borders(Vf, Tf, t, loops, sources, height)
+    t, leveled = _solved(lambda: level_borders(Uf, Tf, t, loops, sources, height), path)
     if leveled:
         notes.append(f"{leveled} nearly level border loop(s) made course lines (the time "
                      "function corrected harmonically between them and the seeds)")
     levels = course_levels(t, loops, sources, height)
-    cut = level_cut.cut_levels(Vf, Tf, t, levels, EPS * height)
-    builder = _Builder(cut, width, stitch_size[0])
+    log.debug("cutting along %d course lines", len(levels))
+    cut = level_cut.cut_levels(Uf, Tf, t, levels, EPS * height)
+    builder = _Builder(cut, width, unit)
+    log.debug("bands of %d triangles", len(cut.T))
     all_bands = bands(cut)
     builder.saddles = _saddle_points(all_bands, cut)
+    log.debug("rows: %d bands", len(all_bands))
     kinds: dict[str, int] = {}
     for row, band in enumerate(all_bands):
+        interrupt.check()
         _mark_upper_lines(band, builder)
         builder.new_row()
         kind = _mesh_band(band, builder, builder.row, parent_f)
         kinds[kind] = kinds.get(kind, 0) + 1
-    mesh = _assemble(builder, path)
+    mesh = _assemble(builder, path, frame)
     n_mis = int(np.count_nonzero(mesh.edge_flags & FLAG_MISMATCH))
     sizes = np.diff(mesh.face_offsets)
     notes.append(f"{len(levels)} course lines, {len(all_bands)} bands, {builder.row + 1} rows ("
@@ -785,7 +924,42 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
                  + (f"; {n_mis} mismatched course edges (paper 4.4)" if n_mis else ""))
     report = {"levels": len(levels), "rows": builder.row + 1, "row_kinds": kinds,
               "faces": int(mesh.n_faces), "mismatched": n_mis, "fine_triangles": len(Tf)}
-    return RemeshResult(mesh, t[:len(V)], notes, report)   # (V: the vertices on faces)
+    return RemeshResult(mesh, t[:len(V)] * frame.scale, notes, report)   # (V: on faces)
+
+
+def check_face_size(width: float, height: float, diagonal: float,
+                    config_path: str | None = None) -> None:
+    """ConfigError on key stitch_size for faces (width x height, scene units) that are not
+    finite and positive, or that would put more than MAX_FACES_ACROSS faces across the mesh
+    (its ``diagonal``), or that are more than MAX_FACES_ACROSS times its diagonal: a stitch
+    size in the wrong units either way."""
+    if not (np.isfinite(width) and np.isfinite(height) and width > 0 and height > 0):
+        raise ConfigError(f"faces of {width:.4g} x {height:.4g}: the stitch size must be "
+                          "finite and positive", path=config_path, element="key stitch_size",
+                          fix="give a course width and a wale height, e.g. 0.006 0.005")
+    if diagonal / min(width, height) > MAX_FACES_ACROSS:
+        raise ConfigError(f"faces of {width:.4g} x {height:.4g} would put more than "
+                          f"{MAX_FACES_ACROSS} faces across this mesh (its diagonal is "
+                          f"{diagonal:.4g})", path=config_path, element="key stitch_size",
+                          fix="check the stitch size against the mesh's units, or raise "
+                              "face_stitches")
+    if min(width, height) / diagonal > MAX_FACES_ACROSS:
+        raise ConfigError(f"faces of {width:.4g} x {height:.4g} are more than "
+                          f"{MAX_FACES_ACROSS} times this mesh's diagonal ({diagonal:.4g})",
+                          path=config_path, element="key stitch_size",
+                          fix="check the stitch size against the mesh's units")
+
+
+def _solved(solve, path: str | None):
+    """solve() with a singular sparse system (scipy's RuntimeError) refused as a RemeshError
+    instead of a traceback."""
+    try:
+        return solve()
+    except RuntimeError as err:
+        raise RemeshError(f"the time function cannot be solved on this mesh ({err})",
+                          path=path, element="the time function",
+                          fix="repair degenerate faces (slivers, folds, coincident vertices)"
+                              " or seed elsewhere") from err
 
 
 def _remapped_seed(seed: dict, remap: np.ndarray, config_path, i: int) -> dict:
@@ -801,8 +975,9 @@ def _remapped_seed(seed: dict, remap: np.ndarray, config_path, i: int) -> dict:
     return dict(seed, vertices=[int(remap[v]) for v in ids])
 
 
-def _assemble(b: _Builder, path) -> KnitMesh:
-    """The labelled mesh of the faces made: coarse vertices renumbered, edges, labels, rows."""
+def _assemble(b: _Builder, path, frame: Frame) -> KnitMesh:
+    """The labelled mesh of the faces made (in scene units, from the unit ``frame``): coarse
+    vertices renumbered, edges, labels, rows."""
     used = np.unique(np.concatenate([np.asarray(f, np.int64) for f, _ in b.faces]))
     xyz = b.xyz()
     new_id = np.full(len(xyz), -1, np.int64)
@@ -828,7 +1003,8 @@ def _assemble(b: _Builder, path) -> KnitMesh:
         rows_at = sorted({b.face_row[f] for f in
                           np.searchsorted(offsets, np.flatnonzero(corners == v), side="right") - 1})
         raise RemeshError(f"{len(pinched)} vertices where rows {rows_at} touch at a point only",
-                          path=path, element=f"vertex at {np.round(xyz[used[v]], 6).tolist()}",
+                          path=path, element="vertex at "
+                          f"{np.round(frame.to_scene(xyz[used[v]]), 6).tolist()}",
                           fix="raise smoothing or seed elsewhere")
     bad = misoriented_edges(offsets, corners, topo)
     if len(bad):
@@ -850,7 +1026,7 @@ def _assemble(b: _Builder, path) -> KnitMesh:
                           path=path, element=f"edge {e}", fix="raise smoothing or seed elsewhere")
     label[wale > 0] = EDGE_WALE
     label[course > 0] = EDGE_COURSE
-    mesh = KnitMesh(vertices=xyz[used], face_offsets=offsets, face_vertices=corners,
+    mesh = KnitMesh(vertices=frame.to_scene(xyz[used]), face_offsets=offsets, face_vertices=corners,
                     edges=topo.edges, edge_faces=topo.edge_faces, face_edges=topo.face_edges,
                     edge_label=label, edge_flags=np.zeros(len(topo.edges), np.uint8),
                     face_row=np.asarray(b.face_row, np.int32),

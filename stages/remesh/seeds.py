@@ -49,13 +49,16 @@ def check_seeds(seeds, key: str, path: str) -> None:
 
 def source_vertices(seeds: list[dict], V: np.ndarray, loops: list[np.ndarray],
                     piece: np.ndarray, loop_piece: np.ndarray, n_input: int,
-                    config_path: str | None, key: str = "remesh.seeds"
+                    config_path: str | None, key: str = "remesh.seeds", frame=None
                     ) -> tuple[np.ndarray, list[str]]:
-    """(source vertex ids, a note per seed). V: (n, 3) vertices (the input's first n_input);
-    loops: border loops (vertex ids); piece: (n,) connected piece of each vertex;
-    loop_piece: the piece of each loop."""
+    """(source vertex ids, a note per seed). V: (n, 3) vertices (the input's first n_input),
+    in the unit frame ``frame`` (kernel.Frame: seed points are taken into it, and lengths and
+    points in messages out of it) or, without one, in scene units; loops: border loops
+    (vertex ids); piece: (n,) connected piece of each vertex; loop_piece: the piece of each
+    loop."""
     chosen: list[np.ndarray] = []
     notes = []
+    scale = 1.0 if frame is None else frame.scale
     diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))
     for i, seed in enumerate(seeds):
         k = f"{key}[{i}]"
@@ -71,18 +74,20 @@ def source_vertices(seeds: list[dict], V: np.ndarray, loops: list[np.ndarray],
             continue
         if "point" in seed:
             p = np.asarray(seed["point"], np.float64)
-            dist = np.linalg.norm(V - p, axis=1)
+            q = p if frame is None else frame.to_unit(p)
+            dist = np.linalg.norm(V - q, axis=1)
             nearest = int(np.argmin(dist))
-            if dist[nearest] > FAR * diagonal:
+            if not dist[nearest] <= FAR * diagonal:        # (a point past the float range: inf)
+                at = V[nearest] if frame is None else frame.to_scene(V[nearest])
                 raise ConfigError(
-                    f"seed point {p.tolist()} lies {dist[nearest]:.4g} from the mesh (its "
-                    f"diagonal is {diagonal:.4g}): it names no border and no vertex",
-                    path=config_path, element=f"key {k}.point",
+                    f"seed point {p.tolist()} lies {scale * dist[nearest]:.4g} from the mesh "
+                    f"(its diagonal is {scale * diagonal:.4g}): it names no border and no "
+                    "vertex", path=config_path, element=f"key {k}.point",
                     fix=f"give a point on or near the surface, e.g. vertex {nearest} at "
-                        f"{np.round(V[nearest], 6).tolist()}")
+                        f"{np.round(at, 6).tolist()}")
             own = [j for j in range(len(loops)) if loop_piece[j] == piece[nearest]]
             if own:
-                d = [float(np.linalg.norm(V[loops[j]] - p, axis=1).min()) for j in own]
+                d = [float(np.linalg.norm(V[loops[j]] - q, axis=1).min()) for j in own]
                 j = own[int(np.argmin(d))]
                 chosen.append(loops[j])
                 notes.append(f"seed {i}: the border loop of {len(loops[j])} vertices nearest "

@@ -93,6 +93,20 @@ def test_a_pattern_past_a_million_stitches_is_refused_before_any_face_is_made(no
                               "stitches, more than the limit of 1000000 for a pattern")
 
 
+def test_a_statement_naming_many_rows_is_worked_on_once(monkeypatch, no_expansion):
+    """Rows 1-10000 of 10,000 stitches each: refused as past a million stitches at row 101,
+    its stitches checked once for each side and its sides worked out once, not once a row
+    (which was 10,000 x 10,000 steps)."""
+    checked, sided = [], []
+    check, sides = kp._check_stitches, kp._sides
+    monkeypatch.setattr(kp, "_check_stitches", lambda *a: checked.append(a[1]) or check(*a))
+    monkeypatch.setattr(kp, "_sides", lambda rows, path: sided.extend(rows) or sides(rows, path))
+    message = refusal("Rows 1-10000: " + ", ".join(["k1"] * 10_000) + ".")
+    assert message.startswith("t.ks: line 1, column 1: the rows up to row 101 expand to "
+                              "1010000 stitches")
+    assert sorted(checked) == ["RS", "WS"] and len(sided) == 1     # once for each side
+
+
 def test_the_stage_refuses_with_one_line_and_exit_2(tmp_path):
     path = tmp_path / "nested.ks"
     path.write_text("Row 1: " + "[" * 10 + "k1" + "] 10 times" * 10 + ".\n")

@@ -239,6 +239,19 @@ def ordered_rows(statements: list[Row], path: str) -> list[tuple[int, Row]]:
     return [(n, by_number[n]) for n in numbers]
 
 
+def _each_statement(rows: list[tuple[int, Row]], work) -> list:
+    """work(statement) for each row, worked out once for each statement ("Rows 2-400: Purl"
+    names 399 rows), so that the work stays linear in the text, not in rows times text."""
+    done: dict[int, object] = {}
+    out = []
+    for _, r in rows:
+        if id(r) not in done:
+            interrupt.check()
+            done[id(r)] = work(r)
+        out.append(done[id(r)])
+    return out
+
+
 def _row_sizes(row: Row, unit) -> tuple[int, int]:
     """(the size expanded of a row's fixed part, that of one of its repeats): a row's size is
     fixed + repeats * per repeat (a Knit/Purl fill counts one stitch a repeat)."""
@@ -296,10 +309,10 @@ def _size(rows: list[tuple[int, Row]], units: list, plan: list[int], sides: dict
                     f"below gives {width}", path, row.line, 1, "make the stitch counts agree")
         key = (id(row), reps, sides[n])
         if key not in made:
-            made[key] = row_faces(row, reps, sides[n], path, catalog)
-        faces = made[key]
+            faces = row_faces(row, reps, sides[n], path, catalog)
+            made[key] = faces, sum(f.top for f in faces)
+        faces, width = made[key]
         out.append(faces)
-        width = sum(f.top for f in faces)
     return out
 
 
@@ -370,7 +383,9 @@ def _cut_period(rows_faces: list[list[Face]], period: int, phase: int) -> list[l
 
     A pass depends only on where it starts modulo the period, so each start is worked out
     once (at most _SEARCH of them), and cuts of the first row a period apart are one try."""
-    layouts = [_layout(faces) for faces in rows_faces]
+    laid: dict[int, _Layout] = {}             # rows of one statement share their faces
+    layouts = [laid[id(f)] if id(f) in laid else laid.setdefault(id(f), _layout(f))
+               for f in rows_faces]
     middle = layouts[0].total // 2 - period // 2
     order = sorted(layouts[0].index, key=lambda c: ((c - phase) % period != 0, abs(c - middle)))
     passes: dict[int, tuple | None] = {}
@@ -401,17 +416,22 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
                              fix="use 0 (one period) or 1 to 64")
     statements = parse_knitspeak(text, path)
     rows = ordered_rows(statements, path)
-    sides = _sides([r for _, r in rows], path)
+    sides = _sides(list({id(r): r for _, r in rows}.values()), path)   # each statement once
+    checked: set[tuple[int, str]] = set()
     for n, r in rows:
         interrupt.check()
-        _check_stitches(r, sides[n], path)
-    if not repeats and not any(_has_variable(r.items) for _, r in rows):
+        if (id(r), sides[n]) not in checked:
+            checked.add((id(r), sides[n]))
+            _check_stitches(r, sides[n], path)
+    if not repeats and not any(_each_statement(rows, lambda r: _has_variable(r.items))):
         _check_fixed_counts(rows, path)
         # rows of fixed stitches are tiled across the region, so a row's last stitch sits
         # beside the next repeat's first, as in a *...* repeat: read them as one
-        rows = [(n, replace(r, items=(Repeat(r.items, None, r.line, 1),))) for n, r in rows]
-    units = [_unit(r, path) for _, r in rows]
-    sizes = [_row_sizes(r, u) for (_, r), u in zip(rows, units)]
+        wrapped = _each_statement(rows, lambda r: replace(r, items=(Repeat(r.items, None,
+                                                                           r.line, 1),)))
+        rows = [(n, w) for (n, _), w in zip(rows, wrapped)]
+    units = _each_statement(rows, lambda r: _unit(r, path))
+    sizes = _each_statement(rows, lambda r: _row_sizes(r, _unit(r, path)))
     v0, u_in0, _, f_in0, _ = units[0]
     periods = [u[1] for u in units if isinstance(u[0], Repeat)]
     widths = [f_in0] if v0 is None else [f_in0 + k * u_in0 for k in range(_SEARCH)]
@@ -489,8 +509,7 @@ def _check_fixed_counts(rows: list[tuple[int, Row]], path: str) -> None:
     """Rows of fixed stitches: each takes what the one below gives, and the last gives what
     the first takes (so they stack on themselves)."""
     below = None
-    for n, row in rows:
-        taken, made = _counts(row.items)
+    for (n, row), (taken, made) in zip(rows, _each_statement(rows, lambda r: _counts(r.items))):
         if below is not None and taken != below:
             fail_at(f"{row.kind} {n} takes {taken} stitches, but the {row.kind} below gives "
                   f"{below}", path, row.line, 1, "make the stitch counts agree")

@@ -25,7 +25,7 @@ from stitchmesh.catalog import read_checked
 from stitchmesh.errors import RelaxError, SchemaError, StitchMeshError
 from stitchmesh.formats.atomic import remove_stale
 from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenance,
-                                     read_stage_file, write_stage_file)
+                                     write_stage_file)
 from stitchmesh.formats.history import HistoryWriter, check_partial, partial_path
 from stitchmesh.stages.yarn_relax import checkpoint
 from stitchmesh.stages.yarn_relax.spec import STAGE

@@ -7,6 +7,7 @@ numbers are written with the digits 0-9, and a byte-order mark is accepted."""
 
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 
@@ -252,3 +253,31 @@ def test_a_row_is_accepted_exactly_when_its_expanded_size_is_within_the_limit(it
     tokens: list = []
     kp._tokens(row.items, 1, tokens)
     assert sum(stitch_size(name) for name, _, _ in tokens) == size <= MAX_ROW_STITCHES
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 3000), st.integers(1, 60), st.integers(1, 60),
+       st.sampled_from([1, 2, 5, 50, 100, 200]), st.integers(1, 64))
+def test_whole_rows_are_made_exactly_when_they_are_within_the_limit(height, edge, knits, purls,
+                                                                    times, repeats):
+    """Rows kept whole with ``repeats`` copies of their *...*: made when every row's size
+    expanded (edges and repeats) is within 10000, each row then that wide; else refused by
+    line and column, before any face is made."""
+    text = (f"Rows 1-{height}: k{edge}, *[k{knits}, p{purls}] {times} times; rep from * to last "
+            f"{edge} sts, k{edge}.")
+    unit = times * (knits + purls)
+    once, size = 2 * edge + unit, 2 * edge + repeats * unit
+    try:
+        p = kp.knitspeak_pattern(text, CATALOG, "t.ks", "t", repeats)
+    except KnitSpeakError as exc:
+        assert size > MAX_ROW_STITCHES, str(exc)
+        star = len(f"Rows 1-{height}: k{edge}, ") + 1
+        if once <= MAX_ROW_STITCHES:        # read: refused once its repeats are counted, at '*'
+            assert str(exc).startswith(f"t.ks: line 1, column {star}: row 1 expands to {size} "
+                                       f"stitches with its repeat done {repeats} times"), str(exc)
+        else:                               # refused while it is read, by line and column
+            assert re.match(r"t\.ks: line 1, column [0-9]+: ", str(exc)), str(exc)
+            assert "a row holds at most 10000 stitches" in str(exc)
+        return
+    assert size <= MAX_ROW_STITCHES
+    assert [sum(s.bottom for s in row) for row in p.rows] == [size] * height

@@ -434,8 +434,13 @@ def knitspeak_pattern(text: str, catalog: Catalog, path: str = "<knitspeak>", na
     sizes = _each_statement(rows, lambda r: _row_sizes(r, _unit(r, path)))
     v0, u_in0, _, f_in0, _ = units[0]
     periods = [u[1] for u in units if isinstance(u[0], Repeat)]
-    widths = [f_in0] if v0 is None else [f_in0 + k * u_in0 for k in range(_SEARCH)]
-    widths = [w for w in widths if 0 < w <= MAX_ROW_STITCHES]
+    if v0 is None:
+        widths = [f_in0]
+    elif repeats and isinstance(v0, Repeat):     # its first *...* done ``repeats`` times
+        widths = [f_in0 + repeats * u_in0]
+    else:
+        widths = [f_in0 + k * u_in0 for k in range(_SEARCH)]
+    widths = [w for w in widths if w > 0]        # one too wide is refused by _plan, named
     first_error, cut_tries, repeated, builds, made = None, 0, 0, 0, {}
     for width in widths:
         interrupt.check()

@@ -7,9 +7,10 @@ Two implementations of one algorithm:
 
 - :func:`filtered_pcg`, the production solver: fused, multi-threaded kernels (numba) for every
   vector operation (dot products summed over fixed blocks of rows in block order, so the
-  result is bit for bit the same at every thread count), a matrix-free product passed in as ``product(v, out)`` (out = A v; any
-  stage's system plugs in, typically a compiled kernel), and the filter given per vertex by a
-  mode (0 free, 1 surface: the normal component removed, 2 border: only the tangent kept).
+  result is bit for bit the same at every thread count), a matrix-free product passed in as
+  ``product(v, out)`` (out = A v; any stage's system plugs in, typically a compiled kernel),
+  and the filter given per vertex by a mode (0 free, 1 surface: the normal component removed,
+  2 border: only the tangent kept).
 - :func:`modified_pcg`, the plain numpy reference it is tested against, for any callables.
 
 Unknowns are (n, 3) float64 arrays. Both stop when the preconditioned residual falls below

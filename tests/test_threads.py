@@ -79,7 +79,8 @@ def test_a_run_gives_back_a_core_another_run_took_and_takes_it_again_when_free(m
     assert fixed.update() is None and set_to == [1, 2]
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds OpenBLAS in /proc/self/maps")
+@pytest.mark.skipif(not sys.platform.startswith("linux"),
+                    reason="finds OpenBLAS in /proc/self/maps")
 def test_the_stages_hold_openblas_to_one_thread_and_a_block_restores_it():
     import numba
     import scipy.linalg  # noqa: F401  (scipy's own OpenBLAS, loaded)

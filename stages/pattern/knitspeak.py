@@ -419,16 +419,17 @@ def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
         line, depth, column = strip_comments(raw, path, n, depth)
         if depth and not was_open:
             opened = (n, column)
-        digit = _FOREIGN_DIGIT.search(line)
-        if digit:
-            fail_at(f"{digit.group(0)!r} is not one of the digits 0-9", path, n, digit.start() + 1,
-                    "write numbers with the digits 0 to 9")
         lines.append(line)
     if depth:
         fail_at("a comment '(' is never closed", path, opened[0], opened[1], "close it with ')'")
     for n, line in enumerate(lines, start=1):
+        interrupt.check()
         if not line.strip() or re.match(r"\s*chart\b", line, re.IGNORECASE):
             continue
+        digit = _FOREIGN_DIGIT.search(line)      # int() would read them: k١٢ is no k12
+        if digit:
+            fail_at(f"{digit.group(0)!r} is not one of the digits 0-9", path, n, digit.start() + 1,
+                    "write numbers with the digits 0 to 9")
         m = HEADER.match(line)
         if not m:
             fail_at("expected 'Row N:' or 'Round N:' at the start of the line", path, n,

@@ -116,7 +116,8 @@ def run_stage(name: str, source: str, target: str, folder, cfg: str, threads: in
     """One stage as a command in ``folder`` (relative names: the same attributes) with
     STITCHMESH_THREADS and the BLAS thread variables at ``threads``, as ``make batch`` sets them."""
     env = dict(os.environ, STITCHMESH_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads),
-               OMP_NUM_THREADS=str(threads), SOURCE_DATE_EPOCH="1700000000")
+               OMP_NUM_THREADS=str(threads), SOURCE_DATE_EPOCH="1700000000",
+               NUMBA_NUM_THREADS=str(max(COUNTS)))     # two threads even on one core
     res = subprocess.run([tool(name), source, "--config", cfg, "-o", target], cwd=folder,
                          env=env, capture_output=True, text=True, timeout=1800)
     assert res.returncode == 0, res.stderr

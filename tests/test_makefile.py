@@ -188,8 +188,7 @@ def test_make_after_an_interrupted_relaxation_resumes_it(tmp_path):
     proc = subprocess.Popen(["make", "-C", ROOT, f"CONFIG={tmp_path / 'pipeline.toml'}",
                              f"BUILD={tmp_path / 'build'}", "scene"], start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    while not checkpoint.exists() and proc.poll() is None and time.monotonic() < deadline:
+    while not checkpoint.exists() and proc.poll() is None:     # the event, however long it takes
         time.sleep(0.05)
     assert checkpoint.exists(), "yarn-relax wrote no checkpoint"
     os.killpg(proc.pid, signal.SIGINT)

@@ -13,7 +13,7 @@ import numpy as np
 
 from stitchmesh import cli
 from stitchmesh.errors import ConfigError
-from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.atomic import write_bytes
 
 PROG = "stitchmesh-contact-sheet"
 COLUMNS = 2
@@ -67,18 +67,18 @@ def tile(images: list[np.ndarray], columns: int = COLUMNS, gap: int = 8) -> np.n
 
 def write_png(px: np.ndarray, path: str) -> None:
     import vtk
-    from vtk.util.numpy_support import numpy_to_vtk
+    from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
     h, w, _ = px.shape
     img = vtk.vtkImageData()
     img.SetDimensions(w, h, 1)
     img.GetPointData().SetScalars(numpy_to_vtk(np.ascontiguousarray(px[::-1]).reshape(-1, 3),
                                                deep=True))
-    with atomic_path(path) as tmp:
-        writer = vtk.vtkPNGWriter()
-        writer.SetFileName(tmp)
-        writer.SetInputData(img)
-        writer.Write()
+    writer = vtk.vtkPNGWriter()          # made in memory, then written with os writes, so a
+    writer.WriteToMemoryOn()             # full disk is reported (VTK's own writer says nothing)
+    writer.SetInputData(img)
+    writer.Write()
+    write_bytes(path, vtk_to_numpy(writer.GetResult()).tobytes())
 
 
 def main(argv: list[str] | None = None) -> int:

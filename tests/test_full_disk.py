@@ -276,7 +276,9 @@ def full(disk, monkeypatch):
 
 
 def test_each_file_writer_raises_the_one_line_error_and_leaves_nothing(full, inputs):
-    """The writers below the tools: stage files, VTK views, BCC, OBJ lines, text."""
+    """The writers below the tools: stage files, VTK views, BCC, OBJ lines, text, the contact
+    sheet's PNG."""
+    from stitchmesh.contact_sheet import write_png
     from stitchmesh.formats import read_stage_file, write_stage_file
     from stitchmesh.formats.atomic import write_text
     from stitchmesh.formats.bcc import curves_from_yarns, write_bcc
@@ -292,7 +294,8 @@ def test_each_file_writer_raises_the_one_line_error_and_leaves_nothing(full, inp
             (out("y.vtp"), lambda p: write_vtp(p, yarns_polydata(sf.yarns))),
             (out("y.bcc"), lambda p: write_bcc(p, curves_from_yarns(sf.yarns))),
             (out("y.obj"), lambda p: write_obj_lines(p, sf.yarns)),
-            (out("y.json"), lambda p: write_text(p, "{}" * 10000))):
+            (out("y.json"), lambda p: write_text(p, "{}" * 10000)),
+            (out("sheet.png"), lambda p: write_png(np.full((300, 400, 3), 128, np.uint8), p))):
         with pytest.raises(DiskFullError) as info:
             write(path)
         assert str(info.value) == f"no space left on device: {path}"

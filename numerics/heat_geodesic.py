@@ -12,13 +12,14 @@ Boundary: the heat step takes the average of its Neumann and Dirichlet solutions
 recommends for meshes with boundary (Neumann alone bends the distance's level sets towards
 the border; Dirichlet alone pulls them away).
 
-Sparse solves (:func:`sparse_solve`) use SuperLU's minimum degree ordering on A + A^T (the
-matrices are symmetric: half the fill and time of its default COLAMD on a tube of 200,000
-triangles). A large one runs in a forked child process while this one answers SIGINT and
-SIGTERM (stitchmesh.interrupt) every POLL seconds and kills the child at a signal, so a run
-on a 2-million-triangle mesh stops within a fraction of a second, not after the minute one
+Sparse solves (:func:`sparse_solve`): SuperLU with its default COLAMD ordering (its minimum
+degree ordering on A + A^T halves the time on some of these matrices but takes ten times as
+long on others of the same fill: the Laplacian of a tube fixed at both ends). A large one
+runs in a forked child process while this one answers SIGINT and SIGTERM
+(stitchmesh.interrupt) every POLL seconds and kills the child at a signal, so a run on a
+2-million-triangle mesh stops within a fraction of a second, not after the minutes one
 factorisation takes (a thread would do, as SuperLU releases the GIL, but one left running in
-it breaks the interpreter's exit).
+it breaks the interpreter's exit: exit code 120).
 """
 
 from __future__ import annotations
@@ -32,13 +33,12 @@ from scipy.sparse.linalg import splu
 
 from stitchmesh import interrupt
 
-ORDERING = "MMD_AT_PLUS_A"
 POLL = 0.1              # seconds between signal checks while a child process solves
 SEPARATE_FROM = 20_000  # unknowns: smaller systems are solved in this process
 
 
 def sparse_solve(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
-    """x with A x = b (A square and sparse, b (n,)), by SuperLU (ORDERING). From SEPARATE_FROM
+    """x with A x = b (A square and sparse, b (n,)), by SuperLU. From SEPARATE_FROM
     unknowns on, in a forked child process while this one checks for signals
     (interrupt.check) every POLL seconds: Interrupted kills the child. RuntimeError for a
     singular A (as from splu) or a child that ended without an answer (killed: memory)."""
@@ -46,11 +46,11 @@ def sparse_solve(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
     b = np.asarray(b, np.float64)
     interrupt.check()
     if A.shape[0] < SEPARATE_FROM or not hasattr(os, "fork"):
-        return splu(A, permc_spec=ORDERING).solve(b)
+        return splu(A).solve(b)
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_solve_in_child, args=(A, b, send), name="sparse-solve",
-                            daemon=True)
+    child = context.Process(target=_solve_in_child, args=(A, b, send, os.getpid()),
+                            name="sparse-solve", daemon=True)
     child.start()
     send.close()
     try:
@@ -71,9 +71,22 @@ def sparse_solve(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
     return value
 
 
-def _solve_in_child(A: sp.csc_matrix, b: np.ndarray, send) -> None:
+def _die_with(parent: int) -> None:
+    """Have the kernel kill this process when its parent dies (Linux; elsewhere nothing)."""
     try:
-        send.send(("x", splu(A, permc_spec=ORDERING).solve(b)))
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, 9)      # PR_SET_PDEATHSIG, SIGKILL
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:                              # it died before the call
+        os._exit(1)
+
+
+def _solve_in_child(A: sp.csc_matrix, b: np.ndarray, send, parent: int) -> None:
+    _die_with(parent)
+    try:
+        send.send(("x", splu(A).solve(b)))
     except RuntimeError as err:
         send.send(("error", str(err)))
     finally:

@@ -7,11 +7,21 @@ within 20 % of the stitch size (target 95 %).
 
 The floor beside the total: the heat method's sparse solves alone (three LU factorisations on
 the subdivided mesh), which any time function of this kind pays.
+
+Scaling (issue 27): time and peak memory of remesh on tubes of 50,000, 500,000 and 2 million
+triangles (generated, same shape and stitch size, finer and finer), each in a subprocess of
+its own whose peak resident memory is read from its rusage (the larger of its own and its
+sparse solver's, a forked child whose resident set counts the pages it shares with it:
+each child solves while its parent waits); the time split into the sparse
+solves (the heat method and the harmonic correction of level borders) and the rest, and the
+ratios to the smallest. The 2-million-triangle run takes a few minutes and a few GB.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
 import sys
 import time
 
@@ -125,11 +135,103 @@ def _size_share(sm) -> float:
                   & (np.abs(height / SIZE[1] - 1) <= 0.2)).mean())
 
 
+SCALING = (50_000, 500_000, 2_000_000)
+CHILD_LIMIT = 1800                     # seconds one scaling run may take before it is reported
+
+
+def scaling_tube(n: int):
+    """A tube of radius 0.5 and height 1 cut into about n triangles of even shape."""
+    from stitchmesh.numerics import generators
+
+    segments = int(round(np.sqrt(n / 2 * np.pi)))
+    rings = int(round(n / (2 * segments)))
+    return generators.tube(0.5, 1.0, segments=segments, rings=rings)
+
+
+def _scaling_child(n: int) -> None:
+    """In a subprocess: remesh scaling_tube(n) once and print one JSON line of its figures."""
+    import resource
+
+    from stitchmesh.registry import stage_defaults
+    from stitchmesh.stages.remesh import kernel
+
+    v, o, c = scaling_tube(n)
+    solves = [0.0]
+
+    def timed(fn):
+        def call(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                solves[0] += time.perf_counter() - t
+        return call
+
+    kernel.geodesic_distance = timed(kernel.geodesic_distance)
+    kernel.level_borders = timed(kernel.level_borders)
+    t = time.perf_counter()
+    r = kernel.remesh(v, o, c, dict(stage_defaults("remesh"), seeds=[{"lowest": "y"}]), SIZE)
+    total = time.perf_counter() - t
+    print(json.dumps({"triangles": 2 * (len(o) - 1), "fine": r.report["fine_triangles"],
+                      "faces": r.mesh.n_faces, "rows": r.report["rows"], "seconds": total,
+                      "solves": solves[0],
+                      "peak_mb": max(resource.getrusage(who).ru_maxrss for who in
+                                     (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)) / 1024.0}))
+
+
+def _run_child(args: list[str]) -> tuple[dict | None, float, str]:
+    """(the child's JSON figures or None, its peak resident MB (its own rusage: ru_maxrss, KiB
+    on Linux), why it gave none)."""
+    proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, STITCHMESH_THREADS="1"))
+    try:
+        out, err = proc.communicate(timeout=CHILD_LIMIT)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        return None, float("nan"), f"over {CHILD_LIMIT} s"
+    if proc.returncode != 0:
+        return None, float("nan"), (err.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
+    r = json.loads(out.strip().splitlines()[-1])
+    return r, r["peak_mb"], ""
+
+
+def scaling(sizes=SCALING) -> None:
+    print("remesh scaling (tubes r 0.5 m, 1 m tall; stitch 6 x 5 mm; one run each in its own "
+          "process; fine = after subdivision (the 50,000 are subdivided); solves = heat method + "
+          "level-border correction (four sparse LU); peak = resident memory)")
+    print(f"{'triangles':>10} {'fine':>10} {'faces':>6} {'seconds':>8} {'solves':>7} "
+          f"{'rest':>6} {'peak MB':>8} {'x tris':>7} {'x fine':>7} {'x time':>7} {'x peak':>7}")
+    base = None
+    for n in sizes:
+        r, peak, why = _run_child(["--scaling-child", str(n)])
+        if r is None:
+            print(f"{n:>10} not measured: {why}")
+            sys.stdout.flush()
+            continue
+        if base is None:
+            base = (r["triangles"], r["seconds"], peak, r["fine"])
+        print(f"{r['triangles']:>10} {r['fine']:>10} {r['faces']:>6} {r['seconds']:>8.1f} "
+              f"{r['solves']:>7.1f} {r['seconds'] - r['solves']:>6.1f} {peak:>8.0f} "
+              f"{r['triangles'] / base[0]:>7.1f} {r['fine'] / base[3]:>7.1f} "
+              f"{r['seconds'] / base[1]:>7.1f} "
+              f"{peak / base[2]:>7.1f}")
+        sys.stdout.flush()
+
+
 def report() -> None:
     speed()
     print()
     shape()
+    print()
+    scaling()
 
 
 if __name__ == "__main__":
-    report()
+    if sys.argv[1:2] == ["--scaling-child"]:
+        _scaling_child(int(sys.argv[2]))
+    elif sys.argv[1:2] == ["--scaling"]:
+        scaling(tuple(int(a) for a in sys.argv[2:]) or SCALING)
+    else:
+        report()

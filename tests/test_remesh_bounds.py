@@ -235,7 +235,7 @@ def test_the_command_refuses_the_issue_s_refine_by_key(tmp_path):
     res = run_tool("stitchmesh-remesh", obj, "-o", str(out), "--stitch-size", "0.006", "0.005",
                    "--set", "refine=50")
     assert res.returncode == 2, res.stderr
-    assert "key remesh.refine" in res.stderr and "use refine = 29.1 or less" in res.stderr
+    assert "key --set refine" in res.stderr and "use refine = 29.1 or less" in res.stderr
     assert "Traceback" not in res.stderr
     assert sorted(os.listdir(tmp_path)) == ["tube.obj"]
 

@@ -61,7 +61,7 @@ def _remesh(args, log, run, units, size) -> int:
              len(mesh.offsets) - 1)
     try:
         result = remesh(mesh.vertices, mesh.offsets, mesh.corners, run.params, size,
-                        path=mesh.source, config_path=run.config)
+                        path=mesh.source, config_path=run.config, keys=run.keys)
     except RemeshError as err:
         if err.faces:
             from stitchmesh.formats.vtk import marked_faces_grid

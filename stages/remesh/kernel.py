@@ -186,8 +186,8 @@ def largest_refine(U: np.ndarray, T: np.ndarray, face: float, limit: float,
 
 
 def check_refined_size(U: np.ndarray, T: np.ndarray, face: float, value: float,
-                       config_path: str | None = None) -> int:
-    """Refuse (ConfigError on key remesh.refine) a refine whose refined_bound passes
+                       config_path: str | None = None, key: str = "remesh.refine") -> int:
+    """Refuse (ConfigError on ``key``, where the value was set) a refine whose refined_bound passes
     MAX_REFINED triangles (or the input's count, when larger), naming the largest value this
     mesh takes, before any work; returns the bound. face: the smaller side of a face, in the
     frame of U."""
@@ -204,7 +204,7 @@ def check_refined_size(U: np.ndarray, T: np.ndarray, face: float, value: float,
         fix = f"use refine = {best:g} or less for this mesh (or larger faces: face_stitches)"
     raise ConfigError(f"refine = {value:g} would subdivide the {len(T):,} triangles into up to "
                       f"{bound:,.0f}; a run makes at most {limit:,}", path=config_path,
-                      element="key remesh.refine", fix=fix)
+                      element=f"key {key}", fix=fix)
 
 
 def refine(V: np.ndarray, T: np.ndarray, parent: np.ndarray, longest: float
@@ -847,10 +847,11 @@ def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
 
 def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params: dict,
            stitch_size: tuple[float, float], path: str | None = None,
-           config_path: str | None = None) -> RemeshResult:
+           config_path: str | None = None, keys: dict | None = None) -> RemeshResult:
     """Remesh a polygon mesh (vertices (V, 3), face offsets (F+1,), corners (C,)) into a
     labelled mesh of knitting rows, faces about params["face_stitches"] stitches of
-    ``stitch_size`` (course width, wale height) in scene units."""
+    ``stitch_size`` (course width, wale height) in scene units. keys: parameter name -> the
+    key its value came from, for refusals (``--set refine``, ``scenes.x.remesh.refine``)."""
     V = np.asarray(vertices, np.float64)
     T, parent, flipped = prepare(V, np.asarray(offsets, np.int64), np.asarray(corners, np.int64),
                                  path)
@@ -871,7 +872,8 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     check_face_size(width, height, diagonal, config_path)     # before anything is allocated
     width, height, unit = width / frame.scale, height / frame.scale, stitch_size[0] / frame.scale
     refine_by = float(params["refine"])
-    bound = check_refined_size(U, T, min(width, height), refine_by, config_path)
+    bound = check_refined_size(U, T, min(width, height), refine_by, config_path,
+                               (keys or {}).get("refine", "remesh.refine"))
     log.debug("subdividing %d triangles (at most %d)", len(T), bound)
     Uf, Tf, parent_f = refine(U, T, parent, min(width, height) / refine_by)
     notes.append(f"{len(T)} triangles, {len(Tf)} after subdivision")

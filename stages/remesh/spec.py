@@ -46,7 +46,9 @@ STAGE = StageSpec(
                   "larger gives a smoother time function and rounder rows", kind="float",
                   low=0.01, high=1000.0),
         Parameter("refine", 2.0, "the input's edges longer than a face / refine are split at "
-                  "their midpoints until none is left", kind="float", low=1.0, high=50.0),
+                  "their midpoints until none is left (refused, naming the largest value that fits, "
+                  "where the result could pass 1,000,000 triangles)", kind="float", low=1.0,
+                  high=50.0),
     ),
     views=("", "-edges"),
     pictures=(Picture("", "row", "iso,front", "the remeshed (labelled) mesh by knitting row"),),

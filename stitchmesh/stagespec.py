@@ -14,12 +14,14 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from stitchmesh.errors import ConfigError
-from stitchmesh.makesafe import rule_path
+from stitchmesh.makesafe import rule_path, unsafe_path_characters
 
+STAGE_NAME = "[a-z][a-z0-9]*(-[a-z0-9]+)*"
 POLYGON_MESH = "polygon-mesh"
 FILE_KINDS = (POLYGON_MESH, "labelled-mesh", "stitch-mesh", "yarn-model")
 PARAMETER_KINDS = ("float", "int", "bool", "str", "choice", "file", "folders", "value")
@@ -246,6 +248,14 @@ class StageSpec:
     memory_mb: int = 1024
 
     def __post_init__(self) -> None:
+        if not re.fullmatch(STAGE_NAME, self.name, re.ASCII):
+            raise ValueError(f"stage {self.name!r}: a stage name is {STAGE_NAME} (it names "
+                             "files, make targets and variables)")
+        words = [*self.views, *(s.suffix for s in self.side_outputs),
+                 *(p.suffix for p in self.pictures)]
+        if any(unsafe_path_characters(w) for w in words):
+            raise ValueError(f"stage {self.name}: a view, side output or picture suffix holds "
+                             "a character the Make rules cannot name")
         bad = [k for k in (*self.reads, self.writes) if k not in FILE_KINDS]
         if bad:
             raise ValueError(f"stage {self.name}: unknown file kind {bad[0]!r}")

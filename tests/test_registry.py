@@ -85,6 +85,12 @@ def test_a_declaration_must_be_coherent():
     with pytest.raises(ValueError, match="scene setting"):
         StageSpec(**base, scene_settings=("colour",))
     assert StageSpec(**{**base, "name": "yarn-relax"}).make_variable == "YARN_RELAX"
+    # a stage's name and suffixes become file names, make targets and variables
+    for name in ("x;touch y", "X", "-x", "x-", "a b", "x$(y)", "é"):
+        with pytest.raises(ValueError, match="a stage name is"):
+            StageSpec(**{**base, "name": name})
+    with pytest.raises(ValueError, match="cannot name"):
+        StageSpec(**base, views=("-a b",))
 
 
 class _EntryPoint:

@@ -66,6 +66,21 @@ def label_and_tessellate(folder, config: str) -> tuple[str, str, str]:
     return cfg, label, tess
 
 
+SWATCH_CONFIG = ('[pipeline]\ndefault_scene = "s"\n[scenes.s]\n'
+                 'input = { generator = "sheet", width = 0.03, height = 0.024, columns = 2, '
+                 'rows = 2 }\nunits = "m"\nstitch_size = [0.005, 0.004]\n')
+
+
+def swatch_yarns(folder) -> tuple[str, str]:
+    """(pipeline.toml, yarn-gen.h5) of a small stockinette sheet (560 control points) made
+    into yarn in ``folder`` by the stage commands."""
+    cfg, _, tess = label_and_tessellate(folder, SWATCH_CONFIG)
+    out = os.path.join(str(folder), "yarn-gen.h5")
+    res = run_tool("stitchmesh-yarn-gen", tess, "-o", out)
+    assert res.returncode == 0, res.stderr
+    return cfg, out
+
+
 def write_obj(path: str, vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray) -> str:
     with open(path, "w") as fh:
         for v in vertices:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import swatch_builder
-from conftest import label_and_tessellate, run_tool, tool
+from conftest import run_tool, swatch_yarns, tool
 from stitchmesh.errors import RelaxError
 from stitchmesh.formats.hdf5 import read_stage_file
 from stitchmesh.numerics import yarn_energy as ye
@@ -34,15 +34,7 @@ def params(**kw) -> dict:
 @pytest.fixture(scope="module")
 def swatch(tmp_path_factory):
     """A small stockinette sheet made into yarn by the stage commands."""
-    folder = tmp_path_factory.mktemp("swatch")
-    config = ('[pipeline]\ndefault_scene = "s"\n[scenes.s]\n'
-              'input = { generator = "sheet", width = 0.03, height = 0.024, columns = 2, rows = 2 }\n'
-              'units = "m"\nstitch_size = [0.005, 0.004]\n')
-    cfg, _, tess = label_and_tessellate(folder, config)
-    out = str(folder / "yarn-gen.h5")
-    res = run_tool("stitchmesh-yarn-gen", tess, "-o", out)
-    assert res.returncode == 0, res.stderr
-    return cfg, out
+    return swatch_yarns(tmp_path_factory.mktemp("swatch"))
 
 
 def load(path):

@@ -32,7 +32,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import label_and_tessellate, run_tool
+from conftest import run_tool, swatch_yarns
 from full_disk import full_disk
 from stitchmesh import interrupt
 from stitchmesh.errors import SchemaError
@@ -70,15 +70,7 @@ def relax_cli(*argv) -> tuple[int, str]:
 @pytest.fixture(scope="module")
 def source(tmp_path_factory) -> str:
     """A small stockinette sheet made into yarn (560 control points)."""
-    folder = tmp_path_factory.mktemp("yarns")
-    config = ('[pipeline]\ndefault_scene = "s"\n[scenes.s]\n'
-              'input = { generator = "sheet", width = 0.03, height = 0.024, columns = 2, rows = 2 }\n'
-              'units = "m"\nstitch_size = [0.005, 0.004]\n')
-    _, _, tess = label_and_tessellate(folder, config)
-    out = str(folder / "yarn-gen.h5")
-    res = run_tool("stitchmesh-yarn-gen", tess, "-o", out)
-    assert res.returncode == 0, res.stderr
-    return out
+    return swatch_yarns(tmp_path_factory.mktemp("yarns"))[1]
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import run_tool, swatch_yarns
+from conftest import swatch_yarns
 from full_disk import full_disk
 from stitchmesh import interrupt
 from stitchmesh.errors import SchemaError

@@ -172,11 +172,14 @@ class ContactHessian:
         return np.asarray(diag).ravel()
 
     def to_sparse(self) -> sp.csr_matrix:
-        """(3P, 3P) assembled (tests and small cases)."""
+        """(3P, 3P) CSR, assembled (the Newton solver's matrix; tests)."""
         n, P = self.G.shape
+        if not n:
+            return sp.csr_matrix((3 * P, 3 * P))
         G3 = sp.kron(self.G, sp.identity(3), format="csr")
-        B = sp.block_diag(list(self.B), format="csr") if n else sp.csr_matrix((0, 0))
-        return (G3.T @ B @ G3).tocsr() if n else sp.csr_matrix((3 * P, 3 * P))
+        B = sp.bsr_matrix((np.ascontiguousarray(self.B), np.arange(n), np.arange(n + 1)),
+                          shape=(3 * n, 3 * n)).tocsr()
+        return (G3.T @ B @ G3).tocsr()
 
 
 def pair_matrix(samples: CurveSamples, pairs: np.ndarray) -> sp.csr_matrix:

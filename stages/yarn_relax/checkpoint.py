@@ -20,6 +20,8 @@ could have reached:
   the input (no step moves a point more than tau);
 - ``contact_reference`` (Q, 3) or (0, 3) with attribute ``contact_margin``: the contact list's
   last build (NeighbourList.state), the samples within 1.25 tau * step of theirs;
+- ``damping_scale`` (float, optional: 1 where absent): solver = "newton"'s Levenberg-Marquardt
+  factor, finite, within kernel.NEWTON_DAMPING_RANGE;
 - group ``lbfgs`` (solver = "lbfgs"): ``s``, ``y`` (k, 3P), k <= lbfgs_memory, every pair of
   positive curvature and each s moving no point more than tau; ``last_x``, ``last_g`` (3P,) or
   (0,), last_x within tau of the positions.
@@ -56,6 +58,7 @@ class Checkpoint:
     X: np.ndarray
     neighbours: dict | None
     lbfgs: dict | None
+    damping_scale: float = 1.0
 
 
 @dataclass
@@ -69,12 +72,13 @@ class Expected:
 
 
 def write(path: str, X: np.ndarray, step: int, records: int, print_: str,
-          memory: dict | None = None, quiet: int = 0, neighbours: dict | None = None) -> None:
+          memory: dict | None = None, quiet: int = 0, neighbours: dict | None = None,
+          damping_scale: float = 1.0) -> None:
     """The relaxation's state: positions (radii), steps made, history records, the last steps
     that counted toward convergence, the contact list's last build (NeighbourList.state) and
     (solver = "lbfgs") the L-BFGS memory's arrays, so a resumed run takes the steps the
     uninterrupted one would have."""
-    image = _image(X, step, records, print_, memory, quiet, neighbours)
+    image = _image(X, step, records, print_, memory, quiet, neighbours, damping_scale)
     renamed = False
     try:
         with atomic_path(path) as tmp:
@@ -90,7 +94,7 @@ def write(path: str, X: np.ndarray, step: int, records: int, print_: str,
             raise
 
 
-def _image(X, step, records, print_, memory, quiet, neighbours) -> bytes:
+def _image(X, step, records, print_, memory, quiet, neighbours, damping_scale=1.0) -> bytes:
     """The checkpoint's HDF5 bytes, built in memory (the core driver, no backing store)."""
     import uuid
 
@@ -101,6 +105,7 @@ def _image(X, step, records, print_, memory, quiet, neighbours) -> bytes:
         fh.attrs["step"] = np.int64(step)
         fh.attrs["records"] = np.int64(records)
         fh.attrs["quiet_steps"] = np.int64(quiet)
+        fh.attrs["damping_scale"] = float(damping_scale)
         fh.create_dataset("positions", data=X)
         if neighbours is not None:
             fh.create_dataset("contact_reference", data=neighbours["reference"])
@@ -232,7 +237,23 @@ def read(path: str) -> Checkpoint:
         if X is None:
             raise _bad(path, "dataset positions", "is missing")
         return Checkpoint(path, fingerprint, step, records, 0 if quiet is None else quiet, X,
-                          _read_neighbours(fh, path), _read_lbfgs(fh, path))
+                          _read_neighbours(fh, path), _read_lbfgs(fh, path),
+                          _damping_scale(fh, path))
+
+
+def _damping_scale(fh: h5py.File, path: str) -> float:
+    """The attribute damping_scale (1 where absent), a finite number within the kernel's
+    Levenberg-Marquardt range."""
+    from stitchmesh.stages.yarn_relax.kernel import NEWTON_DAMPING_RANGE
+
+    if "damping_scale" not in fh.attrs:
+        return 1.0
+    value = fh.attrs["damping_scale"]
+    lo, hi = NEWTON_DAMPING_RANGE
+    if not (isinstance(value, (float, np.floating)) and np.isfinite(value) and lo <= value <= hi):
+        raise _bad(path, "attribute damping_scale",
+                   f"is {_describe(value)}, not a number from {lo:g} to {hi:g}")
+    return float(value)
 
 
 def _read_neighbours(fh: h5py.File, path: str) -> dict | None:

@@ -36,6 +36,9 @@ RUN_KEYS_IGNORED = ("checkpoint_every", "checkpoint_minutes", "history")  # do n
 # how --help names each choice of the declared solver and stopping rule (description())
 SOLVERS = {"lbfgs": "L-BFGS steps, limited-memory BFGS whose initial inverse Hessian is the "
                     "preconditioner of the implicit step's matrix",
+           "newton": "damped Newton steps: the whole Hessian (along the yarns and every contact) "
+                     "factored by a sparse LU each step, its mass-term damping adapted "
+                     "(Levenberg-Marquardt)",
            "implicit": "the paper's implicit, heavily damped backward Euler steps, solved by "
                        "conjugate gradients"}
 STOPPING = {"rms": "the RMS motion of the control points in a step as the solver proposes it",
@@ -202,6 +205,7 @@ def _restore(ck: checkpoint.Checkpoint, setup: Setup, params: dict) -> None:
         model.memory = LbfgsMemory.from_state(params["lbfgs_memory"], ck.lbfgs)
     if ck.neighbours is not None:
         model.neighbours.restore(ck.neighbours)
+    model.damping_scale = ck.damping_scale
 
 
 def _body(args) -> int:
@@ -268,7 +272,7 @@ def _relax(log, sf, setup, source, sha, params, vtk, output, history_path, check
         checkpoint.write(checkpoint_path, state["X"], state["step"],
                          len(history) if history is not None else 0, print_,
                          model.memory.state() if model.memory is not None else None,
-                         state["quiet"], model.neighbours.state())
+                         state["quiet"], model.neighbours.state(), model.damping_scale)
         last_save[0] = time.monotonic()
 
     governor = ThreadGovernor(threads)

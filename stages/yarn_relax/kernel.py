@@ -111,7 +111,7 @@ HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "en
                 "pullthrough_candidates", "pullthrough_tested", "pullthrough_skipped",
                 "pullthrough_sphere_tests", "pullthrough_hits", "pullthrough_fraction",
                 "seconds_contacts", "seconds_assembly", "seconds_solve", "seconds_detection",
-                "seconds_line_search")
+                "seconds_line_search", "damping_scale")
 
 
 def contact_samples(topo: ye.YarnTopology, params: dict) -> yc.CurveSamples:
@@ -139,6 +139,8 @@ class Model:
     shape: Shape | None
     neighbours: yc.NeighbourList
     memory: LbfgsMemory | None = None
+    damping_scale: float = 1.0      # solver = "newton": the Levenberg-Marquardt factor on the
+                                    # mass term, adapted from step to step (newton_direction)
 
     @classmethod
     def build(cls, topo, params, constraint, shape=None, memory: LbfgsMemory | None = None):
@@ -168,7 +170,7 @@ def energy_terms(X: np.ndarray, model: Model,
         H_contact = Operator(None, diagonal)
     else:
         e_c, grad, H = yc.contact(X, model.samples, p["k_contact"], pairs)
-        H_contact = Operator(H.matvec, H.diagonal())
+        H_contact = Operator(H.matvec, H.diagonal(), H)
     e_s, e_b, g_along = ye.along_energy(X, model.topo, p["k_stretch"], p["k_bend"])
     grad += g_along
     energies = {"stretch": e_s, "bend": e_b, "contact": e_c, "patch": 0.0}
@@ -208,6 +210,7 @@ class Operator:
 
     matvec: object
     diagonal: np.ndarray
+    assembled: object = None     # an object with to_sparse() -> (3P, 3P) CSR, where one exists
 
 
 YARN_BAND = 8          # dofs: bending couples points two apart along a yarn (3 * 2 + 2)
@@ -302,6 +305,38 @@ def lbfgs_direction(grad: np.ndarray, constraint: Constraint, operators: tuple,
     return proj(d).reshape(P, 3), len(memory)
 
 
+NEWTON_DAMPING_RANGE = (1e-8, 1e8)   # the Levenberg-Marquardt factor stays within these
+NEWTON_RELAX, NEWTON_STIFFEN = 1.0 / 3.0, 4.0   # its change after a full / a shortened step
+
+
+def newton_direction(grad: np.ndarray, A: sp.csr_matrix, operators: tuple,
+                     constraint: Constraint) -> tuple[np.ndarray, int]:
+    """(dx (P, 3), 0): the damped Newton step (A + contact + patches) dx = -grad, solved by a
+    sparse LU factorisation of the whole matrix (SuperLU, symmetric mode: every coupling of
+    contact and patches kept, so the slow collective modes of a free fabric are solved in one
+    step, where L-BFGS and CG need thousands). A, the along-yarn matrix with the damped mass
+    term on its diagonal, is positive definite, so the step descends; with Eq. 5 groups the
+    projected gradient is solved and the step projected (-P A^-1 P g descends as well).
+    Raises RelaxError if the factorisation fails."""
+    from scipy.sparse.linalg import splu
+    P = grad.shape[0]
+    H = A
+    for o in operators:
+        if o.assembled is not None:
+            H = H + o.assembled.to_sparse()
+        else:
+            H = H + sp.diags(o.diagonal)
+    g = constraint.project(grad) if constraint.groups else grad
+    try:
+        lu = splu(H.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                  options={"SymmetricMode": True})
+        dx = -lu.solve(g.ravel()).reshape(P, 3)
+    except RuntimeError as exc:
+        raise RelaxError(f"the Newton step's factorisation failed ({exc})",
+                         fix="raise step's damping (lower step) or use solver = \"lbfgs\"") from None
+    return (constraint.project(dx) if constraint.groups else dx), 0
+
+
 def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     """One step from X: (new X, the history record's quantities, with the seconds of each
     part: contact search, assembly, solve, pull-through detection, line search)."""
@@ -321,13 +356,17 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
         operators.append(Operator(lambda V: yp.apply_hessian(patches, D, V),
                                   yp.hessian_diagonal(patches, D)))
     h, alpha = params["step"], params["damping"]
-    mass_diagonal = np.repeat(topo.mass * (1.0 / h ** 2 + alpha / h), 3)
+    newton = params["solver"] == "newton"
+    scale = model.damping_scale if newton else 1.0
+    mass_diagonal = np.repeat(topo.mass * scale * (1.0 / h ** 2 + alpha / h), 3)
     if model.memory is None:
         A = model.along.matrix(X, params["k_stretch"], mass_diagonal)
     t_assembly = clock()
     if model.memory is not None:
         dx, iters = lbfgs_direction(grad, constraint, tuple(operators), model, X,
                                     mass_diagonal)
+    elif newton:
+        dx, iters = newton_direction(grad, A, tuple(operators), constraint)
     else:
         dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
                                params["cg_max_iterations"], tuple(operators),
@@ -349,7 +388,8 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     fraction = 1.0
     if params["line_search"]:
         # L-BFGS asks for sufficient decrease (Armijo, c1 = 1e-4); the implicit step for any
-        descent = 1e-4 * float(np.sum(grad * dx)) if model.memory is not None else 0.0
+        descent = (1e-4 * float(np.sum(grad * dx)) if model.memory is not None or newton
+                   else 0.0)
         along = None      # made only if the full step fails: it costs about one trial
         for _ in range(12):
             if fraction == 1.0:
@@ -363,6 +403,11 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     X_new = X + fraction * dx
     if model.guard is not None:
         model.guard.commit(fraction * report.fraction)
+    if newton:          # Levenberg-Marquardt: trust the model more after a full step
+        lo, hi = NEWTON_DAMPING_RANGE
+        model.damping_scale = float(np.clip(
+            scale * (NEWTON_RELAX if fraction == 1.0 and not rate_limited else
+                     1.0 if fraction == 1.0 else NEWTON_STIFFEN), lo, hi))
     t_search = clock()
     residual = constraint.project(grad) if constraint.groups else grad
     d = dist[dist < ye.DIAMETER] / ye.DIAMETER if len(pairs) else np.ones(1)
@@ -384,7 +429,8 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
               "pullthrough_hits": report.hits, "pullthrough_fraction": report.fraction,
               "seconds_contacts": t_contacts - t0, "seconds_assembly": t_assembly - t_contacts,
               "seconds_solve": t_solve - t_assembly, "seconds_detection": t_detect - t_solve,
-              "seconds_line_search": t_search - t_detect, "rate_limited": int(rate_limited)}
+              "seconds_line_search": t_search - t_detect, "rate_limited": int(rate_limited),
+              "damping_scale": scale}
     return X_new, record
 
 

@@ -56,6 +56,8 @@ HISTORY = {
                                           "preconditioner's factor and the L-BFGS direction)"),
     "seconds_detection": HistoryVariable("s", "of its pull-through detection"),
     "seconds_line_search": HistoryVariable("s", "of its line search"),
+    "damping_scale": HistoryVariable("1", "solver = \"newton\": the Levenberg-Marquardt factor on "
+                                          "the mass term of the step (1 elsewhere)"),
 }
 
 STAGE = StageSpec(
@@ -107,7 +109,7 @@ STAGE = StageSpec(
                   "(limited-memory BFGS whose initial inverse Hessian is the preconditioner of "
                   "that step's matrix; no conjugate gradients). Both are bounded by tau, cut by "
                   "the pull-through detector and line-searched", kind="choice",
-                  choices=("implicit", "lbfgs")),
+                  choices=("implicit", "lbfgs", "newton")),
         Parameter("lbfgs_memory", 10, "curvature pairs the L-BFGS direction keeps (solver = "
                   "\"lbfgs\")", kind="int", low=0, high=1000),
         Parameter("step", 30.0, "backward Euler time step h", kind="float", low=0.0,

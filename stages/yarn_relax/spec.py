@@ -77,6 +77,12 @@ STAGE = StageSpec(
         Parameter("rest_scale", 1.0, "rest length of every segment, as a fraction of its length "
                   "in the generated yarn (per yarn loop: the loop's length times this)",
                   kind="float", low=0.1, high=2.0),
+        Parameter("loop_length", 0.0, "rest length of a yarn loop (0: each loop keeps its "
+                  "generated length times rest_scale). Above 0, every segment's rest length "
+                  "is scaled by loop_length over the median generated loop length, so the "
+                  "median loop rests at this length and the others keep their proportion to "
+                  "it (rest_scale must then be 1); set by the scene's yarn.loop_length",
+                  kind="float", low=0.0, high=1e6, unit="scene units"),
         Parameter("k_stretch", 100.0, "stiffness of the length springs", kind="float", low=0.0,
                   low_open=True, high=1e8),
         Parameter("k_bend", 1.0, "bending stiffness (isotropic, straight at rest)", kind="float",

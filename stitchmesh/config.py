@@ -29,7 +29,16 @@ OUTPUTS = ("vtk", "pictures", "checks")
 MAX_GENERATOR_COUNT = 100_000
 MAX_GENERATOR_FACES = 10_000_000
 SCENE_KEYS = {"description", "input", "units", "stitch_size", "stages", "outputs", "commands",
-              "up", "closeups", "paper"}
+              "up", "closeups", "paper", "yarn", "gauge"}
+GAUGE_KEYS = ("stitches", "rows", "per")
+MAX_GAUGE_COUNT = 1000          # stitches or rows per `per`
+YARN_KEYS = ("diameter", "loop_length")
+# a loop's length over the stitch's larger side (Munden's dry-relaxed plain knit: l = 3.8 x the
+# course width = 5.0 x the wale height); outside this range no stitch of that size is made of it
+LOOP_PER_STITCH = (1.0, 20.0)
+# the stage parameters the scene's yarn table sets: yarn key -> (stage, parameter, factor)
+YARN_PARAMETERS = {"diameter": ("yarn-gen", "radius", 0.5),
+                   "loop_length": ("yarn-relax", "loop_length", 1.0)}
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 CLOSEUP_KEYS = {"stage": None, "focus": ("top", "bottom", "cable"), "view": ("top", "bottom", "front",
                 "back", "side", "iso"), "zoom": None, "color": None}
@@ -57,6 +66,8 @@ class Scene:
     up: str = "y"
     closeups: list = field(default_factory=list)
     paper: str = ""              # the paper's Table 2 row this scene is compared with
+    derived_keys: dict = field(default_factory=dict)   # stage -> parameter -> the scene key
+                                                       # (yarn.diameter) its value came from
 
 
 @dataclass
@@ -99,6 +110,8 @@ class Pipeline:
         for name in registry.get(stage).defaults():
             if name in (overrides or {}):
                 keys[name] = f"--set {name}"
+            elif name in scene.derived_keys.get(stage, {}):
+                keys[name] = scene.derived_keys[stage][name]
             elif name in scene.stage_overrides.get(stage, {}):
                 keys[name] = f"scenes.{scene.name}.{stage}.{name}"
             else:
@@ -309,7 +322,7 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
     if units not in UNITS:
         raise ConfigError(f"unknown units {units!r}", path=path, element=f"key {key}.units",
                           fix=f"use one of {', '.join(UNITS)}")
-    size = table.get("stitch_size", None)
+    size = _stitch_size_from_gauge(table, key, path)
     if size is None:
         raise ConfigError("a scene needs a stitch_size (course width, wale height)", path=path,
                           element=f"key {key}.stitch_size", fix="write stitch_size = [0.006, 0.005]")
@@ -334,6 +347,10 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
                           fix="add the yarn stages to stages, or leave checks out")
     overrides = {stage: installed[stage].check_table(table[stage], f"{key}.{stage}", path)
                  for stage in installed if stage in table}
+    derived = _yarn_parameters(table, (float(size[0]), float(size[1])), key, path)
+    for stage, values in derived.items():
+        overrides.setdefault(stage, {}).update(
+            {name: value for name, (value, _) in values.items()})
     commands = _check_commands(table.get("commands", {}), stages, f"{key}.commands", path)
     desc = table.get("description", "")
     expect(desc, str, f"{key}.description", path, "a string")
@@ -350,7 +367,85 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
                           element=f"key {key}.paper",
                           fix="one of: " + ", ".join(f'"{r}"' for r in TABLE2))
     return Scene(name, inp, units, (float(size[0]), float(size[1])), stages, list(outputs),
-                 desc, overrides, commands, up, closeups, paper)
+                 desc, overrides, commands, up, closeups, paper,
+                 {stage: {name: k for name, (_, k) in values.items()}
+                  for stage, values in derived.items()})
+
+
+def _positive(value, key: str, path: str, what: str, high: float | None = None) -> float:
+    """``value`` as a float: a finite number > 0 (and <= ``high``), else ConfigError naming
+    ``key``."""
+    expect(value, (int, float), key, path, what)
+    if not math.isfinite(value) or value <= 0 or (high is not None and value > high):
+        bound = f" and at most {high:g}" if high is not None else ""
+        raise ConfigError(f"{key.rsplit('.', 1)[-1]} = {value} must be a number above 0{bound}",
+                          path=path, element=f"key {key}", fix=f"write {what}")
+    return float(value)
+
+
+def _stitch_size_from_gauge(table: dict, key: str, path: str):
+    """The scene's stitch_size as written, or from its gauge table (``gauge = { stitches = 20,
+    rows = 28, per = 0.1 }``: that many stitches and rows to ``per`` scene units) as [per /
+    stitches, per / rows] (course width, wale height, scene units); None when neither is set."""
+    if "gauge" not in table:
+        return table.get("stitch_size", None)
+    if "stitch_size" in table:
+        raise ConfigError("a scene sets both gauge and stitch_size (the gauge gives the stitch "
+                          "size)", path=path, element=f"keys {key}.gauge and {key}.stitch_size",
+                          fix="remove one of them")
+    gauge, gkey = table["gauge"], f"{key}.gauge"
+    expect(gauge, dict, gkey, path, "a table { stitches = 20, rows = 28, per = 0.1 }")
+    unknown_keys(gauge, GAUGE_KEYS, gkey + ".", path)
+    for name in GAUGE_KEYS:
+        if name not in gauge:
+            raise ConfigError(f"a gauge needs {', '.join(GAUGE_KEYS)}", path=path,
+                              element=f"key {gkey}.{name}",
+                              fix="write gauge = { stitches = 20, rows = 28, per = 0.1 } (20 "
+                                  "stitches and 28 rows to 10 cm in units = \"m\")")
+    stitches = _positive(gauge["stitches"], f"{gkey}.stitches", path, "stitches = 20",
+                         MAX_GAUGE_COUNT)
+    rows = _positive(gauge["rows"], f"{gkey}.rows", path, "rows = 28", MAX_GAUGE_COUNT)
+    per = _positive(gauge["per"], f"{gkey}.per", path, "per = 0.1 (10 cm in units = \"m\")")
+    return [per / stitches, per / rows]
+
+
+def _yarn_parameters(table: dict, size: tuple[float, float], key: str, path: str) -> dict:
+    """The stage parameters the scene's ``yarn`` table sets: stage -> parameter -> (value,
+    the scene key it came from). diameter (scene units) -> yarn-gen radius = diameter / 2;
+    loop_length (scene units) -> yarn-relax loop_length. A scene that also sets the parameter
+    in its own stage table is refused, naming both keys."""
+    if "yarn" not in table:
+        return {}
+    yarn, ykey = table["yarn"], f"{key}.yarn"
+    expect(yarn, dict, ykey, path, "a table { diameter = 0.0008, loop_length = 0.019 }")
+    unknown_keys(yarn, YARN_KEYS, ykey + ".", path)
+    values = {}
+    if "diameter" in yarn:
+        values["diameter"] = _positive(yarn["diameter"], f"{ykey}.diameter", path,
+                                       "diameter = 0.0008 (scene units)", min(size))
+    if "loop_length" in yarn:
+        low, high = (f * max(size) for f in LOOP_PER_STITCH)
+        length = _positive(yarn["loop_length"], f"{ykey}.loop_length", path,
+                           f"loop_length = {3.8 * size[0]:.3g} (3.8 course widths)", None)
+        if not low <= length <= high:
+            raise ConfigError(f"loop_length = {length:g} is not {LOOP_PER_STITCH[0]:g} to "
+                              f"{LOOP_PER_STITCH[1]:g} times the stitch's larger side "
+                              f"({max(size):g}): no stitch of this size is made of such a loop",
+                              path=path, element=f"key {ykey}.loop_length",
+                              fix=f"write loop_length = {3.8 * size[0]:.3g} (Munden: 3.8 course "
+                                  "widths), or stitch_size = [l / 3.8, l / 5.0]")
+        values["loop_length"] = length
+    out: dict = {}
+    for name, value in values.items():
+        stage, param, factor = YARN_PARAMETERS[name]
+        if param in table.get(stage, {}):
+            raise ConfigError(f"{stage} {param} is set twice: by yarn.{name} and by the scene's "
+                              f"[{stage}] table", path=path,
+                              element=f"keys {ykey}.{name} and {key}.{stage}.{param}",
+                              fix="remove one of them")
+        registry.get(stage).check_table({param: value * factor}, f"{ykey}.{name}", path)
+        out.setdefault(stage, {})[param] = (value * factor, f"{ykey}.{name}")
+    return out
 
 
 def _check_names_distinct(names: list[str], path: str) -> None:

@@ -18,7 +18,8 @@ STAGE = StageSpec(
     memory_mb=2000,
     parameters=(
         Parameter("radius", 0.0, "yarn radius; 0: a twelfth of the median course-edge length "
-                  "(the proportion of K. Crane's closed-form stockinette)", kind="float",
+                  "(the proportion of K. Crane's closed-form stockinette); the scene's "
+                  "yarn.diameter sets it to half the diameter", kind="float",
                   low=0.0, high=1e6, unit="scene units"),
         Parameter("bcc", False, "also write <output>.bcc (Cem Yuksel's binary curve collection, "
                   "C0 curves)", kind="bool"),

@@ -112,13 +112,26 @@ class Setup:
 
 
 def _setup(sf: StageFile, params: dict) -> Setup:
+    import logging
+
     from stitchmesh.numerics import yarn_energy as ye
+    from stitchmesh.stages.yarn_relax import rest
     from stitchmesh.stages.yarn_relax.kernel import Constraint, Model, border_groups
 
     y, mesh = sf.yarns, sf.mesh
     radius = float(np.median(y.point_radius))
     X_gen = y.point_position / radius
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X_gen, params["rest_scale"])
+    if params["loop_length"] > 0:           # the knitter's loop length sets the rest lengths
+        scale = rest.rest_scale_per_segment(topo.segments, X_gen, y.point_loop, radius,
+                                            params["loop_length"], params["rest_scale"])
+        topo = ye.topology(y.yarn_offsets, y.yarn_closed, X_gen, scale)
+        units = str(sf.attrs.get("units", ""))
+        generated = rest.median_loop_length(topo.segments, X_gen, y.point_loop) * radius
+        logging.getLogger("stitchmesh").info(
+            "loop_length: median loop length %s generated, %s at rest (rest lengths x %.4g)",
+            rest.length_text(generated, units), rest.length_text(generated * scale[0], units),
+            scale[0])
     border_faces = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
     groups = (border_groups(y.point_loop, y.point_face, border_faces)
               if params["border_constraint"] and len(border_faces) else [])

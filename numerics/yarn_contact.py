@@ -182,6 +182,20 @@ class ContactHessian:
         return (G3.T @ B @ G3).tocsr()
 
 
+def onset_hessian(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndarray) -> ContactHessian:
+    """The contact stiffness that sample ``pairs`` (n, 2) not yet in contact (a little beyond a
+    diameter) would have as they touch: k w_a w_b f''(1) / D^2 along each pair's direction
+    (f''(1) = 8), with no force. A Newton model without it sees no cost in a step that drives
+    yarns into each other and overshoots: measured on a free stockinette swatch, a damped
+    Newton step of 3 radii raised the energy by 1017 without it and lowered it with it."""
+    G = pair_matrix(samples, pairs)
+    r = G @ X
+    u = r / np.maximum(np.linalg.norm(r, axis=1), 1e-300)[:, None]
+    w = k * samples.weight[pairs[:, 0]] * samples.weight[pairs[:, 1]]
+    B = (w * 8.0 / DIAMETER ** 2)[:, None, None] * u[:, :, None] * u[:, None, :]
+    return ContactHessian(G, B)
+
+
 def pair_matrix(samples: CurveSamples, pairs: np.ndarray) -> sp.csr_matrix:
     """(n, P) CSR: row k is sample pairs[k, 0] minus sample pairs[k, 1] in control points."""
     n = len(pairs)

@@ -305,6 +305,7 @@ def lbfgs_direction(grad: np.ndarray, constraint: Constraint, operators: tuple,
     return proj(d).reshape(P, 3), len(memory)
 
 
+NEWTON_ONSET_MARGIN = 0.5           # radii beyond a diameter: pairs given their touching stiffness
 NEWTON_DAMPING_RANGE = (1e-8, 1e8)   # the Levenberg-Marquardt factor stays within these
 NEWTON_RELAX, NEWTON_STIFFEN = 1.0 / 3.0, 4.0   # its change after a full / a shortened step
 
@@ -351,6 +352,11 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     terms, grad, H_contact, D = energy_terms(X, model, pairs)
     energy = float(sum(terms.values()))
     operators = [H_contact]
+    if params["solver"] == "newton":
+        coming = near[(dist >= ye.DIAMETER) & (dist < ye.DIAMETER + NEWTON_ONSET_MARGIN)]
+        if len(coming):
+            onset = yc.onset_hessian(X, model.samples, params["k_contact"], coming)
+            operators.append(Operator(onset.matvec, onset.diagonal(), onset))
     if model.shape is not None:
         patches = model.shape.patches
         operators.append(Operator(lambda V: yp.apply_hessian(patches, D, V),

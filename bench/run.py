@@ -14,7 +14,9 @@ under 2 s, beside the time to write the same arrays to HDF5), yarn-relax (yarn_r
 error against run time) and its pull-through detection (pullthrough_bench.py: against ipctk,
 and the safe bounds) and remesh (remesh_bench.py: a 50,000-triangle input under 10 s, and the
 shape kept on every mesh issue 14 names) follow, then two yarn relaxations side by side
-(threads_bench.py: the thread governor against the start-up race and one thread each).
+(threads_bench.py: the thread governor against the start-up race and one thread each), and
+last the realism swatches (realism_bench.py: the realism-* scenes relaxed freely, proven at
+rest, measured against real fabric; slow: six 20 x 20 free relaxations of up to 3000 steps).
 """
 
 from __future__ import annotations
@@ -174,6 +176,11 @@ def main() -> int:
     import threads_bench
 
     threads_bench.report()
+    print()
+    sys.stdout.flush()
+    import realism_bench
+
+    realism_bench.report(os.path.join("build", "bench"))
     return 0
 
 

@@ -133,10 +133,15 @@ def _setup(sf: StageFile, params: dict) -> Setup:
             rest.length_text(generated, units), rest.length_text(generated * scale[0], units),
             scale[0])
     border_faces = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
+    held = params["border_constraint"] and not params["free"]
     groups = (border_groups(y.point_loop, y.point_face, border_faces)
-              if params["border_constraint"] and len(border_faces) else [])
+              if held and len(border_faces) else [])
     constraint = Constraint(groups)
-    shape = make_shape(y, mesh, X_gen, params) if params["patches"] else None
+    shape = (make_shape(y, mesh, X_gen, params) if params["patches"] and not params["free"]
+             else None)
+    if params["free"]:
+        logging.getLogger("stitchmesh").info("free = true: relaxing freely in space (no Eq. 5, "
+                                             "no patch forces)")
     model = Model.build(topo, params, constraint, shape)
     return Setup(radius, X_gen, topo, groups, constraint, shape, model)
 

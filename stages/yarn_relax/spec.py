@@ -138,6 +138,9 @@ STAGE = StageSpec(
                   "(Eq. 5; only where the mesh has a border)", kind="bool"),
         Parameter("patches", True, "the soft shape-preserving patch forces of Eq. 6 and 7",
                   kind="bool"),
+        Parameter("free", False, "relax freely in space, to the fabric's own rest shape: no Eq. 5 "
+                  "and no patch forces, whatever border_constraint and patches say (a swatch; a "
+                  "garment keeps its shape with both)", kind="bool"),
         Parameter("patch_ring", 1, "a patch holds the yarn loops within this many rings of faces "
                   "of its centre loop's face (tent weights fall off with the ring)", kind="int",
                   low=0, high=8),

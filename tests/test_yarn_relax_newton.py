@@ -1,0 +1,188 @@
+"""yarn-relax's damped Newton solver (solver = "newton", issue 28) and free relaxation
+(free = true).
+
+- On a single yarn with no contact (a smooth problem) the Newton step converges
+  superlinearly, where L-BFGS from the same start is still far away.
+- On a real swatch every step lowers the energy, keeps the yarn length within 1 % and pulls
+  no yarn through another (linking numbers of the closed row yarns unchanged: none here, so
+  the pull-through detector's hits are counted instead).
+- The touching stiffness of pairs just beyond contact is positive semi-definite and has no
+  force.
+- A run that a real SIGINT stops resumes bit for bit (the Levenberg-Marquardt factor is in
+  the checkpoint), and a checkpoint whose damping_scale is not a finite number in range is
+  refused by name.
+- free = true drops Eq. 5 and the patch forces whatever border_constraint and patches say.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+
+import h5py
+import numpy as np
+import pytest
+
+from stitchmesh.formats.hdf5 import read_stage_file
+from stitchmesh.formats.history import HistoryWriter
+from stitchmesh.numerics import yarn_contact as yc
+from stitchmesh.numerics import yarn_energy as ye
+from stitchmesh.registry import stage_defaults
+from stitchmesh.stages.yarn_relax import checkpoint, kernel
+from test_yarn_relax_resume import relax_cli, source  # noqa: F401  (the fixture)
+
+NEWTON = {"solver": "newton", "max_steps": 12, "checkpoint_every": 4, "tolerance": 1e-9}
+STOP_AT = 5
+
+
+def newton_sets(**extra) -> list[str]:
+    return [a for k, v in {**NEWTON, **extra}.items() for a in ("--set", f"{k}={v}")]
+
+
+def params(**extra) -> dict:
+    p = dict(stage_defaults("yarn-relax"))
+    p.update({"border_constraint": False, "patches": False, "pullthrough": False, **extra})
+    return p
+
+
+def bent_yarn(n: int = 40, seed: int = 3) -> tuple[np.ndarray, ye.YarnTopology]:
+    """An open yarn of n points 2 radii apart whose rest shape is straight, started on a
+    gentle random bend (radii)."""
+    rng = np.random.default_rng(seed)
+    straight = np.c_[2.0 * np.arange(n), np.zeros(n), np.zeros(n)]
+    topo = ye.topology(np.array([0, n]), np.array([False]), straight)
+    X = straight + np.c_[np.zeros(n), np.sin(np.arange(n) / 6.0), 0.3 * rng.standard_normal(n)]
+    return X, topo
+
+
+def test_newton_converges_superlinearly_where_lbfgs_does_not():
+    X, topo = bent_yarn()
+    res = {}
+    for solver in ("newton", "lbfgs"):
+        p = params(solver=solver, max_steps=25, tau=10.0, tolerance=1e-12, k_contact=0.0)
+        res[solver] = kernel.relax(X, topo, p, kernel.Constraint([]))
+    r = res["newton"].history["residual"]
+    # the force falls by 1e-6 of its start within 25 steps, and faster as it goes
+    assert r[-1] < 1e-6 * r[0]
+    assert res["lbfgs"].history["residual"][-1] > 1e3 * r[-1]
+    assert np.all(np.diff(res["newton"].history["energy"]) <= 1e-12 * r[0])
+
+
+def topo_offsets(topo: ye.YarnTopology) -> np.ndarray:
+    """(Y + 1,) the first point of every yarn (points of a yarn are consecutive)."""
+    return np.r_[0, np.cumsum(np.bincount(topo.yarn))]
+
+
+@pytest.fixture(scope="module")
+def swatch_run():
+    from stitchmesh.swatches import yarn_swatch
+
+    y, _ = yarn_swatch("sheet", {"width": 0.03, "height": 0.024, "columns": 1, "rows": 1})
+    radius = float(np.median(y.point_radius))
+    X = y.point_position / radius
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X)
+    p = params(solver="newton", pullthrough=True, max_steps=40, tau=2.0, tolerance=1e-9)
+    return X, topo, kernel.relax(X, topo, p, kernel.Constraint([]))
+
+
+def test_every_newton_step_lowers_the_energy_and_keeps_the_yarn_length(swatch_run):
+    X, topo, res = swatch_run
+    E = res.history["energy"]
+    assert E[-1] < 0.9 * E[0]
+    assert np.all(np.diff(E) <= 1e-9 * E[0])
+    # inextensible to 1 %: every segment at the end, every yarn's whole length throughout
+    assert res.history["length_drift"][-1] < 0.01
+    seg = np.linalg.norm(res.X[topo.segments[:, 1]] - res.X[topo.segments[:, 0]], axis=1)
+    length = np.bincount(topo.yarn[topo.segments[:, 0]], seg)
+    assert np.abs(length / np.bincount(topo.yarn[topo.segments[:, 0]], topo.rest) - 1).max() < 0.01
+    # no crossing flipped between the generated and the relaxed yarns (the independent check
+    # of stitchmesh.checks: chords in contact at the end, within CROSSING_REACH at the start)
+    from stitchmesh.checks.crossings import chords, sign_flips
+    from stitchmesh.checks.yarns import CROSSING_REACH
+
+    segs = chords(topo_offsets(topo), topo.closed)
+    checked, flipped = sign_flips(X, res.X, segs, ye.DIAMETER, start_reach=CROSSING_REACH)
+    assert checked >= 5 and flipped == 0      # 40 steps bring few chords into contact
+    assert res.history["deepest_penetration"].max() < 0.1
+    # the Levenberg-Marquardt factor left its start: it adapts
+    assert len(set(res.history["damping_scale"].round(12))) > 3
+
+
+def test_the_touching_stiffness_is_psd_and_exerts_no_force(swatch_run):
+    X, topo, res = swatch_run
+    samples = yc.curve_samples(topo, 0.75)
+    pairs = yc.contact_pairs(res.X, topo, samples, 6.0, margin=0.5)
+    S = yc.sample_positions(res.X, samples)
+    d = np.linalg.norm(S[pairs[:, 0]] - S[pairs[:, 1]], axis=1)
+    coming = pairs[d >= ye.DIAMETER]
+    assert len(coming) > 10
+    H = yc.onset_hessian(res.X, samples, 10.0, coming).to_sparse().toarray()
+    assert np.allclose(H, H.T)
+    assert np.linalg.eigvalsh(H).min() > -1e-9 * np.abs(H).max()
+    # no energy there: the contact energy of these pairs is zero
+    assert yc.contact_energy(res.X, samples, 10.0, coming) == 0.0
+
+
+def test_a_newton_run_resumes_bit_for_bit(source, tmp_path):  # noqa: F811
+    whole = tmp_path / "whole"
+    whole.mkdir()
+    code, err = relax_cli(source, "-o", whole / "r.h5", *newton_sets())
+    assert code == 0, err
+    folder = tmp_path / "cut"
+    folder.mkdir()
+    append = HistoryWriter.append
+
+    def append_then_signal(self, record):
+        append(self, record)
+        if record["step"] == STOP_AT:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(HistoryWriter, "append", append_then_signal)
+        code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets())
+    assert code == 130, err
+    ck = checkpoint.read(str(folder / "r-checkpoint.h5"))
+    assert ck.damping_scale != 1.0          # adapted, and kept
+    code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets(), "--resume")
+    assert code == 0, err
+    assert np.array_equal(read_stage_file(str(folder / "r.h5")).yarns.point_position,
+                          read_stage_file(str(whole / "r.h5")).yarns.point_position)
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -1.0, 1e300, "x"])
+def test_a_bad_damping_scale_is_refused_by_name(source, tmp_path, value):  # noqa: F811
+    folder = tmp_path / "cut"
+    folder.mkdir()
+    append = HistoryWriter.append
+
+    def append_then_signal(self, record):
+        append(self, record)
+        if record["step"] == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(HistoryWriter, "append", append_then_signal)
+        code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets(max_steps=4))
+    assert code == 130, err
+    path = folder / "r-checkpoint.h5"
+    with h5py.File(path, "r+") as fh:
+        fh.attrs["damping_scale"] = value
+    code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets(max_steps=4), "--resume")
+    assert code == 2 and "damping_scale" in err and "r-checkpoint.h5" in err, err
+    shutil.rmtree(folder)
+
+
+def test_free_drops_the_border_constraint_and_the_patches(source):  # noqa: F811
+    from stitchmesh.stages.yarn_relax import cli as yr
+    from stitchmesh.catalog import read_checked
+    from stitchmesh.formats.hdf5 import KIND_YARN
+
+    sf = read_checked(source, expect=(KIND_YARN,))
+    held = dict(stage_defaults("yarn-relax"))
+    assert held["border_constraint"] and held["patches"]
+    kept = yr._setup(sf, held)
+    assert kept.groups and kept.shape is not None
+    free = yr._setup(sf, {**held, "free": True})
+    assert free.groups == [] and free.shape is None
+    assert not free.constraint.groups

@@ -30,13 +30,15 @@ loop above, which is how a knit stitch looks from the knit side (V's in front, p
 heads and sinkers behind). ``tests/test_fabric.py`` checks this on a stockinette swatch's
 generated yarns, in the frame measured here.
 
-Spacings and size. wale_spacing: median over interior plain faces of the along-course (u)
-distance from the loop to the loop of the right neighbour face (also plain, same row);
-course_spacing: likewise along v to the loop of the face above. Gauge = 100 mm / spacing.
-width: median over interior rows of the u extent of the row's loop centroids times n/(n-1)
-(n loops); height: median over interior columns of the v extent of the column's loop centroids
-times n/(n-1). thickness: the 5-95 percentile range of the interior curve samples' normal
-distance from the plane fitted to the interior loop centroids, plus one diameter.
+Size and spacings, along the surface. width: median over interior rows of the length of the
+path through the row's faces in column order (each at the mean of its loops' centroids), smoothed by a moving mean of 4 loops
+(a whole period of 1x1 and 2x2 rib, so a rib's zigzag of knit and purl wales is averaged out
+and its pull-in shows) and scaled from the path's n - 4 intervals to n (n loops); height
+likewise up each interior column, smoothed over 2 rows (a period of garter and seed). Measured
+along the surface, not projected on a plane, they do not shrink where a free edge rolls.
+wale_spacing = width / n, course_spacing = height / rows; gauge = 100 mm / spacing.
+thickness: the 5-95 percentile range of the interior curve samples' normal distance from the
+plane fitted to the interior loop centroids, plus one diameter.
 
 Loop length l: median over interior plain loops of the arc length of the uniform Catmull-Rom
 curve from a loop's first control point to the next loop's first (each segment belongs to the
@@ -342,14 +344,29 @@ def _frame(X: np.ndarray, offset: np.ndarray, course_step: np.ndarray) -> np.nda
     return np.stack([u, np.cross(n, u), n])
 
 
-def _extent(coord: np.ndarray, group: np.ndarray, groups: np.ndarray) -> float:
-    """Median over ``groups`` of (max - min) of ``coord`` per group, times n/(n-1)."""
-    out = []
+ROW_WINDOW = 4          # loops averaged along a row: a period of 1x1 and of 2x2 rib
+COLUMN_WINDOW = 2       # rows averaged up a column: a period of garter and seed
+
+
+def _path_length(points: np.ndarray, order: np.ndarray, group: np.ndarray,
+                 groups: np.ndarray, window: int) -> tuple[float, float]:
+    """(median length, median loops) over ``groups`` of the path through each group's
+    ``points`` (L, 3) in ``order``, smoothed by a moving mean of ``window`` loops, scaled from
+    its n - window intervals to n: the fabric's size along its surface, which follows a
+    rolled edge but not the zigzag of a rib's wales (a whole period is averaged out)."""
+    out, count = [], []
     for g in groups:
-        c = coord[group == g]
-        if len(c) > 1:
-            out.append((c.max() - c.min()) * len(c) / (len(c) - 1))
-    return float(np.median(out)) if out else math.nan
+        idx = np.flatnonzero(group == g)
+        n = len(idx)
+        if n <= window + 1:
+            continue
+        c = points[idx[np.argsort(order[idx])]]
+        kernel = np.cumsum(np.vstack([np.zeros((1, 3)), c]), axis=0)
+        mean = (kernel[window:] - kernel[:-window]) / window
+        length = float(np.linalg.norm(np.diff(mean, axis=0), axis=1).sum())
+        out.append(length * n / (n - window))
+        count.append(n)
+    return (float(np.median(out)), float(np.median(count))) if out else (math.nan, math.nan)
 
 
 def fabric_frame(stage_file, path: str | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -435,19 +452,20 @@ def measure_fabric(stage_file, path: str | None = None) -> FabricMeasures:
     right, above = nb["right"], nb["above"]
     U = (cen - origin) @ frame.T                   # (L, 3) loop centroids: u, v, n
 
-    # spacings
-    fw = np.flatnonzero(core & (right >= 0))
-    fw = fw[plain[right[fw]]]
-    wale = np.abs(U[face_loop[right[fw]], 0] - U[face_loop[fw], 0])
-    fc = np.flatnonzero(core & plain[np.maximum(above, 0)])
-    course = np.abs(U[face_loop[above[fc]], 1] - U[face_loop[fc], 1])
-    wale_spacing, course_spacing = float(np.median(wale)), float(np.median(course))
-
-    # extents
+    # size along the surface, and the spacings it gives
     lrow, lcol = row[lf[has]], col[lf[has]]
     Uh = U[has]
-    width = _extent(Uh[:, 0], lrow, np.arange(BORDER, n_rows - BORDER))
-    height = _extent(Uh[:, 1], lcol, np.arange(BORDER, n_cols - BORDER))
+    # one point per face: the mean of its loops' centroids (a bind-off face holds several)
+    F = len(row)
+    per_face = np.bincount(lf[has], minlength=F).astype(np.float64)
+    face_cen = np.stack([np.bincount(lf[has], cen[has, k], minlength=F) for k in range(3)],
+                        axis=1) / np.maximum(per_face, 1)[:, None]
+    faces = np.flatnonzero(per_face > 0)
+    width, per_row = _path_length(face_cen[faces], col[faces], row[faces],
+                                  np.arange(BORDER, n_rows - BORDER), ROW_WINDOW)
+    height, per_column = _path_length(face_cen[faces], row[faces], col[faces],
+                                      np.arange(BORDER, n_cols - BORDER), COLUMN_WINDOW)
+    wale_spacing, course_spacing = width / per_row, height / per_column
 
     # plane through the interior loop centroids, curl, thickness
     inner = interior_face[lf[has]]
@@ -485,6 +503,40 @@ def measure_fabric(stage_file, path: str | None = None) -> FabricMeasures:
         curl_bottom=curl(lrow == 0), curl_top=curl(lrow == n_rows - 1),
         crossing_distance=float(np.median(cross) / d) if len(cross) else math.nan,
         crossings=int(len(cross)), diameter=d)
+
+
+def surface_gauge(stage_file) -> tuple[float, float]:
+    """(stitches, rows) per 10 cm of any yarn-model file, garments and tubes too: 100 mm over
+    the median distance in space between the loop centroids of a face with one loop and its
+    right neighbour (stitches) or the face above (rows), both with one loop, over every such
+    pair (no fabric frame, no interior: a distance along the surface, where measure_fabric's
+    spacings are projections on a flat swatch's plane). NaN where no such pair exists."""
+    y, mesh = stage_file.yarns, stage_file.mesh
+    if y is None or y.n_points == 0:
+        return math.nan, math.nan
+    scale = UNIT_MM[str(stage_file.attrs.get("units", "unitless"))]
+    X = np.asarray(y.point_position, np.float64) * scale
+    real = y.point_face >= 0
+    lf = loop_faces(y.point_loop, y.point_face)
+    L = len(lf)
+    cnt = np.bincount(y.point_loop[real], minlength=L).astype(np.float64)
+    cen = np.stack([np.bincount(y.point_loop[real], X[real, k], minlength=L) for k in range(3)],
+                   axis=1) / np.maximum(cnt, 1)[:, None]
+    has = (lf >= 0) & (cnt > 0)
+    one = np.bincount(lf[has], minlength=mesh.n_faces) == 1
+    face_loop = np.full(mesh.n_faces, -1, np.int64)
+    face_loop[lf[has]] = np.flatnonzero(has)
+    nb = face_neighbours(mesh)
+
+    def spacing(other: np.ndarray) -> float:
+        f = np.flatnonzero(one & (other >= 0))
+        f = f[one[other[f]]]
+        if not len(f):
+            return math.nan
+        return float(np.median(np.linalg.norm(cen[face_loop[other[f]]] - cen[face_loop[f]],
+                                              axis=1)))
+
+    return 100.0 / spacing(nb["right"]), 100.0 / spacing(nb["above"])
 
 
 def measure_path(path: str) -> FabricMeasures:

@@ -10,6 +10,8 @@ cost, read back from the files the build left (nothing is recomputed):
   inverted faces, yarn relaxation steps, final residual and pull-through hits;
 - a failed scene's stage and the error line of its log (``<stage>.log``); a stage after a
   failure is "not run"; a stage file that cannot be read fails its scene, named;
+- the gauge (stitches and rows per 10 cm) measured on the last yarn file, the relaxed one where
+  yarn-relax ran (stitchmesh.fabric.surface_gauge: the one figure computed here, from the file);
 - with the ``checks`` output, the yarn checks' figures (stitchmesh.checks: deepest
   penetration, crossings flipped) from ``checks.json``, or their failure from
   ``checks-failed.json``;
@@ -39,7 +41,8 @@ YARN_STAGES = ("yarn-relax", "yarn-gen")
 COLUMNS = ["scene", "status", "stages", "seconds", "peak_memory_gib", "stitch_faces",
            "control_points", "mesh_relax_steps", "mesh_relax_residual", "mesh_relax_converged",
            "inverted_faces", "yarn_relax_steps", "yarn_relax_residual", "yarn_relax_converged",
-           "pullthrough_hits", "deepest_penetration", "crossings_flipped", "checks", "failure"]
+           "pullthrough_hits", "deepest_penetration", "crossings_flipped", "gauge", "checks",
+           "failure"]
 
 
 def _record(folder: str, stage: str) -> dict | None:
@@ -142,9 +145,26 @@ def _files(folder: str, done: list[str], row: dict) -> None:
             break
     for stage in YARN_STAGES:
         if stage in done:
-            row["control_points"] = _count(os.path.join(folder, f"{stage}.h5"),
-                                           "yarns/point_position")
+            path = os.path.join(folder, f"{stage}.h5")
+            row["control_points"] = _count(path, "yarns/point_position")
+            row["gauge"] = _gauge(path)
             break
+
+
+def _gauge(path: str) -> str:
+    """"20.0 sts x 25.0 rows / 10 cm" measured on the yarns of ``path`` (the relaxed ones
+    where yarn-relax ran: stitchmesh.fabric.surface_gauge, loop centroid to loop centroid
+    along the surface); raises Unreadable if the file cannot be read."""
+    from stitchmesh.catalog import read_checked
+    from stitchmesh.errors import StitchMeshError
+    from stitchmesh.fabric import surface_gauge
+    from stitchmesh.formats.hdf5 import KIND_YARN
+
+    try:
+        stitches, rows = surface_gauge(read_checked(path, expect=(KIND_YARN,)))
+    except (OSError, StitchMeshError) as exc:
+        raise Unreadable(f"{path}: {exc}") from None
+    return f"{stitches:.1f} sts x {rows:.1f} rows / 10 cm"
 
 
 def scene_row(build: str, scene) -> dict:

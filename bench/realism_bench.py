@@ -8,8 +8,8 @@ pull-in, garter packing, Munden's constants, curl, yarns in contact).
 
 Writes to --out (build/bench): realism.md (the tables), realism.json (every number),
 realism-<scene>.npz (generated and relaxed control points in metres, the yarn arrays, so
-pictures can be remade) and realism-<scene>.png (contact sheet: generated and relaxed, front
-close-up and edge-on, side by side).
+pictures can be remade) and realism-<scene>.png (contact sheet: generated and relaxed, whole
+front, front close-up and edge-on, side by side).
 
 examples:
   .venv/bin/python bench/realism_bench.py --size 10 --max-steps 200 --scenes stockinette,rib-2x2
@@ -311,17 +311,19 @@ def _panel(sf, view: str, zoom: float, title: str, size: int) -> np.ndarray:
 
 
 def contact_sheet(r: dict, path: str, size: int = 500) -> str:
-    """realism-<scene>.png: rows generated and relaxed, columns front close-up (zoom 2.5)
-    and edge-on (whole swatch, seen along its wales)."""
+    """realism-<scene>.png: rows generated and relaxed, columns the whole front, a front
+    close-up (zoom 2.5) and edge-on (whole swatch, seen along its wales), each in that
+    state's own fabric frame (stitchmesh.fabric.fabric_frame)."""
     from stitchmesh.contact_sheet import tile, write_png
 
     images = []
     for label, X in (("generated", None), ("relaxed", r["X"])):
         sf = stage_file(r["yarns"], r["mesh"], X)
+        images.append(_panel(sf, "front", 1.0, f"{r['scene']} {label}: front", size))
         images.append(_panel(sf, "front", 2.5, f"{r['scene']} {label}: front close-up", size))
         images.append(_panel(sf, "edge", 1.0, f"{r['scene']} {label}: edge-on (along wales)",
                              size))
-    write_png(tile(images, columns=2), path)
+    write_png(tile(images, columns=3), path)
     return path
 
 
@@ -332,6 +334,7 @@ def bench(scenes: list[str], size: int, max_steps: int | None, folder: str,
           log=print) -> dict:
     """Run, measure, judge and write every file; returns the JSON payload."""
     from stitchmesh.config import load_pipeline
+    from stitchmesh.errors import StitchMeshError
 
     pipeline = load_pipeline(config)
     os.makedirs(folder, exist_ok=True)
@@ -340,7 +343,7 @@ def bench(scenes: list[str], size: int, max_steps: int | None, folder: str,
         log(f"realism-{name}: {size} x {size} stitches ...")
         try:
             r = run_scene(pipeline, name, size, max_steps)
-        except Exception as exc:            # one scene's failure is reported, not fatal
+        except StitchMeshError as exc:      # a refused scene is reported, not fatal
             results.append(dict(scene=name, size=size, error=f"{type(exc).__name__}: {exc}"))
             log(f"  failed: {results[-1]['error']}")
             continue

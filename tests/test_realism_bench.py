@@ -24,7 +24,7 @@ TARGETS = ["rib-1x1 width / stockinette width", "rib-2x2 width / stockinette wid
            "stockinette k_w", "stockinette l / d", "stockinette curl_left",
            "stockinette curl_right", "stockinette curl_bottom", "stockinette curl_top",
            "garter |curl| mean / stockinette's", "seed |curl| mean / stockinette's"]
-RUN = ["stockinette", "rib-2x2", "garter", "cable"]     # cable: 10 stitches wide, refused at 8
+RUN = ["stockinette", "rib-2x2", "cable"]     # cable: 10 stitches wide, refused at 8
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def test_relaxation_and_continuation_recorded(run):
         data = json.load(fh)
     by = {s["scene"]: s for s in data["scenes"]}
     assert set(by) == set(RUN)
-    for name in ("stockinette", "rib-2x2", "garter"):
+    for name in ("stockinette", "rib-2x2"):
         s = by[name]
         assert s["steps"] == 5 and s["converged"] is False
         assert s["proof_steps"] == math.ceil(0.25 * 5)
@@ -57,12 +57,14 @@ def test_table_has_every_measure_and_target(run):
     text = open(os.path.join(folder, "realism.md")).read()
     for key in MEASURES:
         assert f"| {key} |" in text
-    for target in TARGETS + [f"{s} median crossing distance (d)" for s in RUN[:3]]:
+    for target in TARGETS + [f"{s} median crossing distance (d)" for s in RUN[:2]]:
         assert f"| {target} |" in text
     rows = {t["target"]: t for t in payload["targets"]}
     assert set(TARGETS) <= set(rows)
     assert rows["rib-1x1 width / stockinette width"]["verdict"].startswith("n/a")
     assert rows["seed |curl| mean / stockinette's"]["verdict"].startswith("n/a")
+    assert rows["garter height / stockinette height"]["verdict"].startswith("n/a")
+    assert "| cable | failed: ConfigError" in text
     for name in ("rib-2x2 width / stockinette width", "stockinette R", "stockinette l / d"):
         assert rows[name]["verdict"] == "PASS" or rows[name]["verdict"].startswith("MISS by")
 

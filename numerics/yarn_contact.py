@@ -187,7 +187,10 @@ def onset_hessian(X: np.ndarray, samples: CurveSamples, k: float, pairs: np.ndar
     diameter) would have as they touch: k w_a w_b f''(1) / D^2 along each pair's direction
     (f''(1) = 8), with no force. A Newton model without it sees no cost in a step that drives
     yarns into each other and overshoots: measured on a free stockinette swatch, a damped
-    Newton step of 3 radii raised the energy by 1017 without it and lowered it with it."""
+    Newton step of 3 radii raised the energy by 1017 without it and lowered it with it.
+    yarn-relax gives it to pairs up to 0.25 radii beyond contact: on a free 10 x 10
+    stockinette swatch the energy after 300 steps was 69.0 with none, 59.6 with 0.25, 61.0
+    with 0.5 and 73.1 with 1 radius (103.5 generated)."""
     G = pair_matrix(samples, pairs)
     r = G @ X
     u = r / np.maximum(np.linalg.norm(r, axis=1), 1e-300)[:, None]

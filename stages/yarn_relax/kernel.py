@@ -305,7 +305,7 @@ def lbfgs_direction(grad: np.ndarray, constraint: Constraint, operators: tuple,
     return proj(d).reshape(P, 3), len(memory)
 
 
-NEWTON_ONSET_MARGIN = 0.5           # radii beyond a diameter: pairs given their touching stiffness
+NEWTON_ONSET_MARGIN = 0.25          # radii beyond a diameter: pairs given their touching stiffness
 NEWTON_DAMPING_RANGE = (1e-8, 1e8)   # the Levenberg-Marquardt factor stays within these
 NEWTON_RELAX, NEWTON_STIFFEN = 1.0 / 3.0, 4.0   # its change after a full / a shortened step
 

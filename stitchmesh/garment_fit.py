@@ -271,11 +271,28 @@ def rib_knit_wale_spacing(stage_file) -> float:
     return rib_spacing(stage_file).knit_knit
 
 
+def point_stitch_types(stage_file) -> np.ndarray:
+    """(P,) object: the stitch-type name of each control point's face (``end`` for an end
+    tangent point, which has none)."""
+    y, mesh = stage_file.yarns, stage_file.mesh
+    names = np.asarray(mesh.stitch_type_names, dtype=object)
+    face = np.asarray(y.point_face, np.int64)
+    return np.where(face >= 0, names[mesh.face_stitch_type[np.maximum(face, 0)]], "end")
+
+
+def by_stitch_type(stage_file, distance_d: np.ndarray) -> dict:
+    """{stitch type: distance_summary} of control-point distances (P,) already in diameters,
+    grouped by the stitch type of each point's face: where the yarns stand off the surface
+    (yarn-gen's decrease and increase models stack loops, with larger normal offsets)."""
+    types = point_stitch_types(stage_file)
+    return {str(t): distance_summary(distance_d[types == t], 1.0) for t in np.unique(types)}
+
+
 def garment_fit(build_dir: str) -> dict:
     """The figures of issue 28 item 4 for a built scene folder: surface fits of
     ``yarn-gen.h5`` and ``yarn-relax.h5`` against ``mesh-relax.h5``, the per-point change
     (relaxed minus generated, in diameters, where the two files have the same control points),
-    and the 2x2 rib spacings of both and the relaxed / generated knit-knit ratio."""
+    the control-point distances by stitch type, and the 2x2 rib spacings of both and the relaxed / generated knit-knit ratio."""
     import os
 
     from stitchmesh.catalog import read_checked
@@ -295,7 +312,10 @@ def garment_fit(build_dir: str) -> dict:
         change = (rc - gc) / d
         out["change"] = {"median": float(np.median(change)),
                          "p95": float(np.percentile(change, 95)),
-                         "max": float(change.max()), "min": float(change.min())}
+                         "max": float(change.max()), "min": float(change.min()),
+                         "farther_by_1d": float(np.mean(change > 1.0))}
+    out["by_stitch_type"] = {"generated": by_stitch_type(gen, gc / d),
+                             "relaxed": by_stitch_type(rel, rc / d)}
     rg, rr = rib_spacing(gen), rib_spacing(rel)
     out["rib"] = {"generated": rg.as_dict(), "relaxed": rr.as_dict(),
                   "knit_knit_ratio": rr.knit_knit / rg.knit_knit,

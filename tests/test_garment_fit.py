@@ -117,3 +117,15 @@ def test_stockinette_has_no_rib_pairs(sheet):
     sf = StageFile(KIND_YARN, mesh, provenance("yarn-gen", {}, "test", "m"), None, y)
     rib = gf.rib_spacing(sf)
     assert rib.knit_knit_pairs == 0 and np.isnan(rib.knit_knit)
+
+
+def test_distances_by_stitch_type_cover_every_control_point(sheet):
+    y, mesh = sheet
+    sf = StageFile(KIND_YARN, mesh, provenance("yarn-gen", {}, "test", "m"), None, y)
+    r = float(np.median(y.point_radius))
+    d = gf.surface_distance(y.point_position, mesh.vertices, mesh.face_offsets,
+                            mesh.face_vertices) / (2 * r)
+    groups = gf.by_stitch_type(sf, d)
+    assert sum(g["points"] for g in groups.values()) == y.n_points
+    assert "k" in groups and groups["k"]["points"] > 0.5 * y.n_points
+    assert groups["k"]["max"] <= d.max()

@@ -16,7 +16,9 @@ and the safe bounds) and remesh (remesh_bench.py: a 50,000-triangle input under 
 shape kept on every mesh issue 14 names) follow, then two yarn relaxations side by side
 (threads_bench.py: the thread governor against the start-up race and one thread each), and
 last the realism swatches (realism_bench.py: the realism-* scenes relaxed freely, proven at
-rest, measured against real fabric; slow: six 20 x 20 free relaxations of up to 3000 steps).
+rest, measured against real fabric; slow: six 20 x 20 free relaxations of up to 3000 steps),
+and the garment fit (garment_fit_bench.py: the default tube built by make, its relaxed yarns'
+distance to the mesh-relax surface and its 2x2 rib's knit wale spacing, relaxed / generated).
 """
 
 from __future__ import annotations
@@ -181,6 +183,11 @@ def main() -> int:
     import realism_bench
 
     realism_bench.report(os.path.join("build", "bench"))
+    print()
+    sys.stdout.flush()
+    import garment_fit_bench
+
+    garment_fit_bench.report(os.path.join("build", "bench"))
     return 0
 
 

@@ -6,9 +6,10 @@ repository root; nothing is rebuilt that is up to date), then measures with
 stitchmesh.garment_fit: the exact distance of the generated (yarn-gen.h5) and relaxed
 (yarn-relax.h5) yarns, control points and curve samples (4 a segment), to the mesh-relax.h5
 stitch-mesh surface, in yarn diameters (median, 95th percentile, max, fraction over 1 d), the
-per-point change relaxed minus generated, and in 2x2 rib faces (K2 P2 along a row) the median
-loop-centroid distance of knit-knit and knit-purl neighbours, generated and relaxed, and the
-relaxed / generated knit-knit ratio (< 1: the knit wales came closer together).
+per-point change relaxed minus generated, the control points by their face's stitch type, and
+in 2x2 rib faces (K2 P2 along a row) the median loop-centroid distance of knit-knit and
+knit-purl neighbours, of the knit wales either side of the two purl wales, and of one whole
+repeat, generated and relaxed, with the relaxed / generated ratios (< 1: closer together).
 
 Target: relaxed curve samples within 1 d of the surface (the fraction over 1 d reported, and
 the generated yarns' own fraction beside it: yarn-gen offsets yarn about +-2 radii off the
@@ -74,6 +75,8 @@ def _row(label: str, s: dict) -> str:
 
 def table(results: dict) -> str:
     """Markdown tables of every scene's figures."""
+    from stitchmesh.garment_fit import PAIRS
+
     lines = ["# Garment fit (issue 28 item 4)", "",
              "Distance of the yarns to the mesh-relax stitch-mesh surface, in yarn diameters d "
              "(exact point-triangle distance to the fan-triangulated faces).", ""]
@@ -108,10 +111,8 @@ def table(results: dict) -> str:
         lines += ["", "2x2 rib loop-centroid spacing (mm), median over pairs:", "",
                   "| pair | pairs | generated | relaxed | relaxed / generated |",
                   "|---|---:|---:|---:|---:|",
-                  f"| knit-knit | {g['knit_knit_pairs']} | {g['knit_knit']:.3f} | "
-                  f"{x['knit_knit']:.3f} | {rib['knit_knit_ratio']:.4f} |",
-                  f"| knit-purl | {g['knit_purl_pairs']} | {g['knit_purl']:.3f} | "
-                  f"{x['knit_purl']:.3f} | {rib['knit_purl_ratio']:.4f} |", ""]
+                  *(f"| {k.replace('_', ' ')} | {g[k + '_pairs']} | {g[k]:.3f} | {x[k]:.3f} | "
+                    f"{rib[k + '_ratio']:.4f} |" for k in PAIRS), ""]
     return "\n".join(lines)
 
 

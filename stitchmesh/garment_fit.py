@@ -21,9 +21,11 @@ are reported beside them, and the per-point change (relaxed minus generated, the
 points) too.
 
 Rib wale spacing. A 2x2 rib knit pair is a face of stitch type ``k`` whose right neighbour is
-``k``, with ``p`` to the left of the first and to the right of the second (K2 P2 along the
-row, the rib-2x2 pattern); its knit-to-purl pair is the second knit face and the purl face to
-its right. Only faces holding exactly one yarn loop count. The spacing is the median distance
+``k``, with ``p`` to the left of the first and two ``p`` to the right of the second (K2 P2
+along the row, the rib-2x2 pattern); its knit-to-purl pair is the second knit face and the
+purl face to its right; where the next rib follows, the knit faces either side of the two purl
+faces and one whole repeat (4 stitches) are measured too (rib_pairs). Only faces holding
+exactly one yarn loop count. The spacing is the median distance
 in space between the two faces' loop centroids (the mean of the loop's control points, end
 tangent points left out), in mm.
 """
@@ -209,36 +211,49 @@ def loop_centroids(point_loop: np.ndarray, point_face: np.ndarray, X: np.ndarray
     return one, out
 
 
-def rib_pairs(type_name: np.ndarray, right: np.ndarray, left: np.ndarray) -> tuple[np.ndarray,
-                                                                                    np.ndarray]:
-    """((n, 2) knit-knit, (m, 2) knit-purl face pairs of 2x2 rib): f and right(f) are ``k``,
-    left(f) and right(right(f)) are ``p`` (K2 P2 along the row); the knit-purl pair is
-    (right(f), right(right(f))). type_name (F,) the faces' stitch-type names; right, left (F,)
-    the wale neighbours (-1 none)."""
-    F = len(type_name)
+PAIRS = ("knit_knit", "knit_purl", "knit_across_purl", "period")
+
+
+def rib_pairs(type_name: np.ndarray, right: np.ndarray, left: np.ndarray) -> dict[str,
+                                                                                 np.ndarray]:
+    """{pair name: (n, 2) face pairs} of 2x2 rib. With f0 a ``k`` face, f1 .. f5 the faces to
+    its right and ``p`` to its left, and f0 f1 f2 f3 = K K P P (the rib-2x2 pattern along a
+    row): ``knit_knit`` (f0, f1), the two knit wales side by side in one rib; ``knit_purl``
+    (f1, f2). Where also f4 f5 = K K (the next rib): ``knit_across_purl`` (f1, f4), the knit
+    wales on either side of two purl wales, and ``period`` (f0, f4), one rib repeat (4
+    stitches). type_name (F,) the faces' stitch-type names; right, left (F,) the wale
+    neighbours (-1 none)."""
     knit, purl = type_name == "k", type_name == "p"
 
     def at(mask: np.ndarray, face: np.ndarray) -> np.ndarray:
         return (face >= 0) & mask[np.maximum(face, 0)]
 
-    f = np.arange(F)
-    r = right
-    rr = np.where(r >= 0, right[np.maximum(r, 0)], -1)
-    ok = knit & at(knit, r) & at(purl, left) & at(purl, rr)
-    kk = np.stack([f[ok], r[ok]], axis=1)
-    kp = np.stack([r[ok], rr[ok]], axis=1)
-    return kk, kp
+    f = [np.arange(len(type_name))]
+    for _ in range(5):
+        f.append(np.where(f[-1] >= 0, right[np.maximum(f[-1], 0)], -1))
+    ok = knit & at(knit, f[1]) & at(purl, left) & at(purl, f[2]) & at(purl, f[3])
+    nxt = ok & at(knit, f[4]) & at(knit, f[5]) & (f[4] != f[0])
+
+    def pairs(mask: np.ndarray, a: int, b: int) -> np.ndarray:
+        return np.stack([f[a][mask], f[b][mask]], axis=1)
+
+    return {"knit_knit": pairs(ok, 0, 1), "knit_purl": pairs(ok, 1, 2),
+            "knit_across_purl": pairs(nxt, 1, 4), "period": pairs(nxt, 0, 4)}
 
 
 @dataclass(frozen=True)
 class RibSpacing:
-    """Median loop-centroid distances (mm) of 2x2 rib knit-knit and knit-purl neighbours, and
-    how many pairs were measured."""
+    """Median loop-centroid distances (mm) in 2x2 rib, for each pair of rib_pairs, and how
+    many pairs were measured (``<name>_pairs``)."""
 
     knit_knit: float
     knit_purl: float
+    knit_across_purl: float
+    period: float
     knit_knit_pairs: int
     knit_purl_pairs: int
+    knit_across_purl_pairs: int
+    period_pairs: int
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -251,7 +266,6 @@ def rib_spacing(stage_file) -> RibSpacing:
     X = np.asarray(y.point_position, np.float64) * _scale(stage_file)
     names = np.asarray(mesh.stitch_type_names, dtype=object)[mesh.face_stitch_type]
     nb = face_neighbours(mesh)
-    kk, kp = rib_pairs(names, nb["right"], nb["left"])
     one, cen = loop_centroids(y.point_loop, y.point_face, X, mesh.n_faces)
 
     def median(pairs: np.ndarray) -> tuple[float, int]:
@@ -261,8 +275,8 @@ def rib_spacing(stage_file) -> RibSpacing:
         d = np.linalg.norm(cen[pairs[:, 1]] - cen[pairs[:, 0]], axis=1)
         return float(np.median(d)), int(len(pairs))
 
-    (a, na), (b, nb_) = median(kk), median(kp)
-    return RibSpacing(a, b, na, nb_)
+    got = {k: median(v) for k, v in rib_pairs(names, nb["right"], nb["left"]).items()}
+    return RibSpacing(**{k: got[k][0] for k in PAIRS}, **{f"{k}_pairs": got[k][1] for k in PAIRS})
 
 
 def rib_knit_wale_spacing(stage_file) -> float:
@@ -318,6 +332,5 @@ def garment_fit(build_dir: str) -> dict:
                              "relaxed": by_stitch_type(rel, rc / d)}
     rg, rr = rib_spacing(gen), rib_spacing(rel)
     out["rib"] = {"generated": rg.as_dict(), "relaxed": rr.as_dict(),
-                  "knit_knit_ratio": rr.knit_knit / rg.knit_knit,
-                  "knit_purl_ratio": rr.knit_purl / rg.knit_purl}
+                  **{f"{k}_ratio": getattr(rr, k) / getattr(rg, k) for k in PAIRS}}
     return out

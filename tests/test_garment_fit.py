@@ -100,6 +100,8 @@ def test_rib_knit_wale_spacing_of_a_generated_swatch_is_the_stitch_width():
     assert rib.knit_knit_pairs >= 10 and rib.knit_purl_pairs >= 10
     assert rib.knit_knit == pytest.approx(5.0, rel=0.05)          # mm: the 5 mm stitch width
     assert rib.knit_purl == pytest.approx(5.0, rel=0.05)
+    assert rib.knit_across_purl == pytest.approx(15.0, rel=0.05)  # 3 stitches on a flat sheet
+    assert rib.period == pytest.approx(20.0, rel=0.05)
     assert gf.rib_knit_wale_spacing(sf) == rib.knit_knit
 
 
@@ -107,9 +109,19 @@ def test_rib_pairs_need_k2_p2_along_the_row():
     names = np.array(["p", "k", "k", "p", "p", "k", "k", "p", "k", "p"], dtype=object)
     right = np.r_[np.arange(1, 10), -1]
     left = np.r_[-1, np.arange(0, 9)]
-    kk, kp = gf.rib_pairs(names, right, left)
-    assert kk.tolist() == [[1, 2], [5, 6]]
-    assert kp.tolist() == [[2, 3], [6, 7]]
+    pairs = gf.rib_pairs(names, right, left)
+    assert pairs["knit_knit"].tolist() == [[1, 2]]             # 5 6 is followed by p k, not p p
+    assert pairs["knit_purl"].tolist() == [[2, 3]]
+    assert pairs["knit_across_purl"].tolist() == [[2, 5]]
+    assert pairs["period"].tolist() == [[1, 5]]
+
+
+def test_rib_pairs_on_a_closed_row_of_one_repeat_find_no_next_rib():
+    names = np.array(["k", "k", "p", "p"], dtype=object)
+    right, left = np.array([1, 2, 3, 0]), np.array([3, 0, 1, 2])
+    pairs = gf.rib_pairs(names, right, left)
+    assert pairs["knit_knit"].tolist() == [[0, 1]]
+    assert len(pairs["period"]) == 0                          # f4 is f0 itself
 
 
 def test_stockinette_has_no_rib_pairs(sheet):

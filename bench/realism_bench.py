@@ -131,8 +131,8 @@ def run_scene(pipeline, name: str, size: int, max_steps: int | None) -> dict:
         params = dict(params, max_steps=int(max_steps))
     yarns, mesh = build_yarns(pipeline, scene, size)
     out = dict(scene=name, size=size, points=int(yarns.n_points), yarns=yarns, mesh=mesh,
-               params={k: params[k] for k in ("solver", "tau", "border_constraint", "patches",
-                                              "max_steps", "tolerance", "patience")})
+               params={k: params[k] for k in ("solver", "tau", "free", "max_steps",
+                                              "tolerance", "force_tolerance", "patience")})
     out["generated"] = measure_fabric(stage_file(yarns, mesh)).as_dict()
     out.update(relax_free(yarns, mesh, params))
     out["relaxed"] = measure_fabric(stage_file(yarns, mesh, out["X"])).as_dict()

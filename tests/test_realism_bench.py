@@ -46,8 +46,8 @@ def test_relaxation_and_continuation_recorded(run):
         assert s["proof_steps"] == math.ceil(0.25 * 5)
         assert s["proof_max_motion"] > 0 and math.isfinite(s["proof_max_motion"])
         assert s["proof_pass"] == (s["proof_max_motion"] < 0.1)
-        assert s["params"]["solver"] == "newton" and s["params"]["border_constraint"] is False
-        assert s["params"]["patches"] is False and s["params"]["max_steps"] == 5
+        assert s["params"]["solver"] == "newton" and s["params"]["free"] is True
+        assert s["params"]["force_tolerance"] > 0 and s["params"]["max_steps"] == 5
         assert set(s["generated"]) == set(MEASURES) == set(s["relaxed"])
     assert "10 stitches wide" in by["cable"]["error"]
 

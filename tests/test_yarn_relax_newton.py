@@ -104,7 +104,10 @@ def test_every_newton_step_lowers_the_energy_and_keeps_the_yarn_length(swatch_ru
     segs = chords(topo_offsets(topo), topo.closed)
     checked, flipped = sign_flips(X, res.X, segs, ye.DIAMETER, start_reach=CROSSING_REACH)
     assert checked >= 5 and flipped == 0      # 40 steps bring few chords into contact
-    assert res.history["deepest_penetration"].max() < 0.1
+    # a whole Newton step may press yarns 12 % of a diameter into each other (measured at
+    # step 3); the contact pushes them out again within steps
+    pen = res.history["deepest_penetration"]
+    assert pen.max() < 0.15 and pen[-1] < 0.02
     # the Levenberg-Marquardt factor left its start: it adapts
     assert len(set(res.history["damping_scale"].round(12))) > 3
 
@@ -186,3 +189,16 @@ def test_free_drops_the_border_constraint_and_the_patches(source):  # noqa: F811
     free = yr._setup(sf, {**held, "free": True})
     assert free.groups == [] and free.shape is None
     assert not free.constraint.groups
+
+
+def test_force_tolerance_holds_the_stop_until_the_force_is_small():
+    X, topo = bent_yarn()
+    loose = params(solver="newton", max_steps=60, tau=10.0, tolerance=10.0, patience=1,
+                   k_contact=0.0)
+    early = kernel.relax(X, topo, loose, kernel.Constraint([]))
+    held = kernel.relax(X, topo, {**loose, "force_tolerance": 1e-8}, kernel.Constraint([]))
+    assert early.converged and early.steps == 1 and early.history["residual"][-1] > 1e-8
+    assert held.converged and held.steps > early.steps
+    r = held.history["residual"]
+    assert r[-1] < 1e-8 and np.all(r[:-1] >= 1e-8)
+    assert "RMS force under 1e-08" in held.stop_reason

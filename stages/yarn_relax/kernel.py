@@ -482,7 +482,11 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         # that is measured, the detector must not have cut it, and ``patience`` such steps
         # must come in a row (one small inexact solve is not rest either); nor may tau have
         # scaled it down: one point far from rest makes every other point's motion small
-        quiet = quiet + 1 if (record[measure] < params["tolerance"]
+        # and, where force_tolerance is set, the force itself is small: a Newton step on a
+        # free swatch can be short while the fabric still rolls (measured: 25 % more steps
+        # after a motion-only stop moved it 2 to 6 radii)
+        forced = params["force_tolerance"] <= 0 or record["residual"] < params["force_tolerance"]
+        quiet = quiet + 1 if (record[measure] < params["tolerance"] and forced
                               and record["pullthrough_fraction"] == 1.0
                               and not record["rate_limited"]) else 0
         record["quiet_steps"] = quiet          # for a checkpoint: a resumed run counts on
@@ -505,8 +509,10 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
             reason = (f"converged at step {step}: the steps proposed moved "
                       + ("no point" if measure == "max_proposed_motion"
                          else "the points by an RMS of")
-                      + f" less than {params['tolerance']:g} yarn radii, "
-                      + f"{params.get('patience', 1)} steps in a row")
+                      + f" less than {params['tolerance']:g} yarn radii"
+                      + (f" with an RMS force under {params['force_tolerance']:g}"
+                         if params["force_tolerance"] > 0 else "")
+                      + f", {params.get('patience', 1)} steps in a row")
             break
     if not converged and not reason:
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "

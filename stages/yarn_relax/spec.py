@@ -156,6 +156,10 @@ STAGE = StageSpec(
                   "as the solver proposes it (stop_on = \"rms\": the change of the garment's "
                   "shape) or the largest one (\"max\") falls below this", kind="float",
                   low=0.0, low_open=True, unit="yarn radii"),
+        Parameter("force_tolerance", 0.0, "and (where above 0) the RMS force on the points (the "
+                  "history's residual, energy per yarn radius) falls below this: an equilibrium "
+                  "criterion for free relaxations, whose short Newton steps can hide a slow "
+                  "roll", kind="float", low=0.0, high=1e6),
         Parameter("patience", 3, "that many steps in a row, none of them scaled down by "
                   "tau or cut by the pull-through detector", kind="int", low=1, high=1000),
         Parameter("stop_on", "rms", "\"rms\" or \"max\" motion of a step", kind="choice",

@@ -70,6 +70,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from stitchmesh.errors import MeshError, SchemaError
+from stitchmesh.numerics.yarn_loops import loop_centroids, loop_faces  # noqa: F401 (re-exported)
 
 UNIT_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0, "in": 25.4, "unitless": 1.0}
 MIN_ROWS = MIN_COLUMNS = 5
@@ -124,20 +125,6 @@ def gauge_line(m: FabricMeasures) -> str:
 
 
 # ---------------------------------------------------------------- topology (no positions)
-
-def loop_faces(point_loop: np.ndarray, point_face: np.ndarray) -> np.ndarray:
-    """(L,) the face holding most points of each yarn loop (-1 for a loop without faces)."""
-    ok = point_face >= 0
-    n_loops = int(point_loop.max()) + 1 if len(point_loop) else 0
-    out = np.full(n_loops, -1, np.int64)
-    pairs, counts = np.unique(np.stack([point_loop[ok], point_face[ok]], axis=1), axis=0,
-                              return_counts=True)
-    order = np.lexsort((-counts, pairs[:, 0]))
-    pairs = pairs[order]
-    first = np.r_[True, pairs[1:, 0] != pairs[:-1, 0]]
-    out[pairs[first, 0]] = pairs[first, 1]
-    return out
-
 
 def _across(mesh, slot: np.ndarray, face: np.ndarray) -> np.ndarray:
     """(n,) the face on the other side of the edges of ``slot`` (n,) from ``face`` (n,); -1
@@ -404,12 +391,8 @@ def _layout(stage_file, path: str | None) -> dict:
 
     # loops: centroid, face, plain
     real = y.point_face >= 0
-    lf = loop_faces(y.point_loop, y.point_face)
+    lf, cen, has = loop_centroids(X, y.point_loop, y.point_face)
     L = len(lf)
-    cnt = np.bincount(y.point_loop[real], minlength=L).astype(np.float64)
-    cen = np.stack([np.bincount(y.point_loop[real], X[real, k], minlength=L) for k in range(3)],
-                   axis=1) / np.maximum(cnt, 1)[:, None]
-    has = (lf >= 0) & (cnt > 0)
     loops_of_face = np.bincount(lf[has], minlength=mesh.n_faces)
     face_loop = np.full(mesh.n_faces, -1, np.int64)
     face_loop[lf[has]] = np.flatnonzero(has)
@@ -516,13 +499,7 @@ def surface_gauge(stage_file) -> tuple[float, float]:
         return math.nan, math.nan
     scale = UNIT_MM[str(stage_file.attrs.get("units", "unitless"))]
     X = np.asarray(y.point_position, np.float64) * scale
-    real = y.point_face >= 0
-    lf = loop_faces(y.point_loop, y.point_face)
-    L = len(lf)
-    cnt = np.bincount(y.point_loop[real], minlength=L).astype(np.float64)
-    cen = np.stack([np.bincount(y.point_loop[real], X[real, k], minlength=L) for k in range(3)],
-                   axis=1) / np.maximum(cnt, 1)[:, None]
-    has = (lf >= 0) & (cnt > 0)
+    lf, cen, has = loop_centroids(X, y.point_loop, y.point_face)
     one = np.bincount(lf[has], minlength=mesh.n_faces) == 1
     face_loop = np.full(mesh.n_faces, -1, np.int64)
     face_loop[lf[has]] = np.flatnonzero(has)

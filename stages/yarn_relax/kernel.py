@@ -38,6 +38,7 @@ from stitchmesh.numerics.lbfgs import LbfgsMemory
 from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.numerics import yarn_patches as yp
+from stitchmesh.numerics.yarn_loops import loop_faces  # noqa: F401 (the name cli.py uses)
 from stitchmesh.numerics.splines import BASIS_ABS_SUM
 from stitchmesh.stages.yarn_relax.guard import GuardReport, PullThroughGuard
 
@@ -518,20 +519,6 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "
                   f"motion of the last step {history['max_motion'][-1] if history['max_motion'] else float('nan'):.3g} radii)")
     return RelaxResult(X, step, converged, reason, {k: np.array(v) for k, v in history.items()})
-
-
-def loop_faces(point_loop: np.ndarray, point_face: np.ndarray) -> np.ndarray:
-    """(L,) the face holding most points of each yarn loop (-1 for a loop without faces)."""
-    ok = point_face >= 0
-    n_loops = int(point_loop.max()) + 1 if len(point_loop) else 0
-    out = np.full(n_loops, -1, np.int64)
-    pairs, counts = np.unique(np.stack([point_loop[ok], point_face[ok]], axis=1), axis=0,
-                              return_counts=True)
-    order = np.lexsort((-counts, pairs[:, 0]))         # per loop, the most points first
-    pairs = pairs[order]
-    first = np.r_[True, pairs[1:, 0] != pairs[:-1, 0]]
-    out[pairs[first, 0]] = pairs[first, 1]
-    return out
 
 
 def border_groups(point_loop: np.ndarray, point_face: np.ndarray, border_faces: np.ndarray) -> list:

@@ -1,6 +1,8 @@
 """yarn-relax benchmarks: error against run time on a small stockinette swatch (the residual
 and the RMS distance to a tightly converged reference, in yarn radii, against wall-clock time,
-one curve per setting of step, CG tolerance, tau and preconditioner), as a table and a PNG; and
+one curve per setting of step, CG tolerance, tau and preconditioner), as a table and a PNG; the
+same for a free relaxation (no Eq. 5, no patches: Newton, L-BFGS and the implicit step against
+a long Newton run; `--free` runs only that); and
 the relaxed stockinette's stitch width-to-height ratio beside the relaxed periodic tile of
 ../shared/data/madypg-yarn-patterns (Sperl et al. 2021)."""
 
@@ -231,6 +233,61 @@ def error_table(label: str, y, mesh, settings: list, png: str) -> dict:
     return results, reference
 
 
+# free relaxation (issue 28): no Eq. 5, no patches; the Newton solver against the others
+FREE = dict(DEFAULT, border_constraint=False, patches=False, tolerance=1e-12, patience=10 ** 6,
+            max_steps=1500)
+FREE_SETTINGS = [dict(FREE, solver="newton", tau=2.0), dict(FREE, solver="newton", tau=0.5),
+                 dict(FREE, solver="lbfgs"), dict(FREE, solver="lbfgs", tau=1.0),
+                 dict(FREE, solver="implicit", tolerance=1e-12)]
+FREE_REFERENCE = dict(FREE, solver="newton", tau=2.0, max_steps=6000)
+
+
+def free_error_table(folder: str, size: int = 6, steps: int | None = None,
+                     reference_steps: int | None = None) -> dict:
+    """Error against run time of free relaxations of a size x size stockinette swatch: shape
+    distance to and RMS force against wall-clock time per solver, the reference being
+    FREE_REFERENCE's Newton steps (printed: its final force, and how far its last 1,000 steps
+    still moved the curves, the reference's own uncertainty). Returns {label: final figures}."""
+    base = dict(stage_defaults("yarn-relax"), history=False)
+    y, mesh, _ = swatch(1, 1, (0.005 * size, 0.004 * size))
+    reference = dict(base, **FREE_REFERENCE)
+    if reference_steps is not None:
+        reference["max_steps"] = max(int(reference_steps), 1001)
+    settings = [s if steps is None else dict(s, max_steps=int(steps)) for s in FREE_SETTINGS]
+    before, first_trace = run(y, mesh, dict(reference, max_steps=reference["max_steps"] - 1000))
+    ref, ref_trace = run(y, mesh, dict(reference, max_steps=1000), X_start=before.X)
+    ref_trace[:, 0] += first_trace[-1, 0]
+    _, topo, _, _ = setup(y, mesh, dict(base, **FREE))
+    dense = yc.curve_samples(topo, SHAPE_SPACING)
+    drift = shape_distance(before.X, ref.X, dense)
+    print(f"free relaxation, {size} x {size} stockinette ({y.n_points} control points); "
+          f"reference: {before.steps + ref.steps} Newton steps, {ref_trace[-1, 0]:.0f} s, RMS force "
+          f"{ref.history['residual'][-1]:.2e}, energy {ref.history['energy'][-1]:.4f}; its last "
+          f"1000 steps moved the curves by {drift:.3f} radii (its uncertainty)")
+    print(f"{'solver':>8} {'tau':>5} {'steps':>6} {'seconds':>8} {'energy':>9} {'force':>9} "
+          f"{'shape':>7} {'t(s<2)':>7} {'t(s<1)':>7} {'t(s<.5)':>7}")
+    curves, out = [], {}
+    for s in settings:
+        res, trace = run(y, mesh, dict(base, **s), ref.X)
+        curves.append((s, trace))
+
+        def first(limit):
+            hit = np.flatnonzero(trace[:, 3] < limit)
+            return f"{trace[hit[0], 0]:.2f}" if len(hit) else "-"
+
+        label = f"{s['solver']} tau={s['tau']:g}"
+        out[label] = dict(steps=res.steps, seconds=float(trace[-1, 0]),
+                          force=float(trace[-1, 1]), shape=float(trace[-1, 3]))
+        print(f"{s['solver']:>8} {s['tau']:>5g} {res.steps:>6} {trace[-1, 0]:>8.2f} "
+              f"{res.history['energy'][-1]:>9.4f} {trace[-1, 1]:>9.2e} {trace[-1, 3]:>7.3f} "
+              f"{first(2.0):>7} {first(1.0):>7} {first(0.5):>7}")
+        sys.stdout.flush()
+    png = os.path.join(folder, "yarn-relax-free-error-vs-time.png")
+    _plot(curves, png)
+    print(f"wrote {png}")
+    return out
+
+
 def report(folder: str) -> None:
     base = dict(stage_defaults("yarn-relax"), history=False)
     y, mesh, _ = swatch()
@@ -254,6 +311,8 @@ def report(folder: str) -> None:
                              "braid-cable")
     error_table("the braid cable swatch", y, mesh, BRAID_SETTINGS,
                 os.path.join(folder, "yarn-relax-error-vs-time-braid.png"))
+    print()
+    free_error_table(folder)
 
 
 def _plot(curves, path: str) -> None:
@@ -266,16 +325,21 @@ def _plot(curves, path: str) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
     colours = plt.cm.tab20.colors
     for k, (s, trace) in enumerate(curves):
-        if s["solver"] == "lbfgs":
+        if s["solver"] == "newton":
+            label = f"Newton tau={s['tau']:g}"
+        elif s["solver"] == "lbfgs":
             label = (f"L-BFGS m={s.get('lbfgs_memory', 10)} tau={s['tau']:g} "
                      f"tol={s.get('tolerance', 1e-2):g} {s['preconditioner']}")
         else:
             label = (f"h={s['step']:g} alpha={s['damping']:g} cg={s['cg_tolerance']:g} "
                      f"tau={s['tau']:g} {s['preconditioner']}")
-        style = ("-." if s["solver"] == "lbfgs"
+        style = ("-." if s["solver"] == "lbfgs" else "-" if s["solver"] == "newton"
                  else {"jacobi": "-", "yarn": "--"}.get(s["preconditioner"], ":"))
-        axes[0].loglog(trace[:, 0], trace[:, 3], style, color=colours[k % 20], label=label)
-        axes[1].loglog(trace[:, 0], trace[:, 1], style, color=colours[k % 20], label=label)
+        width = 2.5 if s["solver"] == "newton" else 1.0
+        axes[0].loglog(trace[:, 0], trace[:, 3], style, color=colours[k % 20], label=label,
+                       linewidth=width)
+        axes[1].loglog(trace[:, 0], trace[:, 1], style, color=colours[k % 20], label=label,
+                       linewidth=width)
     axes[0].set_xlabel("wall-clock time (s)")
     axes[0].set_ylabel("shape distance to the reference (yarn radii)")
     axes[1].set_xlabel("wall-clock time (s)")
@@ -287,4 +351,16 @@ def _plot(curves, path: str) -> None:
 
 
 if __name__ == "__main__":
-    report(os.path.join("build", "bench"))
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--free", action="store_true", help="only the free relaxation's table")
+    parser.add_argument("--steps", type=int, help="steps per free setting (default 1500)")
+    parser.add_argument("--reference-steps", type=int, help="the free reference's Newton "
+                        "steps (default 6000)")
+    args = parser.parse_args()
+    if args.free:
+        free_error_table(os.path.join("build", "bench"), steps=args.steps,
+                         reference_steps=args.reference_steps)
+    else:
+        report(os.path.join("build", "bench"))

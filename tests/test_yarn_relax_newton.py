@@ -202,3 +202,20 @@ def test_force_tolerance_holds_the_stop_until_the_force_is_small():
     r = held.history["residual"]
     assert r[-1] < 1e-8 and np.all(r[:-1] >= 1e-8)
     assert "RMS force under 1e-08" in held.stop_reason
+
+
+def test_a_free_newton_step_has_no_rigid_part():
+    rng = np.random.default_rng(7)
+    X = rng.standard_normal((50, 3)) * 4.0
+    mass = rng.uniform(0.5, 2.0, 50)
+    omega, shift = np.array([0.3, -0.2, 0.5]), np.array([1.0, 2.0, -3.0])
+    centre = (mass / mass.sum()) @ X
+    rigid = shift + np.cross(omega, X - centre)
+    bend = rng.standard_normal((50, 3)) * 0.1
+    out = kernel.remove_rigid_motion(rigid + bend, X, mass)
+    assert np.allclose(kernel.remove_rigid_motion(rigid, X, mass), 0.0, atol=1e-12)
+    # what is left has no mean translation and no angular momentum about the centre
+    w = mass / mass.sum()
+    assert np.allclose(w @ out, 0.0, atol=1e-12)
+    assert np.allclose(np.sum(w[:, None] * np.cross(X - centre, out), axis=0), 0.0, atol=1e-12)
+    assert np.allclose(kernel.remove_rigid_motion(out, X, mass), out)

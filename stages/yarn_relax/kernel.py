@@ -311,6 +311,23 @@ NEWTON_DAMPING_RANGE = (1e-8, 1e8)   # the Levenberg-Marquardt factor stays with
 NEWTON_RELAX, NEWTON_STIFFEN = 1.0 / 3.0, 4.0   # its change after a full / a shortened step
 
 
+def remove_rigid_motion(dx: np.ndarray, X: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """(P, 3) the motion dx (P, 3) less its rigid part (the mass-weighted mean translation and
+    the rotation about the centre of mass that best fits it, at X (P, 3); mass (P,)). A free
+    fabric's energy does not change under rigid motions, so a Newton step's lightly damped
+    matrix gives them steps of any size (the gradient's round-off over the damping): they
+    move the yarns without relaxing them, and a stopping rule on motion never sees rest."""
+    w = mass / mass.sum()
+    centre = w @ X
+    R = X - centre
+    out = dx - w @ dx
+    inertia = (np.sum(w * np.sum(R * R, axis=1)) * np.eye(3)
+               - (R * w[:, None]).T @ R)
+    torque = np.sum(w[:, None] * np.cross(R, out), axis=0)
+    omega = np.linalg.lstsq(inertia, torque, rcond=None)[0]
+    return out - np.cross(omega, R)
+
+
 def newton_direction(grad: np.ndarray, A: sp.csr_matrix, operators: tuple,
                      constraint: Constraint) -> tuple[np.ndarray, int]:
     """(dx (P, 3), 0): the damped Newton step (A + contact + patches) dx = -grad, solved by a
@@ -374,6 +391,8 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
                                     mass_diagonal)
     elif newton:
         dx, iters = newton_direction(grad, A, tuple(operators), constraint)
+        if not constraint.groups and model.shape is None:      # free: no rigid drift
+            dx = remove_rigid_motion(dx, X, topo.mass)
     else:
         dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
                                params["cg_max_iterations"], tuple(operators),

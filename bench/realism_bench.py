@@ -94,7 +94,8 @@ def relax_free(yarns, mesh, params: dict) -> dict:
     tolerance 1e-12. Returns steps, seconds, converged, stop_reason, proof_steps,
     proof_seconds, proof_max_motion (radii: largest control-point displacement from the
     relaxed state to the end of the continuation), proof_max_step_motion (radii: largest
-    per-step motion in it), radius (m), X (P, 3) relaxed and X_proof (P, 3) in metres."""
+    per-step motion in it), proof_median_motion and proof_p95_motion (radii: of the points'
+    displacements), proof_force (the RMS force at its end), radius (m), X (P, 3) relaxed and X_proof (P, 3) in metres."""
     from stitchmesh.stages.yarn_relax.cli import _setup
     from stitchmesh.stages.yarn_relax.kernel import relax
 
@@ -109,12 +110,16 @@ def relax_free(yarns, mesh, params: dict) -> dict:
     proof = relax(res.X, setup.topo, proof_params, setup.constraint, start_step=res.steps,
                   shape=setup.shape, model=setup.model)
     proof_seconds = time.perf_counter() - t1
-    moved = float(np.linalg.norm(proof.X - res.X, axis=1).max())
+    motion = np.linalg.norm(proof.X - res.X, axis=1)
+    moved = float(motion.max())
     step_motion = proof.history["max_motion"]
     return dict(steps=res.steps, seconds=seconds, converged=bool(res.converged),
                 stop_reason=res.stop_reason, proof_steps=proof.steps - res.steps,
                 proof_seconds=proof_seconds, proof_max_motion=moved,
                 proof_max_step_motion=float(step_motion.max()) if len(step_motion) else math.nan,
+                proof_median_motion=float(np.median(motion)),
+                proof_p95_motion=float(np.percentile(motion, 95)),
+                proof_force=float(proof.history["residual"][-1]),
                 proof_pass=bool(moved < PROOF_LIMIT), radius=setup.radius,
                 X=res.X * setup.radius, X_proof=proof.X * setup.radius)
 
@@ -233,12 +238,15 @@ def tables(results: list[dict], target_rows: list[dict]) -> str:
     ok = [r for r in results if "error" not in r]
     lines = ["# Realism bench (issue 28): free relaxation of the realism-* scenes", ""]
     lines += ["| scene | size | points | solver | steps | seconds | converged | proof steps "
-              "| proof max motion (radii) | proof < 0.1 |", "|---" * 10 + "|"]
+              "| proof max motion (radii) | median | 95th pct | RMS force after | proof < 0.1 |",
+              "|---" * 13 + "|"]
     for r in ok:
         lines.append(f"| {r['scene']} | {r['size']}x{r['size']} | {r['points']} | "
                      f"{r['params']['solver']} | {r['steps']} | {r['seconds']:.1f} | "
                      f"{_fmt(r['converged'])} | {r['proof_steps']} | "
-                     f"{r['proof_max_motion']:.3g} | {'PASS' if r['proof_pass'] else 'MISS'} |")
+                     f"{r['proof_max_motion']:.3g} | {r['proof_median_motion']:.3g} | "
+                     f"{r['proof_p95_motion']:.3g} | {r['proof_force']:.2e} | "
+                     f"{'PASS' if r['proof_pass'] else 'MISS'} |")
     for r in results:
         if "error" in r:
             lines.append(f"| {r['scene']} | failed: {r['error']} |")

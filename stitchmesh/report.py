@@ -161,10 +161,13 @@ def _gauge(path: str) -> str:
     from stitchmesh.formats.hdf5 import KIND_YARN
 
     try:
-        stitches, rows = surface_gauge(read_checked(path, expect=(KIND_YARN,)))
+        sf = read_checked(path, expect=(KIND_YARN,))
+        stitches, rows = surface_gauge(sf)
     except (OSError, StitchMeshError) as exc:
         raise Unreadable(f"{path}: {exc}") from None
-    return f"{stitches:.1f} sts x {rows:.1f} rows / 10 cm"
+    per = ("100 units" if str(sf.attrs.get("units", "unitless")) == "unitless"  # no scale
+           else "10 cm")
+    return f"{stitches:.1f} sts x {rows:.1f} rows / {per}"
 
 
 def scene_row(build: str, scene) -> dict:

@@ -65,8 +65,12 @@ def test_table_has_every_measure_and_target(run):
     assert rows["seed |curl| mean / stockinette's"]["verdict"].startswith("n/a")
     assert rows["garter height / stockinette height"]["verdict"].startswith("n/a")
     assert "| cable | failed: ConfigError" in text
-    for name in ("rib-2x2 width / stockinette width", "stockinette R", "stockinette l / d"):
-        assert rows[name]["verdict"] == "PASS" or rows[name]["verdict"].startswith("MISS by")
+    # the verdicts of the run follow its own measures
+    st = {s["scene"]: s["relaxed"] for s in payload["scenes"] if "relaxed" in s}
+    ratio = st["rib-2x2"]["width"] / st["stockinette"]["width"]
+    assert (rows["rib-2x2 width / stockinette width"]["verdict"] == "PASS") == (ratio <= 0.8)
+    assert ((rows["stockinette l / d"]["verdict"] == "PASS")
+            == (18 <= st["stockinette"]["loop_length_over_diameter"] <= 26))
 
 
 def test_verdicts_follow_the_values():

@@ -112,19 +112,41 @@ def test_every_newton_step_lowers_the_energy_and_keeps_the_yarn_length(swatch_ru
     assert len(set(res.history["damping_scale"].round(12))) > 3
 
 
-def test_the_touching_stiffness_is_psd_and_exerts_no_force(swatch_run):
-    X, topo, res = swatch_run
-    samples = yc.curve_samples(topo, 0.75)
-    pairs = yc.contact_pairs(res.X, topo, samples, 6.0, margin=0.5)
-    S = yc.sample_positions(res.X, samples)
-    d = np.linalg.norm(S[pairs[:, 0]] - S[pairs[:, 1]], axis=1)
-    coming = pairs[d >= ye.DIAMETER]
-    assert len(coming) > 10
-    H = yc.onset_hessian(res.X, samples, 10.0, coming).to_sparse().toarray()
-    assert np.allclose(H, H.T)
-    assert np.linalg.eigvalsh(H).min() > -1e-9 * np.abs(H).max()
-    # no energy there: the contact energy of these pairs is zero
-    assert yc.contact_energy(res.X, samples, 10.0, coming) == 0.0
+def test_the_touching_stiffness_keeps_a_newton_step_from_overshooting_into_contact():
+    """Ten steps into a free swatch, a lightly damped Newton step without the stiffness of
+    the pairs about to touch drives yarns into each other and raises the energy by orders of
+    magnitude; with it the same step lowers the energy (the energy measured afresh at the
+    trial state, every pair in contact there)."""
+    from stitchmesh.swatches import yarn_swatch
+
+    y, _ = yarn_swatch("sheet", {"width": 0.03, "height": 0.024, "columns": 1, "rows": 1})
+    X0 = y.point_position / float(np.median(y.point_radius))
+    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X0)
+    p = params(solver="newton", tau=2.0)
+    X = kernel.relax(X0, topo, {**p, "max_steps": 10, "tolerance": 1e-12},
+                     kernel.Constraint([])).X
+    model = kernel.Model.build(topo, p, kernel.Constraint([]))
+    near, dist = model.neighbours.near(X, 2.0)
+    _, grad, contact, _ = kernel.energy_terms(X, model, near[dist < ye.DIAMETER])
+    coming = near[(dist >= ye.DIAMETER) & (dist < ye.DIAMETER + kernel.NEWTON_ONSET_MARGIN)]
+    assert len(coming) > 100
+    onset = yc.onset_hessian(X, model.samples, p["k_contact"], coming)
+    H = onset.to_sparse().toarray()
+    assert np.allclose(H, H.T) and np.linalg.eigvalsh(H).min() > -1e-9 * np.abs(H).max()
+
+    def energy(Z):
+        pairs = yc.contact_pairs(Z, topo, model.samples, p["contact_exclusion"])
+        return kernel.total_energy(Z, model, pairs)
+
+    E = energy(X)
+    for scale in (1e-4, 1e-3, 1e-2):
+        A = model.along.matrix(X, p["k_stretch"], np.repeat(topo.mass * scale, 3))
+        plain, _ = kernel.newton_direction(grad, A, (contact,), kernel.Constraint([]))
+        touching, _ = kernel.newton_direction(
+            grad, A, (contact, kernel.Operator(onset.matvec, onset.diagonal(), onset)),
+            kernel.Constraint([]))
+        assert energy(X + plain) > E + 10.0
+        assert energy(X + touching) < E
 
 
 def test_a_newton_run_resumes_bit_for_bit(source, tmp_path):  # noqa: F811

@@ -376,7 +376,8 @@ def _log_result(log, result, params: dict, t0: float) -> None:
                  time.perf_counter() - t0, 1e3 * (time.perf_counter() - t0) / n,
                  h["residual"][0], h["residual"][-1], h["energy"][0], h["energy"][-1],
                  h["cg_iterations"].mean(),
-                 "L-BFGS pairs" if params["solver"] == "lbfgs" else "CG iterations",
+                 {"lbfgs": "L-BFGS pairs", "newton": "LU solves"}.get(params["solver"],
+                                                                      "CG iterations"),
                  h["contacts"][-1])
         if params["pullthrough"]:
             log.info("pull-through detection: %d segment pairs tested, %d skipped through safe "

@@ -330,10 +330,11 @@ def remove_rigid_motion(dx: np.ndarray, X: np.ndarray, mass: np.ndarray) -> np.n
 
 def newton_direction(grad: np.ndarray, A: sp.csr_matrix, operators: tuple,
                      constraint: Constraint) -> tuple[np.ndarray, int]:
-    """(dx (P, 3), 0): the damped Newton step (A + contact + patches) dx = -grad, solved by a
-    sparse LU factorisation of the whole matrix (SuperLU, symmetric mode: every coupling of
-    contact and patches kept, so the slow collective modes of a free fabric are solved in one
-    step, where L-BFGS and CG need thousands). A, the along-yarn matrix with the damped mass
+    """(dx (P, 3), 1 LU solve): the damped Newton step (A + contact + patches) dx = -grad, solved by a
+    sparse LU factorisation of the whole matrix (SuperLU, symmetric mode). Every coupling of
+    the operators that can be assembled (``Operator.assembled``: contact, the touching
+    stiffness) is kept; the others (the patches) enter by their diagonal only, so with patches
+    on this is Newton on the yarn and contact terms. A, the along-yarn matrix with the damped mass
     term on its diagonal, is positive definite, so the step descends; with Eq. 5 groups the
     projected gradient is solved and the step projected (-P A^-1 P g descends as well).
     Raises RelaxError if the factorisation fails."""
@@ -353,7 +354,7 @@ def newton_direction(grad: np.ndarray, A: sp.csr_matrix, operators: tuple,
     except RuntimeError as exc:
         raise RelaxError(f"the Newton step's factorisation failed ({exc})",
                          fix="raise step's damping (lower step) or use solver = \"lbfgs\"") from None
-    return (constraint.project(dx) if constraint.groups else dx), 0
+    return (constraint.project(dx) if constraint.groups else dx), 1
 
 
 def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
@@ -429,11 +430,14 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     X_new = X + fraction * dx
     if model.guard is not None:
         model.guard.commit(fraction * report.fraction)
-    if newton:          # Levenberg-Marquardt: trust the model more after a full step
+    if newton:          # Levenberg-Marquardt: trust the model more after a whole step, less
+        # after one the line search or tau shortened (a step tau caps is one the model
+        # overreached: without this the factor falls to its floor and near-free modes, such
+        # as a yarn's free end, get steps that tau cuts every other point's motion down to)
         lo, hi = NEWTON_DAMPING_RANGE
         model.damping_scale = float(np.clip(
-            scale * (NEWTON_RELAX if fraction == 1.0 and not rate_limited else
-                     1.0 if fraction == 1.0 else NEWTON_STIFFEN), lo, hi))
+            scale * (NEWTON_RELAX if fraction == 1.0 and not rate_limited else NEWTON_STIFFEN),
+            lo, hi))
     t_search = clock()
     residual = constraint.project(grad) if constraint.groups else grad
     d = dist[dist < ye.DIAMETER] / ye.DIAMETER if len(pairs) else np.ones(1)

@@ -31,7 +31,8 @@ HISTORY = {
                                          "step is not quiet: one point far from rest makes "
                                          "every other point's motion small), else 0", "i4"),
     "cg_iterations": HistoryVariable("1", "conjugate gradient iterations of the step (solver "
-                                          "lbfgs: the L-BFGS curvature pairs it used)", "i4"),
+                                          "lbfgs: the L-BFGS curvature pairs it used; newton: "
+                                          "1, its LU solve)", "i4"),
     "contacts": HistoryVariable("1", "pairs of curve samples in contact", "i4"),
     "length_drift": HistoryVariable("1", "largest relative difference of a segment's length "
                                          "from its rest length"),
@@ -111,10 +112,12 @@ STAGE = StageSpec(
                   "points stay within the safe bounds of Eq. 8 to 10 from its last test",
                   kind="bool"),
         Parameter("solver", "lbfgs", "each step's direction: \"implicit\" (the paper's heavily "
-                  "damped backward Euler step, solved by conjugate gradients) or \"lbfgs\" "
+                  "damped backward Euler step, solved by conjugate gradients), \"lbfgs\" "
                   "(limited-memory BFGS whose initial inverse Hessian is the preconditioner of "
-                  "that step's matrix; no conjugate gradients). Both are bounded by tau, cut by "
-                  "the pull-through detector and line-searched", kind="choice",
+                  "that step's matrix; no conjugate gradients) or \"newton\" (damped Newton "
+                  "steps: the yarn and contact Hessian factored by a sparse LU, patches by their "
+                  "diagonal, the damping adapted; for free relaxations). All are bounded by "
+                  "tau, cut by the pull-through detector and line-searched", kind="choice",
                   choices=("implicit", "lbfgs", "newton")),
         Parameter("lbfgs_memory", 10, "curvature pairs the L-BFGS direction keeps (solver = "
                   "\"lbfgs\")", kind="int", low=0, high=1000),

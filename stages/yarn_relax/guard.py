@@ -61,7 +61,7 @@ class PullThroughGuard:
     def for_yarns(cls, topo: YarnTopology, samples: CurveSamples, params: dict):
         controls = samples.segment_controls
         start = controls[:, 1]
-        margin = DIAMETER if params.get("pullthrough_pairs", "reach") == "contact" else 0.0
+        margin = DIAMETER if params["pullthrough_pairs"] == "contact" else 0.0
         return cls(controls, topo.yarn[start], topo.arc[start], topo.yarn_length, topo.closed,
                    float(params["pullthrough_resolution"]), float(params["contact_exclusion"]),
                    bool(params["safe_bounds"]), margin)

@@ -149,11 +149,11 @@ class Model:
         passes the checkpoint's), else a fresh memory of ``lbfgs_memory`` pairs."""
         samples = contact_samples(topo, params)
         guard = (PullThroughGuard.for_yarns(topo, samples, params)
-                 if params.get("pullthrough", True) else None)
+                 if params["pullthrough"] else None)
         neighbours = yc.NeighbourList(topo, samples, params["contact_exclusion"],
                                       NEIGHBOUR_SKIN)
-        if params.get("solver", "implicit") == "lbfgs" and memory is None:
-            memory = LbfgsMemory(int(params.get("lbfgs_memory", 10)))
+        if params["solver"] == "lbfgs" and memory is None:
+            memory = LbfgsMemory(int(params["lbfgs_memory"]))
         return cls(topo, params, constraint, samples,
                    ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape, neighbours,
                    memory)
@@ -291,7 +291,7 @@ def lbfgs_direction(grad: np.ndarray, constraint: Constraint, operators: tuple,
     diag = band[:, 0] + sum((o.diagonal for o in operators), np.zeros(3 * P))
     proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
         else (lambda v: v)
-    H0 = preconditioner_apply(lambda: band, diag, model.params.get("preconditioner", "yarn"),
+    H0 = preconditioner_apply(lambda: band, diag, model.params["preconditioner"],
                               proj, along.dof_starts)
     if H0 is None:
         H0 = proj
@@ -397,7 +397,7 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     else:
         dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
                                params["cg_max_iterations"], tuple(operators),
-                               params.get("preconditioner", "jacobi"), model.along.dof_starts)
+                               params["preconditioner"], model.along.dof_starts)
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")
@@ -528,7 +528,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
                       "would pass one through another (look where they cross in the yarn-gen "
                       "view: a crown, or another place where stitches crowd)")
             break
-        if quiet >= params.get("patience", 1):
+        if quiet >= params["patience"]:
             converged = True
             reason = (f"converged at step {step}: the steps proposed moved "
                       + ("no point" if measure == "max_proposed_motion"
@@ -536,7 +536,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
                       + f" less than {params['tolerance']:g} yarn radii"
                       + (f" with an RMS force under {params['force_tolerance']:g}"
                          if params["force_tolerance"] > 0 else "")
-                      + f", {params.get('patience', 1)} steps in a row")
+                      + f", {params['patience']} steps in a row")
             break
     if not converged and not reason:
         reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "

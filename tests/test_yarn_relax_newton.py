@@ -149,6 +149,22 @@ def test_the_touching_stiffness_keeps_a_newton_step_from_overshooting_into_conta
         assert energy(X + touching) < E
 
 
+def interrupted_run(source: str, folder, stop_at: int, **extra) -> None:
+    """A newton run in ``folder`` that a real SIGINT stops once step ``stop_at``'s record is
+    written (exit 130, its checkpoint kept)."""
+    append = HistoryWriter.append
+
+    def append_then_signal(self, record):
+        append(self, record)
+        if record["step"] == stop_at:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(HistoryWriter, "append", append_then_signal)
+        code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets(**extra))
+    assert code == 130, err
+
+
 def test_a_newton_run_resumes_bit_for_bit(source, tmp_path):  # noqa: F811
     whole = tmp_path / "whole"
     whole.mkdir()
@@ -156,17 +172,7 @@ def test_a_newton_run_resumes_bit_for_bit(source, tmp_path):  # noqa: F811
     assert code == 0, err
     folder = tmp_path / "cut"
     folder.mkdir()
-    append = HistoryWriter.append
-
-    def append_then_signal(self, record):
-        append(self, record)
-        if record["step"] == STOP_AT:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(HistoryWriter, "append", append_then_signal)
-        code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets())
-    assert code == 130, err
+    interrupted_run(source, folder, STOP_AT)
     ck = checkpoint.read(str(folder / "r-checkpoint.h5"))
     assert ck.damping_scale != 1.0          # adapted, and kept
     code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets(), "--resume")
@@ -179,17 +185,7 @@ def test_a_newton_run_resumes_bit_for_bit(source, tmp_path):  # noqa: F811
 def test_a_bad_damping_scale_is_refused_by_name(source, tmp_path, value):  # noqa: F811
     folder = tmp_path / "cut"
     folder.mkdir()
-    append = HistoryWriter.append
-
-    def append_then_signal(self, record):
-        append(self, record)
-        if record["step"] == 2:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(HistoryWriter, "append", append_then_signal)
-        code, err = relax_cli(source, "-o", folder / "r.h5", *newton_sets(max_steps=4))
-    assert code == 130, err
+    interrupted_run(source, folder, 2, max_steps=4)
     path = folder / "r-checkpoint.h5"
     with h5py.File(path, "r+") as fh:
         fh.attrs["damping_scale"] = value

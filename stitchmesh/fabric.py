@@ -70,6 +70,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from stitchmesh.errors import MeshError, SchemaError
+from stitchmesh.numerics.yarn_contact import catmull_rom_basis as _basis
 from stitchmesh.numerics.yarn_loops import loop_centroids, loop_faces  # noqa: F401 (re-exported)
 
 UNIT_MM = {"m": 1000.0, "cm": 10.0, "mm": 1.0, "in": 25.4, "unitless": 1.0}
@@ -183,13 +184,6 @@ def curve_segments(yarn_offsets: np.ndarray, yarn_closed: np.ndarray) -> tuple[n
     if not controls:
         return np.zeros((0, 4), np.int64), np.zeros(0, np.int64)
     return np.concatenate(controls), np.concatenate(yarn)
-
-
-def _basis(t: np.ndarray) -> np.ndarray:
-    """(n, 4) uniform Catmull-Rom weights of P[i-1] .. P[i+2] at t (n,)."""
-    t = np.asarray(t, np.float64)[:, None]
-    return 0.5 * np.hstack([-t + 2 * t ** 2 - t ** 3, 2 - 5 * t ** 2 + 3 * t ** 3,
-                            t + 4 * t ** 2 - 3 * t ** 3, -t ** 2 + t ** 3])
 
 
 def _basis_derivative(t: np.ndarray) -> np.ndarray:

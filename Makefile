@@ -64,7 +64,7 @@ scenes: $(INSTALLED)
 	  exit $$status
 
 # the same scenes (or SCENES=..., SWEEP=name) on the Snakemake workflow engine, JOBS at a time
-# (pip install -e '.[batch]'; README "Batch builds" shows a cluster run): the workflow is
+# (pip install -e '.[batch]'; docs/BATCH.md shows a cluster run): the workflow is
 # generated from the same stage declarations as the make rules, into $(BUILD)/Snakefile
 SNAKEMAKE ?= $(BIN)/snakemake
 JOBS ?= 2

@@ -40,20 +40,22 @@ class SchemaError(StitchMeshError):
     """An HDF5 stage file breaks the schema in formats/SCHEMA.md."""
 
 
-class LabelError(StitchMeshError):
+class FacesError(StitchMeshError):
+    """A stage cannot make its output on some faces of its input mesh; ``faces``: their
+    indices (a list of int, possibly empty), which the stage's command marks in
+    ``<output>-error.vtu``."""
+
+    def __init__(self, message: str, *, faces=(), **kwargs) -> None:
+        super().__init__(message, **kwargs)
+        self.faces = list(faces)
+
+
+class LabelError(FacesError):
     """The mesh cannot be separated into knitting rows (paper section 5.1)."""
 
-    def __init__(self, message: str, *, faces=(), **kwargs) -> None:
-        super().__init__(message, **kwargs)
-        self.faces = list(faces)
 
-
-class TessellateError(StitchMeshError):
+class TessellateError(FacesError):
     """A labelled mesh cannot be tessellated with the requested stitch size and values."""
-
-    def __init__(self, message: str, *, faces=(), **kwargs) -> None:
-        super().__init__(message, **kwargs)
-        self.faces = list(faces)
 
 
 class RelaxError(StitchMeshError):

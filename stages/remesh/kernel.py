@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stitchmesh import interrupt
-from stitchmesh.errors import ConfigError, MeshError, StitchMeshError
+from stitchmesh.errors import ConfigError, FacesError, MeshError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_MISMATCH
 from stitchmesh.numerics import level_cut, triangles
@@ -64,12 +64,8 @@ EPS = 1e-6                     # of a row height: field values this close to a l
 log = logging.getLogger("stitchmesh.remesh")
 
 
-class RemeshError(StitchMeshError):
+class RemeshError(FacesError):
     """The mesh cannot be remeshed into knitting rows; ``faces``: the input faces where."""
-
-    def __init__(self, message: str, *, faces=(), **kwargs) -> None:
-        super().__init__(message, **kwargs)
-        self.faces = list(faces)
 
 
 @dataclass

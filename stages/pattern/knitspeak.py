@@ -233,16 +233,18 @@ def _number(text: str, path: str, line: int, column: int, low: int = 1) -> int:
 def row_numbers(text: str, path: str, line: int, column: int) -> tuple[int, ...]:
     """'2, 4 and 6' / '9-14' / '1,2' -> the row numbers (a range's ends included)."""
     out: list[int] = []
-    for part in re.split(r",|\band\b", text):
+    starts = [0] + [sep.end() for sep in re.finditer(r",|\band\b", text)]
+    for start, part in zip(starts, re.split(r",|\band\b", text)):  # each with its column
+        at = column + start + len(part) - len(part.lstrip())
         part = part.strip()
         if not part:
             continue
         m = re.fullmatch(r"([0-9]+)\s*(?:-\s*([0-9]+))?", part)
         if not m:
-            fail_at(f"{part!r} is not a row number or range", path, line, column,
+            fail_at(f"{part!r} is not a row number or range", path, line, at,
                   "write e.g. Rows 3, 5 and 9 or Rows 3-9")
-        lo = _number(m.group(1), path, line, column, low=0)     # (round 0: a cast-on)
-        hi = _number(m.group(2), path, line, column, low=0) if m.group(2) else lo
+        lo = _number(m.group(1), path, line, at, low=0)     # (round 0: a cast-on)
+        hi = _number(m.group(2), path, line, at + m.start(2), low=0) if m.group(2) else lo
         if hi < lo:
             fail_at(f"the range {lo}-{hi} runs backwards", path, line, column,
                   f"write {hi}-{lo}")
@@ -295,7 +297,8 @@ class _Body:
             if in_star and self.peek(r"(rep|repeat)\b"):
                 return tuple(out), size
             node, grown = self.item(depth, in_star)
-            out.append(node)
+            if not _is_nothing(node):             # k0, p0 (and a bracket of them) are read
+                out.append(node)                  # as nothing
             size += grown
             if size > MAX_ROW_STITCHES:
                 fail_at(f"the row expands to more than {MAX_ROW_STITCHES} stitches here",
@@ -321,7 +324,8 @@ class _Body:
             return None
         m = self.take(r"to\s+last\s+([0-9]+\s+)?(sts?)\b")
         if m:
-            return _number(m.group(1), self.path, self.line, self.col()) if m.group(1) else 1
+            return (_number(m.group(1).strip(), self.path, self.line, self.offset + m.start(1) + 1)
+                    if m.group(1) else 1)
         return None
 
     def item(self, depth: int, in_star: bool) -> tuple[object, int]:
@@ -360,6 +364,8 @@ class _Body:
         m = self.take(r"(knit|purl)\b")
         if m:
             return Fill(FILLS[m.group(1).lower()], self._to_last(), line, column), 1
+        if self.take(_BIND_OFF_ALL.pattern):                          # BO all sts: the whole row
+            return Fill("bo", None, line, column), 1
         st = self.stitch(line, column)
         return st, stitch_size(st.name) * st.count
 
@@ -380,7 +386,17 @@ class _Body:
             name, count = m.group(0).lower(), 1
             c = self.take(r"([0-9]+)(?!\s*(?:/|-to-))")
             if c:
-                count = _number(c.group(1), self.path, line, self.col())
+                at = self.offset + c.start(1) + 1          # the number's own column
+                if name not in ("k", "p") and c.group(1).strip("0") == "":
+                    fail_at(f"'{m.group(0)}{c.group(1)}': only k0 and p0 are read as nothing",
+                            self.path, line, at, f"leave '{m.group(0)}{c.group(1)}' out, or "
+                                                 f"give it a count from 1 to {MAX_NUMBER}")
+                count = _number(c.group(1), self.path, line, at, low=0 if name in ("k", "p") else 1)
+                if name in ("bo", "bindoff", "co"):
+                    self.take(r"(sts?|stitches)\b")       # BO 17 sts
+            elif name in ("bo", "bindoff") and self.take(r"(sts?|stitches)\b"):
+                fail_at(f"'{m.group(0)} sts' does not say how many", self.path, line, column,
+                        "write BO N sts or BO all sts")
             return Stitch(name, count, line, column)
         rest = self.text[self.i:self.i + 200]
         word = re.match(r"[^,;\[\]*.]*", rest).group(0).strip() or rest[:1]
@@ -396,6 +412,18 @@ class _Body:
                                              "or k or p for stitches that do not cross")
         fail_at(f"'{name}' takes or makes no stitch where it names 0", self.path, line, column,
                 "use the numbers 1 to 9 in it")
+
+
+_BIND_OFF_ALL = re.compile(r"(?:bo|bind\s*off)\s+(?:all|rem(?:aining)?)(?:\s+(?:sts?|stitches))?"
+                           r"\b", re.IGNORECASE)
+
+
+def _is_nothing(node: object) -> bool:
+    """A stitch written with the count 0 (``k0``, ``p0``: a size of a pattern that has none),
+    or a bracket of nothing else."""
+    if isinstance(node, Stitch):
+        return node.count == 0
+    return isinstance(node, Group) and not node.items
 
 
 _FEWER = (f"a row holds at most {MAX_ROW_STITCHES} stitches: write one repeat (a pattern region "
@@ -444,6 +472,9 @@ def parse_knitspeak(text: str, path: str = "<knitspeak>") -> list[Row]:
                   "write the row's stitches, or Knit. / Purl.")
         parser = _Body(body, path, n, m.end())
         items, _ = parser.items(0, None, False)
+        if not items:
+            fail_at(f"'{line[:m.end()].strip()}' has only stitches written 0 times (k0, p0)",
+                    path, n, m.end() + 1, "write the row's stitches, or leave the row out")
         variable = _variable_repeats(items)
         if len(variable) > 1:
             fail_at("two repeats in one row run to the end of it (or to its last stitches): "

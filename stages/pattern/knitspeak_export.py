@@ -73,7 +73,7 @@ def _row_tokens(faces: list[Face], number: int, path: str) -> list[str]:
             if not name:
                 raise KnitSpeakError(f"the cable mark on stitch {i + 1} (from the left) of row "
                                      f"{number} has no KnitSpeak name: it is part of no A/B "
-                                     "RC, LC, RPC or LPC", path=path,
+                                     "RC, LC, RPC, LPC, RSC or LSC", path=path,
                                      fix="export patterns whose cables KnitSpeak names")
             out.append(name)
             i -= int(name.split()[0].split("/")[0]) + int(name.split()[0].split("/")[1])

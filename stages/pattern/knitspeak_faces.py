@@ -104,18 +104,20 @@ MADE = {"yo": "y", "m1l": "k_-1", "m1": "k_-1", "m1r": "k_1", "m1lp": "p_-1", "m
 # with the yarn at the back on a RS row and with the yarn in front on a WS row
 SLIPS = {"sl1": None, "sl 1": None, "sl1 wyib": "RS", "sl 1 wyib": "RS", "sl1 wyif": "WS",
           "sl 1 wyif": "WS"}
-_CABLE = re.compile(r"(\d)/(\d) (RC|LC|RPC|LPC|RT|LT|RPT|LPT)")
-CABLE_KINDS = ("RC", "LC", "RPC", "LPC")
+_CABLE = re.compile(r"(\d)/(\d) (RC|LC|RPC|LPC|RSC|LSC|RT|LT|RPT|LPT)")
+CABLE_KINDS = ("RC", "LC", "RPC", "LPC", "RSC", "LSC")
 
 
 def cable_faces(a: int, b: int, kind: str, group: int = 0) -> list[Face]:
     """The faces of an A/B cable, left to right seen from the side worked. A stitches are
     held (behind for a right cross, in front for a left one) while B are worked, then the A:
     the B loops (on the left) move A stitches right and the A loops move B stitches left. A
-    purl cross purls the stitches that pass behind. Twists (RT, LT) are 1/1-style crosses and
-    are modelled as the cables."""
+    purl cross purls the stitches that pass behind; a slipped cross (RSC, LSC: our reading of
+    stitch-maps' "slip cross") slips the stitches that pass in front (the catalog's ``s``, the
+    yarn behind them) and knits those behind. Twists (RT, LT) are 1/1-style crosses and are
+    modelled as the cables."""
     kind = {"RT": "RC", "LT": "LC", "RPT": "RPC", "LPT": "LPC"}.get(kind, kind)
-    n, right = a + b, kind in ("RC", "RPC")
+    n, right = a + b, kind in ("RC", "RPC", "RSC")
     out = []
     for x in range(n):
         moves_right = x < b                       # a loop of the B group
@@ -126,8 +128,11 @@ def cable_faces(a: int, b: int, kind: str, group: int = 0) -> list[Face]:
             action = "p" if x >= a else "k"       # the B group lands on the right, purled
         else:
             action = "k"
-        out.append(Face(1, (action,), shift=a if moves_right else -b, order=1 if in_front else -1,
-                        group=group))
+        shift, order = (a if moves_right else -b), (1 if in_front else -1)
+        if kind in ("RSC", "LSC") and in_front:
+            out.append(Face(1, special="s", shift=shift, order=order, group=group))
+        else:
+            out.append(Face(1, (action,), shift=shift, order=order, group=group))
     return out
 
 
@@ -161,21 +166,28 @@ def _cost(face: Face, loops: int) -> int:
 
 
 def join_made_loops(working: list[Face], runs: list[list], path: str, side: str = "RS",
-                     catalog: Catalog | None = None) -> list[Face]:
+                     catalog: Catalog | None = None,
+                     copies: list[int] | None = None) -> list[Face]:
     """Each loop made from nothing (yo, m1l) joins one of the two faces worked beside it.
 
     working: faces in working order; runs[i]: the made loops between face i - 1 and face i
-    (runs[0] before the first, runs[-1] after the last). The loops of a run go, in order, the
-    first ones to the face before and the rest to the face after; over the row the split
-    makes as few faces with three loops (then two) as it can, and on a tie more loops join
-    the stitch worked before them. Dynamic programming along the row, exact; a run no split
-    can place is refused with its first loop's line and column. Linear in the row: at most
-    four states a face (the loops a face can still take), each trying the loops of one run."""
+    (runs[0] before the first, runs[-1] after the last), each (action, name, line, column,
+    copy); copies[i]: the copy of the row's ``*...*`` face i belongs to (0 outside it; None:
+    all 0). The loops of a run go, in order, the first ones to the face before and the rest
+    to the face after; over the row the split first makes as few loops as it can join a face
+    of another copy of the repeat (or an edge stitch: ``k1, *yo, ssk, ...`` joins each yo to
+    its ssk, not to the stitch before, so that every copy of the repeat has the same faces and
+    the repeat can be cut out where it is written), then as few faces with three loops (then
+    two), and on a tie more loops join the stitch worked before them. Dynamic programming
+    along the row, exact; a run no split can place is refused with its first loop's line and
+    column. Linear in the row: at most four states a face (the loops a face can still take),
+    each trying the loops of one run."""
     n = len(working)
     if not any(runs):
         return working
+    copies = [0] * n if copies is None else copies
     if n == 0:
-        _, name, line, column = runs[0][0]
+        _, name, line, column, _ = runs[0][0]
         fail_at(f"'{name}' has no stitch beside it to join", path, line, column,
               "put a k or p beside it")
     rooms = [_room(f) for f in working]
@@ -201,31 +213,38 @@ def join_made_loops(working: list[Face], runs: list[list], path: str, side: str 
             name = (face.mirrored() if side == "WS" else face).type_name()
             known[key] = catalog.find(name) is not None
         return known[key]
-    inf = (1 << 60, 0)
-    # best[i][s]: (cost, loops joined forward) of faces before i, with s loops of run i given
-    # to face i; choice[i][s]: the x (loops of run i given to face i - 1) that reached it
-    best: list[dict[int, tuple[int, int]]] = [{m[0]: (0, m[0])}] if m[0] <= rooms[0] else [{}]
+    def strangers(i: int, s_in: int, x: int) -> int:
+        """How many of the loops given to face i belong to another copy of the repeat."""
+        given = (*runs[i + 1][:x], *runs[i][m[i] - s_in:])
+        return sum(loop[4] != copies[i] for loop in given)
+    inf = (1 << 60, 0, 0)
+    # best[i][s]: (loops joined to another copy, cost, loops joined forward) of faces before
+    # i, with s loops of run i given to face i; choice[i][s]: the x (loops of run i given to
+    # face i - 1) that reached it
+    best: list[dict[int, tuple[int, int, int]]] = ([{m[0]: (0, 0, m[0])}] if m[0] <= rooms[0]
+                                                   else [{}])
     choice: list[dict[int, int]] = [{}]
     for i in range(n):
         interrupt.check()
-        nxt: dict[int, tuple[int, int]] = {}
+        nxt: dict[int, tuple[int, int, int]] = {}
         how: dict[int, int] = {}
         last = i == n - 1
-        for s_in, (cost, forward) in best[i].items():
+        for s_in, (crossed, cost, forward) in best[i].items():
             for x in ([m[i + 1]] if last else range(m[i + 1], -1, -1)):
                 if s_in + x > rooms[i] or not allowed(i, s_in, x):
                     continue
                 given = 0 if last else m[i + 1] - x
                 if not last and given > rooms[i + 1]:
                     continue
-                c = (cost + _cost(working[i], base[i] + s_in + x), forward + given)
+                c = (crossed + strangers(i, s_in, x),
+                     cost + _cost(working[i], base[i] + s_in + x), forward + given)
                 if c < nxt.get(given, inf):
                     nxt[given], how[given] = c, (s_in, x)
         best.append(nxt)
         choice.append(how)
         if not nxt:
             run = next((r for r in runs[:i + 2][::-1] if r), runs[i + 1] or runs[i])
-            _, name, line, column = run[0]
+            _, name, line, column, _ = run[0]
             fail_at(f"'{name}' cannot join a stitch beside it (a face needs a loop below): its "
                   "neighbours are decreases or cables, already make three loops, or would make "
                   "a face our catalog has no stitch type for", path, line, column,

@@ -93,22 +93,28 @@ def _has_variable(items: tuple) -> bool:
                                                    and _has_variable(it.items)) for it in items)
 
 
-def _tokens(items: tuple, reps: int, out: list) -> None:
+def _tokens(items: tuple, reps: int, out: list, copies: list | None = None,
+            copy: int = 0) -> None:
     """The single stitches of a row in working order: (name, line, column). Callers bound
-    the row's expanded size first (expanded_size)."""
+    the row's expanded size first (expanded_size). ``copies`` gets, for each stitch, the
+    copy of the row's ``*...*`` it belongs to (1, 2, ...; 0 outside it), so that a made loop
+    can join a stitch of its own copy (knitspeak_faces.join_made_loops)."""
+    copies = [] if copies is None else copies
     for it in items:
         if isinstance(it, Stitch):
             out.extend([(it.name, it.line, it.column)] * it.count)
+            copies.extend([copy] * it.count)
         elif isinstance(it, Group):
             for _ in range(it.times):
                 interrupt.check()
-                _tokens(it.items, reps, out)
+                _tokens(it.items, reps, out, copies, copy)
         elif isinstance(it, Repeat):
-            for _ in range(reps):
+            for k in range(reps):
                 interrupt.check()
-                _tokens(it.items, reps, out)
+                _tokens(it.items, reps, out, copies, k + 1)
         elif isinstance(it, Fill):
             out.extend([(it.name, it.line, it.column)] * reps)
+            copies.extend([copy] * reps)
 
 
 def _written(items: tuple, out: dict) -> dict:
@@ -147,12 +153,14 @@ def row_faces(row: Row, reps: int, side: str, path: str,
     if size > MAX_ROW_STITCHES:
         _too_big(row, row.numbers[0], size, reps, path)
     tokens: list = []
-    _tokens(row.items, reps, tokens)
+    copies: list[int] = []
+    _tokens(row.items, reps, tokens, copies)
     working: list[Face] = []          # faces in working order
+    working_copy: list[int] = []      # the copy of the *...* each face belongs to (0: none)
     runs: list[list] = [[]]           # runs[i]: the loops made from nothing just before face i
     group = 0
     written: dict[tuple, list[Face] | str] = {}   # a stitch as written -> its meaning (faces
-    for token in tokens:                          # are never changed, so they are shared)
+    for token, copy in zip(tokens, copies):       # are never changed, so they are shared)
         name, line, column = token
         group += 1
         if group % 1024 == 0:
@@ -169,13 +177,14 @@ def row_faces(row: Row, reps: int, side: str, path: str,
             else:
                 written[token] = meaning
         if isinstance(meaning, str):
-            runs[-1].append((meaning, name, line, column))
+            runs[-1].append((meaning, name, line, column, copy))
             continue
         faces = meaning
         for f in reversed(faces):     # working order: the rightmost (seen from that side) first
             working.append(f)
+            working_copy.append(copy)
             runs.append([])
-    working = join_made_loops(working, runs, path, side, catalog)
+    working = join_made_loops(working, runs, path, side, catalog, working_copy)
     seen = list(reversed(working))    # left to right seen from the side worked
     if side == "WS":
         mirrored: dict[int, Face] = {}            # by identity: shared faces mirrored once

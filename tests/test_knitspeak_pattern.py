@@ -99,7 +99,10 @@ def test_cables_become_cable_edges():
     assert faces("2/2 LC", "RS") == "k@+2b k@+2b k@-2f k@-2f"
     assert faces("2/2 RPC", "RS") == "p@+2f p@+2f k@-2b k@-2b"
     assert faces("2/2 LPC", "RS") == "k@+2b k@+2b p@-2f p@-2f"
-    assert faces("1/2 RC", "RS") == "k@+1f k@+1f k@-2b"      # 2 held behind, 1 crosses over them
+    # A/B: the A stitches cross in front (knotty-stitch.xml, rc-1/2: "slip next 2 stitches onto
+    # cable needle and hold at back, knit next stitch, knit 2 stitches from cable needle")
+    assert faces("1/2 RC", "RS") == "k@+2f k@-1b k@-1b"      # 2 held behind, 1 crosses over them
+    assert faces("2/1 RC", "RS") == "k@+1f k@+1f k@-2b"      # 1 held behind, 2 cross over it
     assert faces("2/2 RC", "WS") == "p@+2f p@+2f p@-2b p@-2b"
     p = pattern("Round 1: *p2, 2/2 RC, p2; rep from *.\nRound 2: *p2, k4, p2; rep from *.")
     assert p.has_cables and format_row(p.rows[0]) == "p2 k@+2f*2 k@-2b*2 p2"

@@ -109,30 +109,30 @@ CABLE_KINDS = ("RC", "LC", "RPC", "LPC", "RSC", "LSC")
 
 
 def cable_faces(a: int, b: int, kind: str, group: int = 0) -> list[Face]:
-    """The faces of an A/B cable, left to right seen from the side worked. A stitches are
-    held (behind for a right cross, in front for a left one) while B are worked, then the A:
-    the B loops (on the left) move A stitches right and the A loops move B stitches left. A
-    purl cross purls the stitches that pass behind; a slipped cross (RSC, LSC: our reading of
-    stitch-maps' "slip cross") slips the stitches that pass in front (the catalog's ``s``, the
-    yarn behind them) and knits those behind. Twists (RT, LT) are 1/1-style crosses and are
-    modelled as the cables."""
+    """The faces of an A/B cable, left to right seen from the side worked: the A stitches
+    cross in front of the B (knotty-stitch.xml's hand instructions: ``rc-1/2`` slips 2 to the
+    cable needle behind, knits 1, then the 2; ``lc-2/1`` slips 2 in front, knits 1, then the
+    2). A right cross carries the A loops (on the left) B stitches right in front and the B
+    loops A stitches left behind; a left cross carries the A loops (on the right) B stitches
+    left in front and the B loops A stitches right behind. A face's shift and order are those
+    of the loop that leaves from under it; its action is that of the stitch made on the loop
+    that lands on it. A purl cross purls the stitches that land behind; a slipped cross (RSC,
+    LSC, our reading of stitch-maps' slip cross) slips those that land in front (the catalog's
+    ``s``, the yarn behind them) and knits those behind. Twists (RT, LT) are 1/1-style crosses
+    and are modelled as the cables."""
     kind = {"RT": "RC", "LT": "LC", "RPT": "RPC", "LPT": "LPC"}.get(kind, kind)
     n, right = a + b, kind in ("RC", "RPC", "RSC")
     out = []
     for x in range(n):
-        moves_right = x < b                       # a loop of the B group
-        in_front = moves_right == right
-        if kind == "RPC":
-            action = "p" if x < a else "k"        # the A group lands on the left, purled
-        elif kind == "LPC":
-            action = "p" if x >= a else "k"       # the B group lands on the right, purled
-        else:
-            action = "k"
-        shift, order = (a if moves_right else -b), (1 if in_front else -1)
-        if kind in ("RSC", "LSC") and in_front:
+        if right:      # leaving: A (x < a) right by B, in front; lands: B on x < b, behind
+            shift, order, lands_in_front = (b, 1, x >= b) if x < a else (-a, -1, x >= b)
+        else:          # leaving: B (x < b) right by A, behind; lands: A on x < a, in front
+            shift, order, lands_in_front = (a, -1, x < a) if x < b else (-b, 1, x < a)
+        if kind in ("RSC", "LSC") and lands_in_front:
             out.append(Face(1, special="s", shift=shift, order=order, group=group))
-        else:
-            out.append(Face(1, (action,), shift=shift, order=order, group=group))
+            continue
+        action = "p" if kind in ("RPC", "LPC") and not lands_in_front else "k"
+        out.append(Face(1, (action,), shift=shift, order=order, group=group))
     return out
 
 

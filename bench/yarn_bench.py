@@ -20,7 +20,7 @@ from stitchmesh.stages.label.kernel import label_mesh
 from stitchmesh.stages.pattern.kernel import run_edits
 from stitchmesh.stages.pattern.library import PatternLibrary
 from stitchmesh.stages.tessellate.kernel import tessellate
-from stitchmesh.stages.yarn_gen.cli import auto_radius
+from stitchmesh.stages.yarn_gen.kernel import auto_radius
 from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

@@ -27,7 +27,7 @@ def yarn_swatch(generator: str, kw: dict, pattern: str | None = None,
     from stitchmesh.stages.pattern.kernel import run_edits
     from stitchmesh.stages.pattern.library import PatternLibrary
     from stitchmesh.stages.tessellate.kernel import tessellate
-    from stitchmesh.stages.yarn_gen.cli import auto_radius
+    from stitchmesh.stages.yarn_gen.kernel import auto_radius
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
 
     v, o, c = generators.GENERATORS[generator](**kw)

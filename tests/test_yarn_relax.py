@@ -270,7 +270,7 @@ def test_relaxing_a_tube_keeps_the_linking_numbers_of_its_rows():
     from stitchmesh.numerics.linking import linking_number
     from stitchmesh.stages.label.kernel import label_mesh
     from stitchmesh.stages.tessellate.kernel import tessellate
-    from stitchmesh.stages.yarn_gen.cli import auto_radius
+    from stitchmesh.stages.yarn_gen.kernel import auto_radius
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
     from stitchmesh.stages.yarn_relax.cli import make_shape
 

@@ -29,7 +29,6 @@ from stitchmesh.formats.hdf5 import (KIND_STITCH, KIND_YARN, StageFile, file_sha
                                      read_stage_file, write_stage_file)
 
 PROG = "stitchmesh-yarn-gen"
-RADIUS_PER_COURSE = 1.0 / 12.0     # auto radius: this fraction of the median course edge
 
 
 def _catalog_folders(sf: StageFile, params: dict, base: str) -> list[str]:
@@ -41,19 +40,10 @@ def _catalog_folders(sf: StageFile, params: dict, base: str) -> list[str]:
     return [f if os.path.isabs(f) else os.path.join(base, f) for f in folders]
 
 
-def auto_radius(mesh) -> float:
-    """A twelfth of the median course-edge length (scene units)."""
-    from stitchmesh.formats.schema import EDGE_COURSE
-
-    course = mesh.edges[mesh.edge_label == EDGE_COURSE]
-    lengths = np.linalg.norm(mesh.vertices[course[:, 0]] - mesh.vertices[course[:, 1]], axis=1)
-    return float(np.median(lengths)) * RADIUS_PER_COURSE
-
-
 def generate_file(source: str, params: dict, base: str, log) -> tuple[StageFile, dict]:
     """(the yarn-model file's content, figures for the log) from a stitch-mesh file."""
     from stitchmesh.catalog import check_mesh_types
-    from stitchmesh.stages.yarn_gen.kernel import KIND_NAMES, face_models, generate
+    from stitchmesh.stages.yarn_gen.kernel import KIND_NAMES, auto_radius, face_models, generate
 
     sf = read_stage_file(source, expect=(KIND_STITCH,))
     mesh = sf.mesh

@@ -21,7 +21,7 @@ from numba import njit
 
 from stitchmesh.errors import ConfigError, SchemaError
 from stitchmesh.formats.mesh import KnitMesh, YarnSet
-from stitchmesh.formats.schema import EDGE_WALE, FLAG_CABLE, FLAG_MISMATCH
+from stitchmesh.formats.schema import EDGE_COURSE, EDGE_WALE, FLAG_CABLE, FLAG_MISMATCH
 from stitchmesh.numerics.cables import cable_runs
 from stitchmesh.numerics.embedding import embed, vertex_normals
 from stitchmesh.numerics.mvc import mean_value_coordinates
@@ -34,6 +34,16 @@ ROLE_NAMES = ("stitch", "cable", "end")          # per control point
 KIND_NAMES = ("row", "cable", "tied", "mismatch")   # per yarn
 CABLE_INSET = 0.12       # a cable edge's loops end this far (of the face's height) from it
 CABLE_LIFT = 2.5         # |z| in the middle of a cable piece, yarn radii (order +1: in front)
+RADIUS_PER_COURSE = 1.0 / 12.0     # auto radius: this fraction of the median course edge
+
+
+def auto_radius(mesh: KnitMesh) -> float:
+    """The yarn radius when [yarn-gen] radius = 0: a twelfth of the median length of the
+    course edges (``mesh.edges`` (E, 2) labelled ``EDGE_COURSE``), in scene units; NaN where
+    the mesh has no course edge."""
+    course = mesh.edges[mesh.edge_label == EDGE_COURSE]
+    lengths = np.linalg.norm(mesh.vertices[course[:, 0]] - mesh.vertices[course[:, 1]], axis=1)
+    return float(np.median(lengths)) * RADIUS_PER_COURSE
 
 
 def face_models(mesh: KnitMesh, catalog, path: str | None = None):

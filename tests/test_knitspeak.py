@@ -130,7 +130,8 @@ def test_the_shared_files_parse_or_are_refused_with_line_and_column():
 
 
 ALPHABET = st.sampled_from(list("RowRundKPkp0123456789 ,;.:*[]()-/ \n") + ["Row 1: ", "rep from *",
-                            " times", "twice", "to last ", " sts", "k2tog", "2/2 RC", "(RS)"])
+                            " times", "twice", "to last ", " sts", "k2tog", "2/2 RC", "(RS)",
+                            "p0", "k0", "BO ", "BO all sts", "bind off all", "1/1 LSC", "2/1 RPC"])
 
 
 @settings(max_examples=300, deadline=None)

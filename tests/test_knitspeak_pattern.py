@@ -310,7 +310,8 @@ def test_the_library_goes_to_knitspeak_and_back_unchanged():
 BLOCKS = ["k1", "p1", "k1 tbl", "p1 tbl", "k2tog, yo, k1", "k1, yo, ssk", "yo, k1, yo, sk2p",
           "k1, yo, k2tog", "ssk, yo, k1", "2/2 RC", "2/2 LC", "2/1 RPC", "1/1 LPC",
           "k3tog, yo, k1, yo", "kfb, p2tog", "k1, m1l, k2tog", "p2tog, m1rp, p1", "sl1",
-          "cdd, yo, k1, yo", "p1, yo, p2tog"]
+          "cdd, yo, k1, yo", "p1, yo, p2tog", "1/1 LSC", "1/1 RSC", "1/2 RC", "2/1 LC",
+          "2/1 LPC", "1/2 RPC", "k2, p0", "k0, k1", "yo, ssk"]
 block_rows = st.lists(st.sampled_from(BLOCKS), min_size=1, max_size=5)
 
 

@@ -7,12 +7,14 @@ order."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import label_and_tessellate, run_tool
+from conftest import label_and_tessellate, run_tool, shared_file
 from stitchmesh.catalog import load_catalog
 from stitchmesh.formats.hdf5 import read_stage_file
 from stitchmesh.formats.schema import FLAG_CABLE, POINT_ROLE_NAMES
@@ -312,3 +314,24 @@ def test_the_crosses_pattern_is_a_valid_cable_pattern():
     for row in p.rows:
         check_cables(row, "crosses.ks")
     assert p.width == 14
+
+
+def test_every_two_number_cross_of_stitch_maps_list_has_faces():
+    """Of stitch-maps' names (test-all-knames.ks, written by others), every A/B RC, LC, RPC, LPC,
+    RSC and LSC is one row of its own that imports: A + B faces, a rearrangement of its loops,
+    the A in front; and its BO row is read as a bind-off."""
+    path = shared_file("knitspeak-hkleiros", "test-all-knames.ks")
+    lines = [ln.strip() for ln in open(path, encoding="utf-8")]
+    crosses = [ln for ln in lines if re.fullmatch(r"Row 1 : [0-9]/[0-9] (RC|LC|RPC|LPC|RSC|LSC) \.",
+                                                  ln)]
+    assert len(crosses) >= 50 and any("LSC" in c for c in crosses) and any("RSC" in c
+                                                                            for c in crosses)
+    for ln in crosses:
+        a, b = (int(n) for n in re.search(r"([0-9])/([0-9])", ln).groups())
+        p = pattern(ln)
+        (row,) = p.rows
+        assert len(row) == a + b and sum(1 for s in row if s.cable_order > 0) == a, ln
+        check_cables(row, path)
+    assert "Row 1 : BO ." in lines
+    (bind_off,) = parse_knitspeak("Row 1 : BO .")
+    assert bind_off.items == (Stitch("bo", 1, 1, 9),)

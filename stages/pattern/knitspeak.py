@@ -16,7 +16,12 @@ a row at most MAX_ROW_STITCHES stitches once its brackets are expanded (counted 
 while it is read, counts times repeat counts, so nothing is ever expanded to find out; a
 ``*...*`` repeat counts once here, and the pattern stage counts it again once its number of
 repeats is known). Numbers are written with the digits 0-9 (others, such as ``١٢``, are
-refused); a byte-order mark at the start of the text is dropped.
+refused); a byte-order mark at the start of the text is dropped. ``k0`` and ``p0`` (a size of
+a multi-size pattern that has none of them) are read as nothing; any other stitch written 0
+times is refused at the 0. ``BO 17 sts``, ``BO all sts`` (``BO rem sts``, ``Bind off all
+sts``) and ``BO`` are the bind-off (a ``bo`` stitch with its count, or a ``bo`` fill across
+the row); a row of only cast-on or bind-off is the garment's border, not a pattern row
+(knitspeak_pattern.ordered_rows).
 """
 
 from __future__ import annotations

@@ -215,7 +215,11 @@ def _sides(rows: list[Row], path: str) -> dict[int, str]:
 
 
 def _is_border(row: Row) -> bool:
-    """A row of cast-on or bind-off stitches only (made by the garment's borders)."""
+    """A row of cast-on or bind-off stitches only (``CO 18 sts``, ``BO all sts``): made by the
+    garment's borders, not by the pattern. The stitch mesh has them already: tessellate gives
+    the faces of the first row the type ``cast-on`` and those whose top edges lie on the
+    border ``bind-off`` (stitch_types/special.toml, paper 4.3), and a pattern region leaves
+    those border faces alone (tiling.BORDER_TYPES)."""
     names = _written(row.items, {})
     return bool(names) and all(t[0] in ("co", "bo", "bindoff") for t in names)
 

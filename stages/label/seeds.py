@@ -5,50 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from stitchmesh.errors import ConfigError, LabelError
-from stitchmesh.numerics.topology import EdgeTopology, boundary_loops, face_components
+from stitchmesh.numerics.border_sides import border_pieces
+from stitchmesh.numerics.topology import EdgeTopology, face_components
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
-EVEN_TURN_DEGREES = 10.0
-
-
-RIGHT_ANGLE_TURN = 89.0     # degrees: an evenly turning loop with turns this sharp has corners
-
-
-def border_pieces(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
-                  topo: EdgeTopology, extent: str, corner_angle: float
-                  ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Border loops ("loop") or their sides ("side": runs between corners where the border turns
-    by more than ``corner_angle`` degrees; a loop whose turns all lie within EVEN_TURN_DEGREES
-    of each other, like a tube's rim, is a single side). Each item is (vertices (k+1,) or (k,), edges (k,))."""
-    pieces = []
-    for vs, es in boundary_loops(offsets, corners, topo):
-        if extent == "loop":
-            pieces.append((vs, es))
-            continue
-        p = vertices[vs]
-        incoming = p - np.roll(p, 1, axis=0)
-        outgoing = np.roll(p, -1, axis=0) - p
-        cos = np.einsum("ij,ij->i", incoming, outgoing) / np.maximum(
-            np.linalg.norm(incoming, axis=1) * np.linalg.norm(outgoing, axis=1), 1e-300)
-        turn = np.degrees(np.arccos(np.clip(cos, -1, 1)))
-        # a loop that turns evenly (a coarse tube's rim turns 360/n degrees at every vertex) is
-        # one smooth side, however coarse; otherwise corners turn sharper than corner_angle. A
-        # loop of right-angle (or sharper) turns is a polygon's outline, not a rim: a single
-        # quad's border has four sides
-        even = (turn.max() - turn.min() <= EVEN_TURN_DEGREES) and turn.max() < RIGHT_ANGLE_TURN
-        corner_at = np.zeros(0, dtype=np.int64) if even else np.flatnonzero(turn > corner_angle)
-        if corner_at.size == 0:
-            pieces.append((vs, es))
-            continue
-        k = len(vs)
-        for i, start in enumerate(corner_at.tolist()):
-            stop = corner_at[(i + 1) % len(corner_at)]
-            n = (stop - start) % k or k
-            idx = (start + np.arange(n)) % k
-            pieces.append((np.append(vs[idx], vs[(start + n) % k]), es[idx]))
-    return pieces
-
-
 def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ab = b - a
     t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)

@@ -405,6 +405,7 @@ class _Builder:
         self.face_row: list[int] = []
         self.row = -1
         self.saddles = np.zeros((0, 3))          # where rows split or merge (see mark)
+        self.corner_angle = 50.0                 # degrees: a border's sides end where it turns more
 
     def new_row(self) -> None:
         self.row += 1
@@ -659,9 +660,72 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
     return kind
 
 
+def _split_run(run: Run, flag: np.ndarray) -> list[Run]:
+    """A border run cut into the runs of its edges whose two ends carry the same flag ("B",
+    "T" or "W"; an edge between two flags is "W"), in order, ends shared."""
+    v = run.vertices
+    edge = np.where(flag[:-1] == flag[1:], flag[:-1], "W")
+    cuts = np.flatnonzero(edge[1:] != edge[:-1]) + 1
+    starts = np.concatenate([[0], cuts])
+    stops = np.concatenate([cuts, [len(edge)]])
+    return [Run(str(edge[a]), v[a:z + 1], False) for a, z in zip(starts, stops)]
+
+
+def _inner_side(points: np.ndarray, corner_angle: float) -> np.ndarray | None:
+    """(k,) bool: the vertices of the open polyline ``points`` (k, 3) between its first and
+    last corner (a turn sharper than ``corner_angle`` degrees), both included; None where it
+    has fewer than two corners."""
+    if len(points) < 3:
+        return None
+    a, b = points[1:-1] - points[:-2], points[2:] - points[1:-1]
+    cos = np.einsum("ij,ij->i", a, b) / np.maximum(
+        np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+    at = np.flatnonzero(np.degrees(np.arccos(np.clip(cos, -1, 1))) > corner_angle) + 1
+    if len(at) < 2:
+        return None
+    inner = np.zeros(len(points), bool)
+    inner[at[0]:at[-1] + 1] = True
+    return inner
+
+
+def level_border_runs(c: list[Run], V: np.ndarray, t: np.ndarray, lo: float, hi: float,
+                      corner_angle: float) -> list[Run]:
+    """The boundary cycle ``c`` of an open band with the level parts of its border taken as
+    course lines: where the band has no lower course line, the border edges at its lowest
+    value (a seed border side, t = lo) are its bottom "B"; where it has no upper one and a
+    border run turns at two corners or more, the part between its first and last corner (a flat
+    piece's top side, past the two sides the rows run up) is its top "T", if all of it lies in
+    the band's upper half. V, t: the cut mesh's vertices (n, 3) and field (n,); lo, hi: the
+    band's lowest and highest values."""
+    kinds = {r.kind for r in c}
+    out: list[Run] = []
+    for r in c:
+        if r.kind != "W" or r.closed:
+            out.append(r)
+            continue
+        flag = np.full(len(r.vertices), "W")
+        if "B" not in kinds:
+            flag[t[r.vertices] <= lo + EPS * (hi - lo)] = "B"
+        inner = _inner_side(V[r.vertices], corner_angle) if "T" not in kinds else None
+        if inner is not None and (t[r.vertices[inner]] > 0.5 * (lo + hi)).all():
+            flag[inner] = "T"
+        out += _split_run(r, flag)
+    return out
+
+
 def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
     """A band with one boundary cycle of several runs: a strip, a ridge strip or an open fan."""
     cut = b.cut
+    tri_t = cut.t[cut.T[band.triangles]]
+    given = {id(r) for r in c}
+    c = level_border_runs(c, cut.V, cut.t, float(tri_t.min()), float(tri_t.max()),
+                          b.corner_angle)
+    for kind in ("B", "T"):        # border runs taken as course lines get coarse vertices
+        for r in c:
+            if r.kind == kind and id(r) not in given:
+                below = [b.course(q.vertices, False) for q in c if q.kind == "B"]
+                b.mark(r.vertices, False, b.xyz()[np.concatenate(below).astype(np.int64)]
+                       if kind == "T" and below else None)
     n = len(c)
     level_runs = [i for i in range(n) if c[i].kind != "W"]
     kinds = [c[i].kind for i in level_runs]
@@ -878,7 +942,8 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     piece = _pieces(Tf, len(Uf))
     loop_piece = np.array([piece[lp[0]] for lp in loops], np.int64)
     sources, seed_notes = source_vertices(params["seeds"], Uf, loops, piece, loop_piece,
-                                          len(V), config_path, frame=frame)
+                                          len(V), config_path, frame=frame,
+                                          corner_angle=float(params["corner_angle"]))
     notes += seed_notes
     interrupt.check()
     log.debug("time function: the heat method on %d vertices", len(Uf))
@@ -901,6 +966,7 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     log.debug("cutting along %d course lines", len(levels))
     cut = level_cut.cut_levels(Uf, Tf, t, levels, EPS * height)
     builder = _Builder(cut, width, unit)
+    builder.corner_angle = float(params["corner_angle"])
     log.debug("bands of %d triangles", len(cut.T))
     all_bands = bands(cut)
     builder.saddles = _saddle_points(all_bands, cut)

@@ -36,9 +36,14 @@ STAGE = StageSpec(
         Parameter("seeds", [{"lowest": "y"}],
                   "where the knitting starts: { lowest = AXIS } (the border loop of each piece "
                   "lowest along AXIS, \"-y\" for highest; a closed piece starts at its lowest "
-                  "vertex), { point = [x, y, z] } (the nearest border loop; on a closed piece "
-                  "the nearest vertex) or { vertices = [i, ...] } (input vertex ids)",
+                  "vertex, or the centre of its lowest flat cap), { point = [x, y, z] } (the "
+                  "nearest border loop; on a closed piece the nearest vertex) or "
+                  "{ vertices = [i, ...] } (input vertex ids); extent = \"side\" in a lowest "
+                  "or point seed takes one side of the border (between corners that turn by "
+                  "more than corner_angle), as a flat piece is cast on along its bottom edge",
                   check=check_seeds),
+        Parameter("corner_angle", 50.0, "degrees of turn that end a border side (seeds with "
+                  "extent = \"side\")", kind="float", low=0.0, high=180.0),
         Parameter("face_stitches", [4, 3], "size of a face of the labelled mesh: stitches "
                   "across (course direction), stitch rows up (wale direction); course lines lie "
                   "this many wale heights apart", check=_check_face_stitches),

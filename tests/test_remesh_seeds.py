@@ -1,0 +1,144 @@
+"""remesh seeds as a knitter places them (issue 29 item 1): a flat piece cast on along one
+border side (extent = "side") knits straight rows up it, not rings round its border; a closed
+piece seeded "lowest" where it is flat (a capped cylinder) starts at the cap's centre, so its
+rows are level rings; the border-side split shared with label; bad seeds refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stitchmesh.errors import ConfigError
+from stitchmesh.numerics import generators
+from stitchmesh.numerics.border_sides import loop_corners, split_at_corners
+from stitchmesh.registry import stage_defaults
+from stitchmesh.stages.mesh_relax.kernel import relax
+from stitchmesh.stages.remesh.kernel import remesh
+from stitchmesh.stages.remesh.seeds import check_seeds, flat_cap_centre
+from stitchmesh.stages.tessellate.kernel import tessellate
+
+SIZE = (0.005, 0.004)
+FACE_HEIGHT = 3 * SIZE[1]           # the default face_stitches = [4, 3]
+
+
+def face_centroids(mesh) -> np.ndarray:
+    """(F, 3) the mean of each face's corners."""
+    sizes = np.diff(mesh.face_offsets)
+    face = np.repeat(np.arange(mesh.n_faces), sizes)
+    sums = np.zeros((mesh.n_faces, 3))
+    np.add.at(sums, face, mesh.vertices[mesh.face_vertices])
+    return sums / sizes[:, None]
+
+
+def remeshed(V, o, c, **params):
+    return remesh(V, o, c, dict(stage_defaults("remesh"), **params), SIZE)
+
+
+def capped_cylinder(radius=0.03, height=0.06, segments=24, rings=6):
+    """A closed cylinder round the y axis: the tube generator's quads and a triangle fan on
+    each end, the fans' centres on the axis (the caps flat at y = 0 and y = height)."""
+    V, o, c = generators.tube(radius, height, segments, rings)
+    n = len(V)
+    V = np.vstack([V, [[0.0, 0.0, 0.0], [0.0, height, 0.0]]])
+    bottom, top = np.arange(segments), rings * segments + np.arange(segments)
+    fans = [np.array([n, bottom[(k + 1) % segments], bottom[k]]) for k in range(segments)]
+    fans += [np.array([n + 1, top[k], top[(k + 1) % segments]]) for k in range(segments)]
+    faces = [c[o[f]:o[f + 1]] for f in range(len(o) - 1)] + fans
+    offsets = np.concatenate([[0], np.cumsum([len(f) for f in faces])])
+    return V, offsets, np.concatenate(faces)
+
+
+def test_a_sheet_cast_on_along_its_bottom_side_knits_straight_rows_up_it():
+    """extent = "side": every band a strip (no fan to or from a corner), only quads, rows
+    ordered by height with each row's faces at one height to within a quarter row, and as many
+    rows as the sheet is face rows tall; then tessellate and mesh-relax leave no inverted face."""
+    V, o, c = generators.sheet(0.1, 0.08, 6, 5)
+    r = remeshed(V, o, c, seeds=[{"lowest": "y", "extent": "side"}])
+    assert r.report["row_kinds"] == {"strip": r.report["rows"]}
+    assert r.report["rows"] == round(0.08 / FACE_HEIGHT)
+    m = r.mesh
+    assert (np.diff(m.face_offsets) == 4).all()
+    y = face_centroids(m)[:, 1]
+    rows = np.unique(m.face_row)
+    row_y = np.array([np.median(y[m.face_row == k]) for k in rows])
+    assert (np.diff(row_y) > 0.5 * FACE_HEIGHT).all()
+    spread = [np.ptp(y[m.face_row == k]) for k in rows[1:-1]]     # the inner rows
+    assert max(spread) < 0.25 * FACE_HEIGHT
+    res = tessellate(m, SIZE, stage_defaults("tessellate"))
+    rr = relax(res.mesh, res.input_mesh, dict(stage_defaults("mesh-relax"), max_steps=200))
+    assert len(rr.inverted) == 0
+
+
+def test_a_sheet_seeded_by_its_whole_border_loop_knits_rings_instead():
+    """The default extent = "loop" takes the sheet's only border loop: rows run round it to
+    the centre, so some row's faces span most of the sheet's height (the rings' sides)."""
+    V, o, c = generators.sheet(0.1, 0.08, 6, 5)
+    m = remeshed(V, o, c, seeds=[{"lowest": "y"}]).mesh
+    y = face_centroids(m)[:, 1]
+    assert max(np.ptp(y[m.face_row == k]) for k in np.unique(m.face_row)) > 0.04
+
+
+def test_a_side_seed_by_point_takes_the_side_nearest_the_point():
+    """{ point, extent = "side" } near the sheet's left side: rows run up from x = 0, so the
+    rows are ordered along x."""
+    V, o, c = generators.sheet(0.08, 0.1, 5, 6)
+    r = remeshed(V, o, c, seeds=[{"point": [0.0, 0.05, 0.0], "extent": "side"}])
+    assert r.report["row_kinds"] == {"strip": r.report["rows"]}
+    x = face_centroids(r.mesh)[:, 0]
+    row_x = [np.median(x[r.mesh.face_row == k]) for k in np.unique(r.mesh.face_row)]
+    assert (np.diff(row_x) > 0).all()
+
+
+def test_a_closed_capped_cylinder_starts_at_its_caps_centre_and_knits_level_rings():
+    """lowest = "y" on a closed piece whose lowest part is a flat cap: the source is the cap
+    vertex nearest its centre (on the axis), not one of the rim's; the cylinder's rows then
+    lie level: each side row's faces within a quarter row of one height."""
+    V, o, c = capped_cylinder()
+    r = remeshed(V, o, c, seeds=[{"lowest": "y"}])
+    assert any("centre of its flat cap" in n for n in r.notes)
+    m = r.mesh
+    cent = face_centroids(m)
+    side = np.hypot(cent[:, 0], cent[:, 2]) > 0.9 * 0.03
+    side &= (cent[:, 1] > FACE_HEIGHT) & (cent[:, 1] < 0.06 - FACE_HEIGHT)
+    spread = [np.ptp(cent[side & (m.face_row == k), 1]) for k in np.unique(m.face_row[side])]
+    assert max(spread) < 0.25 * FACE_HEIGHT
+
+
+def test_the_flat_cap_centre_is_the_cap_vertex_nearest_its_centroid():
+    """A 5 x 5 grid at y = 0 under a raised vertex: the grid's middle vertex; a piece whose
+    lowest point is one vertex starts there."""
+    x, z = np.meshgrid(np.arange(5.0), np.arange(5.0))
+    V = np.stack([x.ravel(), np.zeros(25), z.ravel()], 1)
+    V = np.vstack([V, [[2.0, 3.0, 2.0]]])
+    v, cap = flat_cap_centre(V, np.arange(26), 1, 1.0)
+    assert (v, cap) == (12, 25)
+    V[7, 1] = -0.5
+    assert flat_cap_centre(V, np.arange(26), 1, 1.0) == (7, 1)
+
+
+def test_border_sides_split_a_square_at_its_four_corners_and_a_rim_not_at_all():
+    k = 40
+    square = np.concatenate([np.stack([np.linspace(0, 1, 11)[:-1], np.zeros(10)], 1),
+                             np.stack([np.ones(10), np.linspace(0, 1, 11)[:-1]], 1),
+                             np.stack([np.linspace(1, 0, 11)[:-1], np.ones(10)], 1),
+                             np.stack([np.zeros(10), np.linspace(1, 0, 11)[:-1]], 1)])
+    square = np.column_stack([square, np.zeros(k)])
+    at = loop_corners(square, 50.0)
+    assert at.tolist() == [0, 10, 20, 30]
+    sides = split_at_corners(np.arange(k), np.arange(k), at)
+    assert [len(vs) for vs, _ in sides] == [11] * 4
+    assert sum(len(es) for _, es in sides) == k
+    ring = np.column_stack([np.cos(np.arange(12) * np.pi / 6), np.sin(np.arange(12) * np.pi / 6),
+                            np.zeros(12)])
+    assert loop_corners(ring, 25.0).size == 0         # 30 degree turns, all alike: a rim
+
+
+@pytest.mark.parametrize("seed, fix", [
+    ({"vertices": [0, 1], "extent": "side"}, "leave extent out"),
+    ({"lowest": "y", "extent": "edge"}, "extent = \"side\""),
+])
+def test_a_bad_extent_is_refused_naming_its_key(seed, fix):
+    with pytest.raises(ConfigError) as err:
+        check_seeds([seed], "remesh.seeds", "pipeline.toml")
+    assert err.value.element == "key remesh.seeds[0].extent"
+    assert fix in err.value.fix

@@ -150,3 +150,26 @@ def write_bytes(path: str, data) -> None:
 def write_text(path: str, text: str) -> None:
     """Write ``text`` as UTF-8 to ``path`` atomically (see write_bytes)."""
     write_bytes(path, text.encode("utf-8"))
+
+
+def remove_files(*paths: str) -> None:
+    """Remove each of ``paths`` that exists (a path never made is fine)."""
+    for path in paths:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(path)
+
+
+@contextlib.contextmanager
+def removed_on_failure(*paths: str, on: tuple[type[BaseException], ...] = (BaseException,),
+                       unless: tuple[type[BaseException], ...] = ()) -> Iterator[None]:
+    """Remove ``paths`` (those that exist) when the block raises an exception of the types
+    ``on`` (default: any, KeyboardInterrupt and interrupt.Interrupted included) that is none of
+    ``unless``, then raise it again; on success, or any other exception, keep them. What a
+    stage command wraps its run in, so that a failed run leaves no output behind, not even an
+    older one."""
+    try:
+        yield
+    except BaseException as exc:
+        if isinstance(exc, on) and not isinstance(exc, unless):
+            remove_files(*paths)
+        raise

@@ -12,7 +12,6 @@ examples:
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 
@@ -21,6 +20,7 @@ import numpy as np
 from stitchmesh import cli
 from stitchmesh.formats.schema import UNITS
 from stitchmesh.errors import ConfigError, LabelError
+from stitchmesh.formats.atomic import remove_files, removed_on_failure
 from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, provenance, write_stage_file
 from stitchmesh.sources import load_source
 from stitchmesh.stages.label.kernel import label_mesh
@@ -45,13 +45,8 @@ def _resolve(args):
 def _body(args) -> int:
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
     spec, params, units, scene, output, config, base, keys = _resolve(args)
-    try:
+    with removed_on_failure(output):      # a failed run leaves no output, not even an older one
         return _label(args, log, spec, params, units, scene, output, config, base, keys)
-    except BaseException:
-        # a failed run leaves no output file behind, not even an older one
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(output)
-        raise
 
 
 def _label(args, log, spec, params, units, scene, output, config, base, keys) -> int:
@@ -81,8 +76,7 @@ def _label(args, log, spec, params, units, scene, output, config, base, keys) ->
         (log.warning if note.startswith("WARNING") else log.info)(note)
     attrs = provenance("label", params, mesh.source, units, scene, digest)
     write_stage_file(output, StageFile(KIND_LABELLED, result.mesh, attrs))
-    with contextlib.suppress(FileNotFoundError):
-        os.remove(error_vtu)
+    remove_files(error_vtu)
     log.info("wrote %s", output)
     if args.vtk:
         cli.write_views(output, log)

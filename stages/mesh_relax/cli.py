@@ -18,14 +18,13 @@ examples:
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 import time
 
 from stitchmesh import cli, interrupt
 from stitchmesh.catalog import check_mesh_types, load_catalog
-from stitchmesh.formats.atomic import DiskFullError
+from stitchmesh.formats.atomic import DiskFullError, remove_files, removed_on_failure
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.errors import RelaxError
@@ -42,14 +41,9 @@ def _body(args) -> int:
     source, params, scene, output = run.source, run.params, run.scene_name, run.output
     history_path = cli.sibling(output, "-history.nc")
     # the outputs are one unit: no history of an earlier run stays beside this run's output
-    with contextlib.suppress(FileNotFoundError):
-        os.remove(history_path)
-    try:
+    remove_files(history_path)
+    with removed_on_failure(output):      # a failed run leaves no output behind
         _relax(args, log, source, params, scene, output, history_path, run.base)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(output)
-        raise
     return 0
 
 

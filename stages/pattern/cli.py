@@ -19,7 +19,6 @@ examples:
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 import time
@@ -28,6 +27,7 @@ from stitchmesh import cli
 from stitchmesh.catalog import check_mesh_types, load_catalog
 from stitchmesh.registry import stage_defaults
 from stitchmesh.errors import ConfigError
+from stitchmesh.formats.atomic import removed_on_failure
 from stitchmesh.formats.hdf5 import (KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
@@ -96,12 +96,8 @@ def _body(args) -> int:
         sys.stdout.write(format_pattern(region_pattern(sf.mesh, (start, stop))))
         return 0
     run = cli.resolve_stage(args, "pattern")
-    try:
+    with removed_on_failure(run.output):      # a failed run leaves no output behind
         _pattern(args, log, run)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(run.output)
-        raise
     return 0
 
 

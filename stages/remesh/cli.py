@@ -14,12 +14,11 @@ examples:
 
 from __future__ import annotations
 
-import contextlib
-import os
 import sys
 
 from stitchmesh import cli
 from stitchmesh.errors import ConfigError
+from stitchmesh.formats.atomic import remove_files, removed_on_failure
 from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, provenance, write_stage_file
 from stitchmesh.formats.schema import UNITS
 from stitchmesh.sources import load_source
@@ -46,12 +45,8 @@ def _body(args) -> int:
     if not all(s > 0 for s in size):
         raise ConfigError(f"the stitch size {size} must be positive", element="--stitch-size",
                           fix="give a course width and a wale height, e.g. 0.006 0.005")
-    try:
+    with removed_on_failure(run.output):      # a failed run leaves no output behind
         return _remesh(args, log, run, units, size)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(run.output)         # a failed run leaves no output behind
-        raise
 
 
 def _remesh(args, log, run, units, size) -> int:
@@ -75,8 +70,7 @@ def _remesh(args, log, run, units, size) -> int:
         log.info(note)
     attrs = provenance("remesh", run.params, mesh.source, units, run.scene_name, digest)
     write_stage_file(run.output, StageFile(KIND_LABELLED, result.mesh, attrs))
-    with contextlib.suppress(FileNotFoundError):
-        os.remove(error_vtu)
+    remove_files(error_vtu)
     log.info("wrote %s", run.output)
     if args.vtk:
         cli.write_views(run.output, log)

@@ -16,7 +16,6 @@ examples:
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 import time
@@ -26,6 +25,7 @@ import h5py
 from stitchmesh import cli
 from stitchmesh.catalog import load_catalog
 from stitchmesh.errors import ConfigError, SchemaError, TessellateError
+from stitchmesh.formats.atomic import remove_files, removed_on_failure
 from stitchmesh.formats.hdf5 import (KIND_LABELLED, KIND_STITCH, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 from stitchmesh.stages.tessellate.kernel import tessellate
@@ -57,13 +57,8 @@ def _body(args) -> int:
     source, params, scene, output, config = (run.source, run.params, run.scene_name, run.output,
                                              run.config)
     error_vtu = cli.sibling(output, "-error.vtu")
-    try:
+    with removed_on_failure(output):      # a failed run leaves no output, not even an older one
         _tessellate(args, log, source, params, size, scene, output, config, error_vtu, run.keys)
-    except BaseException:
-        # a failed run leaves no output file behind, not even an older one
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(output)
-        raise
     return 0
 
 
@@ -89,8 +84,7 @@ def _tessellate(args, log, source, params, size, scene, output, config, error_vt
     attrs = provenance("tessellate", recorded, source, sf.attrs.get("units", "unitless"), scene,
                        file_sha256(source))
     write_stage_file(output, StageFile(KIND_STITCH, result.mesh, attrs, result.input_mesh))
-    with contextlib.suppress(FileNotFoundError):
-        os.remove(error_vtu)
+    remove_files(error_vtu)
     log.info("wrote %s in %.2f s", output, time.perf_counter() - t0)
     if args.vtk:
         cli.write_views(output, log)

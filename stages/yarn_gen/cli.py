@@ -16,7 +16,6 @@ examples:
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 import time
@@ -25,6 +24,7 @@ import numpy as np
 
 from stitchmesh import cli, interrupt
 from stitchmesh.catalog import load_catalog
+from stitchmesh.formats.atomic import remove_files, removed_on_failure
 from stitchmesh.formats.hdf5 import (KIND_STITCH, KIND_YARN, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
 
@@ -81,9 +81,7 @@ def _body(args) -> int:
     run = cli.resolve_stage(args, "yarn-gen")
     params, output = run.params, run.output
     sides = [cli.sibling(output, ".bcc"), cli.sibling(output, ".obj")]
-    for path in sides:        # the outputs are one unit: nothing of an earlier run stays
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(path)
+    remove_files(*sides)      # the outputs are one unit: nothing of an earlier run stays
     t0 = time.perf_counter()
     sf, fig = generate_file(run.source, params, run.base, log)
     log.info("input %s: %d stitch faces, %d stitch models", run.source, fig["faces"], fig["models"])
@@ -92,7 +90,7 @@ def _body(args) -> int:
              ", ".join(f"{v} {k}" for k, v in fig["kinds"].items()), fig["control_points"],
              fig["loops"], fig["radius"], sf.attrs["units"], fig["seconds"])
     interrupt.check()
-    try:
+    with removed_on_failure(output, *sides):
         write_stage_file(output, sf)
         if params["bcc"]:
             from stitchmesh.formats.bcc import curves_from_yarns, write_bcc
@@ -104,11 +102,6 @@ def _body(args) -> int:
 
             write_obj_lines(sides[1], sf.yarns, int(params["samples"]))
             log.info("wrote %s", sides[1])
-    except BaseException:
-        for path in [output, *sides]:
-            with contextlib.suppress(FileNotFoundError):
-                os.remove(path)
-        raise
     log.info("wrote %s in %.2f s", output, time.perf_counter() - t0)
     if args.vtk:
         cli.write_views(output, log)

@@ -9,7 +9,6 @@ refusal (a diverging relaxation, bad input, a full disk) removes what the run wr
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os
@@ -23,7 +22,7 @@ import numpy as np
 from stitchmesh import cli, interrupt
 from stitchmesh.catalog import read_checked
 from stitchmesh.errors import RelaxError, SchemaError, StitchMeshError
-from stitchmesh.formats.atomic import remove_stale
+from stitchmesh.formats.atomic import remove_files, remove_stale, removed_on_failure
 from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenance,
                                      write_stage_file)
 from stitchmesh.formats.history import HistoryWriter, check_partial, partial_path
@@ -150,12 +149,6 @@ def _one_line(err: StitchMeshError) -> str:
     return ": ".join(str(p) for p in (err.path, err.element, err.message) if p)
 
 
-def _remove(*paths: str) -> None:
-    for path in paths:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(path)
-
-
 def _resume_point(args, log, checkpoint_path: str, history_path: str, setup: Setup,
                   params: dict, print_: str) -> checkpoint.Checkpoint | None:
     """The checkpoint to continue from (its L-BFGS memory and contact list put into the model),
@@ -239,20 +232,15 @@ def _body(args) -> int:
     remove_stale(checkpoint_path)           # the temporary file of a writer killed outright
     ck = _resume_point(args, log, checkpoint_path, history_path, setup, params, print_)
     if ck is None:
-        _remove(checkpoint_path, history_path, partial_path(history_path))
+        remove_files(checkpoint_path, history_path, partial_path(history_path))
     elif not params["history"]:
-        _remove(partial_path(history_path))
-    try:
+        remove_files(partial_path(history_path))
+    # interrupted, the checkpoint and partial history stay; refused, nothing of this run stays;
+    # failed otherwise, the output goes
+    with removed_on_failure(output, unless=(interrupt.Interrupted,)), \
+            removed_on_failure(checkpoint_path, partial_path(history_path), on=(StitchMeshError,)):
         _relax(log, sf, setup, source, sha, params, args.vtk, output, history_path,
                checkpoint_path, print_, ck)
-    except interrupt.Interrupted:           # the checkpoint and partial history stay
-        raise
-    except StitchMeshError:                 # refused: nothing of this run stays
-        _remove(output, checkpoint_path, partial_path(history_path))
-        raise
-    except BaseException:
-        _remove(output)
-        raise
     return 0
 
 
@@ -359,7 +347,7 @@ def _relax(log, sf, setup, source, sha, params, vtk, output, history_path, check
         history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,
                         "steps": int(result.steps)})
         log.info("wrote %s", history_path)
-    _remove(checkpoint_path)
+    remove_files(checkpoint_path)
     log.info("wrote %s", output)
     if vtk:
         cli.write_views(output, log)

@@ -79,10 +79,13 @@ def wale_columns(fs: Faces, region: dict[int, list[int]], pattern: Pattern, tili
         for k in range(len(t) - 1):
             below[edge_key(t[k], t[k + 1])] = f
     col: dict[int, int] = {}
+    # partial tiling: a narrow first row (the few stitches of a front edge) is all border, as
+    # long as some row of the region takes a repeat; a region no row of which does is refused
+    fits = tiling == "partial" and any(len(f) >= pattern.width for f in region.values())
     for i, r in enumerate(sorted(region)):
         faces = region[r]
         n, left = columns_for(pattern, len(faces), tiling if i == 0 else "partial", r, key, path,
-                              narrow_ok=i > 0)
+                              narrow_ok=i > 0 or fits)
         for k, f in enumerate(faces):
             b = fs.bottom[f]
             parent = below.get(edge_key(b[0], b[1])) if i > 0 and len(b) > 1 else None

@@ -281,3 +281,7 @@ def poncho(width: float = 0.8, neck: float = 0.12, slope: float = 0.7, segments:
 GENERATORS = {"sheet": sheet, "tube": tube, "tapered_tube": tapered_tube, "hat": hat,
               "ellipsoid": ellipsoid, "branching_tube": branching_tube, "glove": glove,
               "sweater": sweater, "poncho": poncho}
+
+from stitchmesh.numerics import garment_shapes  # noqa: E402  (issue 29's suite; imports none of these)
+
+GENERATORS.update(garment_shapes.GENERATORS)

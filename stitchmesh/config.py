@@ -22,8 +22,8 @@ from stitchmesh.errors import ConfigError
 from stitchmesh.formats.schema import UNITS
 from stitchmesh.makesafe import check_name
 from stitchmesh.sweeps import expand_sweeps
-from stitchmesh.stagespec import (POLYGON_MESH, StageSpec, check_make_safe_path, expect, is_point,
-                                  unknown_keys)
+from stitchmesh.stagespec import (POLYGON_MESH, YARN_MODEL, StageSpec, check_make_safe_path,
+                                  expect, is_point, unknown_keys)
 
 OUTPUTS = ("vtk", "pictures", "checks")
 MAX_GENERATOR_COUNT = 100_000
@@ -36,9 +36,6 @@ YARN_KEYS = ("diameter", "loop_length")
 # a loop's length over the stitch's larger side (Munden's dry-relaxed plain knit: l = 3.8 x the
 # course width = 5.0 x the wale height); outside this range no stitch of that size is made of it
 LOOP_PER_STITCH = (1.0, 20.0)
-# the stage parameters the scene's yarn table sets: yarn key -> (stage, parameter, factor)
-YARN_PARAMETERS = {"diameter": ("yarn-gen", "radius", 0.5),
-                   "loop_length": ("yarn-relax", "loop_length", 1.0)}
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 CLOSEUP_KEYS = {"stage": None, "focus": ("top", "bottom", "cable"), "view": ("top", "bottom", "front",
                 "back", "side", "iso"), "zoom": None, "color": None}
@@ -273,7 +270,8 @@ def _check_closeups(items, stages: list[str], outputs: list[str], key: str, path
     out = []
     for i, item in enumerate(items):
         k = f"{key}[{i}]"
-        expect(item, dict, k, path, "a table such as { stage = \"mesh-relax\", focus = \"top\" }")
+        expect(item, dict, k, path,
+               f"a table such as {{ stage = \"{stages[-1]}\", focus = \"top\" }}")
         unknown_keys(item, CLOSEUP_KEYS, k + ".", path)
         if item.get("stage") not in stages or not registry.get(item["stage"]).views:
             raise ConfigError(f"stage {item.get('stage')!r} is not one of the scene's stages",
@@ -300,10 +298,11 @@ def _check_closeups(items, stages: list[str], outputs: list[str], key: str, path
         if c["color"] not in COLOURS:
             raise ConfigError(f"unknown color {c['color']!r}", path=path, element=f"key {k}.color",
                               fix=f"use one of {', '.join(COLOURS)}")
-        if c["color"].startswith("yarn") and registry.get(c["stage"]).writes != "yarn-model":
+        if c["color"].startswith("yarn") and registry.get(c["stage"]).writes != YARN_MODEL:
             raise ConfigError(f"color {c['color']!r} draws yarns, which stage {c['stage']!r} does "
                               "not write", path=path, element=f"key {k}.color",
-                              fix="use it with a stage that writes a yarn-model file (yarn-gen)")
+                              fix="use it with a stage that writes a yarn-model file "
+                                  f"({_writers(YARN_MODEL)[0]})")
         out.append(c)
     return out
 
@@ -341,7 +340,7 @@ def _check_scene(name: str, table, path: str, base: str) -> Scene:
         if o not in OUTPUTS:
             raise ConfigError(f"unknown output {o!r}", path=path, element=f"key {key}.outputs[{i}]",
                               fix=f"outputs are {', '.join(OUTPUTS)}")
-    if "checks" in outputs and "yarn-gen" not in stages:
+    if "checks" in outputs and not any(s in _writers(YARN_MODEL) for s in stages):
         raise ConfigError("the checks output checks yarns, and this scene makes none", path=path,
                           element=f"key {key}.outputs[{outputs.index('checks')}]",
                           fix="add the yarn stages to stages, or leave checks out")
@@ -437,7 +436,7 @@ def _yarn_parameters(table: dict, size: tuple[float, float], key: str, path: str
         values["loop_length"] = length
     out: dict = {}
     for name, value in values.items():
-        stage, param, factor = YARN_PARAMETERS[name]
+        stage, param, factor = _yarn_parameter(name, f"{ykey}.{name}", path)
         if param in table.get(stage, {}):
             raise ConfigError(f"{stage} {param} is set twice: by yarn.{name} and by the scene's "
                               f"[{stage}] table", path=path,
@@ -446,6 +445,23 @@ def _yarn_parameters(table: dict, size: tuple[float, float], key: str, path: str
         registry.get(stage).check_table({param: value * factor}, f"{ykey}.{name}", path)
         out.setdefault(stage, {})[param] = (value * factor, f"{ykey}.{name}")
     return out
+
+
+def _writers(kind: str) -> list[str]:
+    """The installed stages that write files of ``kind``, in pipeline order."""
+    return [name for name, spec in registry.stages().items() if spec.writes == kind]
+
+
+def _yarn_parameter(name: str, key: str, path: str) -> tuple[str, str, float]:
+    """(stage, parameter, factor): the installed stage parameter that the scene's yarn key
+    ``name`` sets (its declaration's ``yarn``), to the key's value times ``factor``; a
+    ConfigError naming ``key`` where no installed stage takes it."""
+    for stage, spec in registry.stages().items():
+        for p in spec.parameters:
+            if p.yarn == name:
+                return stage, p.name, p.yarn_factor
+    raise ConfigError(f"no installed stage takes yarn.{name}", path=path, element=f"key {key}",
+                      fix="install the stage that takes it, or remove the key")
 
 
 def _check_names_distinct(names: list[str], path: str) -> None:

@@ -1,6 +1,7 @@
 """A pvpython script per scene that opens every stage's view in ParaView with sensible
 colouring: ``paraview --script=build/<scene>/open-in-paraview.py`` (or ``pvpython`` it). Stitch
-meshes are coloured by stitch type (label: by row; mesh-relax: by area stretch), yarns are
+meshes are coloured by the cell array their stage declares (StageSpec.view_color: stitch type,
+label by row, mesh-relax by area stretch), yarns are
 drawn as tubes of their real radius (the ``radius`` point array) coloured by yarn; only the
 last stage is shown at first, the others are in the pipeline browser to switch on. It uses
 only what ParaView 5.11's Python reads: OpenDataFile, Tube, ColorBy, Show and Hide.
@@ -13,11 +14,10 @@ from __future__ import annotations
 
 import os
 
+from stitchmesh import registry
 from stitchmesh.formats.atomic import write_text
 
-COLOUR = {"label": ("CELLS", "row"), "remesh": ("CELLS", "row"),
-          "mesh-relax": ("CELLS", "stretch_area")}
-DEFAULT_COLOUR = ("CELLS", "stitch_type")
+YARN_COLOUR = ("POINTS", "yarn_id")
 
 TEMPLATE = '''# Opens the views of scene {scene!r} in ParaView (written by stitchmesh):
 #   paraview --script={path}      or      pvpython {path}
@@ -70,7 +70,7 @@ def script(scene: str, folder: str, stages: list[str]) -> str:
             name = f"{stage}{suffix}"
             if os.path.exists(os.path.join(folder, name)):
                 yarn = suffix == ".vtp"
-                colour = ("POINTS", "yarn_id") if yarn else COLOUR.get(stage, DEFAULT_COLOUR)
+                colour = YARN_COLOUR if yarn else ("CELLS", registry.get(stage).view_color)
                 views.append((name, colour, yarn))
     path = os.path.join(folder, "open-in-paraview.py")
     return TEMPLATE.format(scene=scene, path=path, views=views)

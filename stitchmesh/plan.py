@@ -31,7 +31,7 @@ from stitchmesh.config import Pipeline, Scene, load_pipeline, stamp_text
 from stitchmesh.errors import StitchMeshError
 from stitchmesh.formats.atomic import write_text
 from stitchmesh.makesafe import recipe_word, rule_path
-from stitchmesh.stagespec import POLYGON_MESH, StageSpec, toml_value
+from stitchmesh.stagespec import POLYGON_MESH, YARN_MODEL, StageSpec, toml_value
 
 # writes $(2) into file $(1) only when it differs, so the file's time changes with its text
 STAMP_FUNCTION = ("STITCHMESH_STAMP = printf '%s\\n' '$(subst ','\\'',$(2))' > $(1).$$$$.tmp; "
@@ -234,7 +234,7 @@ def scene_steps(pipe: Pipeline, scene: Scene, build: str, bin_dir: str) -> list[
         steps.append(Step("sheet", scene.name, "contact-sheet", [sheet], list(pngs),
                           [f"{bin_dir}/python", "-m", "stitchmesh.contact_sheet", sheet, *pngs]))
     if "checks" in scene.outputs:              # the yarn checks of stitchmesh.checks
-        yarn_files = [f"{out}/{n}.h5" for n in ("yarn-gen", "yarn-relax") if n in scene.stages]
+        yarn_files = [f"{out}/{n}.h5" for n in scene.stages if stages[n].writes == YARN_MODEL]
         steps.append(Step("checks", scene.name, "checks", [f"{out}/checks.json"], yarn_files,
                           [f"{bin_dir}/stitchmesh-checks", out], timed=True))
     return steps

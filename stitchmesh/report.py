@@ -31,18 +31,40 @@ import sys
 import h5py
 import numpy as np
 
+from stitchmesh import registry
 from stitchmesh.config import load_pipeline
 from stitchmesh.formats.atomic import write_text
 from stitchmesh.paper_table import TABLE2
+from stitchmesh.stagespec import STITCH_MESH, YARN_MODEL, StageSpec
 
-STITCH_STAGES = ("mesh-relax", "pattern", "tessellate")      # the last stitch mesh, first found
-YARN_STAGES = ("yarn-relax", "yarn-gen")
+FIRST_COLUMNS = ["scene", "status", "stages", "seconds", "peak_memory_gib", "stitch_faces",
+                 "control_points"]
+LAST_COLUMNS = ["deepest_penetration", "crossings_flipped", "gauge", "checks", "failure"]
+CONVERGENCE = ("steps", "residual", "converged")     # <stage>_steps, ... of a stage's history
 
-COLUMNS = ["scene", "status", "stages", "seconds", "peak_memory_gib", "stitch_faces",
-           "control_points", "mesh_relax_steps", "mesh_relax_residual", "mesh_relax_converged",
-           "inverted_faces", "yarn_relax_steps", "yarn_relax_residual", "yarn_relax_converged",
-           "pullthrough_hits", "deepest_penetration", "crossings_flipped", "gauge", "checks",
-           "failure"]
+
+def history_stages() -> list[StageSpec]:
+    """The installed stages that declare a history, in pipeline order (each has columns)."""
+    return [spec for spec in registry.stages().values() if spec.history]
+
+
+def columns() -> list[str]:
+    """The report's columns: the scene's, then per stage with a history its convergence
+    columns and the report columns it declares, then the checks' and the failure."""
+    per_stage = [name for spec in history_stages()
+                 for name in (*(f"{spec.column_prefix}_{c}" for c in CONVERGENCE),
+                              *(c.name for c in spec.report_columns))]
+    return [*FIRST_COLUMNS, *per_stage, *LAST_COLUMNS]
+
+
+COLUMNS = columns()
+
+
+def yarn_relaxation() -> StageSpec | None:
+    """The stage that relaxes yarns: the last installed one that writes a yarn-model file and
+    keeps a history (its seconds per step stand beside the paper's), None without one."""
+    found = [spec for spec in history_stages() if spec.writes == YARN_MODEL]
+    return found[-1] if found else None
 
 
 def _record(folder: str, stage: str) -> dict | None:
@@ -127,7 +149,7 @@ def _relaxation(folder: str, stage: str, row: dict) -> tuple[dict, dict] | None:
     if h is None:
         return None
     data, attrs = h
-    key = stage.replace("-", "_")
+    key = registry.get(stage).column_prefix
     row[f"{key}_steps"] = len(data.get("step", []))
     if len(data.get("residual", [])):
         row[f"{key}_residual"] = f"{float(data['residual'][-1]):.3g}"
@@ -136,15 +158,16 @@ def _relaxation(folder: str, stage: str, row: dict) -> tuple[dict, dict] | None:
 
 
 def _files(folder: str, done: list[str], row: dict) -> None:
-    """Fill row's stitch faces (the last stitch mesh) and control points (the last yarns);
-    raises Unreadable naming a file that cannot be read."""
-    for stage in STITCH_STAGES:
-        if stage in done:
+    """Fill row's stitch faces (the last stitch mesh) and control points (the last yarns) from
+    the stages in ``done`` (pipeline order); raises Unreadable naming a file that cannot be
+    read."""
+    for stage in reversed(done):
+        if registry.get(stage).writes == STITCH_MESH:
             row["stitch_faces"] = _count(os.path.join(folder, f"{stage}.h5"),
                                          "mesh/face_offsets") - 1
             break
-    for stage in YARN_STAGES:
-        if stage in done:
+    for stage in reversed(done):
+        if registry.get(stage).writes == YARN_MODEL:
             path = os.path.join(folder, f"{stage}.h5")
             row["control_points"] = _count(path, "yarns/point_position")
             row["gauge"] = _gauge(path)
@@ -208,17 +231,33 @@ def scene_row(build: str, scene) -> dict:
     row["stages"] = " ".join(f"{s}={seconds[s]:.1f}" for s in done if s in seconds)
     row["seconds"] = f"{sum(seconds.values()):.1f}" if seconds else ""
     row["peak_memory_gib"] = f"{peak / 2 ** 30:.2f}" if peak else ""
-    if "mesh-relax" in done and (h := _relaxation(folder, "mesh-relax", row)):
-        row["inverted_faces"] = int(h[1].get("inverted_faces", 0))
+    for spec in history_stages():
+        if spec.name in done and (h := _relaxation(folder, spec.name, row)):
+            _declared_columns(spec, h, row)
+    if (relaxation := yarn_relaxation()) is not None:
+        _resumed(folder, relaxation.name, row)
+    return row
+
+
+def _declared_columns(spec: StageSpec, history: tuple[dict, dict], row: dict) -> None:
+    """Fill row's report columns that ``spec`` declares from its history (variables,
+    attributes)."""
+    data, attrs = history
+    for column in spec.report_columns:
+        if column.attribute:
+            row[column.name] = int(attrs.get(column.attribute, 0))
+        elif column.total in data:
+            row[column.name] = int(np.sum(data[column.total]))
+
+
+def _resumed(folder: str, stage: str, row: dict) -> None:
+    """Mark the row ``_resumed`` where ``stage``'s log says its last run continued an earlier
+    one (its seconds per step are then not the run's)."""
     try:
-        with open(os.path.join(folder, "yarn-relax.log"), encoding="utf-8", errors="replace") as fh:
+        with open(os.path.join(folder, f"{stage}.log"), encoding="utf-8", errors="replace") as fh:
             row["_resumed"] = "resuming at step" in fh.read()
     except OSError:
         pass
-    if "yarn-relax" in done and (h := _relaxation(folder, "yarn-relax", row)):
-        if "pullthrough_hits" in h[0]:
-            row["pullthrough_hits"] = int(np.sum(h[0]["pullthrough_hits"]))
-    return row
 
 
 def paper_rows(rows: list[dict], scenes: dict) -> list[list[str]]:
@@ -247,14 +286,16 @@ def paper_rows(rows: list[dict], scenes: dict) -> list[list[str]]:
 
 
 def _yarn_seconds_per_step(row: dict) -> float:
-    """yarn-relax's seconds per step in the scene's last run (0 when it did not run, or
-    resumed an earlier run, whose time the record does not hold)."""
-    if row.get("_resumed"):
+    """The yarn relaxation's (yarn_relaxation()) seconds per step in the scene's last run (0
+    when it did not run, or resumed an earlier run, whose time the record does not hold)."""
+    relaxation = yarn_relaxation()
+    if row.get("_resumed") or relaxation is None:
         return 0.0
+    steps = row[f"{relaxation.column_prefix}_steps"]
     for part in row["stages"].split():
         stage, _, sec = part.partition("=")
-        if stage == "yarn-relax" and row["yarn_relax_steps"]:
-            return float(sec) / int(row["yarn_relax_steps"])
+        if stage == relaxation.name and steps:
+            return float(sec) / int(steps)
     return 0.0
 
 

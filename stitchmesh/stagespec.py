@@ -23,7 +23,9 @@ from stitchmesh.makesafe import rule_path, unsafe_path_characters
 
 STAGE_NAME = "[a-z][a-z0-9]*(-[a-z0-9]+)*"
 POLYGON_MESH = "polygon-mesh"
-FILE_KINDS = (POLYGON_MESH, "labelled-mesh", "stitch-mesh", "yarn-model")
+STITCH_MESH = "stitch-mesh"
+YARN_MODEL = "yarn-model"
+FILE_KINDS = (POLYGON_MESH, "labelled-mesh", STITCH_MESH, YARN_MODEL)
 PARAMETER_KINDS = ("float", "int", "bool", "str", "choice", "file", "folders", "value")
 SCENE_SETTINGS = ("input", "units", "stitch_size")
 
@@ -95,6 +97,8 @@ class Parameter:
     "" for none: the stage's output depends on it), folders (a list of folder paths relative to
     pipeline.toml: the output depends on their files), value (any TOML value, checked by
     ``check``). ``check`` runs after the kind's own checks, for structured values.
+    yarn: the key of a scene's ``yarn`` table that sets this parameter ("" for none), its value
+    (scene units) times ``yarn_factor``, e.g. ``diameter`` x 0.5 for a radius.
     """
 
     name: str
@@ -108,6 +112,8 @@ class Parameter:
     choices: tuple = ()
     check: Check | None = None
     unit: str = ""
+    yarn: str = ""
+    yarn_factor: float = 1.0
 
     def __post_init__(self) -> None:
         if self.kind not in PARAMETER_KINDS:
@@ -198,6 +204,21 @@ class Picture:
 
 
 @dataclass(frozen=True)
+class ReportColumn:
+    """A column of the batch report (stitchmesh.report) read from the stage's history: either
+    ``attribute``, a global attribute of the history (a whole number, 0 where the history lacks
+    it), or ``total``, the sum of a per-step variable (empty where the history lacks it)."""
+
+    name: str
+    attribute: str = ""
+    total: str = ""
+
+    def __post_init__(self) -> None:
+        if bool(self.attribute) == bool(self.total):
+            raise ValueError(f"report column {self.name}: give one of attribute and total")
+
+
+@dataclass(frozen=True)
 class HistoryVariable:
     """One per-step quantity of a stage's netCDF history: units (CF), long name, dtype
     ("f8" or "i4")."""
@@ -224,7 +245,11 @@ class StageSpec:
     continues from its checkpoint ("" for stages without checkpoints). threads: the most
     threads its kernels put to use (a workflow engine reserves them and passes the count in
     STITCHMESH_THREADS); memory_mb: a first estimate of its peak memory in MiB for a cluster
-    scheduler (raised from the last run's record where there is one).
+    scheduler (raised from the last run's record where there is one). view_color: the cell
+    array its views are coloured by in ParaView (stitchmesh.paraview_script; a yarn view is
+    coloured by yarn whatever this says). report_columns: columns of the batch report its
+    history fills beyond the ``<name>_steps``, ``_residual`` and ``_converged`` that every stage
+    with a history gets (``<name>`` with ``-`` as ``_``).
     """
 
     name: str
@@ -246,6 +271,8 @@ class StageSpec:
     resume_argument: str = ""
     threads: int = 1
     memory_mb: int = 1024
+    view_color: str = "stitch_type"
+    report_columns: tuple[ReportColumn, ...] = ()
 
     def __post_init__(self) -> None:
         if not re.fullmatch(STAGE_NAME, self.name, re.ASCII):
@@ -267,10 +294,22 @@ class StageSpec:
         names = [p.name for p in self.parameters]
         if len(set(names)) != len(names):
             raise ValueError(f"stage {self.name}: a parameter is declared twice")
+        if self.report_columns and not self.history:
+            raise ValueError(f"stage {self.name}: report columns are read from a history, and "
+                             "it declares none")
+        for column in self.report_columns:
+            if column.total and column.total not in self.history:
+                raise ValueError(f"stage {self.name}: report column {column.name} totals "
+                                 f"{column.total}, which is not a history variable")
         for side in self.side_outputs:
             if side.when and self.parameter(side.when).kind != "bool":
                 raise ValueError(f"stage {self.name}: {side.suffix} is turned on by "
                                  f"{side.when}, which is not a bool parameter")
+
+    @property
+    def column_prefix(self) -> str:
+        """Its batch report columns' prefix: ``mesh-relax`` -> ``mesh_relax``."""
+        return self.name.replace("-", "_")
 
     @property
     def make_variable(self) -> str:

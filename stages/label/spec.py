@@ -84,4 +84,5 @@ STAGE = StageSpec(
                       "rows of faces joined by wale edges)"),),
     side_outputs=(SideOutput("-error.vtu", "the faces that could not be labelled (cell array "
                              "offending), written only when the stage fails", on_failure=True),),
+    view_color="row",
 )

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 from stitchmesh.errors import ConfigError
-from stitchmesh.stagespec import HistoryVariable, Parameter, Picture, SideOutput, StageSpec, expect
+from stitchmesh.stagespec import (HistoryVariable, Parameter, Picture, ReportColumn, SideOutput,
+                                  StageSpec, expect)
 
 
 def _check_rest_lengths(value, key: str, path: str) -> None:
@@ -94,4 +95,6 @@ STAGE = StageSpec(
               Picture("-stretch", "stretch_area", "iso,front", "relaxed stitch mesh by area "
                       "stretch ratio (blue compressed, red stretched)")),
     history=HISTORY,
+    report_columns=(ReportColumn("inverted_faces", attribute="inverted_faces"),),
+    view_color="stretch_area",
 )

@@ -60,4 +60,5 @@ STAGE = StageSpec(
     side_outputs=(SideOutput("-error.vtu", "the input faces where no rows could be made (cell "
                              "array offending), written only when the stage fails",
                              on_failure=True),),
+    view_color="row",
 )

@@ -20,7 +20,7 @@ STAGE = StageSpec(
         Parameter("radius", 0.0, "yarn radius; 0: a twelfth of the median course-edge length "
                   "(the proportion of K. Crane's closed-form stockinette); the scene's "
                   "yarn.diameter sets it to half the diameter", kind="float",
-                  low=0.0, high=1e6, unit="scene units"),
+                  low=0.0, high=1e6, unit="scene units", yarn="diameter", yarn_factor=0.5),
         Parameter("bcc", False, "also write <output>.bcc (Cem Yuksel's binary curve collection, "
                   "C0 curves)", kind="bool"),
         Parameter("obj", False, "also write <output>.obj (the sampled centre lines as OBJ "

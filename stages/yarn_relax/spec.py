@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from stitchmesh.stagespec import HistoryVariable, Parameter, Picture, SideOutput, StageSpec
+from stitchmesh.stagespec import (HistoryVariable, Parameter, Picture, ReportColumn, SideOutput,
+                                  StageSpec)
 
 HISTORY = {
     "wall_time": HistoryVariable("s", "wall-clock time since the run (or its first part) began"),
@@ -83,7 +84,7 @@ STAGE = StageSpec(
                   "is scaled by loop_length over the median generated loop length, so the "
                   "median loop rests at this length and the others keep their proportion to "
                   "it (rest_scale must then be 1); set by the scene's yarn.loop_length",
-                  kind="float", low=0.0, high=1e6, unit="scene units"),
+                  kind="float", low=0.0, high=1e6, unit="scene units", yarn="loop_length"),
         Parameter("k_stretch", 100.0, "stiffness of the length springs", kind="float", low=0.0,
                   low_open=True, high=1e8),
         Parameter("k_bend", 1.0, "bending stiffness (isotropic, straight at rest)", kind="float",
@@ -181,5 +182,6 @@ STAGE = StageSpec(
                              "CF conventions)", when="history"),),
     pictures=(Picture("", "yarn", "iso,front", "the relaxed yarns as tubes"),),
     history=HISTORY,
+    report_columns=(ReportColumn("pullthrough_hits", total="pullthrough_hits"),),
     resume_argument="--auto-resume",
 )

@@ -501,7 +501,7 @@ def test_a_full_disk_at_the_history_leaves_nothing(source, tmp_path, monkeypatch
 KILLED_WRITER = """
 import os, sys, time
 import numpy as np
-from stitchmesh.stages.yarn_relax import checkpoint
+from stitchmesh.formats import checkpoint
 
 def stall(tmp, image):                      # half the file written, then wait to be killed
     fd = os.open(tmp, os.O_WRONLY)

@@ -1,64 +1,45 @@
-"""yarn-relax checkpoints (``<output>-checkpoint.h5``): the relaxation's state between steps.
+"""yarn-relax checkpoints (``<output>-checkpoint.h5``): whether one fits this run, and resuming
+from it.
 
-Written whole: the HDF5 file is built in memory and written through formats.atomic's
-``atomic_path`` with plain writes, so a reader never sees half a checkpoint, a full disk is
-``no space left on device: <file>`` (exit 2) with nothing left behind, and a writer killed
-outright leaves a temporary file with the swept name (the next write, or the next run, removes
-it). A checkpoint is renamed into place even with a signal pending: it is what the signal asks
-for.
+The file format (layout, version, the type and shape of every attribute and dataset, atomic
+writes) is stitchmesh.formats.checkpoint's (formats/SCHEMA.md, "Checkpoints"); read() and
+write() are its. Here a read checkpoint is checked against the input and the settings (check),
+so a resumed run never starts from a state no run could have reached:
 
-Read back only after every attribute and dataset has been checked (type, shape, finiteness,
-range) against the input and the settings, so a resumed run never starts from a state no run
-could have reached:
+- its fingerprint: the hash of the input and the settings that change results (fingerprint());
+- ``step`` 0 to max_steps; ``records`` one history record per step (``step``) or none
+  (history was off); ``quiet_steps`` 0 to min(step, patience);
+- ``positions`` (P, 3) of the input's P control points, every point within tau * step of its
+  place in the input (no step moves a point more than tau);
+- ``contact_reference`` (Q, 3) or (0, 3), the samples within 1.25 tau * step of theirs, and
+  ``contact_margin`` from kernel.NEIGHBOUR_SKIN to the largest margin a build uses;
+- ``damping_scale`` within kernel.NEWTON_DAMPING_RANGE;
+- (solver = "lbfgs") ``lbfgs``: ``s``, ``y`` (k, 3P), k <= lbfgs_memory, every pair of
+  positive curvature and each s moving no point more than tau; ``last_x``, ``last_g`` (3P,)
+  or (0,), last_x within tau of the positions;
 
-- attribute ``fingerprint`` (str): the hash of the input and the settings that change results;
-- ``step`` (int): steps made, 0 to max_steps;
-- ``records`` (int): history records, one per step (``step``) or none (history was off);
-- ``quiet_steps`` (int): the last steps that counted toward convergence, 0 to
-  min(step, patience);
-- dataset ``positions`` (P, 3) radii, finite, every point within tau * step of its place in
-  the input (no step moves a point more than tau);
-- ``contact_reference`` (Q, 3) or (0, 3) with attribute ``contact_margin``: the contact list's
-  last build (NeighbourList.state), the samples within 1.25 tau * step of theirs;
-- ``damping_scale`` (float, optional: 1 where absent): solver = "newton"'s Levenberg-Marquardt
-  factor, finite, within kernel.NEWTON_DAMPING_RANGE;
-- group ``lbfgs`` (solver = "lbfgs"): ``s``, ``y`` (k, 3P), k <= lbfgs_memory, every pair of
-  positive curvature and each s moving no point more than tau; ``last_x``, ``last_g`` (3P,) or
-  (0,), last_x within tau of the positions.
+and (history = true) the partial history must hold the checkpoint's records (load()).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from dataclasses import dataclass
 
-import h5py
 import numpy as np
 
-from stitchmesh import interrupt
 from stitchmesh.errors import SchemaError
-from stitchmesh.formats.atomic import atomic_path
+from stitchmesh.formats.checkpoint import FIX, Checkpoint, read, write
+from stitchmesh.formats.history import check_partial, partial_path
+from stitchmesh.stages.yarn_relax.spec import STAGE
 
-FIX = ("remove it, or run with --auto-resume (what make passes) or without --resume to start "
-       "afresh")
-LBFGS_KEYS = ("s", "y", "last_x", "last_g")
+__all__ = ["Checkpoint", "Expected", "check", "fingerprint", "load", "read", "restore",
+           "resume_point", "write"]
+
+RUN_KEYS_IGNORED = ("checkpoint_every", "checkpoint_minutes", "history")  # do not change results
 SLACK = 1e-6          # relative and absolute slack of the motion bounds (rounding)
-CHUNK = 1 << 20
-
-
-@dataclass
-class Checkpoint:
-    """A checkpoint as read (read()): its types and shapes checked, its ranges not yet."""
-
-    path: str
-    fingerprint: str
-    step: int
-    records: int
-    quiet: int
-    X: np.ndarray
-    neighbours: dict | None
-    lbfgs: dict | None
-    damping_scale: float = 1.0
 
 
 @dataclass
@@ -71,216 +52,91 @@ class Expected:
     samples_gen: np.ndarray | None = None
 
 
-def write(path: str, X: np.ndarray, step: int, records: int, print_: str,
-          memory: dict | None = None, quiet: int = 0, neighbours: dict | None = None,
-          damping_scale: float = 1.0) -> None:
-    """The relaxation's state: positions (radii), steps made, history records, the last steps
-    that counted toward convergence, the contact list's last build (NeighbourList.state) and
-    (solver = "lbfgs") the L-BFGS memory's arrays, so a resumed run takes the steps the
-    uninterrupted one would have."""
-    image = _image(X, step, records, print_, memory, quiet, neighbours, damping_scale)
-    renamed = False
-    try:
-        with atomic_path(path) as tmp:
-            _write_image(tmp, image)
-            if interrupt.pending() is not None:
-                # atomic_path renames nothing into place with a signal pending; the
-                # checkpoint is what the signal asks for
-                os.chmod(tmp, 0o666 & ~_umask())
-                os.replace(tmp, path)
-                renamed = True
-    except interrupt.Interrupted:
-        if not renamed:
-            raise
-
-
-def _image(X, step, records, print_, memory, quiet, neighbours, damping_scale=1.0) -> bytes:
-    """The checkpoint's HDF5 bytes, built in memory (the core driver, no backing store)."""
-    import uuid
-
-    fh = h5py.File(f"yarn-relax-checkpoint-{uuid.uuid4().hex}.h5", "w", driver="core",
-                   backing_store=False, libver=("earliest", "v110"))
-    try:
-        fh.attrs["fingerprint"] = print_
-        fh.attrs["step"] = np.int64(step)
-        fh.attrs["records"] = np.int64(records)
-        fh.attrs["quiet_steps"] = np.int64(quiet)
-        fh.attrs["damping_scale"] = float(damping_scale)
-        fh.create_dataset("positions", data=X)
-        if neighbours is not None:
-            fh.create_dataset("contact_reference", data=neighbours["reference"])
-            fh.attrs["contact_margin"] = float(neighbours["margin"])
-        if memory is not None:
-            group = fh.create_group("lbfgs")
-            for key, value in memory.items():
-                group.create_dataset(key, data=value)
-        fh.flush()
-        return fh.id.get_file_image()
-    finally:
-        fh.close()
-
-
-def _write_image(tmp: str, image: bytes) -> None:
-    """Write ``image`` to the temporary file ``tmp`` with plain os writes (a full disk is an
-    OSError that atomic_path reports)."""
-    fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
-    try:
-        view = memoryview(image)
-        while len(view):
-            view = view[os.write(fd, view[:CHUNK]):]
-    finally:
-        os.close(fd)
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _reason(exc: BaseException) -> str:
-    """The first line of a library's error, short (HDF5's run over several lines)."""
-    text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-    return text if len(text) <= 100 else f"{text[:97]}..."
+def fingerprint(input_sha: str, params: dict) -> str:
+    """What a checkpoint must match: the input file and every setting that changes results
+    (max_steps only caps the run, so a run may be continued with a larger one)."""
+    keep = {k: v for k, v in params.items() if k not in (*RUN_KEYS_IGNORED, "max_steps")}
+    return hashlib.sha256(json.dumps([input_sha, keep], sort_keys=True).encode()).hexdigest()
 
 
 def _bad(path: str, element: str | None, message: str) -> SchemaError:
     return SchemaError(message, path=path, element=element, fix=FIX)
 
 
-def _describe(value) -> str:
-    """A short account of a wrong value: ``3.7``, ``an array of shape (2,)``, ``a str``."""
-    if isinstance(value, np.ndarray) and value.shape != ():
-        return f"an array of shape {value.shape}"
-    text = repr(value.item() if isinstance(value, np.generic) else value)
-    return text if len(text) <= 40 else f"{text[:37]}..."
+def _one_line(err: SchemaError) -> str:
+    return ": ".join(str(p) for p in (err.path, err.element, err.message) if p)
 
 
-def _attribute(fh: h5py.File, path: str, name: str, required: bool = True):
-    element = f"attribute {name}"
+def resume_point(args, log, checkpoint_path: str, history_path: str, setup, params: dict,
+                 print_: str) -> Checkpoint | None:
+    """The checkpoint to continue from (its L-BFGS memory and contact list put into the model
+    of ``setup``, the command's Setup), or None to start afresh. --resume: a checkpoint that
+    cannot be continued is refused; --auto-resume: the log says why and the run starts
+    afresh."""
+    if not (args.resume or args.auto_resume):
+        return None
+    if not os.path.exists(checkpoint_path):
+        if args.resume:
+            raise SchemaError("there is no checkpoint to resume", path=checkpoint_path,
+                              fix="run without --resume")
+        return None
     try:
-        if name not in fh.attrs:
-            if required:
-                raise _bad(path, element, "is missing")
-            return None
-        value = fh.attrs[name]
-    except SchemaError:
+        ck = load(checkpoint_path, history_path, setup, params, print_)
+    except SchemaError as err:
+        if args.resume:
+            raise
+        log.warning("%s; starting afresh", _one_line(err))
+        return None
+    restore(ck, setup, params)
+    return ck
+
+
+def load(path: str, history_path: str, setup, params: dict, print_: str) -> Checkpoint:
+    """The checkpoint at ``path``, every attribute and dataset checked against ``setup`` (the
+    generated positions X_gen (P, 3) radii and the model's contact samples), ``params`` and
+    the fingerprint ``print_``, and (history = true) the partial history it continues; raises
+    SchemaError naming the file and the element."""
+    from stitchmesh.numerics.yarn_contact import sample_positions
+
+    ck = read(path)
+    if ck.fingerprint != print_:
+        raise SchemaError("the checkpoint was written for other settings or another input file",
+                          path=path, fix="run with the settings and input it was made with, or "
+                                         "without --resume to start afresh")
+    samples_gen = sample_positions(setup.X_gen, setup.model.samples)
+    check(ck, Expected(setup.X_gen, params, samples_gen))
+    if params["history"]:
+        _check_history(ck, history_path)
+    return ck
+
+
+def _check_history(ck: Checkpoint, history_path: str) -> None:
+    """The partial history must hold the checkpoint's records, numbered 1, 2, ..."""
+    fix = ("remove it and the checkpoint, or run with --auto-resume or without --resume to start "
+           "afresh, or set history = false to continue without a history")
+    if ck.records == 0:
+        if ck.step > 0:
+            raise SchemaError(f"is 0 at step {ck.step}: the run it continues kept no history "
+                              "(history = false), and history = true now", path=ck.path,
+                              element="attribute records", fix=fix)
+        return
+    try:
+        check_partial(partial_path(history_path), STAGE.history, ck.records, counter="step")
+    except SchemaError as err:
+        err.fix = fix
         raise
-    except Exception as exc:            # a damaged file fails inside h5py in many ways
-        raise _bad(path, element, f"cannot be read ({_reason(exc)})") from None
-    if isinstance(value, np.ndarray) and value.shape == ():
-        value = value[()]
-    return value
 
 
-def _whole(fh: h5py.File, path: str, name: str, required: bool = True) -> int | None:
-    """An integer attribute (not a bool, a float or an array)."""
-    value = _attribute(fh, path, name, required)
-    if value is None:
-        return None
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise _bad(path, f"attribute {name}", f"is {_describe(value)}, not a whole number")
-    return int(value)
+def restore(ck: Checkpoint, setup, params: dict) -> None:
+    """Put the checkpoint's L-BFGS memory, contact list and damping into ``setup.model``."""
+    from stitchmesh.numerics.lbfgs import LbfgsMemory
 
-
-def _real(fh: h5py.File, path: str, name: str) -> float:
-    """A finite real attribute."""
-    value = _attribute(fh, path, name)
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer,
-                                                                     np.floating)):
-        raise _bad(path, f"attribute {name}", f"is {_describe(value)}, not a number")
-    if not np.isfinite(value):
-        raise _bad(path, f"attribute {name}", f"is {value}, not a finite number")
-    return float(value)
-
-
-def _array(fh: h5py.Group, path: str, name: str, ndim: int) -> np.ndarray | None:
-    """A finite floating-point dataset of ``ndim`` axes (None where there is none); ``name``
-    from the file's root."""
-    element = f"dataset {name}"
-    try:
-        obj = fh.get(name)
-        if obj is None:
-            return None
-        if not isinstance(obj, h5py.Dataset):
-            raise _bad(path, element, "is not a dataset")
-        if obj.dtype.kind != "f":
-            raise _bad(path, element, f"holds {obj.dtype}, not floating-point numbers")
-        if obj.ndim != ndim:
-            raise _bad(path, element, f"has shape {obj.shape}, not {ndim} axes")
-        data = np.asarray(obj[()], np.float64)
-    except SchemaError:
-        raise
-    except Exception as exc:
-        raise _bad(path, element, f"cannot be read ({_reason(exc)})") from None
-    if not np.isfinite(data).all():
-        raise _bad(path, element, "holds NaN or infinite values")
-    return data
-
-
-def read(path: str) -> Checkpoint:
-    """The checkpoint at ``path`` with the type and shape of every attribute and dataset
-    checked; raises SchemaError naming the file and the element."""
-    try:
-        fh = h5py.File(path, "r")
-    except Exception as exc:
-        raise _bad(path, None,
-                   f"is not a readable yarn-relax checkpoint ({_reason(exc)})") from None
-    with fh:
-        fingerprint = _attribute(fh, path, "fingerprint")
-        if not isinstance(fingerprint, str):
-            raise _bad(path, "attribute fingerprint", f"is {_describe(fingerprint)}, not text")
-        step = _whole(fh, path, "step")
-        records = _whole(fh, path, "records")
-        quiet = _whole(fh, path, "quiet_steps", required=False)
-        X = _array(fh, path, "positions", 2)
-        if X is None:
-            raise _bad(path, "dataset positions", "is missing")
-        return Checkpoint(path, fingerprint, step, records, 0 if quiet is None else quiet, X,
-                          _read_neighbours(fh, path), _read_lbfgs(fh, path),
-                          _damping_scale(fh, path))
-
-
-def _damping_scale(fh: h5py.File, path: str) -> float:
-    """The attribute damping_scale (1 where absent), a finite number within the kernel's
-    Levenberg-Marquardt range."""
-    from stitchmesh.stages.yarn_relax.kernel import NEWTON_DAMPING_RANGE
-
-    if "damping_scale" not in fh.attrs:
-        return 1.0
-    value = fh.attrs["damping_scale"]
-    lo, hi = NEWTON_DAMPING_RANGE
-    if not (isinstance(value, (float, np.floating)) and np.isfinite(value) and lo <= value <= hi):
-        raise _bad(path, "attribute damping_scale",
-                   f"is {_describe(value)}, not a number from {lo:g} to {hi:g}")
-    return float(value)
-
-
-def _read_neighbours(fh: h5py.File, path: str) -> dict | None:
-    reference = _array(fh, path, "contact_reference", 2)
-    has_margin = "contact_margin" in fh.attrs
-    if reference is None and not has_margin:
-        return None
-    if reference is None:
-        raise _bad(path, "dataset contact_reference", "is missing (contact_margin is there)")
-    return {"reference": reference, "margin": _real(fh, path, "contact_margin")}
-
-
-def _read_lbfgs(fh: h5py.File, path: str) -> dict | None:
-    try:
-        group = fh.get("lbfgs")
-    except Exception as exc:
-        raise _bad(path, "group lbfgs", f"cannot be read ({_reason(exc)})") from None
-    if group is None:
-        return None
-    if not isinstance(group, h5py.Group):
-        raise _bad(path, "group lbfgs", "is not a group")
-    out = {}
-    for key in LBFGS_KEYS:
-        out[key] = _array(fh, path, f"lbfgs/{key}", 2 if key in ("s", "y") else 1)
-        if out[key] is None:
-            raise _bad(path, f"dataset lbfgs/{key}", "is missing")
-    return out
+    model = setup.model
+    if params["solver"] == "lbfgs":
+        model.memory = LbfgsMemory.from_state(params["lbfgs_memory"], ck.lbfgs)
+    if ck.neighbours is not None:
+        model.neighbours.restore(ck.neighbours)
+    model.damping_scale = ck.damping_scale
 
 
 def check(ck: Checkpoint, expected: Expected) -> None:
@@ -310,6 +166,17 @@ def check(ck: Checkpoint, expected: Expected) -> None:
         _check_neighbours(ck, expected, reach)
     if p["solver"] == "lbfgs":
         _check_lbfgs(ck, p)
+    _check_damping(ck)
+
+
+def _check_damping(ck: Checkpoint) -> None:
+    """damping_scale within the kernel's Levenberg-Marquardt range."""
+    from stitchmesh.stages.yarn_relax.kernel import NEWTON_DAMPING_RANGE
+
+    lo, hi = NEWTON_DAMPING_RANGE
+    if not lo <= ck.damping_scale <= hi:
+        raise _bad(ck.path, "attribute damping_scale",
+                   f"is {ck.damping_scale!r}, not a number from {lo:g} to {hi:g}")
 
 
 def _within(path: str, element: str, A: np.ndarray, B, reach: float, where: str,

@@ -2,16 +2,14 @@
 
 The command's --help text is made by description() from the stage's declaration (spec.STAGE),
 so the solver and the stopping rule it calls the defaults are the declared ones. This module
-runs the stage: it reads the input, resumes from a checked checkpoint (checkpoint.py) or starts
-afresh, relaxes (kernel.relax), writes the checkpoints, the history and the output, and on a
-refusal (a diverging relaxation, bad input, a full disk) removes what the run wrote.
+runs the stage: it reads the input, resumes from a checked checkpoint (checkpoint.py; the file
+format is stitchmesh.formats.checkpoint's) or starts afresh, relaxes (kernel.relax), writes the
+checkpoints, the history and the output, and on a refusal (a diverging relaxation, bad input,
+a full disk) removes what the run wrote.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 import sys
 import textwrap
 import time
@@ -21,16 +19,15 @@ import numpy as np
 
 from stitchmesh import cli, interrupt
 from stitchmesh.catalog import read_checked
-from stitchmesh.errors import RelaxError, SchemaError, StitchMeshError
+from stitchmesh.errors import RelaxError, StitchMeshError
 from stitchmesh.formats.atomic import remove_files, remove_stale, removed_on_failure
 from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenance,
                                      write_stage_file)
-from stitchmesh.formats.history import HistoryWriter, check_partial, partial_path
+from stitchmesh.formats.history import HistoryWriter, partial_path
 from stitchmesh.stages.yarn_relax import checkpoint
 from stitchmesh.stages.yarn_relax.spec import STAGE
 
 PROG = "stitchmesh-yarn-relax"
-RUN_KEYS_IGNORED = ("checkpoint_every", "checkpoint_minutes", "history")  # do not change results
 
 # how --help names each choice of the declared solver and stopping rule (description())
 SOLVERS = {"lbfgs": "L-BFGS steps, limited-memory BFGS whose initial inverse Hessian is the "
@@ -85,14 +82,9 @@ def description(spec=STAGE) -> str:
     return f"{head}\n\n{body}\n\n{EXAMPLES}"
 
 
-def fingerprint(input_sha: str, params: dict) -> str:
-    """What a checkpoint must match: the input file and every setting that changes results
-    (max_steps only caps the run, so a run may be continued with a larger one)."""
-    keep = {k: v for k, v in params.items() if k not in (*RUN_KEYS_IGNORED, "max_steps")}
-    return hashlib.sha256(json.dumps([input_sha, keep], sort_keys=True).encode()).hexdigest()
-
-
 write_checkpoint = checkpoint.write          # the names the tests and tools know
+fingerprint = checkpoint.fingerprint
+_load = checkpoint.load
 
 
 @dataclass
@@ -145,80 +137,6 @@ def _setup(sf: StageFile, params: dict) -> Setup:
     return Setup(radius, X_gen, topo, groups, constraint, shape, model)
 
 
-def _one_line(err: StitchMeshError) -> str:
-    return ": ".join(str(p) for p in (err.path, err.element, err.message) if p)
-
-
-def _resume_point(args, log, checkpoint_path: str, history_path: str, setup: Setup,
-                  params: dict, print_: str) -> checkpoint.Checkpoint | None:
-    """The checkpoint to continue from (its L-BFGS memory and contact list put into the model),
-    or None to start afresh. --resume: a checkpoint that cannot be continued is refused;
-    --auto-resume: the log says why and the run starts afresh."""
-    if not (args.resume or args.auto_resume):
-        return None
-    if not os.path.exists(checkpoint_path):
-        if args.resume:
-            raise SchemaError("there is no checkpoint to resume", path=checkpoint_path,
-                              fix="run without --resume")
-        return None
-    try:
-        ck = _load(checkpoint_path, history_path, setup, params, print_)
-    except SchemaError as err:
-        if args.resume:
-            raise
-        log.warning("%s; starting afresh", _one_line(err))
-        return None
-    _restore(ck, setup, params)
-    return ck
-
-
-def _load(path: str, history_path: str, setup: Setup, params: dict,
-          print_: str) -> checkpoint.Checkpoint:
-    """The checkpoint at ``path``, every attribute and dataset checked, and (history = true)
-    the partial history it continues; raises SchemaError naming the file and the element."""
-    from stitchmesh.numerics.yarn_contact import sample_positions
-
-    ck = checkpoint.read(path)
-    if ck.fingerprint != print_:
-        raise SchemaError("the checkpoint was written for other settings or another input file",
-                          path=path, fix="run with the settings and input it was made with, or "
-                                         "without --resume to start afresh")
-    samples_gen = sample_positions(setup.X_gen, setup.model.samples)
-    checkpoint.check(ck, checkpoint.Expected(setup.X_gen, params, samples_gen))
-    if params["history"]:
-        _check_history(ck, history_path)
-    return ck
-
-
-def _check_history(ck: checkpoint.Checkpoint, history_path: str) -> None:
-    """The partial history must hold the checkpoint's records, numbered 1, 2, ..."""
-    fix = ("remove it and the checkpoint, or run with --auto-resume or without --resume to start "
-           "afresh, or set history = false to continue without a history")
-    if ck.records == 0:
-        if ck.step > 0:
-            raise SchemaError(f"is 0 at step {ck.step}: the run it continues kept no history "
-                              "(history = false), and history = true now", path=ck.path,
-                              element="attribute records", fix=fix)
-        return
-    try:
-        check_partial(partial_path(history_path), STAGE.history, ck.records, counter="step")
-    except SchemaError as err:
-        err.fix = fix
-        raise
-
-
-def _restore(ck: checkpoint.Checkpoint, setup: Setup, params: dict) -> None:
-    """Put the checkpoint's L-BFGS memory and contact list into the model."""
-    from stitchmesh.numerics.lbfgs import LbfgsMemory
-
-    model = setup.model
-    if params["solver"] == "lbfgs":
-        model.memory = LbfgsMemory.from_state(params["lbfgs_memory"], ck.lbfgs)
-    if ck.neighbours is not None:
-        model.neighbours.restore(ck.neighbours)
-    model.damping_scale = ck.damping_scale
-
-
 def _body(args) -> int:
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
     run = cli.resolve_stage(args, "yarn-relax")
@@ -230,7 +148,8 @@ def _body(args) -> int:
     print_ = fingerprint(sha, params)
     setup = _setup(sf, params)
     remove_stale(checkpoint_path)           # the temporary file of a writer killed outright
-    ck = _resume_point(args, log, checkpoint_path, history_path, setup, params, print_)
+    ck = checkpoint.resume_point(args, log, checkpoint_path, history_path, setup, params,
+                                 print_)
     if ck is None:
         remove_files(checkpoint_path, history_path, partial_path(history_path))
     elif not params["history"]:

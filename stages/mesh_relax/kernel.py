@@ -37,12 +37,12 @@ import numpy as np
 from stitchmesh.errors import RelaxError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.numerics.mcg import CGResult, filtered
-from stitchmesh.numerics.subdivision import (face_places, locate, subdivide, surface_area,
-                                             vertex_normals)
+from stitchmesh.numerics.subdivision import (SubdivisionSurface, face_places, locate, subdivide,
+                                             surface_area, vertex_normals)
 from stitchmesh.numerics.surface_walk import TriangleSurface, border_edges
 from stitchmesh.numerics.face_quality import (degenerate_faces, face_normal_areas, inverted_faces,
                                               vector_areas)
-from stitchmesh.stages.mesh_relax.elements import build_elements, face_corners
+from stitchmesh.stages.mesh_relax.elements import Elements, build_elements, face_corners
 from stitchmesh.stages.mesh_relax.forces import ForceModel, corner_areas
 from stitchmesh.stages.mesh_relax.solver import solve
 from stitchmesh.stages.mesh_relax.spec import HISTORY
@@ -119,16 +119,91 @@ def face_metrics(m: KnitMesh, X: np.ndarray, rc: float, rw: float, n_subquads: n
     return out
 
 
-def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> RelaxResult:
-    """Relax a stitch mesh on the subdivision surface of its input mesh (see module docstring).
+@dataclass
+class _Setup:
+    """What a run holds fixed (lengths in stitch sizes unless named scene units).
 
-    params: resolved [mesh-relax] parameters; on_step(step, record, X): called after every step
-    with the history record and the positions X (V, 3) in stitch sizes (read only).
+    S: the subdivision surface (scene units); area: its area (scene units squared); rc, rw:
+    course and wale rest lengths (scene units); surf: the surface's triangles in stitch sizes;
+    constrained: whether the vertices stay on it; el: the springs, struts and shear elements;
+    model: the force model; border_v: (B,) int64 vertices held on the surface's border (empty
+    when free); inner_v: (V-B,) int64 the others; border_edge: (B,) int64 the border edge each
+    border vertex is on (updated in place by every walk); mode: (V,) int8 filter of each vertex
+    (0 free, 1 on the surface, 2 on its border); tangent: (V, 3) float64 border tangents,
+    rewritten every step; areas_before: (F, 3) vector areas, or (F,) signed areas along the
+    surface when constrained, before relaxing; h: the time step; time_scale: h times the
+    stiffest spring; threshold: the convergence tolerance per step; stop_on: "shape" or
+    "motion".
     """
-    log = log or (lambda msg: None)
-    t_setup = time.perf_counter()
-    levels = int(params["levels"])
-    S = subdivide(im.vertices, im.face_offsets, im.face_vertices, levels)
+
+    S: SubdivisionSurface
+    area: float
+    rc: float
+    rw: float
+    surf: TriangleSurface
+    constrained: bool
+    el: Elements
+    model: ForceModel
+    border_v: np.ndarray
+    inner_v: np.ndarray
+    border_edge: np.ndarray
+    mode: np.ndarray
+    tangent: np.ndarray
+    areas_before: np.ndarray
+    h: float
+    time_scale: float
+    threshold: float
+    stop_on: str
+
+
+@dataclass
+class _State:
+    """The moving state: X (V, 3) float64 positions in stitch sizes; tri (V,) int64 surface
+    triangle of each vertex; bary (V, 3) float64 its barycentric coordinates there; normal
+    (V, 3) float64 the frozen surface normals (zeros when free); old_lengths (E,) float64 edge
+    lengths after the last step."""
+
+    X: np.ndarray
+    tri: np.ndarray
+    bary: np.ndarray
+    normal: np.ndarray
+    old_lengths: np.ndarray
+
+
+@dataclass
+class _Watch:
+    """What the divergence checks compare with: the first energy and residual, and the lowest
+    energy so far."""
+
+    energy0: float | None = None
+    residual0: float | None = None
+    lowest: float = np.inf
+
+
+@dataclass
+class _Outcome:
+    """How the step loop ended: converged, the reason (empty when it reached the step cap)
+    and whether a step stalled."""
+
+    converged: bool = False
+    reason: str = ""
+    stalled: bool = False
+
+
+def _orientation(sm: KnitMesh, constrained: bool, va: np.ndarray,
+                 normal: np.ndarray) -> np.ndarray:
+    """Per face: signed area along the surface (constrained, (F,)) or the vector area (free,
+    (F, 3)); va: (F, 3) vector areas, normal: (V, 3)."""
+    if not constrained:
+        return va
+    return face_normal_areas(va, normal, sm.face_offsets, sm.face_vertices)
+
+
+def _surface_and_rest(sm: KnitMesh, im: KnitMesh,
+                      params: dict) -> tuple[SubdivisionSurface, float, float, float,
+                                          TriangleSurface]:
+    """(subdivision surface, its area, r_course, r_wale, the surface in stitch sizes)."""
+    S = subdivide(im.vertices, im.face_offsets, im.face_vertices, int(params["levels"]))
     area = surface_area(S.vertices, S.triangles)
     if params.get("rest_lengths"):
         rc, rw = (float(x) for x in params["rest_lengths"])
@@ -137,12 +212,30 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
     scale = rc
     surf = TriangleSurface(S.vertices / scale, S.triangles,
                            vertex_normals(S.vertices, S.triangles), border_edges(S.triangles))
+    return S, area, rc, rw, surf
+
+
+@dataclass
+class _Placed:
+    """The stitch vertices placed on the surface: X (V, 3) float64 stitch sizes, tri (V,) int64,
+    bary (V, 3) float64; border_v (B,) int64 vertices held on the border (empty when free),
+    inner_v (V-B,) int64 the others, border_edge (B,) int64 the border edge of each."""
+
+    X: np.ndarray
+    tri: np.ndarray
+    bary: np.ndarray
+    border_v: np.ndarray
+    inner_v: np.ndarray
+    border_edge: np.ndarray
+
+
+def _start_positions(sm: KnitMesh, im: KnitMesh, S: SubdivisionSurface, surf: TriangleSurface,
+                     constrained: bool) -> _Placed:
+    """The stitch vertices placed on the surface through their input faces, border vertices
+    moved onto its border when constrained."""
     tri, bary = locate(S, im.face_offsets, im.face_vertices, im.vertices, sm.vertex_parent_face,
                        sm.vertex_parent_offsets, sm.vertex_parent_weights)
     X = np.einsum("pk,pkd->pd", bary, surf.vertices[surf.triangles[tri]])
-    constrained = bool(params["constrained"])
-    el = build_elements(sm)
-    rest = np.where(el.kind == 0, 1.0, np.where(el.kind == 1, rw / rc, math.hypot(1.0, rw / rc)))
     on_border = np.zeros(len(X), dtype=bool)
     on_border[sm.edges[sm.edge_faces[:, 1] < 0].ravel()] = True
     border_v = np.flatnonzero(on_border) if constrained and len(surf.border) else np.zeros(0, np.int64)
@@ -152,19 +245,25 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
         X[border_v], _ = surf.project_border(X[border_v], border_edge)
         _, bary[border_v] = surf.project(X[border_v], tri_b := tri[border_v].copy())
         tri[border_v] = tri_b
+    return _Placed(X, tri, bary, border_v, inner_v, border_edge)
+
+
+def _set_up(sm: KnitMesh, im: KnitMesh, params: dict) -> tuple[_Setup, _State]:
+    """Surface, rest lengths, starting positions, force model and stopping rule of a run."""
+    S, area, rc, rw, surf = _surface_and_rest(sm, im, params)
+    constrained = bool(params["constrained"])
+    el = build_elements(sm)
+    rest = np.where(el.kind == 0, 1.0, np.where(el.kind == 1, rw / rc, math.hypot(1.0, rw / rc)))
+    at = _start_positions(sm, im, S, surf, constrained)
+    X = at.X
     corners = face_corners(sm)
-    normal = surf.face_normals(tri) if constrained else np.zeros_like(X)
+    normal = surf.face_normals(at.tri) if constrained else np.zeros_like(X)
     model = ForceModel(len(X), el.springs, rest, params["kappa_stretch"], el.struts, rw / rc,
                        params["kappa_wale"], el.shear, params["kappa_shear"], corners,
                        guarded_corner_areas(sm, X, normal, corners) if constrained else None,
                        params["kappa_area"] if constrained else 0.0, params["area_threshold"])
-    def orientation(va, normal):
-        """Per face: signed area along the surface (constrained) or the vector area (free)."""
-        if not constrained:
-            return va
-        return face_normal_areas(va, normal, sm.face_offsets, sm.face_vertices)
-
-    areas_before = orientation(vector_areas(X, sm.face_offsets, sm.face_vertices), normal)
+    areas_before = _orientation(sm, constrained,
+                                vector_areas(X, sm.face_offsets, sm.face_vertices), normal)
     h = float(params["step"])
     # the step in units of the stiffest spring's relaxation time: convergence is judged per unit
     # of it, so soft springs or a tiny step do not look converged because nothing moved
@@ -173,125 +272,216 @@ def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> R
     stop_on = params.get("stop_on", "shape")
     old_lengths = np.linalg.norm(X[sm.edges[:, 1]] - X[sm.edges[:, 0]], axis=1)
     mode = np.full(len(X), 1 if constrained else 0, dtype=np.int8)
-    mode[border_v] = 2
+    mode[at.border_v] = 2
     tangent = np.zeros_like(X)
-    history = {k: [] for k in HISTORY_FIELDS}
-    setup = time.perf_counter() - t_setup
-    log(f"surface: Catmull-Clark level {levels}, {len(S.triangles)} triangles, area {area:.6g}; "
-        f"rest lengths course {rc:.6g}, wale {rw:.6g} (setup {setup:.2f} s)")
+    setup = _Setup(S, area, rc, rw, surf, constrained, el, model, at.border_v, at.inner_v,
+                   at.border_edge, mode, tangent, areas_before, h, time_scale, threshold, stop_on)
+    return setup, _State(X, at.tri, at.bary, normal, old_lengths)
 
-    def move(dx):
-        """Positions, triangles and barycentric coordinates after moving by dx on the surface."""
-        target = X + dx
-        if not constrained:
-            return target, tri, bary
-        new, t_new, b_new = np.empty_like(X), tri.copy(), bary.copy()
-        new[inner_v], b_new[inner_v] = surf.project(target[inner_v], t_i := tri[inner_v].copy())
-        t_new[inner_v] = t_i
-        if border_v.size:
-            new[border_v], _ = surf.project_border(target[border_v], border_edge)
-            _, b_new[border_v] = surf.project(new[border_v], t_b := tri[border_v].copy())
-            t_new[border_v] = t_b
-        return new, t_new, b_new
 
-    converged, reason, energy0, residual0, lowest = False, "", None, None, np.inf
-    stalled = False
+def _move(run: _Setup, state: _State,
+          dx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions (V, 3), triangles (V,), barycentric coordinates (V, 3)) after moving by dx
+    (V, 3) on the surface."""
+    X, tri, bary, surf = state.X, state.tri, state.bary, run.surf
+    inner_v, border_v = run.inner_v, run.border_v
+    target = X + dx
+    if not run.constrained:
+        return target, tri, bary
+    new, t_new, b_new = np.empty_like(X), tri.copy(), bary.copy()
+    new[inner_v], b_new[inner_v] = surf.project(target[inner_v], t_i := tri[inner_v].copy())
+    t_new[inner_v] = t_i
+    if border_v.size:
+        new[border_v], _ = surf.project_border(target[border_v], run.border_edge)
+        _, b_new[border_v] = surf.project(new[border_v], t_b := tri[border_v].copy())
+        t_new[border_v] = t_b
+    return new, t_new, b_new
+
+
+def _checked_forces(run: _Setup, state: _State, watch: _Watch, params: dict,
+                    step: int) -> tuple[np.ndarray, float, float]:
+    """(forces (V, 3), energy, rms filtered residual) at the state; raises RelaxError when the
+    energy or residual is not finite or the energy rose DIVERGED_ENERGY times its lowest."""
+    X, normal, model = state.X, state.normal, run.model
+    if run.constrained:
+        if run.border_v.size:
+            run.tangent[run.border_v] = run.surf.border_tangent(run.border_edge)
+    model.start_step(X, normal)
+    F, energy = model.forces(X)
+    watch.energy0 = energy if watch.energy0 is None else watch.energy0
+    residual = float(np.sqrt(np.mean(np.sum(filtered(F, run.mode, normal, run.tangent) ** 2,
+                                            axis=1))))
+    if not (np.isfinite(energy) and np.isfinite(residual)):
+        raise RelaxError(f"diverged: the energy is not finite at step {step}",
+                         element=f"step {step}", fix=_divergence_fix(params))
+    watch.lowest = min(watch.lowest, energy)
+    watch.residual0 = residual if watch.residual0 is None else watch.residual0
+    if energy > DIVERGED_ENERGY * watch.lowest > 0:
+        raise RelaxError(f"diverged: by step {step} the energy went from {watch.energy0:.4g} "
+                         f"(lowest {watch.lowest:.4g}) to {energy:.4g} and the residual from "
+                         f"{watch.residual0:.3g} to {residual:.3g}", element=f"step {step}",
+                         fix=_divergence_fix(params))
+    return F, energy, residual
+
+
+def _solved_step(run: _Setup, state: _State, F: np.ndarray, params: dict, step: int,
+                 residual: float) -> CGResult:
+    """The backward Euler step's motion (V, 3) from the modified CG solve; raises RelaxError
+    when it is not finite."""
+    h = run.h
+    x, iterations, rel = solve(run.model, h * F, h, run.model.diagonal(h), run.mode,
+                               state.normal, run.tangent, float(params["cg_tolerance"]),
+                               int(params["cg_max_iterations"]))
+    cg = CGResult(x, int(iterations), float(rel), rel <= float(params["cg_tolerance"]))
+    if not np.isfinite(cg.x).all():
+        raise RelaxError(f"diverged: the step's solve gave non-finite motion at step {step} "
+                         f"(residual {residual:.3g}, CG {cg.iterations} iterations)",
+                         element=f"step {step}", fix=_divergence_fix(params))
+    return cg
+
+
+def _backtracked(run: _Setup, state: _State, dx: np.ndarray, energy: float
+                 ) -> tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
+    """(fraction, moved state as _move gives it) of the largest fraction 1, 1/2, ... of the
+    motion dx (V, 3) that does not raise the energy, None after MAX_HALVINGS halvings."""
+    # the step is halved until the energy (with this step's frozen rest lengths and normals)
+    # does not grow; the barrier's energy is infinite past a fold, and a step is also refused
+    # if a corner is folded against the normals of the surface triangles it moves onto (the
+    # next step's frozen normals: a vertex that crosses a crease of the surface sees its
+    # normal turn)
+    fraction = 1.0
+    for _ in range(MAX_HALVINGS + 1):
+        new, t_new, b_new = _move(run, state, fraction * dx)
+        if (run.model.energy(new) <= energy + ENERGY_SLACK * abs(energy)
+                and not (run.constrained and run.model.folds(new, run.surf.face_normals(t_new)))):
+            return fraction, (new, t_new, b_new)
+        fraction *= 0.5
+    return None
+
+
+def _advance(sm: KnitMesh, run: _Setup, state: _State,
+             moved: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[float, float]:
+    """Moves the state to ``moved``, refreezing the normals; returns (largest vertex motion,
+    largest change of an edge length), stitch sizes."""
+    new, t_new, b_new = moved
+    motion = float(np.sqrt(np.max(np.sum((new - state.X) ** 2, axis=1))))
+    lengths = np.linalg.norm(new[sm.edges[:, 1]] - new[sm.edges[:, 0]], axis=1)
+    shape_change = float(np.max(np.abs(lengths - state.old_lengths))) if len(lengths) else 0.0
+    state.old_lengths = lengths
+    state.X, state.tri, state.bary = new, t_new, b_new
+    if run.constrained:
+        state.normal = run.surf.face_normals(state.tri)      # also the next step's frozen normals
+    return motion, shape_change
+
+
+def _step_record(sm: KnitMesh, run: _Setup, state: _State, t0: float, step: int,
+                 residual: float, energy: float, motion: float, shape_change: float,
+                 cg: CGResult, fraction: float) -> dict:
+    """One history record (HISTORY_FIELDS) of a step just made."""
+    areas = vector_areas(state.X, sm.face_offsets, sm.face_vertices)
+    now = _orientation(sm, run.constrained, areas, state.normal)
+    return {"wall_time": time.perf_counter() - t0, "step": step, "residual": residual,
+            "energy": float(energy), "max_motion": motion,
+            "max_shape_change": shape_change, "cg_iterations": cg.iterations,
+            "cg_residual": cg.relative_residual, "step_fraction": fraction,
+            "inverted_faces": len(inverted_faces(run.areas_before, now)),
+            "degenerate_faces": len(degenerate_faces(np.linalg.norm(areas, axis=1)))}
+
+
+def _run_steps(sm: KnitMesh, run: _Setup, state: _State, params: dict, history: dict,
+               on_step) -> _Outcome:
+    """The backward Euler steps until converged, stalled or the step cap; appends each step's
+    record to history and calls on_step(step, record, X)."""
+    out, watch = _Outcome(), _Watch()
     t0 = time.perf_counter()
     for step in range(1, int(params["max_steps"]) + 1):
-        if constrained:
-            if border_v.size:
-                tangent[border_v] = surf.border_tangent(border_edge)
-        model.start_step(X, normal)
-        F, energy = model.forces(X)
-        energy0 = energy if energy0 is None else energy0
-        residual = float(np.sqrt(np.mean(np.sum(filtered(F, mode, normal, tangent) ** 2, axis=1))))
-        if not (np.isfinite(energy) and np.isfinite(residual)):
-            raise RelaxError(f"diverged: the energy is not finite at step {step}",
-                             element=f"step {step}", fix=_divergence_fix(params))
-        lowest = min(lowest, energy)
-        residual0 = residual if residual0 is None else residual0
-        if energy > DIVERGED_ENERGY * lowest > 0:
-            raise RelaxError(f"diverged: by step {step} the energy went from {energy0:.4g} (lowest "
-                             f"{lowest:.4g}) to {energy:.4g} and the residual from "
-                             f"{residual0:.3g} to {residual:.3g}", element=f"step {step}",
-                             fix=_divergence_fix(params))
-        x, iterations, rel = solve(model, h * F, h, model.diagonal(h), mode, normal, tangent,
-                                   float(params["cg_tolerance"]), int(params["cg_max_iterations"]))
-        cg = CGResult(x, int(iterations), float(rel), rel <= float(params["cg_tolerance"]))
-        if not np.isfinite(cg.x).all():
-            raise RelaxError(f"diverged: the step's solve gave non-finite motion at step {step} "
-                             f"(residual {residual:.3g}, CG {cg.iterations} iterations)",
-                             element=f"step {step}", fix=_divergence_fix(params))
-        # backtracking: the step is halved until the energy (with this step's frozen rest
-        # lengths and normals) does not grow; the barrier's energy is infinite past a fold,
-        # and a step is also refused if a corner is folded against the normals of the surface
-        # triangles it moves onto (the next step's frozen normals: a vertex that crosses a
-        # crease of the surface sees its normal turn)
-        fraction = 1.0
-        for _ in range(MAX_HALVINGS + 1):
-            new, t_new, b_new = move(fraction * cg.x)
-            if (model.energy(new) <= energy + ENERGY_SLACK * abs(energy)
-                    and not (constrained and model.folds(new, surf.face_normals(t_new)))):
-                break
-            fraction *= 0.5
-        else:
-            reason = (f"not converged: stalled at step {step}: no fraction of the step down to "
-                      f"1/{2 ** MAX_HALVINGS} lowered the energy (residual {residual:.3g})")
-            stalled = True
+        F, energy, residual = _checked_forces(run, state, watch, params, step)
+        cg = _solved_step(run, state, F, params, step, residual)
+        found = _backtracked(run, state, cg.x, energy)
+        if found is None:
+            out.reason = (f"not converged: stalled at step {step}: no fraction of the step down "
+                          f"to 1/{2 ** MAX_HALVINGS} lowered the energy (residual {residual:.3g})")
+            out.stalled = True
             break
-        motion = float(np.sqrt(np.max(np.sum((new - X) ** 2, axis=1))))
-        lengths = np.linalg.norm(new[sm.edges[:, 1]] - new[sm.edges[:, 0]], axis=1)
-        shape_change = float(np.max(np.abs(lengths - old_lengths))) if len(lengths) else 0.0
-        old_lengths = lengths
-        X, tri, bary = new, t_new, b_new
-        if constrained:
-            normal = surf.face_normals(tri)      # also the next step's frozen normals
-        areas = vector_areas(X, sm.face_offsets, sm.face_vertices)
-        record = {"wall_time": time.perf_counter() - t0, "step": step, "residual": residual,
-                  "energy": float(energy), "max_motion": motion,
-                  "max_shape_change": shape_change, "cg_iterations": cg.iterations,
-                  "cg_residual": cg.relative_residual, "step_fraction": fraction,
-                  "inverted_faces": len(inverted_faces(areas_before, orientation(areas, normal))),
-                  "degenerate_faces": len(degenerate_faces(np.linalg.norm(areas, axis=1)))}
+        fraction, moved = found
+        motion, shape_change = _advance(sm, run, state, moved)
+        record = _step_record(sm, run, state, t0, step, residual, energy, motion, shape_change,
+                              cg, fraction)
         for k, val in record.items():
             history[k].append(val)
         if on_step:
-            on_step(step, record, X)
-        measure = shape_change if stop_on == "shape" else motion
-        if measure < threshold and fraction == 1.0:
-            converged = True
-            what = "change of an edge length" if stop_on == "shape" else "motion"
-            reason = (f"converged: the largest {what} in step {step} was {measure:.3g} stitch "
-                      f"sizes, below the tolerance {threshold:.3g}")
+            on_step(step, record, state.X)
+        measure = shape_change if run.stop_on == "shape" else motion
+        if measure < run.threshold and fraction == 1.0:
+            out.converged = True
+            what = "change of an edge length" if run.stop_on == "shape" else "motion"
+            out.reason = (f"converged: the largest {what} in step {step} was {measure:.3g} "
+                          f"stitch sizes, below the tolerance {run.threshold:.3g}")
             break
+    return out
+
+
+def _stop_reason(sm: KnitMesh, run: _Setup, out: _Outcome, params: dict, history: dict) -> str:
+    """Why the run stopped, with hints when it did not converge; raises RelaxError when no step
+    was made."""
+    reason = out.reason
     if not history["step"]:
         raise RelaxError(reason or "no step was made", element="step 1",
                          fix=_divergence_fix(params))
-    if not converged and (stalled or not reason):
+    if not out.converged and (out.stalled or not reason):
         # a run that stalls is told why as one that reaches the step cap (which of the two a
         # hopeless case such as rest lengths far too long for the surface comes to turns on the
         # last bits of its sums)
-        if not stalled:
-            last = history["max_shape_change" if stop_on == "shape" else "max_motion"][-1]
-            what = "change of an edge length" if stop_on == "shape" else "motion"
+        if not out.stalled:
+            last = history["max_shape_change" if run.stop_on == "shape" else "max_motion"][-1]
+            what = "change of an edge length" if run.stop_on == "shape" else "motion"
             reason = (f"not converged: stopped at the step cap max_steps = {params['max_steps']} "
                       f"with a largest {what} of {last:.3g} stitch sizes (tolerance "
-                      f"{threshold:.3g})")
-        reason += _not_converged_hints(params, history, time_scale, (rc, rw),
-                                       rest_lengths(area, sm.n_faces, float(params["alpha"]),
+                      f"{run.threshold:.3g})")
+        reason += _not_converged_hints(params, history, run.time_scale, (run.rc, run.rw),
+                                       rest_lengths(run.area, sm.n_faces, float(params["alpha"]),
                                                     float(params["aspect"])))
-    if constrained:
-        pf, po, pw = face_places(S, im.face_offsets, im.face_vertices, im.vertices, tri, bary)
+    return reason
+
+
+def _relax_result(sm: KnitMesh, im: KnitMesh, run: _Setup, state: _State, history: dict,
+                  converged: bool, reason: str, setup_seconds: float) -> RelaxResult:
+    """The result: positions in scene units, places on the input mesh, face metrics and the
+    faces inverted or degenerate at the end."""
+    X, tri, bary, rc, rw = state.X, state.tri, state.bary, run.rc, run.rw
+    if run.constrained:
+        pf, po, pw = face_places(run.S, im.face_offsets, im.face_vertices, im.vertices, tri, bary)
     else:
         pf, po, pw = sm.vertex_parent_face, sm.vertex_parent_offsets, sm.vertex_parent_weights
-    n_sub = np.bincount(el.subquad_face, minlength=sm.n_faces)
-    positions = X * scale
+    n_sub = np.bincount(run.el.subquad_face, minlength=sm.n_faces)
+    positions = X * rc
     metrics = face_metrics(sm, positions, rc, rw, n_sub)
     areas = vector_areas(X, sm.face_offsets, sm.face_vertices)
-    inverted = inverted_faces(areas_before, orientation(areas, normal))
+    inverted = inverted_faces(run.areas_before, _orientation(sm, run.constrained, areas,
+                                                             state.normal))
     degenerate = degenerate_faces(np.linalg.norm(areas, axis=1))
     return RelaxResult(positions, (rc, rw), {k: np.asarray(v) for k, v in history.items()},
-                       converged, reason, pf, po, pw, metrics, setup, inverted, degenerate)
+                       converged, reason, pf, po, pw, metrics, setup_seconds, inverted,
+                       degenerate)
+
+
+def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> RelaxResult:
+    """Relax a stitch mesh on the subdivision surface of its input mesh (see module docstring).
+
+    params: resolved [mesh-relax] parameters; on_step(step, record, X): called after every step
+    with the history record and the positions X (V, 3) in stitch sizes (read only).
+    """
+    log = log or (lambda msg: None)
+    t_setup = time.perf_counter()
+    run, state = _set_up(sm, im, params)
+    history = {k: [] for k in HISTORY_FIELDS}
+    setup = time.perf_counter() - t_setup
+    log(f"surface: Catmull-Clark level {int(params['levels'])}, {len(run.S.triangles)} "
+        f"triangles, area {run.area:.6g}; rest lengths course {run.rc:.6g}, wale {run.rw:.6g} "
+        f"(setup {setup:.2f} s)")
+    out = _run_steps(sm, run, state, params, history, on_step)
+    reason = _stop_reason(sm, run, out, params, history)
+    return _relax_result(sm, im, run, state, history, out.converged, reason, setup)
 
 
 def guarded_corner_areas(sm: KnitMesh, X: np.ndarray, normal: np.ndarray,

@@ -102,7 +102,7 @@ $(ATLAS): $(INSTALLED) $(wildcard stitch_types/*.toml) stages/yarn_gen/models.py
 	$(PY) -m stitchmesh.stages.yarn_gen.atlas -o $@
 
 swatches: $(INSTALLED)
-	$(PY) -m stitchmesh.swatches -o $(BUILD)/swatches/pipeline.toml
+	$(PY) bench/swatches.py -o $(BUILD)/swatches/pipeline.toml
 	@$(MAKE) --no-print-directory SWATCH_RUN=1 CONFIG=$(BUILD)/swatches/pipeline.toml \
 	  BUILD=$(BUILD)/swatches pictures
 

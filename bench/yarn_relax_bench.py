@@ -18,7 +18,7 @@ from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.yarn_relax.cli import make_shape
-from stitchmesh.swatches import yarn_swatch
+from swatches import yarn_swatch  # bench/swatches.py (a script's folder is on the path)
 from stitchmesh.stages.yarn_relax.kernel import (Constraint, RelaxResult, border_groups,
                                                   loop_faces, relax)
 

@@ -3,12 +3,17 @@ yarn-relax and pull-through tests."""
 
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.yarn_relax.kernel import Constraint, border_groups, relax
-from stitchmesh.swatches import yarn_swatch
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "bench"))
+from swatches import yarn_swatch  # noqa: E402  (bench/swatches.py)
 
 
 def swatch(pattern: str | None, generator: str, **kw):

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, swatch_yarns
+from swatch_builder import yarn_swatch
 from stitchmesh import fabric
 from stitchmesh.errors import MeshError, SchemaError
 from stitchmesh.formats.hdf5 import KIND_YARN, StageFile, provenance
 from stitchmesh.numerics import splines
 from stitchmesh.numerics.face_quality import vector_areas
-from stitchmesh.swatches import yarn_swatch
 
 SHEET = dict(width=0.06, height=0.048, columns=2, rows=2)      # 12 x 12 stitches of 5 x 4 mm
 

@@ -7,7 +7,7 @@ import pytest
 
 from stitchmesh import garment_fit as gf
 from stitchmesh.formats.hdf5 import KIND_YARN, StageFile, provenance
-from stitchmesh.swatches import yarn_swatch
+from swatch_builder import yarn_swatch
 
 SHEET = dict(width=0.06, height=0.048, columns=2, rows=2)      # 12 x 12 stitches of 5 x 4 mm
 

@@ -31,7 +31,7 @@ class Declared(dict):
 
 @pytest.fixture(scope="module")
 def yarn():
-    from stitchmesh.swatches import yarn_swatch
+    from swatch_builder import yarn_swatch
 
     y, _ = yarn_swatch("sheet", {"width": 0.03, "height": 0.024, "columns": 1, "rows": 1})
     X = y.point_position / float(np.median(y.point_radius))

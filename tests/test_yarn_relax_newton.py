@@ -76,7 +76,7 @@ def topo_offsets(topo: ye.YarnTopology) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def swatch_run():
-    from stitchmesh.swatches import yarn_swatch
+    from swatch_builder import yarn_swatch
 
     y, _ = yarn_swatch("sheet", {"width": 0.03, "height": 0.024, "columns": 1, "rows": 1})
     radius = float(np.median(y.point_radius))
@@ -117,7 +117,7 @@ def test_the_touching_stiffness_keeps_a_newton_step_from_overshooting_into_conta
     the pairs about to touch drives yarns into each other and raises the energy by orders of
     magnitude; with it the same step lowers the energy (the energy measured afresh at the
     trial state, every pair in contact there)."""
-    from stitchmesh.swatches import yarn_swatch
+    from swatch_builder import yarn_swatch
 
     y, _ = yarn_swatch("sheet", {"width": 0.03, "height": 0.024, "columns": 1, "rows": 1})
     X0 = y.point_position / float(np.median(y.point_radius))

@@ -18,7 +18,9 @@ shape kept on every mesh issue 14 names) follow, then two yarn relaxations side 
 last the realism swatches (realism_bench.py: the realism-* scenes relaxed freely, proven at
 rest, measured against real fabric; slow: six 20 x 20 free relaxations of up to 3000 steps),
 and the garment fit (garment_fit_bench.py: the default tube built by make, its relaxed yarns'
-distance to the mesh-relax surface and its 2x2 rib's knit wale spacing, relaxed / generated).
+distance to the mesh-relax surface and its 2x2 rib's knit wale spacing, relaxed / generated),
+and the garment suite (garment_suite_bench.py: numerics.garment_shapes' seven garment meshes
+through every stage to the yarn checks, or the refusal that stopped each; about 15 minutes).
 """
 
 from __future__ import annotations
@@ -188,6 +190,11 @@ def main() -> int:
     import garment_fit_bench
 
     garment_fit_bench.report(os.path.join("build", "bench"))
+    print()
+    sys.stdout.flush()
+    import garment_suite_bench
+
+    garment_suite_bench.report(os.path.join("build", "bench"))
     return 0
 
 

@@ -142,3 +142,67 @@ def test_a_bad_extent_is_refused_naming_its_key(seed, fix):
         check_seeds([seed], "remesh.seeds", "pipeline.toml")
     assert err.value.element == "key remesh.seeds[0].extent"
     assert fix in err.value.fix
+
+
+def sleeve_row_deviation(mesh, side: float) -> np.ndarray:
+    """(k,) degrees by which the course edges on the generated sweater's sleeve (``side`` +1
+    or -1 along x), from 0.15 m past the sleeve skeleton's start to its cuff, turn from
+    perpendicular to the sleeve's axis."""
+    from stitchmesh.formats.schema import EDGE_COURSE
+    body, length, sleeve, reach, drop = 0.16, 0.5, 0.05, 0.45, 0.3    # the generator's defaults
+    a = np.array([side * 0.75 * body, length - 1.2 * sleeve, 0.0])
+    b = np.array([side * (0.75 * body + reach), length - 1.2 * sleeve - drop * reach, 0.0])
+    axis = (b - a) / np.linalg.norm(b - a)
+    E = mesh.edges[mesh.edge_label == EDGE_COURSE]
+    P = mesh.vertices
+    along = (0.5 * (P[E[:, 0]] + P[E[:, 1]]) - a) @ axis
+    d = P[E[:, 1]] - P[E[:, 0]]
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    on = (along > 0.15) & (along < reach - 0.01)
+    return np.degrees(np.arcsin(np.clip(np.abs(d[on] @ axis), 0, 1)))
+
+
+@pytest.fixture(scope="module")
+def sweater():
+    return generators.sweater()
+
+
+CUFFS = [{"point": [0.57, 0.305, 0.0]}, {"point": [-0.57, 0.305, 0.0]}]
+
+
+def test_a_sweater_seeded_at_its_hem_and_cuffs_knits_its_sleeves_round_the_arms(sweater):
+    """Hem and both cuffs as seeds (the least of their distances): the rows meet at the
+    underarms and merge there (a merge ring of three), and 95 % of the sleeves' course edges lie
+    within 20 degrees of perpendicular to the sleeve axis (issue 29: rows round the arm), where
+    seeding the hem alone leaves fewer than 80 % so (the rows arc over the shoulders)."""
+    V, o, c = sweater
+    both = remeshed(V, o, c, seeds=[{"lowest": "y"}, *CUFFS])
+    hem = remeshed(V, o, c, seeds=[{"lowest": "y"}])
+    assert "merge ring of 3 (bridge course edges)" in both.report["row_kinds"]
+    for side in (1.0, -1.0):
+        assert np.mean(sleeve_row_deviation(both.mesh, side) <= 20) >= 0.95
+        assert np.mean(sleeve_row_deviation(hem.mesh, side) <= 20) < 0.8
+
+
+def test_timed_distance_is_the_least_of_each_seeds_time_plus_its_distance():
+    """A 1 x 0.2 strip seeded at x = 0 (time 0) and x = 1 (time 0.33, rounded to 0.3: rows of
+    0.1): t = min(x, 0.3 + 1 - x) to the heat method's accuracy, the fronts meeting at 0.65."""
+    from stitchmesh.stages.remesh.kernel import timed_distance
+    n, m = 51, 11
+    x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 0.2, m))
+    V = np.stack([x.ravel(), y.ravel(), np.zeros(n * m)], 1)
+    idx = np.arange(n * m).reshape(m, n)
+    a, b, c, d = (idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(),
+                  idx[1:, :-1].ravel())
+    T = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    t, timed = timed_distance(V, T, [(idx[:, 0], 0.0), (idx[:, -1], 0.33)], 1.0, 0.1)
+    assert timed == [(1, pytest.approx(0.3))]
+    exact = np.minimum(V[:, 0], 0.3 + 1 - V[:, 0])
+    assert np.abs(t - exact).max() < 0.02
+
+
+@pytest.mark.parametrize("value", [-0.1, True, "0.2", float("inf"), 1e7])
+def test_a_bad_seed_time_is_refused_naming_its_key(value):
+    with pytest.raises(ConfigError) as err:
+        check_seeds([{"lowest": "y", "time": value}], "remesh.seeds", "pipeline.toml")
+    assert err.value.element == "key remesh.seeds[0].time"

@@ -331,6 +331,27 @@ def corner_positions(seq: np.ndarray, s: np.ndarray, pos: np.ndarray, closed: bo
     return np.sort(np.asarray(out))
 
 
+def timed_distance(V: np.ndarray, T: np.ndarray, groups: list[tuple[np.ndarray, float]],
+                   smoothing: float, height: float) -> tuple[np.ndarray, list[tuple[int, float]]]:
+    """((n,) the time function: the least over the seeds of its time + the geodesic distance
+    from its sources, the (seed, time) of each seed with a time). groups: (source ids (k,),
+    time) per seed, in the units of V (n, 3); times are rounded to whole rows of ``height``,
+    so that a seed border lies on a course line. Seeds of one time share one heat solve: with
+    every time 0 this is one solve from all sources."""
+    times: dict[float, list[np.ndarray]] = {}
+    timed = []
+    for i, (ids, value) in enumerate(groups):
+        at = height * float(np.floor(value / height + 0.5))
+        times.setdefault(at, []).append(ids)
+        if value:
+            timed.append((i, at))
+    t = np.full(len(V), np.inf)
+    for at, ids in sorted(times.items()):
+        interrupt.check()
+        t = np.minimum(t, at + geodesic_distance(V, T, np.concatenate(ids), smoothing))
+    return t, timed
+
+
 def level_borders(V: np.ndarray, T: np.ndarray, t: np.ndarray, loops: list[np.ndarray],
                   sources: np.ndarray, height: float) -> tuple[np.ndarray, int]:
     """((n,) the time function with every nearly level border loop made level, the count of
@@ -941,13 +962,16 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     loops = [vs for vs, _ in boundary_loops(offs, cors, topo)]
     piece = _pieces(Tf, len(Uf))
     loop_piece = np.array([piece[lp[0]] for lp in loops], np.int64)
-    sources, seed_notes = source_vertices(params["seeds"], Uf, loops, piece, loop_piece,
-                                          len(V), config_path, frame=frame,
-                                          corner_angle=float(params["corner_angle"]))
+    sources, seed_notes, groups = source_vertices(params["seeds"], Uf, loops, piece,
+                                                  loop_piece, len(V), config_path, frame=frame,
+                                                  corner_angle=float(params["corner_angle"]))
     notes += seed_notes
     interrupt.check()
     log.debug("time function: the heat method on %d vertices", len(Uf))
-    t = _solved(lambda: geodesic_distance(Uf, Tf, sources, float(params["smoothing"])), path)
+    t, timed = _solved(lambda: timed_distance(Uf, Tf, groups, float(params["smoothing"]),
+                                              height), path)
+    notes += [f"seed {i}: time {frame.scale * v:.4g} ({v / height:.0f} rows)"
+              for i, v in timed]
     if not np.isfinite(t).all():
         missed = np.unique(parent_f[~np.isfinite(t[Tf]).any(axis=1)])
         if np.isnan(t).any():

@@ -40,7 +40,10 @@ STAGE = StageSpec(
                   "nearest border loop; on a closed piece the nearest vertex) or "
                   "{ vertices = [i, ...] } (input vertex ids); extent = \"side\" in a lowest "
                   "or point seed takes one side of the border (between corners that turn by "
-                  "more than corner_angle), as a flat piece is cast on along its bottom edge",
+                  "more than corner_angle), as a flat piece is cast on along its bottom edge; "
+                  "time = T in any seed (scene units, default 0) gives the time function the "
+                  "value T there: it is the least over the seeds of time + distance (a sweater "
+                  "seeded at its hem and cuffs knits its sleeves round the arms)",
                   check=check_seeds),
         Parameter("corner_angle", 50.0, "degrees of turn that end a border side (seeds with "
                   "extent = \"side\")", kind="float", low=0.0, high=180.0),

@@ -62,7 +62,8 @@ def measure(scene: str, build_dir: str) -> dict:
 
     folder = os.path.join(build_dir, scene)
     t = time.perf_counter()
-    out = garment_fit(folder)
+    out = garment_fit(*(os.path.join(folder, f) for f in
+                        ("mesh-relax.h5", "yarn-gen.h5", "yarn-relax.h5")))
     out["measure_seconds"] = time.perf_counter() - t
     out["yarn_relax"] = relax_settings(os.path.join(folder, "yarn-relax.h5"))
     return out

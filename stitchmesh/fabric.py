@@ -364,7 +364,7 @@ def _layout(stage_file, path: str | None) -> dict:
     y, mesh = stage_file.yarns, stage_file.mesh
     if y is None or y.n_points == 0:
         _refuse(SchemaError, "the file holds no yarns to measure", path,
-                "measure a yarn-model file (the output of yarn-gen or yarn-relax)")
+                "measure a yarn-model file (what a stage that makes or relaxes yarns writes)")
     scale = UNIT_MM[str(stage_file.attrs.get("units", "unitless"))]
     X = np.asarray(y.point_position, np.float64) * scale
     radius = float(np.median(y.point_radius)) * scale

@@ -302,19 +302,17 @@ def by_stitch_type(stage_file, distance_d: np.ndarray) -> dict:
     return {str(t): distance_summary(distance_d[types == t], 1.0) for t in np.unique(types)}
 
 
-def garment_fit(build_dir: str) -> dict:
-    """The figures of issue 28 item 4 for a built scene folder: surface fits of
-    ``yarn-gen.h5`` and ``yarn-relax.h5`` against ``mesh-relax.h5``, the per-point change
+def garment_fit(surface_path: str, generated_path: str, relaxed_path: str) -> dict:
+    """The figures of issue 28 item 4 for a built scene: surface fits of the generated and the
+    relaxed yarn-model files against the stitch-mesh file ``surface_path``, the per-point change
     (relaxed minus generated, in diameters, where the two files have the same control points),
     the control-point distances by stitch type, and the 2x2 rib spacings of both and the relaxed / generated knit-knit ratio."""
-    import os
-
     from stitchmesh.catalog import read_checked
     from stitchmesh.formats.hdf5 import KIND_YARN
 
-    surface = read_checked(os.path.join(build_dir, "mesh-relax.h5"))
-    gen = read_checked(os.path.join(build_dir, "yarn-gen.h5"), expect=(KIND_YARN,))
-    rel = read_checked(os.path.join(build_dir, "yarn-relax.h5"), expect=(KIND_YARN,))
+    surface = read_checked(surface_path)
+    gen = read_checked(generated_path, expect=(KIND_YARN,))
+    rel = read_checked(relaxed_path, expect=(KIND_YARN,))
     gc, gs, d = yarn_surface_distances(gen, surface)
     rc, rs, _ = yarn_surface_distances(rel, surface)
     out = {"diameter_mm": d,

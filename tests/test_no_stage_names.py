@@ -21,14 +21,6 @@ NOT_A_STAGE = {
     ("sweeps.py", "pattern"),        # the key of a pattern edit ({ op = "pattern", pattern = ... })
 }
 
-# (file, constant): stage names still written in modules other people own; each must still be
-# there (so the entry goes when its module is fixed) -- issue 30 item 4, left to their owners
-NOT_YET = {
-    ("fabric.py", "measure a yarn-model file (the output of yarn-gen or yarn-relax)"),
-    ("garment_fit.py", "mesh-relax.h5"),
-    ("garment_fit.py", "yarn-gen.h5"),
-    ("garment_fit.py", "yarn-relax.h5"),
-}
 
 
 def stage_words() -> set[str]:
@@ -98,12 +90,12 @@ def test_the_shared_package_names_no_stage():
     found = set()
     for path in sorted(PACKAGE.glob("*.py")):
         found |= stage_constants(path, words)
-    named = found - NOT_A_STAGE - NOT_YET
+    named = found - NOT_A_STAGE
     assert not named, ("stitchmesh/*.py names stages; take it from the declarations "
                        f"(StageSpec): {sorted(named)}")
 
 
-@pytest.mark.parametrize("entry", sorted(NOT_A_STAGE | NOT_YET))
+@pytest.mark.parametrize("entry", sorted(NOT_A_STAGE))
 def test_every_allowance_is_still_needed(entry):
     name, constant = entry
     assert entry in stage_constants(PACKAGE / name, stage_words()), \

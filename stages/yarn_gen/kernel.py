@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -140,22 +141,66 @@ def _edge_weights(mesh: KnitMesh, slot: np.ndarray, start_vertex: np.ndarray,
     return w
 
 
-def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
-             radius: float) -> YarnSet:
-    """All yarns of a stitch mesh. mesh: stitch mesh (face_stitch_type set); models and
-    face_model: from face_models; radius: yarn radius in scene units."""
-    off, fv, fe = mesh.face_offsets, mesh.face_vertices, mesh.face_edges
-    E = mesh.n_edges
-    k_max = int(np.diff(off).max())
-    b_all = mesh.face_bottom_count.astype(np.int64)
+@dataclass(frozen=True)
+class _WaleEnds:
+    """Where each wale edge's yarn crosses: right_slot (F,) int64 each face's right wale slot;
+    left_slot (F,) int64 its left one (the last); bottom_vertex, top_vertex (E,) int64 the wale
+    edges' ends (-1 on course edges); edge_fraction (E,) float64 the crossing's fraction from
+    the bottom, the largest its faces' models ask for."""
+
+    right_slot: np.ndarray
+    left_slot: np.ndarray
+    bottom_vertex: np.ndarray
+    top_vertex: np.ndarray
+    edge_fraction: np.ndarray
+
+
+@dataclass
+class _EdgeNodes:
+    """The N edge nodes, edge e's are edge_node[e]:edge_node[e+1] (1 per wale edge, 2 per course
+    edge, 4 per cable edge): edge_node (E+1,) int64; face (N,) int64 the face each is placed
+    over (-1 until set); weights (N, k_max) float64 over its corners; kind (N,) int8 NODE_*;
+    node_edge (N,) int64 edge of each; z, n (N,) float64 sum and count of the offsets the faces'
+    models prefer there."""
+
+    edge_node: np.ndarray
+    face: np.ndarray
+    weights: np.ndarray
+    kind: np.ndarray
+    node_edge: np.ndarray
+    z: np.ndarray
+    n: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """The P yarn pieces between nodes: starts, ends (P,) int64 nodes; face (P,) int64 (-1 for
+    turns); kind (P,) int8 PIECE_*; first (P,) int64 first interior point, n (P,) int64 their
+    count."""
+
+    starts: np.ndarray
+    ends: np.ndarray
+    face: np.ndarray
+    kind: np.ndarray
+    first: np.ndarray
+    n: np.ndarray
+
+
+def _checked_cables(mesh: KnitMesh) -> np.ndarray:
+    """(E,) bool cable edges; refuses one with mismatched wale directions."""
     cable = (mesh.edge_flags & FLAG_CABLE) != 0
     if (cable & ((mesh.edge_flags & FLAG_MISMATCH) != 0)).any():
         e = int(np.flatnonzero(cable & ((mesh.edge_flags & FLAG_MISMATCH) != 0))[0])
         raise SchemaError(f"edge {e} is a cable edge with mismatched wale directions",
                           element=f"/mesh edge {e}", fix="cables need a row below and a row above")
-    wale = mesh.edge_label == EDGE_WALE
+    return cable
 
-    # wale edges: bottom and top ends, crossing fraction (the larger its faces ask for)
+
+def _wale_ends(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray) -> _WaleEnds:
+    """Wale edges: bottom and top ends, crossing fraction (the larger its faces ask for)."""
+    off, fv, fe = mesh.face_offsets, mesh.face_vertices, mesh.face_edges
+    E = mesh.n_edges
+    b_all = mesh.face_bottom_count.astype(np.int64)
     right_slot = off[:-1] + b_all
     left_slot = off[1:] - 1
     bottom_vertex = np.full(E, -1, np.int64)
@@ -169,16 +214,19 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
     edge_fraction = np.zeros(E)
     np.maximum.at(edge_fraction, fe[right_slot], face_fraction)
     np.maximum.at(edge_fraction, fe[left_slot], face_fraction)
+    return _WaleEnds(right_slot, left_slot, bottom_vertex, top_vertex, edge_fraction)
 
-    # edge nodes: 1 per wale edge, 2 per course edge, 4 per cable edge (below c0 c1, above c0 c1)
+
+def _edge_nodes(mesh: KnitMesh, cable: np.ndarray, ends: _WaleEnds, k_max: int) -> _EdgeNodes:
+    """The edge nodes, course nodes at 1/4 and 3/4 of their edge and wale nodes at the
+    crossing fraction, placed over the edge's first face; cable nodes are placed later."""
+    E = mesh.n_edges
+    wale = mesh.edge_label == EDGE_WALE
     per_edge = np.where(wale, 1, np.where(cable, 4, 2))
     edge_node = np.concatenate([[0], np.cumsum(per_edge)]).astype(np.int64)
-    pts = _Points(k_max)
-    pts.reserve(int(edge_node[-1]))
-    face_rows, w_rows, off_rows, kind_rows = (np.full(int(edge_node[-1]), -1, np.int64),
-                                             np.zeros((int(edge_node[-1]), k_max)),
-                                             np.zeros(int(edge_node[-1])),
-                                             np.full(int(edge_node[-1]), NODE_COURSE, np.int8))
+    n_nodes = int(edge_node[-1])
+    face_rows, w_rows, kind_rows = (np.full(n_nodes, -1, np.int64), np.zeros((n_nodes, k_max)),
+                                    np.full(n_nodes, NODE_COURSE, np.int8))
     slot0 = _first_slots(mesh)
     f0 = mesh.edge_faces[:, 0]
     plain = ~wale & ~cable
@@ -189,60 +237,118 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
                                     np.full(plain.sum(), frac))
     ids = edge_node[:-1][wale]
     face_rows[ids] = f0[wale]
-    w_rows[ids] = _edge_weights(mesh, slot0[wale], bottom_vertex[wale], edge_fraction[wale])
+    w_rows[ids] = _edge_weights(mesh, slot0[wale], ends.bottom_vertex[wale],
+                                ends.edge_fraction[wale])
     kind_rows[ids] = NODE_WALE
     node_edge = np.repeat(np.arange(E), per_edge)
+    return _EdgeNodes(edge_node, face_rows, w_rows, kind_rows, node_edge,
+                      z=np.zeros(n_nodes), n=np.zeros(n_nodes))
 
-    node_z = np.zeros(int(edge_node[-1]))     # sum of the faces' preferred offsets at a node
-    node_n = np.zeros(int(edge_node[-1]))
+
+def _model_pieces(mesh: KnitMesh, model: YarnModel, faces: np.ndarray, cable: np.ndarray,
+                  nodes: _EdgeNodes, pts: _Points, pieces: list, cable_fill: list) -> None:
+    """Places one yarn model in all its faces (F_m,): its inner nodes and the interior points
+    of its pieces go to pts, the pieces (start ids, end ids, faces, kind, interior start,
+    interior n) to pieces, cable nodes to fill to cable_fill; adds the preferred port offsets
+    to nodes.z and nodes.n."""
+    b, t = model.bottom, model.top
+    poly = reference_polygon(b, t)
+    inner_ids = {}
+    for nid, (pt, z) in sorted(model.inner_nodes().items()):
+        w = mean_value_coordinates(poly, square_to_reference(pt[None], b, t))
+        inner_ids[nid] = pts.add(faces, np.broadcast_to(w, (len(faces), w.shape[1])), z,
+                                 NODE_INNER)
+    port_z = model.port_offsets()
+    for start, end, uv, z, s_idx in model.pieces():
+        ends_ids = [_port_nodes(mesh, faces, port, b, t, nodes.edge_node, cable, inner_ids,
+                                cable_fill) for port in (start, end)]
+        for port, ids in zip((start, end), ends_ids):
+            if port[0] != "inner":
+                np.add.at(nodes.z, ids, port_z[port])
+                np.add.at(nodes.n, ids, 1.0)
+        n = len(uv)
+        if n:
+            w = mean_value_coordinates(poly, square_to_reference(uv, b, t))     # (n, k)
+            ids = pts.add(np.repeat(faces, n), np.tile(w, (len(faces), 1)),
+                          np.tile(z, len(faces)), NODE_POINT)
+            first = ids[::n]
+        else:
+            first = np.zeros(len(faces), np.int64)
+        role = PIECE_HEAD if model.strands[s_idx].role == "head" else PIECE_ROW
+        pieces.append((ends_ids[0], ends_ids[1], faces, np.full(len(faces), role, np.int8),
+                       first, np.full(len(faces), n, np.int64)))
+
+
+def _all_pieces(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
+                cable: np.ndarray, nodes: _EdgeNodes, pts: _Points, k_max: int) -> list:
+    """The pieces of every face's model, then the cable pieces, as (start ids, end ids, faces,
+    kind, interior start, interior n) chunks; places the cable edges' nodes."""
     pieces = []        # per chunk: (start ids, end ids, faces, kind, interior start, interior n)
     cable_fill = []    # (node ids, faces, unit-square points (n, 2), bottom, top)
     for m_idx, model in enumerate(models):
         faces = np.flatnonzero(face_model == m_idx)
         if not len(faces):
             continue
-        b, t = model.bottom, model.top
-        poly = reference_polygon(b, t)
-        inner_ids = {}
-        for nid, (pt, z) in sorted(model.inner_nodes().items()):
-            w = mean_value_coordinates(poly, square_to_reference(pt[None], b, t))
-            inner_ids[nid] = pts.add(faces, np.broadcast_to(w, (len(faces), w.shape[1])), z,
-                                     NODE_INNER)
-        port_z = model.port_offsets()
-        for start, end, uv, z, s_idx in model.pieces():
-            ends_ids = [_port_nodes(mesh, faces, port, b, t, edge_node, cable, inner_ids,
-                                    cable_fill) for port in (start, end)]
-            for port, ids in zip((start, end), ends_ids):
-                if port[0] != "inner":
-                    np.add.at(node_z, ids, port_z[port])
-                    np.add.at(node_n, ids, 1.0)
-            n = len(uv)
-            if n:
-                w = mean_value_coordinates(poly, square_to_reference(uv, b, t))     # (n, k)
-                ids = pts.add(np.repeat(faces, n), np.tile(w, (len(faces), 1)),
-                              np.tile(z, len(faces)), NODE_POINT)
-                first = ids[::n]
-            else:
-                first = np.zeros(len(faces), np.int64)
-            role = PIECE_HEAD if model.strands[s_idx].role == "head" else PIECE_ROW
-            pieces.append((ends_ids[0], ends_ids[1], faces, np.full(len(faces), role, np.int8),
-                           first, np.full(len(faces), n, np.int64)))
+        _model_pieces(mesh, model, faces, cable, nodes, pts, pieces, cable_fill)
     for ids, faces, uv, b, t in cable_fill:
         w = mean_value_coordinates(reference_polygon(b, t), square_to_reference(uv, b, t))
-        face_rows[ids] = faces
-        w_rows[ids, :w.shape[1]] = w
-        kind_rows[ids] = NODE_CABLE
-    pieces += _cable_pieces(mesh, cable, edge_node, pts, k_max)
+        nodes.face[ids] = faces
+        nodes.weights[ids, :w.shape[1]] = w
+        nodes.kind[ids] = NODE_CABLE
+    pieces += _cable_pieces(mesh, cable, nodes.edge_node, pts, k_max)
+    return pieces
 
+
+@dataclass(frozen=True)
+class _ControlPoints:
+    """All Q control-point candidates, edge nodes first: face (Q,) int64 the face each is placed
+    over; weights (Q, k_max) float64 over its corners; offset (Q,) float64 along the normal,
+    yarn radii; kind (Q,) int8 NODE_*; edge (Q,) int64 the edge of an edge node, -1 otherwise."""
+
+    face: np.ndarray
+    weights: np.ndarray
+    offset: np.ndarray
+    kind: np.ndarray
+    edge: np.ndarray
+
+
+def _control_points(pts: _Points, nodes: _EdgeNodes) -> _ControlPoints:
+    """The edge nodes (with their offsets) and the points of pts in one table."""
     face_pt, w_pt, off_pt, kind_pt = pts.finish()
-    n_edge_nodes = int(edge_node[-1])
+    n_edge_nodes = int(nodes.edge_node[-1])
     # an edge's node sits at the mean of the offsets its faces' models prefer there (the two
     # faces of a knit-purl wale edge meet on the surface, two knits behind it)
-    off_rows = np.divide(node_z, node_n, out=np.zeros_like(node_z), where=node_n > 0)
-    face_pt[:n_edge_nodes], w_pt[:n_edge_nodes] = face_rows, w_rows
-    off_pt[:n_edge_nodes], kind_pt[:n_edge_nodes] = off_rows, kind_rows
-    node_edge = np.concatenate([node_edge, np.full(len(face_pt) - n_edge_nodes, -1)])
+    off_rows = np.divide(nodes.z, nodes.n, out=np.zeros_like(nodes.z), where=nodes.n > 0)
+    face_pt[:n_edge_nodes], w_pt[:n_edge_nodes] = nodes.face, nodes.weights
+    off_pt[:n_edge_nodes], kind_pt[:n_edge_nodes] = off_rows, nodes.kind
+    node_edge = np.concatenate([nodes.node_edge, np.full(len(face_pt) - n_edge_nodes, -1)])
+    return _ControlPoints(face_pt, w_pt, off_pt, kind_pt, node_edge)
 
+
+def _embedded(mesh: KnitMesh, cp: _ControlPoints, seq: np.ndarray, k_max: int,
+              radius: float) -> dict[str, np.ndarray]:
+    """The YarnSet point fields of the control points seq (M,): position (M, 3) and radius (M,)
+    in scene units, face (M,), weight offsets (M+1,) and weights over the face's corners,
+    offset (M,) yarn radii."""
+    off, fv = mesh.face_offsets, mesh.face_vertices
+    face = cp.face[seq]
+    w = cp.weights[seq]
+    size = np.where(face >= 0, np.diff(off)[np.maximum(face, 0)], 0)
+    mask = np.arange(k_max)[None, :] < size[:, None]
+    weights = w[mask]
+    w_off = np.concatenate([[0], np.cumsum(size)]).astype(np.int64)
+    offset = cp.offset[seq]
+    rad = np.full(len(seq), float(radius))
+    normals = vertex_normals(mesh.vertices, off, fv)
+    pos = embed(mesh.vertices, normals, off, fv, face, w_off, weights, offset, rad)
+    return dict(point_position=pos, point_radius=rad, point_face=face,
+                point_weight_offsets=w_off, point_weights=weights, point_offset=offset)
+
+
+def _with_turns(mesh: KnitMesh, pieces: list, ends_: _WaleEnds, kind_pt: np.ndarray,
+                node_edge: np.ndarray, face_pt: np.ndarray) -> _Pieces:
+    """The pieces joined into arrays, with the turns where the yarn passes from one row to the
+    next at the border; refuses a node used by more than two pieces."""
     starts = np.concatenate([p[0] for p in pieces])
     ends = np.concatenate([p[1] for p in pieces])
     p_face = np.concatenate([p[2] for p in pieces])
@@ -255,43 +361,48 @@ def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
         raise SchemaError(f"{incid[bad]} yarn pieces meet at one crossing of edge "
                           f"{node_edge[bad]}", element=f"/mesh edge {node_edge[bad]}",
                           fix="each side of an edge must use each of its crossings once")
-    t_start, t_end = _turns(mesh, kind_pt, node_edge, face_pt, incid, right_slot,
-                            bottom_vertex, top_vertex)
+    t_start, t_end = _turns(mesh, kind_pt, node_edge, face_pt, incid, ends_.right_slot,
+                            ends_.bottom_vertex, ends_.top_vertex)
     n_turn = len(t_start)
     starts, ends = np.concatenate([starts, t_start]), np.concatenate([ends, t_end])
     p_face = np.concatenate([p_face, np.full(n_turn, -1)])
     p_kind = np.concatenate([p_kind, np.full(n_turn, PIECE_TURN, np.int8)])
     p_first = np.concatenate([p_first, np.zeros(n_turn, np.int64)])
     p_n = np.concatenate([p_n, np.zeros(n_turn, np.int64)])
+    return _Pieces(starts, ends, p_face, p_kind, p_first, p_n)
 
-    order, reverse, yarn_off, closed = chain(starts.astype(np.int64), ends.astype(np.int64),
-                                             len(face_pt))
-    seq, seq_yarn_off, item_start = _sequence(order, reverse, yarn_off, closed, starts, ends,
-                                              p_first, p_n)
+
+def generate(mesh: KnitMesh, models: list[YarnModel], face_model: np.ndarray,
+             radius: float) -> YarnSet:
+    """All yarns of a stitch mesh. mesh: stitch mesh (face_stitch_type set); models and
+    face_model: from face_models; radius: yarn radius in scene units."""
+    k_max = int(np.diff(mesh.face_offsets).max())
+    cable = _checked_cables(mesh)
+    wale_ends = _wale_ends(mesh, models, face_model)
+    nodes = _edge_nodes(mesh, cable, wale_ends, k_max)
+    pts = _Points(k_max)
+    pts.reserve(int(nodes.edge_node[-1]))
+    pieces = _all_pieces(mesh, models, face_model, cable, nodes, pts, k_max)
+    cp = _control_points(pts, nodes)
+    pc = _with_turns(mesh, pieces, wale_ends, cp.kind, cp.edge, cp.face)
+    order, reverse, yarn_off, closed = chain(pc.starts.astype(np.int64), pc.ends.astype(np.int64),
+                                             len(cp.face))
+    seq, seq_yarn_off, item_start = _sequence(order, reverse, yarn_off, closed, pc.starts,
+                                              pc.ends, pc.first, pc.n)
 
     # loops run from one sinker (a wale crossing or an inner sinker) to the next; where the
     # yarn turns at the border the two rows' end loops meet at the second wale crossing
-    kind_seq = kind_pt[seq]
+    kind_seq = cp.kind[seq]
     boundary = (kind_seq == NODE_WALE) | (kind_seq == NODE_INNER)
-    boundary[item_start[p_kind[order] == PIECE_TURN]] = False
+    boundary[item_start[pc.kind[order] == PIECE_TURN]] = False
     loop = _loop_ids(boundary, seq_yarn_off, closed)
-    y_kind, y_row = _yarn_kinds(mesh, order, yarn_off, closed, p_kind, p_face, seq,
-                                seq_yarn_off, kind_pt, node_edge)
-    face = face_pt[seq]
-    w = w_pt[seq]
-    size = np.where(face >= 0, np.diff(off)[np.maximum(face, 0)], 0)
-    mask = np.arange(k_max)[None, :] < size[:, None]
-    weights = w[mask]
-    w_off = np.concatenate([[0], np.cumsum(size)]).astype(np.int64)
-    offset = off_pt[seq]
-    rad = np.full(len(seq), float(radius))
-    normals = vertex_normals(mesh.vertices, off, fv)
-    pos = embed(mesh.vertices, normals, off, fv, face, w_off, weights, offset, rad)
+    y_kind, y_row = _yarn_kinds(mesh, order, yarn_off, closed, pc.kind, pc.face, seq,
+                                seq_yarn_off, cp.kind, cp.edge)
+    points = _embedded(mesh, cp, seq, k_max, radius)
     role = np.where(kind_seq == NODE_CABLE, 1, 0).astype(np.int8)
     role[(kind_seq == NODE_POINT) & _cable_point_mask(pts, seq)] = 1
     return _with_end_points(YarnSet(
-        point_position=pos, point_radius=rad, point_face=face, point_weight_offsets=w_off,
-        point_weights=weights, point_offset=offset, point_loop=loop, point_role=role,
+        **points, point_loop=loop, point_role=role,
         yarn_offsets=seq_yarn_off, yarn_closed=closed.astype(bool), yarn_kind=y_kind,
         yarn_row=y_row))
 

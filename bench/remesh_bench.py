@@ -54,7 +54,9 @@ def speed() -> None:
     cases = [("ellipsoid, 224 segments", generators.ellipsoid(0.1, 0.15, 0.1, segments=224),
               [{"point": [0.0, -0.15, 0.0]}]),
              ("branching tube, 135 cells", generators.branching_tube(cells=135),
-              [{"lowest": "y"}])]
+              [{"lowest": "y"}]),
+             ("sweater, hem and cuffs, 180 cells", generators.sweater(cells=180),
+              [{"lowest": "y"}, {"point": [0.57, 0.305, 0.0]}, {"point": [-0.57, 0.305, 0.0]}])]
     for name, (v, o, c), seeds in cases:
         params = dict(stage_defaults("remesh"), seeds=seeds)
         best, result = np.inf, None
@@ -79,9 +81,11 @@ def speed() -> None:
 
 
 def _sources(v, Vf, Tf, seeds) -> np.ndarray:
-    if "point" in seeds[0]:
-        return np.array([int(np.argmin(np.linalg.norm(Vf - seeds[0]["point"], axis=1)))])
-    return np.flatnonzero(Vf[:, 1] <= Vf[:, 1].min() + 1e-9)
+    """About the seeds' sources, for the floor's one heat solve: each point seed's nearest
+    vertex, each lowest seed's lowest vertices."""
+    out = [np.array([int(np.argmin(np.linalg.norm(Vf - s["point"], axis=1)))]) if "point" in s
+           else np.flatnonzero(Vf[:, 1] <= Vf[:, 1].min() + 1e-9) for s in seeds]
+    return np.unique(np.concatenate(out))
 
 
 def shape() -> None:

@@ -14,6 +14,7 @@ that change topology must also fit the region's height exactly.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from stitchmesh.catalog import Catalog
 from stitchmesh.errors import ConfigError
@@ -132,13 +133,22 @@ def _level(fs: Faces, faces: list[int], top: bool, closed: bool) -> list[int]:
     return verts if closed else verts + [side[faces[-1]][-1]]
 
 
-def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, pattern: Pattern,
-                   tiling: str, input_mesh: KnitMesh, key: str, path: str | None) -> dict:
-    """Replace the region's faces by the tiled pattern's (see the module docstring)."""
-    rows = sorted(region)
-    if rows != list(range(rows[0], rows[0] + len(rows))):
-        raise ConfigError("the region's stitch rows are not consecutive", path=path,
-                          element=f"key {key}", fix="select a band of consecutive rows")
+@dataclass(frozen=True)
+class _Tiles:
+    """Where the pattern's repeats go in a region: rows, the region's stitch rows (consecutive);
+    width, faces per row; n, whole repeats across; left, the first tiled column; span, the
+    tiled columns (n * pattern width)."""
+
+    rows: list[int]
+    width: int
+    n: int
+    left: int
+    span: int
+
+
+def _check_plain_rectangle(fs: Faces, region: dict[int, list[int]], rows: list[int],
+                           pattern: Pattern, key: str, path: str | None) -> int:
+    """Faces per row; refuses a region that is not plain 1-1 stitches or not rectangular."""
     width = len(region[rows[0]])
     for r in rows:
         for f in region[r]:
@@ -154,6 +164,19 @@ def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, patter
             raise ConfigError(f"the region is not rectangular: stitch row {rows[0]} has {width} "
                               f"faces, row {r} has {len(region[r])}", path=path,
                               element=f"key {key}", fix="select the same columns on every row")
+    return width
+
+
+def _tiles(fs: Faces, region: dict[int, list[int]], pattern: Pattern, tiling: str, key: str,
+           path: str | None) -> _Tiles:
+    """Checks that the region can take a pattern that changes the stitch count (consecutive
+    rows of stacked plain stitches, a multiple of the pattern's height) and places its
+    repeats."""
+    rows = sorted(region)
+    if rows != list(range(rows[0], rows[0] + len(rows))):
+        raise ConfigError("the region's stitch rows are not consecutive", path=path,
+                          element=f"key {key}", fix="select a band of consecutive rows")
+    width = _check_plain_rectangle(fs, region, rows, pattern, key, path)
     for lo, hi in zip(rows, rows[1:]):
         for f, g in zip(region[lo], region[hi]):
             if fs.top[f] != fs.bottom[g]:
@@ -167,7 +190,56 @@ def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, patter
                           f"divide the region's {len(rows)} rows", path=path, element=f"key {key}",
                           fix=f"select a multiple of {pattern.height} rows")
     n, left = columns_for(pattern, width, tiling, rows[0], key, path)
-    span = n * pattern.width
+    return _Tiles(rows, width, n, left, n * pattern.width)
+
+
+def _seg_parent(fs: Faces, old: list[int], j: int) -> int:
+    """Input edge under the course segment old[j]-old[j+1] of a level (-1: none)."""
+    return fs.edge_attrs.get(edge_key(old[j], old[j + 1]), (0, 0, 0, -1))[3]
+
+
+def _resampled(fs: Faces, old: list[int], tiles: _Tiles, count: int,
+               input_mesh: KnitMesh) -> list[int]:
+    """The level ``old`` (vertex ids left to right) with its tiled part resampled to ``count``
+    stitches per repeat: new vertices spaced uniformly along the old course segments, each
+    placed on its input edge or face, and the new segments' input edges recorded."""
+    left, span, n = tiles.left, tiles.span, tiles.n
+    mid = [old[left]]
+    on_edges = [{_seg_parent(fs, old, left - 1), _seg_parent(fs, old, left)} if left > 0
+                else {_seg_parent(fs, old, left)}]
+    m = n * count
+    for k in range(1, m + 1):
+        s = left + k * span / m
+        j = min(int(math.floor(s)), left + span)
+        t = s - j
+        if t < 1e-12:
+            mid.append(old[j])
+            on_edges.append({_seg_parent(fs, old, j - 1),
+                             _seg_parent(fs, old, j) if j < len(old) - 1 else -1})
+            continue
+        a, b = old[j], old[j + 1]
+        p = (1 - t) * fs.position(a) + t * fs.position(b)
+        parent_edge = _seg_parent(fs, old, j)
+        if parent_edge >= 0:
+            pf, w = edge_point_weights(input_mesh, parent_edge, p)
+        else:
+            pf, w = fs.parent_of(a if t <= 0.5 else b), None   # weights: resolve_weights
+        mid.append(fs.add_vertex(p, pf, w))
+        on_edges.append({parent_edge})
+    # a new course segment lies on an input edge when both of its ends do
+    for k in range(m):
+        common = (on_edges[k] & on_edges[k + 1]) - {-1}
+        kk = edge_key(mid[k], mid[k + 1])
+        if kk not in fs.edge_attrs:
+            fs.edge_attrs[kk] = (0, 0, 0, common.pop() if len(common) == 1 else -1)
+    return old[:left] + mid + old[left + span + 1:]
+
+
+def _new_levels(fs: Faces, region: dict[int, list[int]], closed: bool, pattern: Pattern,
+                tiles: _Tiles, input_mesh: KnitMesh) -> list[list[int]]:
+    """The len(rows) + 1 course lines of the region (vertex ids, the first repeated at the end
+    when closed), the inner ones resampled where the pattern's row changes the count."""
+    rows = tiles.rows
     levels_old = [_level(fs, region[r], False, closed) for r in rows]
     levels_old.append(_level(fs, region[rows[-1]], True, closed))
     if closed:
@@ -179,40 +251,19 @@ def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, patter
         if count == pattern.width:
             new_levels.append(old)
             continue
-        def seg_parent(j: int) -> int:
-            return fs.edge_attrs.get(edge_key(old[j], old[j + 1]), (0, 0, 0, -1))[3]
-
-        mid = [old[left]]
-        on_edges = [{seg_parent(left - 1), seg_parent(left)} if left > 0 else {seg_parent(left)}]
-        m = n * count
-        for k in range(1, m + 1):
-            s = left + k * span / m
-            j = min(int(math.floor(s)), left + span)
-            t = s - j
-            if t < 1e-12:
-                mid.append(old[j])
-                on_edges.append({seg_parent(j - 1), seg_parent(j) if j < len(old) - 1 else -1})
-                continue
-            a, b = old[j], old[j + 1]
-            p = (1 - t) * fs.position(a) + t * fs.position(b)
-            parent_edge = seg_parent(j)
-            if parent_edge >= 0:
-                pf, w = edge_point_weights(input_mesh, parent_edge, p)
-            else:
-                pf, w = fs.parent_of(a if t <= 0.5 else b), None   # weights: resolve_weights
-            mid.append(fs.add_vertex(p, pf, w))
-            on_edges.append({parent_edge})
-        # a new course segment lies on an input edge when both of its ends do
-        for k in range(m):
-            common = (on_edges[k] & on_edges[k + 1]) - {-1}
-            kk = edge_key(mid[k], mid[k + 1])
-            if kk not in fs.edge_attrs:
-                fs.edge_attrs[kk] = (0, 0, 0, common.pop() if len(common) == 1 else -1)
-        new_levels.append(old[:left] + mid + old[left + span + 1:])
+        new_levels.append(_resampled(fs, old, tiles, count, input_mesh))
     new_levels.append(levels_old[-1])
+    return new_levels
+
+
+def _tiled_faces(fs: Faces, region: dict[int, list[int]], pattern: Pattern, tiles: _Tiles,
+                 new_levels: list[list[int]]) -> tuple[set[int], list[tuple]]:
+    """(faces to remove, faces to add as (bottom ids, top ids, type, row, parent)) of the tiled
+    part; sets the pattern's cable edges."""
+    left, span, n = tiles.left, tiles.span, tiles.n
     removed = set()
     added = []
-    for i, r in enumerate(rows):
+    for i, r in enumerate(tiles.rows):
         faces = region[r]
         removed.update(faces[left:left + span])
         lo_lv, hi_lv = new_levels[i], new_levels[i + 1]
@@ -230,8 +281,17 @@ def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, patter
                     set_cable(fs, bottom[0], bottom[1], s.cable_shift, s.cable_order)
                 bpos += s.bottom
                 tpos += s.top
+    return removed, added
+
+
+def replace_region(fs: Faces, region: dict[int, list[int]], closed: bool, pattern: Pattern,
+                   tiling: str, input_mesh: KnitMesh, key: str, path: str | None) -> dict:
+    """Replace the region's faces by the tiled pattern's (see the module docstring)."""
+    tiles = _tiles(fs, region, pattern, tiling, key, path)
+    new_levels = _new_levels(fs, region, closed, pattern, tiles, input_mesh)
+    removed, added = _tiled_faces(fs, region, pattern, tiles, new_levels)
     fs.keep_faces([f for f in range(fs.n_faces) if f not in removed])
     for bottom, top, name, r, parent in added:
         fs.append_face(bottom, top, name, r, parent)
-    return {"faces removed": len(removed), "faces added": len(added), "repeats": n,
-            "border columns": width - span}
+    return {"faces removed": len(removed), "faces added": len(added), "repeats": tiles.n,
+            "border columns": tiles.width - tiles.span}

@@ -15,7 +15,7 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -441,57 +441,68 @@ def _port_nodes(mesh: KnitMesh, faces, port, b, t, edge_node, cable, inner_ids,
     return node
 
 
-def _cable_pieces(mesh: KnitMesh, cable: np.ndarray, edge_node: np.ndarray, pts: _Points,
-                  k_max: int) -> list:
-    """The cable face's pieces: each loop below a cable edge joined to its place above, three
-    points each (below the edge, on it, above it), batched by face shape."""
-    if not cable.any():
-        return []
+@dataclass
+class _CableLegs:
+    """The cable pieces being collected, two legs per cable edge: starts, ends (M,) node ids
+    below and above; faces (M,) the face below; band (3M rows): their three points as (slot,
+    fraction from the left seen from below, side 0 below / 1 on / 2 above the edge, z in yarn
+    radii, cable edge)."""
+
+    starts: list[int] = field(default_factory=list)
+    ends: list[int] = field(default_factory=list)
+    faces: list[int] = field(default_factory=list)
+    band: list[tuple] = field(default_factory=list)
+
+
+def _run_legs(mesh: KnitMesh, run: list, edge_node: np.ndarray, above: dict[int, int],
+              legs: _CableLegs) -> None:
+    """Adds the legs of one run of consecutive cable edges ((edge, face below, slot) each),
+    each loop joined to its place shift edges along; refuses a shift past the run's end or a
+    cable edge with no row above."""
     shift = mesh.edge_cable_shift.astype(np.int64)
     order = mesh.edge_cable_order.astype(np.int64)
-    off, fv, fe = mesh.face_offsets, mesh.face_vertices, mesh.face_edges
-    sides = mesh.slot_sides()
+    edges = [e for e, _, _ in run]
+    rank = []                    # place among neighbours moving the same way
+    for idx, e in enumerate(edges):
+        same = idx > 0 and (shift[edges[idx - 1]], order[edges[idx - 1]]) == (shift[e], order[e])
+        rank.append(rank[-1] + 1 if same else 0)
+    for idx, (e, f_low, slot) in enumerate(run):
+        dst = idx + int(shift[e])
+        if not 0 <= dst < len(run):
+            raise SchemaError(f"cable edge {e} moves its loop {shift[e]:+d} stitches, past the "
+                              f"end of its run of {len(run)} cable edges "
+                              f"({', '.join(str(x) for x in edges)})",
+                              element=f"/mesh edge {e}",
+                              fix="each run of consecutive cable edges must rearrange its own "
+                                  "loops; re-run pattern (it now makes a cable repeat that a "
+                                  "partial tiling cuts plain)")
+        e_dst = edges[dst]
+        if e_dst not in above:
+            raise SchemaError(f"cable edge {e_dst} has no row above it",
+                              element=f"/mesh edge {e_dst}",
+                              fix="cable edges lie between two rows")
+        # loops moving side by side alternate between two depths so that they never meet
+        lift = order[e] * CABLE_LIFT * (1.0 + 0.8 * (rank[idx] % 2))
+        for c in (0, 1):         # left and right leg, seen from the row below
+            legs.starts.append(edge_node[e] + _lower_index(mesh, slot, c))
+            legs.ends.append(edge_node[e_dst] + 2 + _upper_index(mesh, above[e_dst], c))
+            legs.faces.append(f_low)
+            x0, x1 = idx + (0.25, 0.75)[c], dst + (0.25, 0.75)[c]
+            for q, side, z in ((0.25, 0, 0.75 * lift), (0.5, 1, lift), (0.75, 2, 0.75 * lift)):
+                x = x0 + q * (x1 - x0)
+                k = min(int(np.floor(x)), len(run) - 1)
+                legs.band.append((run[k][2], x - k, side, z, run[k][0]))
+
+
+def _band_points(mesh: KnitMesh, band: np.ndarray, above: dict[int, int],
+                 k_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(face (n,) int64, weights (n, k_max) over its corners, z (n,) yarn radii) of the band's
+    points (n, 5): on the edge along it, below and above it at half the inset inside the
+    face."""
+    off, fv = mesh.face_offsets, mesh.face_vertices
     slot_face = mesh.slot_faces()
     b_all = mesh.face_bottom_count.astype(np.int64)
     t_all = mesh.face_top_count().astype(np.int64)
-    above = {}                       # cable edge -> the slot of the face above holding it
-    for slot in np.flatnonzero((sides == 0) & cable[fe]):
-        above[int(fe[slot])] = int(slot)
-    starts, ends, faces = [], [], []
-    band = []                        # (slot, frac from the left seen from below, side, z, edge)
-    for run in cable_runs(mesh, cable):
-        edges = [e for e, _, _ in run]
-        rank = []                    # place among neighbours moving the same way
-        for idx, e in enumerate(edges):
-            same = idx > 0 and (shift[edges[idx - 1]], order[edges[idx - 1]]) == (shift[e], order[e])
-            rank.append(rank[-1] + 1 if same else 0)
-        for idx, (e, f_low, slot) in enumerate(run):
-            dst = idx + int(shift[e])
-            if not 0 <= dst < len(run):
-                raise SchemaError(f"cable edge {e} moves its loop {shift[e]:+d} stitches, past the "
-                                  f"end of its run of {len(run)} cable edges "
-                                  f"({', '.join(str(x) for x in edges)})",
-                                  element=f"/mesh edge {e}",
-                                  fix="each run of consecutive cable edges must rearrange its own "
-                                      "loops; re-run pattern (it now makes a cable repeat that a "
-                                      "partial tiling cuts plain)")
-            e_dst = edges[dst]
-            if e_dst not in above:
-                raise SchemaError(f"cable edge {e_dst} has no row above it",
-                                  element=f"/mesh edge {e_dst}",
-                                  fix="cable edges lie between two rows")
-            # loops moving side by side alternate between two depths so that they never meet
-            lift = order[e] * CABLE_LIFT * (1.0 + 0.8 * (rank[idx] % 2))
-            for c in (0, 1):         # left and right leg, seen from the row below
-                starts.append(edge_node[e] + _lower_index(mesh, slot, c))
-                ends.append(edge_node[e_dst] + 2 + _upper_index(mesh, above[e_dst], c))
-                faces.append(f_low)
-                x0, x1 = idx + (0.25, 0.75)[c], dst + (0.25, 0.75)[c]
-                for q, side, z in ((0.25, 0, 0.75 * lift), (0.5, 1, lift), (0.75, 2, 0.75 * lift)):
-                    x = x0 + q * (x1 - x0)
-                    k = min(int(np.floor(x)), len(run) - 1)
-                    band.append((run[k][2], x - k, side, z, run[k][0]))
-    band = np.array(band, dtype=np.float64)
     slot = band[:, 0].astype(np.int64)
     frac, side, z = band[:, 1], band[:, 2].astype(np.int64), band[:, 3]
     edge = band[:, 4].astype(np.int64)
@@ -521,11 +532,30 @@ def _cable_pieces(mesh: KnitMesh, cable: np.ndarray, edge_node: np.ndarray, pts:
         poly = reference_polygon(int(bt[0]), int(bt[1]))
         ww = mean_value_coordinates(poly, square_to_reference(uv[sel], int(bt[0]), int(bt[1])))
         w[sel, :ww.shape[1]] = ww
+    return face, w, z
+
+
+def _cable_pieces(mesh: KnitMesh, cable: np.ndarray, edge_node: np.ndarray, pts: _Points,
+                  k_max: int) -> list:
+    """The cable face's pieces: each loop below a cable edge joined to its place above, three
+    points each (below the edge, on it, above it), batched by face shape."""
+    if not cable.any():
+        return []
+    fe = mesh.face_edges
+    sides = mesh.slot_sides()
+    above = {}                       # cable edge -> the slot of the face above holding it
+    for slot in np.flatnonzero((sides == 0) & cable[fe]):
+        above[int(fe[slot])] = int(slot)
+    legs = _CableLegs()
+    for run in cable_runs(mesh, cable):
+        _run_legs(mesh, run, edge_node, above, legs)
+    face, w, z = _band_points(mesh, np.array(legs.band, dtype=np.float64), above, k_max)
     pts.cable_from = pts.count          # the cable pieces' points come last
     ids = pts.add(face, w, z, NODE_POINT)
-    m = len(starts)
-    return [(np.array(starts, np.int64), np.array(ends, np.int64), np.array(faces, np.int64),
-             np.full(m, PIECE_CABLE, np.int8), ids[::3], np.full(m, 3, np.int64))]
+    m = len(legs.starts)
+    return [(np.array(legs.starts, np.int64), np.array(legs.ends, np.int64),
+             np.array(legs.faces, np.int64), np.full(m, PIECE_CABLE, np.int8), ids[::3],
+             np.full(m, 3, np.int64))]
 
 
 def _lower_index(mesh: KnitMesh, top_slot: int, c: int) -> int:

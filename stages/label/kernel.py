@@ -110,24 +110,25 @@ def _seed_advice(seeds: list[dict], p: Prepared) -> str:
     return "add a seed on the border the remaining rows grow from"
 
 
-def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
-                     slot_bottom: np.ndarray, missed: np.ndarray,
-                     seeds: list[dict] | None = None) -> LabelError:
-    """Explain why rows did not reach every face: a piece without a seed, or rows that end."""
+def _orphan_error(n_faces: int, comp: np.ndarray, orphan: np.ndarray,
+                  reason: np.ndarray) -> LabelError:
+    """The error for faces (n,) on pieces (comp (F,) piece of each face) that no seed reaches;
+    marks them in reason (F,) int32."""
+    reason[orphan] = direction.REASON_UNREACHED
+    err = LabelError(f"{orphan.size} face(s) lie on {len(np.unique(comp[orphan]))} separate "
+                     f"piece(s) that no seed reaches: " + _listing(orphan),
+                     faces=orphan.tolist(), element=f"face {orphan[0]}",
+                     fix="add a seed on every piece (or set per_piece = true on a lowest "
+                         "seed)")
+    err.reason = reason
+    return err
+
+
+def _dead_ends(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
+               slot_bottom: np.ndarray) -> np.ndarray:
+    """(n,) int64 labelled faces next to unreached ones that have no top course edge (rows end
+    there)."""
     n_faces = len(p.offsets) - 1
-    comp = face_components(p.topo, n_faces)
-    reached_comp = np.unique(comp[level >= 0])
-    orphan = missed[~np.isin(comp[missed], reached_comp)]
-    reason = np.zeros(n_faces, dtype=np.int32)
-    if orphan.size:
-        reason[orphan] = direction.REASON_UNREACHED
-        err = LabelError(f"{orphan.size} face(s) lie on {len(np.unique(comp[orphan]))} separate "
-                         f"piece(s) that no seed reaches: " + _listing(orphan),
-                         faces=orphan.tolist(), element=f"face {orphan[0]}",
-                         fix="add a seed on every piece (or set per_piece = true on a lowest "
-                             "seed)")
-        err.reason = reason
-        return err
     slot_face = corner_faces(p.offsets)
     course = edge_label[p.topo.face_edges] == 2
     tops = np.bincount(slot_face[course & ~slot_bottom], minlength=n_faces)
@@ -136,21 +137,16 @@ def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
     a, b = ef[inner, 0], ef[inner, 1]
     edge_of_missed = (level[a] < 0) != (level[b] < 0)
     stop = np.unique(np.where(level[a] >= 0, a, b)[edge_of_missed])
-    dead_end = stop[tops[stop] == 0]
-    reason[missed] = direction.REASON_UNREACHED
-    reason[dead_end] = direction.REASON_ROW_ENDS
+    return stop[tops[stop] == 0]
+
+
+def _row_end_error(p: Prepared, missed: np.ndarray, dead_end: np.ndarray,
+                   reason: np.ndarray) -> LabelError:
+    """The error for rows that end at the faces dead_end (n,) before reaching missed (m,):
+    which of them are triangles, and the irregular vertices where rows meet."""
     faces = np.concatenate([dead_end, missed])
     sizes = np.diff(p.offsets)
     n_tri = int(np.count_nonzero(sizes[dead_end] == 3))
-    if dead_end.size == 0:
-        err = LabelError(
-            f"the rows stop before {missed.size} face(s) ({_listing(missed)}), which meet the "
-            f"labelled rows only across wale edges or corners: the seed does not span the "
-            f"whole border they grow from", faces=missed.tolist(), element=f"face {missed[0]}",
-            fix=f"{_seed_advice(seeds or [], p)}; the faces are marked in the -error.vtu file "
-                "(cell array 'reason' = 4)")
-        err.reason = reason
-        return err
     if n_tri:
         why = (f"{n_tri} of them triangles whose two other edges both touch the row below, the "
                "rest")
@@ -170,6 +166,32 @@ def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
             "'reason': 4 not reached, 6 row ends)")
     err.reason = reason
     return err
+
+
+def _unreached_error(p: Prepared, edge_label: np.ndarray, level: np.ndarray,
+                     slot_bottom: np.ndarray, missed: np.ndarray,
+                     seeds: list[dict] | None = None) -> LabelError:
+    """Explain why rows did not reach every face: a piece without a seed, or rows that end."""
+    n_faces = len(p.offsets) - 1
+    comp = face_components(p.topo, n_faces)
+    reached_comp = np.unique(comp[level >= 0])
+    orphan = missed[~np.isin(comp[missed], reached_comp)]
+    reason = np.zeros(n_faces, dtype=np.int32)
+    if orphan.size:
+        return _orphan_error(n_faces, comp, orphan, reason)
+    dead_end = _dead_ends(p, edge_label, level, slot_bottom)
+    reason[missed] = direction.REASON_UNREACHED
+    reason[dead_end] = direction.REASON_ROW_ENDS
+    if dead_end.size == 0:
+        err = LabelError(
+            f"the rows stop before {missed.size} face(s) ({_listing(missed)}), which meet the "
+            f"labelled rows only across wale edges or corners: the seed does not span the "
+            f"whole border they grow from", faces=missed.tolist(), element=f"face {missed[0]}",
+            fix=f"{_seed_advice(seeds or [], p)}; the faces are marked in the -error.vtu file "
+                "(cell array 'reason' = 4)")
+        err.reason = reason
+        return err
+    return _row_end_error(p, missed, dead_end, reason)
 
 
 def _irregular_vertices(p: Prepared, faces: np.ndarray) -> np.ndarray:

@@ -42,15 +42,19 @@ ASPECT = 1.2                   # stitch width over height (6 x 5 mm, the scenes'
 PERPENDICULAR = 20.0           # degrees: sleeve rows within this of perpendicular to the axis
 RIB_BAND = [{"op": "pattern", "pattern": "rib-2x2", "rows": [0, 6], "tiling": "partial"}]
 
-# name: remesh seeds (a user's choice from README / docs/stages/remesh.md), pattern edits
+HEM = {"lowest": "y"}
+HEM_SIDE = {"lowest": "y", "extent": "side"}
+CUFFS = [{"point": [0.48, 0.528, 0.0]}, {"point": [-0.48, 0.528, 0.0]}]   # shirt_sleeve_axes' ends
+# name: (remesh seed choices, tried in turn as a user would from README and
+# docs/stages/remesh.md until one reaches the checks; pattern edits)
 SHAPES = {
-    "tshirt": ([{"lowest": "y"}], RIB_BAND),
-    "jacket_open_front": ([{"lowest": "y", "extent": "side"}], RIB_BAND),
-    "cap_with_slot": ([{"lowest": "y"}], RIB_BAND),
-    "plush_toy": ([{"lowest": "y"}], []),
-    "tunnel_part": ([{"lowest": "y"}], []),
-    "two_flat_sheets": ([{"lowest": "y", "extent": "side"}], []),
-    "capped_cylinder": ([{"lowest": "y"}], []),
+    "tshirt": ([[HEM], [HEM, *CUFFS]], RIB_BAND),
+    "jacket_open_front": ([[HEM_SIDE], [HEM_SIDE, *CUFFS], [HEM, *CUFFS]], RIB_BAND),
+    "cap_with_slot": ([[HEM], [HEM, {"point": [0.0, 0.05, 0.1]}]], RIB_BAND),
+    "plush_toy": ([[HEM], [{"point": [0.0, 0.24, 0.0]}]], []),
+    "tunnel_part": ([[HEM], [{"point": [-0.06, 0.04, 0.0]}]], []),
+    "two_flat_sheets": ([[HEM_SIDE]], []),
+    "capped_cylinder": ([[HEM]], []),
 }
 SLEEVED = ("tshirt", "jacket_open_front")
 
@@ -172,11 +176,19 @@ def _stage_file(kind: str, mesh, yarns, input_mesh, params: dict, name: str):
     return StageFile("yarn-model", mesh, attrs, input_mesh, yarns)
 
 
-def run_shape(name: str, faces: int, max_steps: int, folder: str, log=print) -> dict:
-    """One shape through the stages; returns its figures ('reached': the last stage done;
-    'refused': the message of the stage that stopped it) and the arrays for the pictures."""
+STAGES = ("remesh", "tessellate", "pattern", "mesh-relax", "yarn-gen", "yarn-relax", "checks")
+
+
+def run_stages(name: str, seeds: list[dict], size: tuple[float, float], max_steps: int,
+               folder: str) -> dict:
+    """The stages for one choice of seeds: 'reached' (the last stage done), 'refused' or
+    'crashed' ("stage: Error: message"), 'seconds' per stage and the stages' results under
+    the names remesh, tessellate (its result), pattern (the stitch mesh), mesh_relax (the
+    kernel's result), relaxed (the relaxed stitch mesh), yarns, yarn_relax, relaxed_yarns,
+    checks (check_scene's dict)."""
     from stitchmesh.catalog import load_catalog
     from stitchmesh.checks.__main__ import check_scene
+    from stitchmesh.errors import StitchMeshError
     from stitchmesh.formats import write_stage_file
     from stitchmesh.numerics import garment_shapes
     from stitchmesh.registry import stage_defaults
@@ -189,96 +201,160 @@ def run_shape(name: str, faces: int, max_steps: int, folder: str, log=print) -> 
     from stitchmesh.stages.yarn_relax.cli import _setup
     from stitchmesh.stages.yarn_relax.kernel import relax as yarn_relax
 
-    seeds, edits = SHAPES[name]
+    edits = SHAPES[name][1]
     v, o, c = garment_shapes.GENERATORS[name]()
-    size = stitch_size(v, o, c, faces)
-    rec = dict(name=name, input_faces=int(len(o) - 1), stitch_size_mm=[1e3 * s for s in size],
-               seeds=seeds, pattern=edits[0]["pattern"] if edits else "stockinette",
-               reached="input", seconds={})
-    art = dict(v=v, o=o, c=c)
-    stage = "remesh"
+    out = dict(reached="input", seconds={})
+    cat = load_catalog()
+    where = os.path.join(folder, f"garment-{name}")
 
-    def timed(label, fn):
-        t0 = time.perf_counter()
-        out = fn()
-        rec["seconds"][label] = round(time.perf_counter() - t0, 2)
-        rec["reached"] = label
-        return out
+    def remesh_():
+        return remesh(v, o, c, dict(stage_defaults("remesh"), seeds=seeds), size)
 
-    try:
-        r = timed("remesh", lambda: remesh(v, o, c, dict(stage_defaults("remesh"), seeds=seeds),
-                                           size))
-        rec["rows"] = int(r.mesh.face_row.max()) + 1
-        rec["remesh_faces"] = int(r.mesh.n_faces)
-        stage = "tessellate"
-        res = timed("tessellate", lambda: tessellate(r.mesh, size, stage_defaults("tessellate")))
-        sm, im = res.mesh, res.input_mesh
-        rec["stitch_faces"] = int(sm.n_faces)
-        rec["shape_error_tessellate"] = shape_error(v, o, c, sm.vertices, sm)
-        cat = load_catalog()
-        if edits:
-            stage = "pattern"
-            sm = timed("pattern", lambda: run_edits(sm, im, edits, cat, PatternLibrary(cat)).mesh)
-            rec["stitch_faces"] = int(sm.n_faces)
-        stage = "mesh-relax"
-        mr = timed("mesh-relax", lambda: mesh_relax(sm, im, stage_defaults("mesh-relax")))
-        relaxed = mr.relaxed_mesh(sm)
-        art["mesh"] = relaxed
-        rec.update(mesh_relax_steps=len(mr.history["step"]), mesh_relax_converged=mr.converged,
-                   mesh_relax_stop=mr.stop_reason, inverted_mesh_relax=int(len(mr.inverted)),
-                   inverted_independent=inverted_against_input(v, o, c, relaxed.vertices, relaxed),
-                   shape_error_relaxed=shape_error(v, o, c, relaxed.vertices, relaxed, 300))
-        if name in SLEEVED:
-            rec["sleeve_rows"] = sleeve_row_angles(relaxed.vertices, relaxed,
-                                                   garment_shapes.shirt_sleeve_axes(), 0.08)
-        stage = "yarn-gen"
-        params = stage_defaults("yarn-gen")
+    def tessellate_():
+        return tessellate(out["remesh"].mesh, size, stage_defaults("tessellate"))
 
-        def gen():
-            models, face_model = face_models(relaxed, cat)
-            return generate(relaxed, models, face_model, auto_radius(relaxed))
+    def pattern_():
+        res = out["tessellate"]
+        return (run_edits(res.mesh, res.input_mesh, edits, cat, PatternLibrary(cat)).mesh
+                if edits else res.mesh)
 
-        yarns = timed("yarn-gen", gen)
-        rec["control_points"] = int(yarns.n_points)
-        where = os.path.join(folder, f"garment-{name}")
+    def mesh_relax_():
+        res = mesh_relax(out["pattern"], out["tessellate"].input_mesh,
+                         stage_defaults("mesh-relax"))
+        out["relaxed"] = res.relaxed_mesh(out["pattern"])
+        return res
+
+    def yarn_gen_():
+        m = out["relaxed"]
+        models, face_model = face_models(m, cat)
+        yarns = generate(m, models, face_model, auto_radius(m))
         os.makedirs(where, exist_ok=True)
         for stale in ("yarn-gen.h5", "yarn-relax.h5"):
             if os.path.exists(os.path.join(where, stale)):
                 os.remove(os.path.join(where, stale))
         write_stage_file(os.path.join(where, "yarn-gen.h5"),
-                         _stage_file("yarn-gen", relaxed, yarns, im, params, name))
-        stage = "yarn-relax"
-        yparams = dict(stage_defaults("yarn-relax"), max_steps=int(max_steps))
-        sf = SimpleNamespace(yarns=yarns, mesh=relaxed, attrs={"units": "m"})
+                         _stage_file("yarn-gen", m, yarns, out["tessellate"].input_mesh,
+                                     stage_defaults("yarn-gen"), name))
+        return yarns
 
-        def yrelax():
-            setup = _setup(sf, yparams)
-            out = yarn_relax(setup.X_gen, setup.topo, yparams, setup.constraint,
-                             shape=setup.shape, model=setup.model)
-            return out, setup.radius
-
-        yr, radius = timed("yarn-relax", yrelax)
+    def yarn_relax_():
         import dataclasses
 
-        relaxed_yarns = dataclasses.replace(yarns, point_position=yr.X * radius)
-        art["yarns"] = relaxed_yarns
+        params = dict(stage_defaults("yarn-relax"), max_steps=int(max_steps))
+        m, yarns = out["relaxed"], out["yarn-gen"]
+        setup = _setup(SimpleNamespace(yarns=yarns, mesh=m, attrs={"units": "m"}), params)
+        res = yarn_relax(setup.X_gen, setup.topo, params, setup.constraint, shape=setup.shape,
+                         model=setup.model)
+        out["relaxed_yarns"] = dataclasses.replace(yarns, point_position=res.X * setup.radius)
+        write_stage_file(os.path.join(where, "yarn-relax.h5"),
+                         _stage_file("yarn-relax", m, out["relaxed_yarns"],
+                                     out["tessellate"].input_mesh, params, name))
+        return res
+
+    steps = dict(zip(STAGES, (remesh_, tessellate_, pattern_, mesh_relax_, yarn_gen_,
+                              yarn_relax_, lambda: check_scene(where))))
+    stage = "remesh"
+    try:
+        for stage, fn in steps.items():
+            t0 = time.perf_counter()
+            out[stage] = fn()
+            out["seconds"][stage] = round(time.perf_counter() - t0, 2)
+            out["reached"] = stage
+    except Exception as exc:                  # a refusal (or a crash) is reported, not fatal
+        kind = "refused" if isinstance(exc, StitchMeshError) else "crashed"
+        out[kind] = f"{stage}: {type(exc).__name__}: {exc}"
+        if kind == "crashed":
+            out["traceback"] = traceback.format_exc(limit=6)
+    return out
+
+
+def far_vertices(v, o, c, X: np.ndarray, distance: float) -> int:
+    """Vertices X (n, 3) farther than ``distance`` from the input surface (sampled)."""
+    from scipy.spatial import cKDTree
+
+    from stitchmesh.numerics.triangles import fan_triangulate
+
+    T, _ = fan_triangulate(o, c)
+    pts, _ = _samples_with_triangles(v, T, 0.25 * distance)
+    d, _ = cKDTree(pts).query(X, workers=-1)
+    return int((d > distance).sum())
+
+
+def measure(name: str, run: dict, v, o, c, size) -> dict:
+    """The figures of a run (see the module docstring)."""
+    from stitchmesh.numerics import garment_shapes
+
+    rec = {}
+    if "remesh" in run:
+        rec.update(rows=int(run["remesh"].mesh.face_row.max()) + 1,
+                   remesh_faces=int(run["remesh"].mesh.n_faces))
+    if "tessellate" in run:
+        sm = run["tessellate"].mesh
+        rec.update(stitch_faces=int(sm.n_faces),
+                   shape_error_tessellate=shape_error(v, o, c, sm.vertices, sm),
+                   far_vertices_tessellate=far_vertices(v, o, c, sm.vertices, size[0]))
+    if "pattern" in run:
+        rec["stitch_faces"] = int(run["pattern"].n_faces)
+    if "mesh-relax" in run:
+        mr, m = run["mesh-relax"], run["relaxed"]
+        rec.update(mesh_relax_steps=len(mr.history["step"]), mesh_relax_converged=mr.converged,
+                   mesh_relax_stop=mr.stop_reason, inverted_mesh_relax=int(len(mr.inverted)),
+                   inverted_independent=inverted_against_input(v, o, c, m.vertices, m),
+                   shape_error_relaxed=shape_error(v, o, c, m.vertices, m, 300))
+        if name in SLEEVED:
+            rec["sleeve_rows"] = sleeve_row_angles(m.vertices, m,
+                                                   garment_shapes.shirt_sleeve_axes(), 0.08)
+    if "yarn-gen" in run:
+        rec["control_points"] = int(run["yarn-gen"].n_points)
+    if "yarn-relax" in run:
+        yr = run["yarn-relax"]
         rec.update(yarn_relax_steps=int(yr.steps), yarn_relax_converged=bool(yr.converged),
                    yarn_relax_stop=yr.stop_reason)
-        write_stage_file(os.path.join(where, "yarn-relax.h5"),
-                         _stage_file("yarn-relax", relaxed, relaxed_yarns, im, yparams, name))
-        stage = "checks"
-        chk = timed("checks", lambda: check_scene(where))
+    if "checks" in run:
+        chk = run["checks"]
         rec["checks"] = {k: chk[k] for k in ("ok", "deepest_penetration", "crossings_checked",
                                              "crossings_flipped", "problems") if k in chk}
-        rec["checks"]["longest_segment_radii"] = _longest_segment(relaxed_yarns)
-    except Exception as exc:                  # a refusal (or a crash) is reported, not fatal
-        from stitchmesh.errors import StitchMeshError
+        rec["checks"]["longest_segment_radii"] = _longest_segment(run["relaxed_yarns"])
+    return rec
 
-        kind = "refused" if isinstance(exc, StitchMeshError) else "crashed"
-        rec[kind] = f"{stage}: {type(exc).__name__}: {exc}"
-        if kind == "crashed":
-            rec["traceback"] = traceback.format_exc(limit=6)
-        log(f"  {kind}: {rec[kind][:400]}")
+
+def run_shape(name: str, faces: int, max_steps: int, folder: str, log=print) -> dict:
+    """One shape through the stages with each of its seed choices in turn, as a user would
+    try them, until one reaches the checks; the figures are those of the choice that got
+    furthest (the first of equals), 'attempts' what each choice reached or the message that
+    stopped it; 'artefacts' the arrays for the pictures."""
+    from stitchmesh.numerics import garment_shapes
+
+    choices, edits = SHAPES[name]
+    v, o, c = garment_shapes.GENERATORS[name]()
+    size = stitch_size(v, o, c, faces)
+    best, attempts = None, []
+    for seeds in choices:
+        run = run_stages(name, seeds, size, max_steps, folder)
+        stop = run.get("refused") or run.get("crashed")
+        attempts.append(dict(seeds=seeds, reached=run["reached"], stopped=stop,
+                             seconds=run["seconds"]))
+        log(f"  seeds {seeds}: reached {run['reached']}" + (f"; {stop[:300]}" if stop else ""))
+        rank = STAGES.index(run["reached"]) if run["reached"] in STAGES else -1
+        if best is None or rank > best[0]:
+            best = (rank, seeds, run)
+        if run["reached"] == "checks":
+            break
+    _, seeds, run = best
+    rec = dict(name=name, input_faces=int(len(o) - 1), stitch_size_mm=[1e3 * s for s in size],
+               seeds=seeds, pattern=edits[0]["pattern"] if edits else "stockinette",
+               reached=run["reached"], seconds=run["seconds"], attempts=attempts)
+    for key in ("refused", "crashed", "traceback"):
+        if key in run:
+            rec[key] = run[key]
+    rec.update(measure(name, run, v, o, c, size))
+    art = dict(v=v, o=o, c=c)
+    if "tessellate" in run:
+        art["tessellated"] = run["pattern"] if "pattern" in run else run["tessellate"].mesh
+    if "relaxed" in run:
+        art["mesh"] = run["relaxed"]
+    if "relaxed_yarns" in run:
+        art["yarns"] = run["relaxed_yarns"]
     return dict(rec, artefacts=art)
 
 
@@ -325,8 +401,9 @@ def _faces_polydata(X: np.ndarray, offsets: np.ndarray, corners: np.ndarray):
 
 
 def contact_sheet(r: dict, path: str, size: int = 420) -> str | None:
-    """garment-<name>.png: the input, the relaxed stitch mesh coloured by row (front and back,
-    three-quarter view) and the relaxed yarns by stitch type, as far as the shape got."""
+    """garment-<name>.png: the input, the relaxed stitch mesh (the tessellated one where
+    mesh-relax refused) coloured by row (front and back, three-quarter view) and the relaxed
+    yarns by stitch type, as far as the shape got."""
     import vtk
 
     from stitchmesh.contact_sheet import tile, write_png
@@ -336,13 +413,14 @@ def contact_sheet(r: dict, path: str, size: int = 420) -> str | None:
     views = (((0.0, 0.25, 1.0), "front"), ((0.6, 0.4, -0.8), "back, three-quarter"))
     images = [_panel(_faces_polydata(art["v"], art["o"], art["c"]), None, "gray", False,
                      views[0][0], (0, 1, 0), f"{name}: input", size)]
-    if "mesh" in art:
-        m = art["mesh"]
+    shown = ("mesh", "mesh-relax") if "mesh" in art else ("tessellated", "tessellate")
+    if shown[0] in art:                     # mesh-relax's surface, else tessellate's (refused)
+        m = art[shown[0]]
         pd = _faces_polydata(m.vertices, m.face_offsets, m.face_vertices)
-        pd.cell_data["row"] = (np.asarray(m.face_row) % 24).astype(np.float64)
+        pd.cell_data["row"] = (np.asarray(m.face_row) % 20).astype(np.float64)
         for d, label in views:
             images.append(_panel(pd, "row", "tab20", False, d, (0, 1, 0),
-                                 f"{name}: mesh-relax by row, {label}", size))
+                                 f"{name}: {shown[1]} by row, {label}", size))
     if "yarns" in art:
         from stitchmesh.render import yarn_tubes
 
@@ -367,6 +445,20 @@ def _pct(x) -> str:
     return f"{100 * x:.2f} %" if isinstance(x, float) else "-"
 
 
+def code_state() -> str:
+    """The commit benched, and the stage files changed in the working tree beside it."""
+    import subprocess
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True).stdout
+
+    head = git("rev-parse", "--short", "HEAD").strip()
+    changed = [line[3:] for line in git("status", "--porcelain", "--", "stages",
+                                        "numerics").splitlines() if line[:2].strip() == "M"]
+    return f"commit {head}" + (f", uncommitted changes in {', '.join(changed)}" if changed
+                               else "")
+
+
 def table(results: list[dict], faces: int, max_steps: int) -> str:
     lines = [f"# Garment suite (issue 29 item 7): numerics.garment_shapes through the stages",
              "",
@@ -378,10 +470,12 @@ def table(results: list[dict], faces: int, max_steps: int) -> str:
              "may overestimate by up to 0.33 %). "
              "Inverted: mesh-relax's count / an independent count (face normal against the "
              "input's at the nearest point).", "",
+             f"Code: {code_state()}.", "",
              "| mesh | input faces | stitch (mm) | reached | rows | stitch faces | shape error "
+             "| tessellate vertices off the surface by > a stitch "
              "| inverted | mesh-relax | sleeve rows off perpendicular (median, p90, within 20 deg) "
              "| yarn-relax | checks |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         sz = "x".join(f"{s:.1f}" for s in r["stitch_size_mm"])
         shape = (f"{_pct(r.get('shape_error_tessellate'))} / {_pct(r.get('shape_error_relaxed'))}"
@@ -400,9 +494,15 @@ def table(results: list[dict], faces: int, max_steps: int) -> str:
                   f"flipped {ch.get('crossings_flipped', '-')}/{ch.get('crossings_checked', '-')}, "
                   f"longest segment {ch['longest_segment_radii']:.1f} r" if ch else "-")
         lines.append(f"| {r['name']} | {r['input_faces']} | {sz} | {r['reached']} | "
-                     f"{r.get('rows', '-')} | {r.get('stitch_faces', '-')} | {shape} | {inv} | "
+                     f"{r.get('rows', '-')} | {r.get('stitch_faces', '-')} | {shape} | "
+                     f"{r.get('far_vertices_tessellate', '-')} | {inv} | "
                      f"{mrel} | {sleeve} | {yr} | {checks} |")
-    lines += ["", "## Refusals and failures", ""]
+    lines += ["", "## Seed choices tried (in turn, until one reached the checks)", ""]
+    for r in results:
+        for a in r["attempts"]:
+            lines.append(f"- {r['name']} seeds {json.dumps(a['seeds'])}: reached {a['reached']}"
+                         + (f"; {a['stopped'].splitlines()[0]}" if a["stopped"] else ""))
+    lines += ["", "## Refusals and failures (of the choice shown)", ""]
     for r in results:
         for key in ("refused", "crashed"):
             if key in r:

@@ -7,6 +7,8 @@ over millions of curve samples cost seconds per rebuild.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit, prange
 
@@ -87,21 +89,23 @@ def _chunk_pairs(points, order, cells, start, end, coords, dims, radius, group, 
 CHUNKS = 256        # cell chunks searched in parallel, each into its own part of the output
 
 
-def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = None,
-                 along: np.ndarray | None = None, period: np.ndarray | None = None,
-                 exclusion: float = 0.0, expected: int = 0,
-                 dtype: type = np.int64) -> np.ndarray:
-    """(m, 2) int64 pairs (i < j) of rows of ``points`` (n, 3) closer than ``radius``, in no
-    particular order (but the same for the same input). With ``exclusion`` > 0, pairs of one
-    ``group`` (n,) int64 whose ``along`` (n,) positions differ by at most ``exclusion`` are
-    left out (the distance wraps around where ``period`` (groups,) is positive: a closed
-    yarn's length). ``expected``: about how many pairs there will be (a Verlet list's last
-    build): the search then runs once, into room for 1.25 times as many, and only the cell
-    chunks that overflow it are searched again; else it counts first, then fills. ``dtype``:
-    of the pairs (np.int32 halves a big list, for fewer than 2^31 points)."""
-    P = np.ascontiguousarray(points, dtype=np.float64)
-    if len(P) < 2:
-        return np.zeros((0, 2), np.int64)
+@dataclass(frozen=True)
+class _Cells:
+    """The n points sorted into the c non-empty grid cells: order (n,) int64 point index of each
+    sorted row; cells (c,) int64 cell keys; start, end (c,) int64 each cell's rows; coords
+    (c, 3) int64 its grid coordinates; dims (3,) int64 the grid's size in cells."""
+
+    order: np.ndarray
+    cells: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    coords: np.ndarray
+    dims: np.ndarray
+
+
+def _cells(P: np.ndarray, radius: float) -> _Cells:
+    """The points P (n, 3) in cells as wide as the radius; refuses non-finite points, a
+    radius that is not positive, or a grid of 2^62 cells or more."""
     if not np.isfinite(P).all() or not radius > 0:
         raise ValueError("pairs_within needs finite points and a positive radius")
     lo, hi = _bounds(P)
@@ -120,6 +124,15 @@ def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = N
     cells = sorted_keys[start]
     end = np.r_[start[1:], len(P)]
     coords = grid[order[start]]
+    return _Cells(order, cells, start, end, coords, dims)
+
+
+def _kernel_args(P: np.ndarray, c: _Cells, radius: float, group: np.ndarray | None,
+                 along: np.ndarray | None, period: np.ndarray | None,
+                 exclusion: float) -> tuple:
+    """The arguments _chunk_pairs takes before its chunk bounds: points, groups and positions
+    along in cell order, the cells, radius, periods and exclusion."""
+    order = c.order
     # the kernel reads points in cell order: contiguous, not gathered through ``order``
     if exclusion > 0.0:
         g = np.ascontiguousarray(np.asarray(group, np.int64)[order])
@@ -127,25 +140,38 @@ def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = N
         T = np.ascontiguousarray(period, np.float64)
     else:
         g, s, T = np.zeros(len(P), np.int64), np.zeros(len(P)), np.zeros(1)
-    args = (np.ascontiguousarray(P[order]), order, cells, start, end, coords, dims,
+    return (np.ascontiguousarray(P[order]), order, c.cells, c.start, c.end, c.coords, c.dims,
             float(radius), g, s, T, float(exclusion))
-    K = int(min(CHUNKS, len(cells)))
-    # chunks of about equal point counts (work grows with the points, not the cells)
-    bounds = np.searchsorted(start, np.linspace(0, len(P), K + 1)[:-1]).astype(np.int64)
-    bounds = np.unique(np.r_[bounds, len(cells)])
+
+
+def _chunk_bounds(start: np.ndarray, n_points: int) -> np.ndarray:
+    """(K+1,) int64 first cell of each of K <= CHUNKS chunks of about equal point counts (work
+    grows with the points, not the cells), then the number of cells."""
+    K = int(min(CHUNKS, len(start)))
+    bounds = np.searchsorted(start, np.linspace(0, n_points, K + 1)[:-1]).astype(np.int64)
+    return np.unique(np.r_[bounds, len(start)])
+
+
+def _capacities(args: tuple, bounds: np.ndarray, start: np.ndarray, n_points: int,
+                expected: int) -> np.ndarray:
+    """(K,) int64 room for each chunk's pairs: a share of 1.25 x expected (plus 1024) by its
+    points, or, with no expectation, the exact counts from a counting pass."""
     K = len(bounds) - 1
-    counts = np.zeros(K, np.int64)
     if expected > 0:                  # one pass, into room for a quarter more than expected
-        share = np.diff(np.r_[start, len(P)][bounds]) + 1      # points per chunk
-        capacity = (1.25 * expected * share / share.sum()).astype(np.int64) + 1024
-    else:                             # count, then fill
-        capacity = np.zeros(K, np.int64)
-        _chunk_pairs(*args, bounds, np.zeros(K, np.int64), capacity,
-                     np.zeros((0, 2), np.int64), counts)
-        capacity = counts.copy()
-    base = np.r_[0, np.cumsum(capacity)[:-1]].astype(np.int64)
-    room = np.empty((int(capacity.sum()), 2), dtype)
-    _chunk_pairs(*args, bounds, base, capacity, room, counts)
+        share = np.diff(np.r_[start, n_points][bounds]) + 1      # points per chunk
+        return (1.25 * expected * share / share.sum()).astype(np.int64) + 1024
+    counts = np.zeros(K, np.int64)    # count, then fill
+    capacity = np.zeros(K, np.int64)
+    _chunk_pairs(*args, bounds, np.zeros(K, np.int64), capacity,
+                 np.zeros((0, 2), np.int64), counts)
+    return counts.copy()
+
+
+def _gathered(args: tuple, bounds: np.ndarray, room: np.ndarray, base: np.ndarray,
+              capacity: np.ndarray, counts: np.ndarray, dtype: type) -> np.ndarray:
+    """(m, 2) the chunks' pairs as one array: the overflowing chunks searched again into
+    exact room, else the parts moved down in place and the slack given back."""
+    K = len(bounds) - 1
     if (counts > capacity).any():      # chunks overflowed their room: those again, exactly
         parts = []
         for q in range(K):
@@ -167,6 +193,32 @@ def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = N
     except ValueError:
         room = room[:at].copy()
     return room
+
+
+def pairs_within(points: np.ndarray, radius: float, group: np.ndarray | None = None,
+                 along: np.ndarray | None = None, period: np.ndarray | None = None,
+                 exclusion: float = 0.0, expected: int = 0,
+                 dtype: type = np.int64) -> np.ndarray:
+    """(m, 2) int64 pairs (i < j) of rows of ``points`` (n, 3) closer than ``radius``, in no
+    particular order (but the same for the same input). With ``exclusion`` > 0, pairs of one
+    ``group`` (n,) int64 whose ``along`` (n,) positions differ by at most ``exclusion`` are
+    left out (the distance wraps around where ``period`` (groups,) is positive: a closed
+    yarn's length). ``expected``: about how many pairs there will be (a Verlet list's last
+    build): the search then runs once, into room for 1.25 times as many, and only the cell
+    chunks that overflow it are searched again; else it counts first, then fills. ``dtype``:
+    of the pairs (np.int32 halves a big list, for fewer than 2^31 points)."""
+    P = np.ascontiguousarray(points, dtype=np.float64)
+    if len(P) < 2:
+        return np.zeros((0, 2), np.int64)
+    c = _cells(P, radius)
+    args = _kernel_args(P, c, radius, group, along, period, exclusion)
+    bounds = _chunk_bounds(c.start, len(P))
+    capacity = _capacities(args, bounds, c.start, len(P), expected)
+    counts = np.zeros(len(bounds) - 1, np.int64)
+    base = np.r_[0, np.cumsum(capacity)[:-1]].astype(np.int64)
+    room = np.empty((int(capacity.sum()), 2), dtype)
+    _chunk_pairs(*args, bounds, base, capacity, room, counts)
+    return _gathered(args, bounds, room, base, capacity, counts, dtype)
 
 
 @njit(cache=True)

@@ -173,6 +173,57 @@ def border_vertices(T: np.ndarray, n: int) -> np.ndarray:
 REACH = 25.0        # the heat must reach the farthest vertex above rounding: e^-REACH >> 1e-16
 
 
+def _heat_step(V: np.ndarray, T: np.ndarray, time_factor: float) -> float:
+    """The heat step (length squared): time_factor x the larger of (mean edge length)^2 and
+    (bounding box diagonal / REACH)^2."""
+    edges = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+    h = float(np.mean(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
+    diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))
+    return time_factor * max(h * h, (diagonal / REACH) ** 2)
+
+
+def _heat(V: np.ndarray, T: np.ndarray, sources: np.ndarray, L: sp.spmatrix,
+          step: float) -> np.ndarray:
+    """(n,) heat after one backward Euler step from unit heat on the sources (k,); on a mesh
+    with a border the average of the Neumann and Dirichlet (u = 0 on the border) solutions."""
+    n = len(V)
+    M = sp.diags(lumped_mass(V, T))
+    A = (M - step * L).tocsc()
+    delta = np.zeros(n)
+    delta[sources] = 1.0
+    u = sparse_solve(A, delta)
+    border = border_vertices(T, n)
+    if border.any():                      # the average with the Dirichlet (u = 0) solution
+        keep = np.flatnonzero(~border | np.isin(np.arange(n), sources))
+        ud = np.zeros(n)
+        ud[keep] = sparse_solve(A[keep][:, keep], delta[keep])
+        u = 0.5 * (u + ud)
+    return u
+
+
+def _poisson_distance(V: np.ndarray, T: np.ndarray, sources: np.ndarray, L: sp.spmatrix,
+                      u: np.ndarray) -> np.ndarray:
+    """(n,) distance whose gradient is the heat's normalised negative gradient, zero on the
+    sources (k,), inf on vertices no source reaches; mesh units."""
+    n = len(V)
+    g = face_gradients(V, T, u)
+    X = -g / np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
+    div = _divergence(V, T, X)
+    # L phi = div with phi = 0 on the sources: the unknowns are the other vertices
+    free = np.ones(n, bool)
+    free[sources] = False
+    idx = np.flatnonzero(free)
+    reached = _reached(T, n, sources)
+    idx = idx[reached[idx]]
+    phi = np.full(n, np.inf)
+    phi[sources] = 0.0
+    if len(idx):
+        phi[idx] = sparse_solve(L[idx][:, idx], div[idx])
+    if np.isfinite(phi).any() and np.nanmean(phi[np.isfinite(phi)]) < 0:
+        phi = -phi
+    return phi
+
+
 def geodesic_distance(V: np.ndarray, T: np.ndarray, sources: np.ndarray,
                       time_factor: float = 1.0) -> np.ndarray:
     """(n,) the geodesic distance from the ``sources`` (k,) vertex ids over the triangles T
@@ -194,39 +245,11 @@ def geodesic_distance(V: np.ndarray, T: np.ndarray, sources: np.ndarray,
         if len(inner):
             out[used] = geodesic_distance(V[used], remap[T], inner, time_factor)
         return out
-    edges = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
-    h = float(np.mean(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)))
-    diagonal = float(np.linalg.norm(np.ptp(V, axis=0)))
-    step = time_factor * max(h * h, (diagonal / REACH) ** 2)
+    step = _heat_step(V, T, time_factor)
     L = cotan_laplacian(V, T)
-    M = sp.diags(lumped_mass(V, T))
-    A = (M - step * L).tocsc()
-    delta = np.zeros(n)
-    delta[sources] = 1.0
-    u = sparse_solve(A, delta)
-    border = border_vertices(T, n)
-    if border.any():                      # the average with the Dirichlet (u = 0) solution
-        keep = np.flatnonzero(~border | np.isin(np.arange(n), sources))
-        ud = np.zeros(n)
-        ud[keep] = sparse_solve(A[keep][:, keep], delta[keep])
-        u = 0.5 * (u + ud)
+    u = _heat(V, T, sources, L, step)
     interrupt.check()
-    g = face_gradients(V, T, u)
-    X = -g / np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
-    div = _divergence(V, T, X)
-    # L phi = div with phi = 0 on the sources: the unknowns are the other vertices
-    free = np.ones(n, bool)
-    free[sources] = False
-    idx = np.flatnonzero(free)
-    reached = _reached(T, n, sources)
-    idx = idx[reached[idx]]
-    phi = np.full(n, np.inf)
-    phi[sources] = 0.0
-    if len(idx):
-        phi[idx] = sparse_solve(L[idx][:, idx], div[idx])
-    if np.isfinite(phi).any() and np.nanmean(phi[np.isfinite(phi)]) < 0:
-        phi = -phi
-    return phi
+    return _poisson_distance(V, T, sources, L, u)
 
 
 def _reached(T: np.ndarray, n: int, sources: np.ndarray) -> np.ndarray:

@@ -301,9 +301,11 @@ def measure(name: str, run: dict, v, o, c, size) -> dict:
                    mesh_relax_stop=mr.stop_reason, inverted_mesh_relax=int(len(mr.inverted)),
                    inverted_independent=inverted_against_input(v, o, c, m.vertices, m),
                    shape_error_relaxed=shape_error(v, o, c, m.vertices, m, 300))
-        if name in SLEEVED:
-            rec["sleeve_rows"] = sleeve_row_angles(m.vertices, m,
-                                                   garment_shapes.shirt_sleeve_axes(), 0.08)
+    if name in SLEEVED and "pattern" in run:    # on mesh-relax's surface, else tessellate's
+        m = run["relaxed"] if "relaxed" in run else run["pattern"]
+        rec["sleeve_rows"] = dict(sleeve_row_angles(m.vertices, m,
+                                                    garment_shapes.shirt_sleeve_axes(), 0.08),
+                                  on="mesh-relax" if "relaxed" in run else "tessellate")
     if "yarn-gen" in run:
         rec["control_points"] = int(run["yarn-gen"].n_points)
     if "yarn-relax" in run:
@@ -485,7 +487,8 @@ def table(results: list[dict], faces: int, max_steps: int) -> str:
         mrel = (f"{r['mesh_relax_steps']} steps, {'converged' if r['mesh_relax_converged'] else 'not converged'}"
                 if "mesh_relax_steps" in r else "-")
         sl = r.get("sleeve_rows")
-        sleeve = (f"{sl['median']:.0f}, {sl['p90']:.0f} deg, {100 * sl['within']:.0f} % of {sl['edges']}"
+        sleeve = (f"{sl['median']:.0f}, {sl['p90']:.0f} deg, {100 * sl['within']:.0f} % of "
+                  f"{sl['edges']} ({sl['on']})"
                   if sl and sl.get("edges") else ("no sleeve edges" if sl else "-"))
         yr = (f"{r['yarn_relax_steps']} steps, {'converged' if r['yarn_relax_converged'] else 'not converged'}"
               if "yarn_relax_steps" in r else "-")

@@ -15,7 +15,7 @@ import subprocess
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from conftest import run_tool, tool, write_obj
 from stitchmesh import interrupt
@@ -191,6 +191,7 @@ def _jittered_mesh(seed: int):
 
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2 ** 20), divisions=st.floats(1.0, 40.0))
+@example(seed=516108, divisions=4.0)        # halved to the limit exactly: 140 > 128 before
 def test_the_bound_on_the_subdivided_size_is_never_below_what_subdivision_makes(seed,
                                                                                 divisions):
     V, T = _jittered_mesh(seed)
@@ -198,7 +199,8 @@ def test_the_bound_on_the_subdivided_size_is_never_below_what_subdivision_makes(
     bound = kernel.refined_bound(V, T, longest)
     Vf, Tf, _ = kernel.refine(V, T, np.arange(len(T)), longest)
     assert len(Tf) <= bound
-    assert triangles.edge_lengths(Vf, Tf).max() <= longest       # (not stopped by the cap)
+    # (not stopped by the cap; an edge halved to ``longest`` exactly may round a hair over)
+    assert triangles.edge_lengths(Vf, Tf).max() <= longest * (1 + kernel.ROUNDING)
 
 
 def test_a_refine_past_the_limit_is_refused_before_any_work_naming_the_largest_it_takes(

@@ -45,6 +45,7 @@ from stitchmesh.numerics.topology import (boundary_loops, build_edges, check_fac
                                           orient_consistently, require_manifold_vertices)
 from stitchmesh.stages.remesh import rows
 from stitchmesh.stages.remesh.bands import Band, Run, bands, saddle, saddles
+from stitchmesh.stages.remesh.holes import filled, hole_loops, hole_targets, rows_go_over
 from stitchmesh.stages.remesh.seeds import source_vertices
 
 MAX_TRIANGLES = 2_000_000      # subdivision stops before the fine mesh exceeds this
@@ -59,6 +60,7 @@ CREASE_TOL = 1.5               # course lines keep a crease where it strays this
 SADDLE_TOL = 0.5               # ... and this many within SADDLE_REACH faces of a saddle, where
 SADDLE_REACH = 2.0             # course lines bend sharply round the split
 MAX_BRANCHES = 8               # a ring splits into (or merges from) at most this many in one row
+ROUNDING = 1e-9                # relative: lengths this close to refine's limit are within it
 EPS = 1e-6                     # of a row height: field values this close to a level move off it
 
 log = logging.getLogger("stitchmesh.remesh")
@@ -208,6 +210,9 @@ def refine(V: np.ndarray, T: np.ndarray, parent: np.ndarray, longest: float
     """Split edges longer than ``longest`` at their midpoints until none is left (or the next
     step could pass MAX_TRIANGLES): the surface does not move, and only long triangles are
     refined. A signal stops it between two steps."""
+    # an edge halved down to ``longest`` exactly (refine a power of 2) comes out a rounding
+    # error longer: it is not split again (refined_bound counts halvings in exact arithmetic)
+    longest *= 1.0 + ROUNDING
     while True:
         interrupt.check()
         lengths = triangles.edge_lengths(V, T)
@@ -352,19 +357,47 @@ def timed_distance(V: np.ndarray, T: np.ndarray, groups: list[tuple[np.ndarray, 
     return t, timed
 
 
+def across_holes(V: np.ndarray, T: np.ndarray, t: np.ndarray, loops: list[np.ndarray],
+                 seeded: np.ndarray, groups: list[tuple[np.ndarray, float]], smoothing: float,
+                 height: float) -> tuple[np.ndarray, list[int]]:
+    """((n,) the time function with the rows run across the holes, the holes' indices into
+    ``loops``): the loops holes.hole_loops finds in t (n,) over V (n, 3), T (m, 3), kept where
+    the time function solved again with them closed runs on above them (holes.rows_go_over),
+    solved once more with only those closed where some were not; t as it is without holes."""
+    candidates = hole_loops(V, T, t, loops, seeded)
+    if not candidates:
+        return t, []
+    Vh, Th = filled(V, T, [loops[i] for i in candidates])
+    closed = timed_distance(Vh, Th, groups, smoothing, height)[0][:len(V)]
+    holes = [i for i in candidates if rows_go_over(V, closed, loops[i], height)]
+    if holes and holes != candidates:
+        Vh, Th = filled(V, T, [loops[i] for i in holes])
+        closed = timed_distance(Vh, Th, groups, smoothing, height)[0][:len(V)]
+    return (closed, holes) if holes else (t, [])
+
+
 def level_borders(V: np.ndarray, T: np.ndarray, t: np.ndarray, loops: list[np.ndarray],
-                  sources: np.ndarray, height: float) -> tuple[np.ndarray, int]:
-    """((n,) the time function with every nearly level border loop made level, the count of
-    such loops): a loop that no seed is on and whose values span less than two rows (a hem, a
-    cuff, a branch's end cut at a slant) is set to a whole number of rows (its mean, rounded)
-    by adding the harmonic function that is zero on the seeds and makes up the difference on
-    the loop, so the rows tilt a little all the way up to it instead of the last one being a
-    wedge from one to two rows tall."""
+                  sources: np.ndarray, height: float, holes: list[int] = ()
+                  ) -> tuple[np.ndarray, int]:
+    """((n,) the time function with every nearly level border loop made level and every hole
+    made to straddle whole course lines, the count of loops made level). A loop that no seed is
+    on, that is none of the ``holes`` (indices into loops: rows pass on both sides of them,
+    holes.hole_loops) and whose values span less than two rows (a hem, a cuff, a branch's
+    end cut at a slant) is set to a whole number of rows (its mean, rounded); a hole's values
+    are remapped onto a range across course lines (holes.hole_targets). The differences are
+    spread by the harmonic function that is zero on the seeds and makes them up on the loops,
+    so the rows tilt a little all the way up to them instead of the last one being a wedge from
+    one to two rows tall, or a hole lying inside one row."""
     seeded = np.zeros(len(t), bool)
     seeded[sources] = True
     fixed, values = [sources], [np.zeros(len(sources))]
-    for loop in loops:
+    leveled = 0
+    for i, loop in enumerate(loops):
         if seeded[loop].any():
+            continue
+        if i in holes:
+            fixed.append(loop)
+            values.append(hole_targets(t[loop], height) - t[loop])
             continue
         low, high = float(t[loop].min()), float(t[loop].max())
         if high - low >= 2 * height:
@@ -372,24 +405,25 @@ def level_borders(V: np.ndarray, T: np.ndarray, t: np.ndarray, loops: list[np.nd
         target = height * max(1.0, np.floor(float(t[loop].mean()) / height + 0.5))
         fixed.append(loop)
         values.append(target - t[loop])
+        leveled += 1
     if len(fixed) == 1:
         return t, 0
-    return t + harmonic_fill(V, T, np.concatenate(fixed), np.concatenate(values)), len(fixed) - 1
+    return t + harmonic_fill(V, T, np.concatenate(fixed), np.concatenate(values)), leveled
 
 
 def course_levels(t: np.ndarray, loops: list[np.ndarray], sources: np.ndarray,
-                  height: float) -> np.ndarray:
+                  height: float, holes: list[int] = ()) -> np.ndarray:
     """(L,) the time function's values of the course lines: every ``height`` up to half a
     row below its maximum, leaving out those that would cut a border loop that is nearly
     level (its values span less than two rows: a sleeve's cuff, a trouser leg's hem) or pass
     within half a row below it, so that such a border is the top of one row rather than cut
-    into slivers."""
+    into slivers. The ``holes`` (indices into loops) keep theirs: rows run past them."""
     levels = height * np.arange(1, int(np.floor(t.max() / height - 0.5)) + 1)
     seeded = np.zeros(len(t), bool)
     seeded[sources] = True
     keep = np.ones(len(levels), bool)
-    for loop in loops:
-        if seeded[loop].any():
+    for i, loop in enumerate(loops):
+        if seeded[loop].any() or i in holes:
             continue
         low, high = float(t[loop].min()), float(t[loop].max())
         if high - low < 2 * height:
@@ -435,11 +469,14 @@ class _Builder:
         n = len(self.cut.V)
         return min(u, v) * n + max(u, v)
 
-    def mark(self, verts: np.ndarray, closed: bool, below: np.ndarray | None = None) -> None:
+    def mark(self, verts: np.ndarray, closed: bool, below: np.ndarray | None = None,
+             notch: bool = False) -> None:
         """Place coarse vertices along the fine polyline ``verts``: evenly, or where the
         points ``below`` (k, 3) (the course line below's coarse vertices) meet it nearest,
         with gaps filled and crowding thinned to about the spacing, so that wale edges run
-        straight up the surface instead of slanting to evenly spaced vertices."""
+        straight up the surface instead of slanting to evenly spaced vertices. A ``notch``
+        (an arc of a hole from a course line back to it) keeps its farthest point from its
+        chord, so that it does not become the same edge as the hole's other arc."""
         V = self.cut.V
         pts = V[verts]
         seq = np.vstack([pts, pts[:1]]) if closed else pts
@@ -447,6 +484,12 @@ class _Builder:
         s = np.concatenate([[0.0], np.cumsum(seg)])
         targets = (arc_positions(pts, closed, self.spacing) if below is None or not len(below)
                    else followed_positions(seq, s, closed, below, self.spacing))
+        if notch and not closed and len(targets) <= 2 and len(pts) > 2:
+            chord = pts[-1] - pts[0]
+            off = pts - pts[0]
+            f = np.clip(off @ chord / max(float(chord @ chord), 1e-300), 0.0, 1.0)
+            far = int(np.argmax(np.linalg.norm(off - f[:, None] * chord, axis=1)))
+            targets = np.unique(np.concatenate([targets, [s[far]]]))
         near_saddle = len(self.saddles) and (
             np.linalg.norm(pts[:, None, :] - self.saddles[None], axis=2).min()
             < SADDLE_REACH * self.spacing)
@@ -577,6 +620,17 @@ def _refuse(band: Band, cut, parent, message: str) -> RemeshError:
                            "-error.vtu file")
 
 
+def is_notch(c: list[Run], i: int) -> bool:
+    """Whether border run i of the boundary cycle c leaves a course line and comes back to
+    it (the runs on either side are both upper or both lower course lines): an arc of a hole
+    that the course line crosses."""
+    n = len(c)
+    if n < 2 or c[i].kind != "W" or c[i].closed:
+        return False
+    before, after = c[(i - 1) % n].kind, c[(i + 1) % n].kind
+    return before == after and before in ("B", "T")
+
+
 def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
     """Make one band's row; returns its kind."""
     cut = b.cut
@@ -585,9 +639,9 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
     tri_verts = np.unique(cut.T[band.triangles])
 
     def course_cycle(c: list[Run]) -> list[int]:
-        for r in c:
+        for i, r in enumerate(c):
             if r.kind == "W":
-                b.mark(r.vertices, r.closed)
+                b.mark(r.vertices, r.closed, notch=is_notch(c, i))
         return b.course(_cycle_vertices(c), True)
 
     def role(i: int) -> str:
@@ -777,7 +831,7 @@ def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
         right, left = left, right
     for r in first + second:
         if r.kind == "W":
-            b.mark(r.vertices, False)
+            b.mark(r.vertices, False, notch=is_notch(c, next(i for i in range(n) if c[i] is r)))
     bottom = b.course(_line(first), False)
     top = b.course(_line(second), False)[::-1]
     if len(bottom) < 2 or len(top) < 2:
@@ -982,11 +1036,20 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
         raise RemeshError(f"{len(missed)} face(s) lie on pieces that no seed reaches",
                           faces=missed.tolist(), path=path, element=f"face {missed[0]}",
                           fix="add a seed on every piece (lowest seeds take one per piece)")
-    t, leveled = _solved(lambda: level_borders(Uf, Tf, t, loops, sources, height), path)
+    seeded = np.zeros(len(Uf), bool)
+    seeded[sources] = True
+    t, holes = _solved(lambda: across_holes(Uf, Tf, t, loops, seeded, groups,
+                                            float(params["smoothing"]), height), path)
+    if holes:
+        notes.append(f"{len(holes)} hole(s) the rows pass on both sides of (an eye slot, a "
+                     "button hole): the rows run across them as if closed, bound off below "
+                     "each and cast on above, each made to cross whole course lines")
+    t, leveled = _solved(lambda: level_borders(Uf, Tf, t, loops, sources, height, holes),
+                         path)
     if leveled:
         notes.append(f"{leveled} nearly level border loop(s) made course lines (the time "
                      "function corrected harmonically between them and the seeds)")
-    levels = course_levels(t, loops, sources, height)
+    levels = course_levels(t, loops, sources, height, holes)
     log.debug("cutting along %d course lines", len(levels))
     cut = level_cut.cut_levels(Uf, Tf, t, levels, EPS * height)
     builder = _Builder(cut, width, unit)

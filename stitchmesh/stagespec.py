@@ -12,11 +12,15 @@ generator); the others are the schema's kinds (formats/SCHEMA.md).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import math
+import numbers
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
+from types import MappingProxyType
 
 from stitchmesh.errors import ConfigError
 from stitchmesh.makesafe import rule_path, unsafe_path_characters
@@ -28,6 +32,7 @@ YARN_MODEL = "yarn-model"
 FILE_KINDS = (POLYGON_MESH, "labelled-mesh", STITCH_MESH, YARN_MODEL)
 PARAMETER_KINDS = ("float", "int", "bool", "str", "choice", "file", "folders", "value")
 SCENE_SETTINGS = ("input", "units", "stitch_size")
+_PYTHON_TYPES = {"float": float, "int": int, "bool": bool, "str": str, "file": str}
 
 # check(value, key, path): raises ConfigError naming ``key`` (the parameter's dotted path)
 Check = Callable[[object, str, str], None]
@@ -86,6 +91,16 @@ def check_point(value, key: str, path: str) -> list:
 def is_index(value) -> bool:
     """A non-negative whole number (not a bool)."""
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def frozen_value(value):
+    """A TOML value made read-only: lists and tuples (at any depth) become tuples, tables
+    read-only mappings (types.MappingProxyType); other values are returned as they are."""
+    if isinstance(value, (list, tuple)):
+        return tuple(frozen_value(v) for v in value)
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: frozen_value(v) for k, v in value.items()})
+    return value
 
 
 @dataclass(frozen=True)
@@ -166,6 +181,35 @@ class Parameter:
                 check_make_safe_path(folder, f"{key}[{i}]", path)
         if self.check is not None:
             self.check(value, key, path)
+
+    @property
+    def python_type(self) -> type:
+        """The type of its field in the stage's parameter object (StageSpec.params_type):
+        float, int, bool, str; a choice the type of its default; folders and list values a tuple,
+        table values a read-only mapping; any other value ``object``."""
+        if self.kind in _PYTHON_TYPES:
+            return _PYTHON_TYPES[self.kind]
+        if self.kind == "choice":
+            return type(self.default)
+        if self.kind == "folders" or isinstance(self.default, (list, tuple)):
+            return tuple
+        return Mapping if isinstance(self.default, Mapping) else object
+
+    def converted(self, value, key: str, path: str):
+        """``value`` as its field in the parameter object holds it: a float parameter's number
+        as a float, an int parameter's as an int, lists (at any depth) as tuples, tables as
+        read-only mappings. A value of the wrong type is a ConfigError naming ``key``; ranges and
+        choices are checked by :meth:`validate`, not here."""
+        if self.kind == "float":
+            return float(expect(value, numbers.Real, key, path, "a number"))
+        if self.kind == "int":
+            return int(expect(value, numbers.Integral, key, path, "a whole number"))
+        if self.kind == "bool":
+            return expect(value, bool, key, path, "true or false")
+        if self.kind in ("str", "file"):
+            return expect(value, str, key, path,
+                          "a file path" if self.kind == "file" else "a string")
+        return frozen_value(value)
 
     def _check_range(self, value, key: str, path: str, fix: str) -> None:
         bad = not math.isfinite(value)
@@ -326,6 +370,38 @@ class StageSpec:
         """A fresh dict of the parameter defaults (safe to mutate)."""
         return {p.name: copy.deepcopy(p.default) for p in self.parameters}
 
+    @cached_property
+    def params_type(self) -> type:
+        """The frozen dataclass (slots) of its parameters, one field per declared parameter
+        typed by :attr:`Parameter.python_type`; its kernels read their settings from one
+        (``params.k_stretch``), built by :meth:`params`."""
+        words = re.split("[^a-z0-9]", self.name)
+        cls = dataclasses.make_dataclass(
+            "".join(w.capitalize() for w in words) + "Params",
+            [(p.name, p.python_type) for p in self.parameters], frozen=True, slots=True)
+        cls.__doc__ = (f"The [{self.name}] parameters, as declared by the stage "
+                       f"(stitchmesh.stagespec.StageSpec.params).")
+        return cls
+
+    def params(self, values, path: str = "") -> object:
+        """Its parameter object (:attr:`params_type`) from ``values``, a mapping of every
+        declared parameter and no other (an object of the type is returned as it is).
+        A missing or unknown key, or a value of the wrong type, is a ConfigError naming it."""
+        if isinstance(values, self.params_type):
+            return values
+        expect(values, Mapping, self.name, path, "a table of parameters")
+        unknown_keys(values, {p.name for p in self.parameters}, f"{self.name}.", path)
+        missing = [p.name for p in self.parameters if p.name not in values]
+        if missing:
+            raise ConfigError(f"missing parameter{'s' if len(missing) > 1 else ''} "
+                              f"{', '.join(missing)}", path=path,
+                              element=f"key {self.name}.{missing[0]}",
+                              fix=f"pass every declared parameter (stage_defaults("
+                                  f"{self.name!r}) gives the defaults)")
+        return self.params_type(**{p.name: p.converted(values[p.name], f"{self.name}.{p.name}",
+                                                       path)
+                                   for p in self.parameters})
+
     def check_table(self, table, prefix: str, path: str) -> dict:
         """Type- and range-check a [<stage>] table (or --set overrides); returns it unchanged.
         ``prefix`` is the table's dotted key, e.g. ``scenes.tube.mesh-relax``."""
@@ -340,7 +416,7 @@ class StageSpec:
     def side_outputs_for(self, params: dict) -> list[SideOutput]:
         """The side outputs a successful run with ``params`` writes."""
         return [s for s in self.side_outputs
-                if not s.on_failure and (not s.when or params.get(s.when))]
+                if not s.on_failure and (not s.when or params[s.when])]
 
 
 def toml_value(value) -> str:

@@ -12,6 +12,7 @@ import numpy as np
 from stitchmesh.numerics import pullthrough as pt
 from stitchmesh.numerics.yarn_contact import CurveSamples
 from stitchmesh.numerics.yarn_energy import DIAMETER, YarnTopology
+from stitchmesh.stages.yarn_relax.spec import STAGE
 
 
 @dataclass
@@ -58,13 +59,16 @@ class PullThroughGuard:
                                                self.margin, self.resolution)
 
     @classmethod
-    def for_yarns(cls, topo: YarnTopology, samples: CurveSamples, params: dict):
+    def for_yarns(cls, topo: YarnTopology, samples: CurveSamples, params):
+        """The guard for the yarns of ``topo``; ``params``: the [yarn-relax] parameters (the
+        kernel's Params or a mapping of them all)."""
+        params = STAGE.params(params)
         controls = samples.segment_controls
         start = controls[:, 1]
-        margin = DIAMETER if params["pullthrough_pairs"] == "contact" else 0.0
+        margin = DIAMETER if params.pullthrough_pairs == "contact" else 0.0
         return cls(controls, topo.yarn[start], topo.arc[start], topo.yarn_length, topo.closed,
-                   float(params["pullthrough_resolution"]), float(params["contact_exclusion"]),
-                   bool(params["safe_bounds"]), margin)
+                   float(params.pullthrough_resolution), float(params.contact_exclusion),
+                   bool(params.safe_bounds), margin)
 
     def limit(self, X: np.ndarray, dX: np.ndarray) -> tuple[np.ndarray, GuardReport]:
         """(the step dX (P, 3) cut where a pair would pull through, its report). Call

@@ -41,6 +41,9 @@ from stitchmesh.numerics import yarn_patches as yp
 from stitchmesh.numerics.yarn_loops import loop_faces  # noqa: F401 (the name cli.py uses)
 from stitchmesh.numerics.splines import BASIS_ABS_SUM
 from stitchmesh.stages.yarn_relax.guard import GuardReport, PullThroughGuard
+from stitchmesh.stages.yarn_relax.spec import STAGE
+
+Params = STAGE.params_type     # the [yarn-relax] parameters (STAGE.params builds one)
 
 
 @dataclass
@@ -83,15 +86,15 @@ class Shape:
     patches: yp.Patches
     X0: np.ndarray
 
-    def energy(self, X: np.ndarray, params: dict) -> float:
-        return yp.patch_energy_value(X, self.X0, self.patches, params["k_patch_normal"],
-                                     params["k_patch_normal_stiff"], params["patch_threshold"],
-                                     params["k_patch_tangent"])
+    def energy(self, X: np.ndarray, params: Params) -> float:
+        return yp.patch_energy_value(X, self.X0, self.patches, params.k_patch_normal,
+                                     params.k_patch_normal_stiff, params.patch_threshold,
+                                     params.k_patch_tangent)
 
-    def terms(self, X: np.ndarray, params: dict):
-        return yp.patch_energy(X, self.X0, self.patches, params["k_patch_normal"],
-                               params["k_patch_normal_stiff"], params["patch_threshold"],
-                               params["k_patch_tangent"])
+    def terms(self, X: np.ndarray, params: Params):
+        return yp.patch_energy(X, self.X0, self.patches, params.k_patch_normal,
+                               params.k_patch_normal_stiff, params.patch_threshold,
+                               params.k_patch_tangent)
 
 
 @dataclass
@@ -115,9 +118,11 @@ HISTORY_KEYS = ("wall_time", "step", "residual", "energy", "energy_stretch", "en
                 "seconds_line_search", "damping_scale")
 
 
-def contact_samples(topo: ye.YarnTopology, params: dict) -> yc.CurveSamples:
-    """The curve samples that carry contact (params["contact_spacing"] radii apart at most)."""
-    return yc.curve_samples(topo, float(params["contact_spacing"]))
+def contact_samples(topo: ye.YarnTopology, params) -> yc.CurveSamples:
+    """The curve samples that carry contact (params.contact_spacing radii apart at most);
+    ``params``: the [yarn-relax] parameters (a Params or a mapping of them all)."""
+    params = STAGE.params(params)
+    return yc.curve_samples(topo, float(params.contact_spacing))
 
 
 NEIGHBOUR_SKIN = 2.0    # radii beyond a diameter that the contact pair list covers (measured on
@@ -132,7 +137,7 @@ class Model:
     (None: off) and the patch forces (None: off)."""
 
     topo: ye.YarnTopology
-    params: dict
+    params: Params
     constraint: Constraint
     samples: yc.CurveSamples
     along: ye.AlongYarnHessian
@@ -146,16 +151,18 @@ class Model:
     @classmethod
     def build(cls, topo, params, constraint, shape=None, memory: LbfgsMemory | None = None):
         """``memory``: the L-BFGS pairs to continue from (solver = "lbfgs"; a resumed run
-        passes the checkpoint's), else a fresh memory of ``lbfgs_memory`` pairs."""
+        passes the checkpoint's), else a fresh memory of ``lbfgs_memory`` pairs. ``params``:
+        the [yarn-relax] parameters (a Params or a mapping of them all)."""
+        params = STAGE.params(params)
         samples = contact_samples(topo, params)
         guard = (PullThroughGuard.for_yarns(topo, samples, params)
-                 if params["pullthrough"] else None)
-        neighbours = yc.NeighbourList(topo, samples, params["contact_exclusion"],
+                 if params.pullthrough else None)
+        neighbours = yc.NeighbourList(topo, samples, params.contact_exclusion,
                                       NEIGHBOUR_SKIN)
-        if params["solver"] == "lbfgs" and memory is None:
-            memory = LbfgsMemory(int(params["lbfgs_memory"]))
+        if params.solver == "lbfgs" and memory is None:
+            memory = LbfgsMemory(int(params.lbfgs_memory))
         return cls(topo, params, constraint, samples,
-                   ye.AlongYarnHessian(topo, params["k_bend"]), guard, shape, neighbours,
+                   ye.AlongYarnHessian(topo, params.k_bend), guard, shape, neighbours,
                    memory)
 
 
@@ -167,12 +174,12 @@ def energy_terms(X: np.ndarray, model: Model,
     nothing)."""
     p = model.params
     if model.memory is not None:
-        e_c, grad, diagonal = yc.contact_gradient(X, model.samples, p["k_contact"], pairs)
+        e_c, grad, diagonal = yc.contact_gradient(X, model.samples, p.k_contact, pairs)
         H_contact = Operator(None, diagonal)
     else:
-        e_c, grad, H = yc.contact(X, model.samples, p["k_contact"], pairs)
+        e_c, grad, H = yc.contact(X, model.samples, p.k_contact, pairs)
         H_contact = Operator(H.matvec, H.diagonal(), H)
-    e_s, e_b, g_along = ye.along_energy(X, model.topo, p["k_stretch"], p["k_bend"])
+    e_s, e_b, g_along = ye.along_energy(X, model.topo, p.k_stretch, p.k_bend)
     grad += g_along
     energies = {"stretch": e_s, "bend": e_b, "contact": e_c, "patch": 0.0}
     D = None
@@ -185,8 +192,8 @@ def energy_terms(X: np.ndarray, model: Model,
 def total_energy(X: np.ndarray, model: Model, pairs: np.ndarray) -> float:
     """The energy alone (line search trials: no gradient, no Hessian)."""
     p, topo = model.params, model.topo
-    e_s, e_b, _ = ye.along_energy(X, topo, p["k_stretch"], p["k_bend"], gradient=False)
-    energy = e_s + e_b + yc.contact_energy(X, model.samples, p["k_contact"], pairs)
+    e_s, e_b, _ = ye.along_energy(X, topo, p.k_stretch, p.k_bend, gradient=False)
+    energy = e_s + e_b + yc.contact_energy(X, model.samples, p.k_contact, pairs)
     if model.shape is not None:
         energy += model.shape.energy(X, p)
     return energy
@@ -196,12 +203,12 @@ def energy_line(X: np.ndarray, dX: np.ndarray, model: Model, pairs: np.ndarray):
     """f -> total_energy(X + f dX) over ``pairs``, with each term's gathers and sparse
     products made once (line search trials cost only arithmetic)."""
     p, topo = model.params, model.topo
-    terms = [ye.stretch_line(X, dX, topo, p["k_stretch"]), ye.bend_line(X, dX, topo, p["k_bend"]),
-             yc.contact_line(X, dX, model.samples, p["k_contact"], pairs)]
+    terms = [ye.stretch_line(X, dX, topo, p.k_stretch), ye.bend_line(X, dX, topo, p.k_bend),
+             yc.contact_line(X, dX, model.samples, p.k_contact, pairs)]
     if model.shape is not None:
         terms.append(yp.patch_line(X, model.shape.X0, dX, model.shape.patches,
-                                   p["k_patch_normal"], p["k_patch_normal_stiff"],
-                                   p["patch_threshold"], p["k_patch_tangent"]))
+                                   p.k_patch_normal, p.k_patch_normal_stiff,
+                                   p.patch_threshold, p.k_patch_tangent))
     return lambda f: sum(term(f) for term in terms)
 
 
@@ -286,12 +293,12 @@ def lbfgs_direction(grad: np.ndarray, constraint: Constraint, operators: tuple,
     the memory first records (X, projected gradient). A direction that does not descend (it
     cannot in exact arithmetic) clears the memory."""
     P = grad.shape[0]
-    along, k_stretch = model.along, model.params["k_stretch"]
+    along, k_stretch = model.along, model.params.k_stretch
     band = along.lower_band(X, k_stretch, mass_diagonal, YARN_BAND)
     diag = band[:, 0] + sum((o.diagonal for o in operators), np.zeros(3 * P))
     proj = (lambda v: constraint.project(v.reshape(P, 3)).ravel()) if constraint.groups \
         else (lambda v: v)
-    H0 = preconditioner_apply(lambda: band, diag, model.params["preconditioner"],
+    H0 = preconditioner_apply(lambda: band, diag, model.params.preconditioner,
                               proj, along.dof_starts)
     if H0 is None:
         H0 = proj
@@ -364,28 +371,28 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     clock = time.perf_counter
     t0 = clock()
     # every pair that can touch within the step (motion <= tau), for the line search too
-    reach = 2 * BASIS_ABS_SUM * params["tau"]
+    reach = 2 * BASIS_ABS_SUM * params.tau
     near, dist = model.neighbours.near(X, reach)
     pairs = near[dist < ye.DIAMETER]
     t_contacts = clock()
     terms, grad, H_contact, D = energy_terms(X, model, pairs)
     energy = float(sum(terms.values()))
     operators = [H_contact]
-    if params["solver"] == "newton":
+    if params.solver == "newton":
         coming = near[(dist >= ye.DIAMETER) & (dist < ye.DIAMETER + NEWTON_ONSET_MARGIN)]
         if len(coming):
-            onset = yc.onset_hessian(X, model.samples, params["k_contact"], coming)
+            onset = yc.onset_hessian(X, model.samples, params.k_contact, coming)
             operators.append(Operator(onset.matvec, onset.diagonal(), onset))
     if model.shape is not None:
         patches = model.shape.patches
         operators.append(Operator(lambda V: yp.apply_hessian(patches, D, V),
                                   yp.hessian_diagonal(patches, D)))
-    h, alpha = params["step"], params["damping"]
-    newton = params["solver"] == "newton"
+    h, alpha = params.step, params.damping
+    newton = params.solver == "newton"
     scale = model.damping_scale if newton else 1.0
     mass_diagonal = np.repeat(topo.mass * scale * (1.0 / h ** 2 + alpha / h), 3)
     if model.memory is None:
-        A = model.along.matrix(X, params["k_stretch"], mass_diagonal)
+        A = model.along.matrix(X, params.k_stretch, mass_diagonal)
     t_assembly = clock()
     if model.memory is not None:
         dx, iters = lbfgs_direction(grad, constraint, tuple(operators), model, X,
@@ -395,25 +402,25 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
         if not constraint.groups and model.shape is None:      # free: no rigid drift
             dx = remove_rigid_motion(dx, X, topo.mass)
     else:
-        dx, iters = solve_step(A, -grad, constraint, params["cg_tolerance"],
-                               params["cg_max_iterations"], tuple(operators),
-                               params["preconditioner"], model.along.dof_starts)
+        dx, iters = solve_step(A, -grad, constraint, params.cg_tolerance,
+                               params.cg_max_iterations, tuple(operators),
+                               params.preconditioner, model.along.dof_starts)
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")
     t_solve = clock()
     motion = np.linalg.norm(dx, axis=1)
-    rate_limited = bool(motion.max() > params["tau"])
+    rate_limited = bool(motion.max() > params.tau)
     if rate_limited:                             # the rate limit of section 6.3
-        dx *= params["tau"] / motion.max()
-        motion *= params["tau"] / motion.max()
+        dx *= params.tau / motion.max()
+        motion *= params.tau / motion.max()
     proposed = (float(motion.max()), float(np.sqrt(np.mean(motion ** 2))))
     report = GuardReport()
     if model.guard is not None:                  # pull-through detection (section 6.3)
         dx, report = model.guard.limit(X, dx)
     t_detect = clock()
     fraction = 1.0
-    if params["line_search"]:
+    if params.line_search:
         # L-BFGS asks for sufficient decrease (Armijo, c1 = 1e-4); the implicit step for any
         descent = (1e-4 * float(np.sum(grad * dx)) if model.memory is not None or newton
                    else 0.0)
@@ -464,7 +471,7 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     return X_new, record
 
 
-def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Constraint,
+def relax(X0: np.ndarray, topo: ye.YarnTopology, params, constraint: Constraint,
           start_step: int = 0, on_step=None, shape: Shape | None = None,
           memory: LbfgsMemory | None = None, start_quiet: int = 0,
           model: Model | None = None) -> RelaxResult:
@@ -475,7 +482,9 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
     that counted). on_step(step, record, X) is called after every step (history,
     checkpoints, signals; record["quiet_steps"] is the count so far). Raises RelaxError on
     NaN or divergence. ``model``: one built (Model.build) and restored from a checkpoint by
-    the caller, which can then save its state between steps; else one is built here."""
+    the caller, which can then save its state between steps; else one is built here.
+    ``params``: the [yarn-relax] parameters (a Params or a mapping of them all)."""
+    params = STAGE.params(params)
     X = np.array(X0, dtype=np.float64)
     if model is None:
         model = Model.build(topo, params, constraint, shape, memory)
@@ -486,7 +495,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
     quiet = int(start_quiet)
     stuck = 0
     converged, reason = False, ""
-    while step < params["max_steps"]:
+    while step < params.max_steps:
         X, record = step_once(X, model)
         step += 1
         record["step"] = step
@@ -499,7 +508,7 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
             raise RelaxError(f"step {step}: the energy grew from {lowest:.4g} to "
                              f"{record['energy']:.4g}: the relaxation diverges",
                              fix="lower the step or tau, or turn line_search on")
-        measure = ("max_proposed_motion" if params["stop_on"] == "max"
+        measure = ("max_proposed_motion" if params.stop_on == "max"
                    else "rms_proposed_motion")
         # rest is a small step as the solver proposes it (after tau): a step the line search
         # or the detector shortened moves little without being small, so it is the proposal
@@ -509,8 +518,8 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
         # and, where force_tolerance is set, the force itself is small: a Newton step on a
         # free swatch can be short while the fabric still rolls (measured: 25 % more steps
         # after a motion-only stop moved it 2 to 6 radii)
-        forced = params["force_tolerance"] <= 0 or record["residual"] < params["force_tolerance"]
-        quiet = quiet + 1 if (record[measure] < params["tolerance"] and forced
+        forced = params.force_tolerance <= 0 or record["residual"] < params.force_tolerance
+        quiet = quiet + 1 if (record[measure] < params.tolerance and forced
                               and record["pullthrough_fraction"] == 1.0
                               and not record["rate_limited"]) else 0
         record["quiet_steps"] = quiet          # for a checkpoint: a resumed run counts on
@@ -528,18 +537,18 @@ def relax(X0: np.ndarray, topo: ye.YarnTopology, params: dict, constraint: Const
                       "would pass one through another (look where they cross in the yarn-gen "
                       "view: a crown, or another place where stitches crowd)")
             break
-        if quiet >= params["patience"]:
+        if quiet >= params.patience:
             converged = True
             reason = (f"converged at step {step}: the steps proposed moved "
                       + ("no point" if measure == "max_proposed_motion"
                          else "the points by an RMS of")
-                      + f" less than {params['tolerance']:g} yarn radii"
-                      + (f" with an RMS force under {params['force_tolerance']:g}"
-                         if params["force_tolerance"] > 0 else "")
-                      + f", {params['patience']} steps in a row")
+                      + f" less than {params.tolerance:g} yarn radii"
+                      + (f" with an RMS force under {params.force_tolerance:g}"
+                         if params.force_tolerance > 0 else "")
+                      + f", {params.patience} steps in a row")
             break
     if not converged and not reason:
-        reason = (f"stopped at max_steps = {params['max_steps']} without converging (largest "
+        reason = (f"stopped at max_steps = {params.max_steps} without converging (largest "
                   f"motion of the last step {history['max_motion'][-1] if history['max_motion'] else float('nan'):.3g} radii)")
     return RelaxResult(X, step, converged, reason, {k: np.array(v) for k, v in history.items()})
 

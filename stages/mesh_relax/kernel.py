@@ -45,9 +45,10 @@ from stitchmesh.numerics.face_quality import (degenerate_faces, face_normal_area
 from stitchmesh.stages.mesh_relax.elements import Elements, build_elements, face_corners
 from stitchmesh.stages.mesh_relax.forces import ForceModel, corner_areas
 from stitchmesh.stages.mesh_relax.solver import solve
-from stitchmesh.stages.mesh_relax.spec import HISTORY
+from stitchmesh.stages.mesh_relax.spec import HISTORY, STAGE
 
 HISTORY_FIELDS = tuple(HISTORY)
+Params = STAGE.params_type    # the [mesh-relax] parameters (STAGE.params builds one)
 MAX_HALVINGS = 12            # a step is halved at most this often before the run is called stalled
 ENERGY_SLACK = 1e-10         # relative energy growth a step may show (rounding, surface projection)
 DIVERGED_ENERGY = 10.0       # energy above this multiple of the lowest so far: diverged
@@ -200,15 +201,15 @@ def _orientation(sm: KnitMesh, constrained: bool, va: np.ndarray,
 
 
 def _surface_and_rest(sm: KnitMesh, im: KnitMesh,
-                      params: dict) -> tuple[SubdivisionSurface, float, float, float,
+                      params: Params) -> tuple[SubdivisionSurface, float, float, float,
                                           TriangleSurface]:
     """(subdivision surface, its area, r_course, r_wale, the surface in stitch sizes)."""
-    S = subdivide(im.vertices, im.face_offsets, im.face_vertices, int(params["levels"]))
+    S = subdivide(im.vertices, im.face_offsets, im.face_vertices, int(params.levels))
     area = surface_area(S.vertices, S.triangles)
-    if params.get("rest_lengths"):
-        rc, rw = (float(x) for x in params["rest_lengths"])
+    if params.rest_lengths:
+        rc, rw = (float(x) for x in params.rest_lengths)
     else:
-        rc, rw = rest_lengths(area, sm.n_faces, float(params["alpha"]), float(params["aspect"]))
+        rc, rw = rest_lengths(area, sm.n_faces, float(params.alpha), float(params.aspect))
     scale = rc
     surf = TriangleSurface(S.vertices / scale, S.triangles,
                            vertex_normals(S.vertices, S.triangles), border_edges(S.triangles))
@@ -248,28 +249,28 @@ def _start_positions(sm: KnitMesh, im: KnitMesh, S: SubdivisionSurface, surf: Tr
     return _Placed(X, tri, bary, border_v, inner_v, border_edge)
 
 
-def _set_up(sm: KnitMesh, im: KnitMesh, params: dict) -> tuple[_Setup, _State]:
+def _set_up(sm: KnitMesh, im: KnitMesh, params: Params) -> tuple[_Setup, _State]:
     """Surface, rest lengths, starting positions, force model and stopping rule of a run."""
     S, area, rc, rw, surf = _surface_and_rest(sm, im, params)
-    constrained = bool(params["constrained"])
+    constrained = bool(params.constrained)
     el = build_elements(sm)
     rest = np.where(el.kind == 0, 1.0, np.where(el.kind == 1, rw / rc, math.hypot(1.0, rw / rc)))
     at = _start_positions(sm, im, S, surf, constrained)
     X = at.X
     corners = face_corners(sm)
     normal = surf.face_normals(at.tri) if constrained else np.zeros_like(X)
-    model = ForceModel(len(X), el.springs, rest, params["kappa_stretch"], el.struts, rw / rc,
-                       params["kappa_wale"], el.shear, params["kappa_shear"], corners,
+    model = ForceModel(len(X), el.springs, rest, params.kappa_stretch, el.struts, rw / rc,
+                       params.kappa_wale, el.shear, params.kappa_shear, corners,
                        guarded_corner_areas(sm, X, normal, corners) if constrained else None,
-                       params["kappa_area"] if constrained else 0.0, params["area_threshold"])
+                       params.kappa_area if constrained else 0.0, params.area_threshold)
     areas_before = _orientation(sm, constrained,
                                 vector_areas(X, sm.face_offsets, sm.face_vertices), normal)
-    h = float(params["step"])
+    h = float(params.step)
     # the step in units of the stiffest spring's relaxation time: convergence is judged per unit
     # of it, so soft springs or a tiny step do not look converged because nothing moved
-    time_scale = h * max(float(params["kappa_stretch"]), float(params["kappa_wale"]))
-    threshold = float(params["tolerance"]) * min(1.0, time_scale)
-    stop_on = params.get("stop_on", "shape")
+    time_scale = h * max(float(params.kappa_stretch), float(params.kappa_wale))
+    threshold = float(params.tolerance) * min(1.0, time_scale)
+    stop_on = params.stop_on
     old_lengths = np.linalg.norm(X[sm.edges[:, 1]] - X[sm.edges[:, 0]], axis=1)
     mode = np.full(len(X), 1 if constrained else 0, dtype=np.int8)
     mode[at.border_v] = 2
@@ -298,7 +299,7 @@ def _move(run: _Setup, state: _State,
     return new, t_new, b_new
 
 
-def _checked_forces(run: _Setup, state: _State, watch: _Watch, params: dict,
+def _checked_forces(run: _Setup, state: _State, watch: _Watch, params: Params,
                     step: int) -> tuple[np.ndarray, float, float]:
     """(forces (V, 3), energy, rms filtered residual) at the state; raises RelaxError when the
     energy or residual is not finite or the energy rose DIVERGED_ENERGY times its lowest."""
@@ -324,15 +325,15 @@ def _checked_forces(run: _Setup, state: _State, watch: _Watch, params: dict,
     return F, energy, residual
 
 
-def _solved_step(run: _Setup, state: _State, F: np.ndarray, params: dict, step: int,
+def _solved_step(run: _Setup, state: _State, F: np.ndarray, params: Params, step: int,
                  residual: float) -> CGResult:
     """The backward Euler step's motion (V, 3) from the modified CG solve; raises RelaxError
     when it is not finite."""
     h = run.h
     x, iterations, rel = solve(run.model, h * F, h, run.model.diagonal(h), run.mode,
-                               state.normal, run.tangent, float(params["cg_tolerance"]),
-                               int(params["cg_max_iterations"]))
-    cg = CGResult(x, int(iterations), float(rel), rel <= float(params["cg_tolerance"]))
+                               state.normal, run.tangent, float(params.cg_tolerance),
+                               int(params.cg_max_iterations))
+    cg = CGResult(x, int(iterations), float(rel), rel <= float(params.cg_tolerance))
     if not np.isfinite(cg.x).all():
         raise RelaxError(f"diverged: the step's solve gave non-finite motion at step {step} "
                          f"(residual {residual:.3g}, CG {cg.iterations} iterations)",
@@ -388,13 +389,13 @@ def _step_record(sm: KnitMesh, run: _Setup, state: _State, t0: float, step: int,
             "degenerate_faces": len(degenerate_faces(np.linalg.norm(areas, axis=1)))}
 
 
-def _run_steps(sm: KnitMesh, run: _Setup, state: _State, params: dict, history: dict,
+def _run_steps(sm: KnitMesh, run: _Setup, state: _State, params: Params, history: dict,
                on_step) -> _Outcome:
     """The backward Euler steps until converged, stalled or the step cap; appends each step's
     record to history and calls on_step(step, record, X)."""
     out, watch = _Outcome(), _Watch()
     t0 = time.perf_counter()
-    for step in range(1, int(params["max_steps"]) + 1):
+    for step in range(1, int(params.max_steps) + 1):
         F, energy, residual = _checked_forces(run, state, watch, params, step)
         cg = _solved_step(run, state, F, params, step, residual)
         found = _backtracked(run, state, cg.x, energy)
@@ -421,7 +422,7 @@ def _run_steps(sm: KnitMesh, run: _Setup, state: _State, params: dict, history: 
     return out
 
 
-def _stop_reason(sm: KnitMesh, run: _Setup, out: _Outcome, params: dict, history: dict) -> str:
+def _stop_reason(sm: KnitMesh, run: _Setup, out: _Outcome, params: Params, history: dict) -> str:
     """Why the run stopped, with hints when it did not converge; raises RelaxError when no step
     was made."""
     reason = out.reason
@@ -435,12 +436,12 @@ def _stop_reason(sm: KnitMesh, run: _Setup, out: _Outcome, params: dict, history
         if not out.stalled:
             last = history["max_shape_change" if run.stop_on == "shape" else "max_motion"][-1]
             what = "change of an edge length" if run.stop_on == "shape" else "motion"
-            reason = (f"not converged: stopped at the step cap max_steps = {params['max_steps']} "
+            reason = (f"not converged: stopped at the step cap max_steps = {params.max_steps} "
                       f"with a largest {what} of {last:.3g} stitch sizes (tolerance "
                       f"{run.threshold:.3g})")
         reason += _not_converged_hints(params, history, run.time_scale, (run.rc, run.rw),
-                                       rest_lengths(run.area, sm.n_faces, float(params["alpha"]),
-                                                    float(params["aspect"])))
+                                       rest_lengths(run.area, sm.n_faces, float(params.alpha),
+                                                    float(params.aspect)))
     return reason
 
 
@@ -465,18 +466,20 @@ def _relax_result(sm: KnitMesh, im: KnitMesh, run: _Setup, state: _State, histor
                        degenerate)
 
 
-def relax(sm: KnitMesh, im: KnitMesh, params: dict, on_step=None, log=None) -> RelaxResult:
+def relax(sm: KnitMesh, im: KnitMesh, params, on_step=None, log=None) -> RelaxResult:
     """Relax a stitch mesh on the subdivision surface of its input mesh (see module docstring).
 
-    params: resolved [mesh-relax] parameters; on_step(step, record, X): called after every step
-    with the history record and the positions X (V, 3) in stitch sizes (read only).
+    params: the [mesh-relax] parameters (a Params or a mapping of them all); on_step(step,
+    record, X): called after every step with the history record and the positions X (V, 3) in
+    stitch sizes (read only).
     """
+    params = STAGE.params(params)
     log = log or (lambda msg: None)
     t_setup = time.perf_counter()
     run, state = _set_up(sm, im, params)
     history = {k: [] for k in HISTORY_FIELDS}
     setup = time.perf_counter() - t_setup
-    log(f"surface: Catmull-Clark level {int(params['levels'])}, {len(run.S.triangles)} "
+    log(f"surface: Catmull-Clark level {int(params.levels)}, {len(run.S.triangles)} "
         f"triangles, area {run.area:.6g}; rest lengths course {run.rc:.6g}, wale {run.rw:.6g} "
         f"(setup {setup:.2f} s)")
     out = _run_steps(sm, run, state, params, history, on_step)
@@ -501,21 +504,21 @@ def guarded_corner_areas(sm: KnitMesh, X: np.ndarray, normal: np.ndarray,
     return np.where(keep, area0, 0.0)
 
 
-def _divergence_fix(params: dict) -> str:
+def _divergence_fix(params: Params) -> str:
     """What to change when a run diverges: the spring far stiffer than the stretch springs (the
     struts then stretch the wale edges without bound), or else the step."""
-    stretch = float(params["kappa_stretch"])
-    ratios = {k: float(params[k]) / stretch for k in ("kappa_shear", "kappa_wale")}
+    stretch = float(params.kappa_stretch)
+    ratios = {k: float(getattr(params, k)) / stretch for k in ("kappa_shear", "kappa_wale")}
     worst = max(ratios, key=ratios.get)
     if ratios[worst] > STIFFNESS_RATIO:
-        return (f"{worst} = {params[worst]:g} is {ratios[worst]:.3g} times kappa_stretch = "
+        return (f"{worst} = {getattr(params, worst):g} is {ratios[worst]:.3g} times kappa_stretch = "
                 f"{stretch:g}: keep the stiffnesses within a factor {STIFFNESS_RATIO:g} of "
                 "kappa_stretch (defaults: kappa_stretch 2, kappa_shear 0.2, kappa_wale 2)")
-    return (f"lower step (now {params['step']:g}; default 10), or check the stitch mesh for "
+    return (f"lower step (now {params.step:g}; default 10), or check the stitch mesh for "
             "collapsed faces")
 
 
-def _not_converged_hints(params: dict, history: dict, time_scale: float,
+def _not_converged_hints(params: Params, history: dict, time_scale: float,
                          rest: tuple[float, float], area_rest: tuple[float, float]) -> str:
     """Why a capped run may not have converged, from what the parameters and history show."""
     hints = []
@@ -525,7 +528,7 @@ def _not_converged_hints(params: dict, history: dict, time_scale: float,
     res = history["residual"]
     if res[-1] > 10 * res[0]:
         ratio = rest[0] / area_rest[0]
-        if params.get("rest_lengths") and not 0.5 < ratio < 2.0:
+        if params.rest_lengths and not 0.5 < ratio < 2.0:
             hints.append(f"the residual grew from {res[0]:.3g} to {res[-1]:.3g}: the rest lengths "
                          f"({rest[0]:.4g}, {rest[1]:.4g}) are {ratio:.3g} times what the surface "
                          "area gives, so the stitches cannot fit it")

@@ -27,6 +27,7 @@ from stitchmesh.numerics.topology import EdgeTopology, build_edges, corner_faces
 from stitchmesh.stages.tessellate import counts, levels
 from stitchmesh.stages.tessellate.default_types import NAMES, default_types
 from stitchmesh.stages.tessellate.layout import Balance, row_faces
+from stitchmesh.stages.tessellate.spec import STAGE
 
 
 @dataclass
@@ -550,23 +551,23 @@ def _set_stitch_types(mesh: KnitMesh, topo: EdgeTopology, faces: _StitchFaces,
     return top_n
 
 
-def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params: dict,
+def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params,
                path: str | None = None, config_path: str | None = None,
                keys: dict | None = None) -> TessellateResult:
     """Stitch mesh of a labelled mesh.
 
     lm: labelled mesh (schema /mesh of a labelled-mesh file); stitch_size: (course width, wale
-    height) in scene units; params: resolved [tessellate] parameters (overrides, seams,
-    max_faces); path: the input file, for messages; keys: parameter name -> the dotted key it
-    came from, for messages.
+    height) in scene units; params: the [tessellate] parameters (overrides, seams, max_faces:
+    a Params or a mapping of them all); path: the input file, for messages; keys: parameter
+    name -> the dotted key it came from, for messages.
     """
+    params = STAGE.params(params)
     keys = keys or {}
-    tess = counts.resolve(lm, stitch_size, params.get("overrides", []), config_path,
+    tess = counts.resolve(lm, stitch_size, params.overrides, config_path,
                           keys.get("overrides", "tessellate.overrides"))
-    estimate = counts.check_face_limit(lm, tess, int(params.get("max_faces", 5_000_000)),
-                                       stitch_size, path)
+    estimate = counts.check_face_limit(lm, tess, params.max_faces, stitch_size, path)
     notes = list(tess.notes)
-    seam = seam_edges(lm, params.get("seams", []), config_path, keys.get("seams", "tessellate.seams"))
+    seam = seam_edges(lm, params.seams, config_path, keys.get("seams", "tessellate.seams"))
     edge_n = tess.edge_n
     lv = _face_levels(lm, tess, path)
     num = _numbering(lm, edge_n)

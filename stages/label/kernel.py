@@ -17,6 +17,7 @@ from stitchmesh.numerics.topology import (EdgeTopology, build_edges, check_faces
 from stitchmesh.stages.label import direction
 from stitchmesh.stages.label.rows import grow_rows
 from stitchmesh.stages.label.seeds import resolve_seeds
+from stitchmesh.stages.label.spec import STAGE
 
 
 ZERO_AREA = 1e-14            # a face below this area over the mesh's size squared has none
@@ -214,15 +215,17 @@ def _listing(faces: np.ndarray, limit: int = 12) -> str:
     return ", ".join(str(f) for f in faces[:limit]) + (" ..." if len(faces) > limit else "")
 
 
-def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = None,
+def label_prepared(p: Prepared, params, *, labels: np.ndarray | None = None,
                    config_path: str | None = None, keys: dict | None = None) -> LabelResult:
     """Label a prepared mesh from the label parameters (declared in stages/label/spec.py).
 
     labels: (E,) int8 edge labels given from a file (then seeds only fix the wale direction);
-    keys: parameter name -> the dotted key it came from, for messages.
+    keys: parameter name -> the dotted key it came from, for messages; params: a Params or a
+    mapping of every [label] parameter.
     """
-    seeds, notes = resolve_seeds(params["seeds"], p.vertices, p.offsets, p.corners, p.topo,
-                                 float(params["corner_angle"]), config_path,
+    params = STAGE.params(params)
+    seeds, notes = resolve_seeds(params.seeds, p.vertices, p.offsets, p.corners, p.topo,
+                                 float(params.corner_angle), config_path,
                                  (keys or {}).get("seeds", "label.seeds"))
     notes = p.notes + notes
     slot_edge_is_seed = np.zeros(len(p.topo.edges), dtype=bool)
@@ -232,13 +235,13 @@ def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = Non
                                                    len(p.vertices), seeds)
         missed = np.flatnonzero(level < 0)
         if missed.size:
-            raise _unreached_error(p, edge_label, level, slot_bottom, missed, params["seeds"])
+            raise _unreached_error(p, edge_label, level, slot_bottom, missed, params.seeds)
         hint = slot_bottom
     else:
         edge_label, level = labels, None
         hint = slot_edge_is_seed[p.topo.face_edges]
     d = direction.orient_rows(p.offsets, p.topo, edge_label, hint, level,
-                              bool(params["auto_flip"]), list(params["flip_rows"]))
+                              bool(params.auto_flip), list(params.flip_rows))
     corners, face_edges = _canonical(p.offsets, p.corners, p.topo.face_edges, d.left_slot)
     mesh = KnitMesh(
         vertices=np.asarray(p.vertices, dtype=np.float64),
@@ -267,13 +270,15 @@ def label_prepared(p: Prepared, params: dict, *, labels: np.ndarray | None = Non
     return LabelResult(mesh, notes, mismatched, d.auto_flipped)
 
 
-def label_mesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params: dict, *,
+def label_mesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params, *,
                labels_path: str | None = None, path: str | None = None,
                config_path: str | None = None, keys: dict | None = None) -> LabelResult:
-    """Prepare and label. Faces keep the input order (triangle pairs merge into the lower id)."""
+    """Prepare and label. Faces keep the input order (triangle pairs merge into the lower id);
+    params: a Params or a mapping of every [label] parameter."""
     from stitchmesh.stages.label.labels_file import read_labels_file
 
-    pair = bool(params["pair_triangles"]) and not labels_path
+    params = STAGE.params(params)
+    pair = bool(params.pair_triangles) and not labels_path
     p = prepare(vertices, offsets, corners, pair=pair, path=path)
     try:
         labels = read_labels_file(labels_path, p.topo, len(vertices)) if labels_path else None

@@ -27,30 +27,33 @@ from stitchmesh.catalog import load_catalog
 from stitchmesh.formats.atomic import remove_files, removed_on_failure
 from stitchmesh.formats.hdf5 import (KIND_STITCH, KIND_YARN, StageFile, file_sha256, provenance,
                                      read_stage_file, write_stage_file)
+from stitchmesh.stages.yarn_gen.spec import STAGE
 
 PROG = "stitchmesh-yarn-gen"
 
 
-def _catalog_folders(sf: StageFile, params: dict, base: str) -> list[str]:
+def _catalog_folders(sf: StageFile, params, base: str) -> list[str]:
     """Folders of stitch types: those the input's pattern stage recorded, then our own."""
     recorded = []
     if sf.attrs.get("stage") in ("pattern", "mesh-relax"):
         recorded = sf.stage_parameters.get("stitch_types", []) or []
-    folders = [f for f in [*recorded, *params["stitch_types"]] if isinstance(f, str)]
+    folders = [f for f in [*recorded, *params.stitch_types] if isinstance(f, str)]
     return [f if os.path.isabs(f) else os.path.join(base, f) for f in folders]
 
 
 def generate_file(source: str, params: dict, base: str, log) -> tuple[StageFile, dict]:
-    """(the yarn-model file's content, figures for the log) from a stitch-mesh file."""
+    """(the yarn-model file's content, figures for the log) from a stitch-mesh file;
+    ``params``: a mapping of every [yarn-gen] parameter (recorded in the file as given)."""
     from stitchmesh.catalog import check_mesh_types
     from stitchmesh.stages.yarn_gen.kernel import KIND_NAMES, auto_radius, face_models, generate
 
+    p = STAGE.params(params)
     sf = read_stage_file(source, expect=(KIND_STITCH,))
     mesh = sf.mesh
-    catalog = load_catalog(_catalog_folders(sf, params, base))
+    catalog = load_catalog(_catalog_folders(sf, p, base))
     check_mesh_types(mesh, catalog, source)
     models, face_model = face_models(mesh, catalog, source)
-    radius = float(params["radius"]) or auto_radius(mesh)
+    radius = p.radius or auto_radius(mesh)
     if not np.isfinite(radius) or radius <= 0:
         from stitchmesh.errors import SchemaError
 

@@ -34,13 +34,16 @@ from stitchmesh.stages.pattern.kernel import region_pattern, run_edits
 from stitchmesh.stages.pattern.knitspeak_export import format_knitspeak
 from stitchmesh.stages.pattern.knitspeak_pattern import MAX_REPEATS
 from stitchmesh.stages.pattern.library import PatternLibrary
+from stitchmesh.stages.pattern.spec import STAGE
 from stitchmesh.stages.pattern.textformat import format_pattern
 
 PROG = "stitchmesh-pattern"
 
 
-def _catalog(params, base):
-    return load_catalog([os.path.join(base, f) for f in params.get("stitch_types", [])])
+def _catalog(params, base: str):
+    """The stitch-type catalog of ``params`` (a Params or a mapping of every [pattern]
+    parameter): the built-in types and those of its stitch_types folders (relative to base)."""
+    return load_catalog([os.path.join(base, f) for f in STAGE.params(params).stitch_types])
 
 
 def _listings(args) -> int | None:
@@ -105,17 +108,18 @@ def _pattern(args, log, run: cli.StageRun) -> None:
     source, params, scene, output, config, base = (run.source, run.params, run.scene_name,
                                                    run.output, run.config, run.base)
     t0 = time.perf_counter()
-    catalog = _catalog(params, base)
-    library = PatternLibrary(catalog, params.get("pattern_dirs", []), base)
+    p = STAGE.params(params)
+    catalog = _catalog(p, base)
+    library = PatternLibrary(catalog, p.pattern_dirs, base)
     sf = read_stage_file(source, expect=(KIND_STITCH,))
     check_mesh_types(sf.mesh, catalog, source)
     log.info("input %s: %d stitch faces in %d rows", source, sf.mesh.n_faces, sf.mesh.n_rows())
     # patterns named in the edit list are parsed before any work
-    for i, edit in enumerate(params["edits"]):
+    for i, edit in enumerate(p.edits):
         if edit["op"] == "pattern":
             library(edit["pattern"], f"{run.key('edits')}[{i}]", edit.get("repeats", 0))
-    result = run_edits(sf.mesh, sf.input_mesh, params["edits"], catalog, library,
-                       params.get("tags", {}), path=config or source, log=log.info,
+    result = run_edits(sf.mesh, sf.input_mesh, p.edits, catalog, library,
+                       p.tags, path=config or source, log=log.info,
                        key=run.key("edits"))
     for note in result.notes:
         log.info(note)

@@ -79,7 +79,7 @@ def _named_files(spec: StageSpec, params: dict, base: str
     relative to the stage's table: ``pattern_dirs[0]``, ``pattern_dirs[0]/x.ks``, ...)."""
     files, folders = [], []
     for p in spec.parameters:
-        value = params.get(p.name)
+        value = params[p.name]
         if p.kind == "file" and value:
             files.append((os.path.normpath(os.path.join(base, value)), p.name))
         elif p.kind == "folders":

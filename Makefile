@@ -110,8 +110,13 @@ swatches: $(INSTALLED)
 docs: $(INSTALLED)
 	$(PY) -m stitchmesh.plan docs > docs/PARAMETERS.md.tmp && mv docs/PARAMETERS.md.tmp docs/PARAMETERS.md
 
+# with pytest-xdist installed (the test extra), on TEST_JOBS worker processes: the cores other
+# work leaves free (stitchmesh.numerics.threads, as the kernels pick theirs); 1 runs them in
+# this process; tests marked with an xdist_group run on one worker, one after another
+TEST_JOBS ?= $(shell $(PY) -c 'from stitchmesh.numerics.threads import free_cores; print(free_cores())' 2>/dev/null || echo 1)
+XDIST = $(shell $(PY) -c 'import xdist' 2>/dev/null && echo yes)
 test: $(INSTALLED)
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q tests $(if $(and $(XDIST),$(filter-out 0 1,$(TEST_JOBS))),-n $(TEST_JOBS) --dist loadgroup)
 
 BENCH_INSTALLED := $(VENV)/.bench-installed
 $(BENCH_INSTALLED): $(INSTALLED)

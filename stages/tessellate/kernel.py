@@ -27,6 +27,7 @@ from stitchmesh.numerics.topology import EdgeTopology, build_edges, corner_faces
 from stitchmesh.stages.tessellate import counts, levels
 from stitchmesh.stages.tessellate.default_types import NAMES, default_types
 from stitchmesh.stages.tessellate.layout import Balance, row_faces
+from stitchmesh.stages.tessellate.placement import check_placement
 from stitchmesh.stages.tessellate.spec import STAGE
 
 
@@ -573,6 +574,8 @@ def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params,
     num = _numbering(lm, edge_n)
     rings = _face_rings(lm, edge_n, num, path)
     interior = _interior_vertices(lm, lv, rings)
+    check_placement(lm.vertices, lm.face_offsets, lm.face_vertices, interior.pt_face,
+                    interior.pt_pos, path)
     lev_ids, lev_ids_off = _level_ids(lv, rings, num, interior)
     faces = _stitch_faces(lm, tess, lv, seam, lev_ids, lev_ids_off)
     mesh, topo, slots = _stitch_mesh(lm, edge_n, seam, num, rings, interior, faces, path)

@@ -29,7 +29,6 @@ ALLOWED: dict[str, str] = {
     "formats/validate.py::check_yarns": "file being edited by another session; not split yet",
     "stages/yarn_relax/cli.py::_relax": "file being edited by another session (item 3)",
     "stages/yarn_relax/kernel.py::step_once": "file being edited by another session (item 2)",
-    "stages/remesh/kernel.py::_mesh_band": "file being edited by another session; not split yet",
 }
 
 

@@ -631,107 +631,127 @@ def is_notch(c: list[Run], i: int) -> bool:
     return before == after and before in ("B", "T")
 
 
-def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
-    """Make one band's row; returns its kind."""
-    cut = b.cut
-    cycles = band.cycles
-    kinds = [{r.kind for r in c} for c in cycles]
-    tri_verts = np.unique(cut.T[band.triangles])
+def _course_cycle(b: _Builder, c: list[Run]) -> list[int]:
+    """The coarse vertices round the boundary cycle c, its border runs marked first."""
+    for i, r in enumerate(c):
+        if r.kind == "W":
+            b.mark(r.vertices, r.closed, notch=is_notch(c, i))
+    return b.course(_cycle_vertices(c), True)
 
-    def course_cycle(c: list[Run]) -> list[int]:
-        for i, r in enumerate(c):
-            if r.kind == "W":
-                b.mark(r.vertices, r.closed, notch=is_notch(c, i))
-        return b.course(_cycle_vertices(c), True)
 
-    def role(i: int) -> str:
-        if "B" in kinds[i] and "T" in kinds[i]:
-            return "both"
-        if "B" in kinds[i]:
-            return "lower"
-        if "T" in kinds[i]:
-            return "upper"
-        return "border"
-
-    if len(cycles) == 1:
-        c = cycles[0]
-        if len(c) == 1:                                  # one closed run
-            run = c[0]
-            line = course_cycle(c)
-            if run.kind == "T":                          # a row from a seed point
-                apex = int(tri_verts[np.argmin(cut.t[tri_verts])])
-                b.coarse[apex] = True
-                b.add(rows.fan_from_apex(apex, line))
-                return "fan from a point"
-            apex = int(tri_verts[np.argmax(cut.t[tri_verts])])
-            b.coarse[apex] = True
-            b.add(rows.fan_to_apex(line, apex))
-            return "fan to a tip"
+def _mesh_one_cycle(band: Band, b: _Builder, row: int, parent) -> str:
+    """A band bounded by one cycle: a fan from a seed point or to a cone tip (one closed run),
+    else an open band (_mesh_open)."""
+    cut, c = b.cut, band.cycles[0]
+    if len(c) > 1:
         return _mesh_open(band, c, b, row, parent)
-    roles = [role(i) for i in range(len(cycles))]
-    if "both" in roles:
+    tri_verts = np.unique(cut.T[band.triangles])
+    line = _course_cycle(b, c)
+    if c[0].kind == "T":                                 # a row from a seed point
+        apex = int(tri_verts[np.argmin(cut.t[tri_verts])])
+        b.coarse[apex] = True
+        b.add(rows.fan_from_apex(apex, line))
+        return "fan from a point"
+    apex = int(tri_verts[np.argmax(cut.t[tri_verts])])
+    b.coarse[apex] = True
+    b.add(rows.fan_to_apex(line, apex))
+    return "fan to a tip"
+
+
+def _cycle_roles(band: Band, b: _Builder, parent) -> tuple[list[int], list[int], list[float]]:
+    """(the lower cycles, the upper cycles, each cycle's mean t) of a band of several cycles: a
+    cycle with a lower course line is lower, one with an upper upper; a border loop is lower
+    when it is lower than the rest of the band's boundary. Refused where a cycle holds both."""
+    cycles, cut = band.cycles, b.cut
+    kinds = [{r.kind for r in c} for c in cycles]
+    if any("B" in k and "T" in k for k in kinds):
         raise _refuse(band, cut, parent, "a boundary loop holds both course lines and another "
                       "loop besides: the rows cannot be closed here")
     t_mean = [_mean_t(cut, _cycle_vertices(c)) for c in cycles]
-    # a border loop counts as lower when it is lower than the rest of the band's boundary
-    for i, r in enumerate(roles):
-        if r == "border":
-            others = [t_mean[j] for j in range(len(cycles)) if j != i]
-            roles[i] = "lower" if t_mean[i] < min(others) else "upper"
-    lower = [i for i in range(len(cycles)) if roles[i] == "lower"]
-    upper = [i for i in range(len(cycles)) if roles[i] == "upper"]
+    lower, upper = [], []
+    for i, k in enumerate(kinds):
+        is_lower = "B" in k if k & {"B", "T"} else \
+            t_mean[i] < min(t_mean[j] for j in range(len(cycles)) if j != i)
+        (lower if is_lower else upper).append(i)
+    return lower, upper, t_mean
+
+
+def _cycle_lines(band: Band, b: _Builder, lower: list[int], upper: list[int]
+                 ) -> list[list[int]]:
+    """The coarse vertices round each cycle: the lower ones first; an upper border loop's
+    follow the line below, as course lines do."""
+    cycles = band.cycles
     lines: list[list[int]] = [[] for _ in cycles]
     for i in lower:
-        lines[i] = course_cycle(cycles[i])
+        lines[i] = _course_cycle(b, cycles[i])
     below = b.xyz()[np.asarray([v for i in lower for v in lines[i]], np.int64)]
-    for i in upper:              # an upper border follows the line below, as course lines do
+    for i in upper:
         if len(cycles[i]) == 1 and cycles[i][0].kind == "W":
             b.mark(cycles[i][0].vertices, True, below)
             lines[i] = b.course(cycles[i][0].vertices, True)
         else:
-            lines[i] = course_cycle(cycles[i])
+            lines[i] = _course_cycle(b, cycles[i])
+    return lines
+
+
+def _two_cycles(band: Band, b: _Builder, parent, lower: list[int], upper: list[int],
+                lines: list[list[int]], t_mean: list[float]) -> tuple[list[int], list[int], str]:
+    """(bottom, top, kind) of a band between two cycles: a ring, or a ridge where rows from
+    both sides meet; refused with two upper lines and no lower one."""
+    if len(lower) == 2:                                  # rows from both sides meet: a ridge
+        lo, hi = sorted(lower, key=lambda i: t_mean[i])
+        return lines[lo], lines[hi], "ridge ring (mismatched course line)"
+    if len(upper) == 2:
+        raise _refuse(band, b.cut, parent, "two course lines above and none below: no seed "
+                      "reaches this band from below")
+    return lines[lower[0]], lines[upper[0]], "ring"
+
+
+def _split_or_merge(band: Band, b: _Builder, parent, lower: list[int], upper: list[int],
+                    lines: list[list[int]]) -> tuple[list[int], list[int], str]:
+    """(bottom, top, kind) of a band where one line splits into several (or several merge
+    into one): the several bridged through the time function's saddles between them."""
+    cut, cycles = b.cut, band.cycles
+    split = len(lower) == 1
+    several = upper if split else lower
+    joins = saddles(cut, band, [_cycle_vertices(cycles[i]) for i in several], split)
+    on_lines = np.concatenate([_cycle_vertices(c) for c in cycles])
+    if np.isin([s for _, _, s in joins], on_lines).any():
+        raise _refuse(band, cut, parent, "two course lines touch: no room for the faces "
+                      "between them")
     xyz = b.xyz()
+    joined = {k: lines[i] for k, i in enumerate(several)}   # a line round each group
+    for group_a, group_b, s in joins:      # bridged in the order the level sets join
+        b.coarse[s] = True
+        joined[min(group_a + group_b)] = _bridge(joined.pop(min(group_a)),
+                                                 joined.pop(min(group_b)), xyz, s)
+    (round_all,) = joined.values()
+    n = len(several)
+    if split:
+        return (lines[lower[0]], round_all, f"split ring into {n} (bridge course edges)"
+                if n > 2 else "split ring (bridge course edges)")
+    return (round_all, lines[upper[0]], f"merge ring of {n} (bridge course edges)"
+            if n > 2 else "merge ring (bridge course edges)")
+
+
+def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
+    """Make one band's row; returns its kind."""
+    cycles = band.cycles
+    if len(cycles) == 1:
+        return _mesh_one_cycle(band, b, row, parent)
+    lower, upper, t_mean = _cycle_roles(band, b, parent)
+    lines = _cycle_lines(band, b, lower, upper)
     if len(cycles) == 2:
-        if len(lower) == 2:                              # rows from both sides meet: a ridge
-            lo, hi = sorted(lower, key=lambda i: t_mean[i])
-            lower, upper = [lo], [hi]
-            kind = "ridge ring (mismatched course line)"
-        elif len(upper) == 2:
-            raise _refuse(band, cut, parent, "two course lines above and none below: no seed "
-                          "reaches this band from below")
-        else:
-            kind = "ring"
-        bottom, top = lines[lower[0]], lines[upper[0]]
+        bottom, top, kind = _two_cycles(band, b, parent, lower, upper, lines, t_mean)
     elif len(cycles) <= MAX_BRANCHES + 1 and (len(lower) == 1 or len(upper) == 1):
-        split = len(lower) == 1
-        several = upper if split else lower
-        joins = saddles(cut, band, [_cycle_vertices(cycles[i]) for i in several], split)
-        on_lines = np.concatenate([_cycle_vertices(c) for c in cycles])
-        if np.isin([s for _, _, s in joins], on_lines).any():
-            raise _refuse(band, cut, parent, "two course lines touch: no room for the faces "
-                          "between them")
-        joined = {k: lines[i] for k, i in enumerate(several)}   # a line round each group
-        for group_a, group_b, s in joins:      # bridged in the order the level sets join
-            b.coarse[s] = True
-            joined[min(group_a + group_b)] = _bridge(joined.pop(min(group_a)),
-                                                     joined.pop(min(group_b)), xyz, s)
-        (round_all,) = joined.values()
-        n = len(several)
-        if split:
-            bottom, top = lines[lower[0]], round_all
-            kind = f"split ring into {n} (bridge course edges)" if n > 2 else \
-                "split ring (bridge course edges)"
-        else:
-            bottom, top = round_all, lines[upper[0]]
-            kind = f"merge ring of {n} (bridge course edges)" if n > 2 else \
-                "merge ring (bridge course edges)"
+        bottom, top, kind = _split_or_merge(band, b, parent, lower, upper, lines)
     else:
-        raise _refuse(band, cut, parent, f"{len(cycles)} boundary loops ({len(lower)} below, "
+        raise _refuse(band, b.cut, parent, f"{len(cycles)} boundary loops ({len(lower)} below, "
                       f"{len(upper)} above): more rows split or merge in one band than one "
                       "row can carry")
     if len(bottom) < 1 or len(top) < 1:
-        raise _refuse(band, cut, parent, "a course line too short for one face")
-    b.add(rows.ring(bottom, top[::-1], xyz))
+        raise _refuse(band, b.cut, parent, "a course line too short for one face")
+    b.add(rows.ring(bottom, top[::-1], b.xyz()))
     return kind
 
 

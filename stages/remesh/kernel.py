@@ -28,6 +28,8 @@ with -v the command logs each phase as it starts.
 
 from __future__ import annotations
 
+import dataclasses
+
 import logging
 from dataclasses import dataclass, field
 
@@ -47,6 +49,7 @@ from stitchmesh.stages.remesh import rows
 from stitchmesh.stages.remesh.bands import Band, Run, bands, saddle, saddles
 from stitchmesh.stages.remesh.holes import filled, hole_loops, hole_targets, rows_go_over
 from stitchmesh.stages.remesh.seeds import source_vertices
+from stitchmesh.stages.remesh.spec import STAGE
 
 MAX_TRIANGLES = 2_000_000      # subdivision stops before the fine mesh exceeds this
 MAX_REFINED = 1_000_000        # refine may make at most this many triangles (or the input's own
@@ -1000,13 +1003,15 @@ def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
     return "fan to the border" if up else "fan from the border"
 
 
-def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params: dict,
+def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params,
            stitch_size: tuple[float, float], path: str | None = None,
            config_path: str | None = None, keys: dict | None = None) -> RemeshResult:
     """Remesh a polygon mesh (vertices (V, 3), face offsets (F+1,), corners (C,)) into a
-    labelled mesh of knitting rows, faces about params["face_stitches"] stitches of
-    ``stitch_size`` (course width, wale height) in scene units. keys: parameter name -> the
-    key its value came from, for refusals (``--set refine``, ``scenes.x.remesh.refine``)."""
+    labelled mesh of knitting rows, faces about params.face_stitches stitches of
+    ``stitch_size`` (course width, wale height) in scene units. params: the [remesh]
+    parameters (a Params, or a mapping of them all); keys: parameter name -> the key its value
+    came from, for refusals (``--set refine``, ``scenes.x.remesh.refine``)."""
+    params = STAGE.params(params)
     V = np.asarray(vertices, np.float64)
     T, parent, flipped = prepare(V, np.asarray(offsets, np.int64), np.asarray(corners, np.int64),
                                  path)
@@ -1014,19 +1019,19 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     if len(on_faces) < len(V):            # vertices of no face: left out (seed ids still work)
         remap = np.full(len(V), -1, np.int64)
         remap[on_faces] = np.arange(len(on_faces))
-        params = dict(params, seeds=[_remapped_seed(s, remap, config_path, i)
-                                     for i, s in enumerate(params["seeds"])])
+        params = dataclasses.replace(params, seeds=tuple(
+            _remapped_seed(s, remap, config_path, i) for i, s in enumerate(params.seeds)))
         V, T = V[on_faces], remap[T]
     frame = unit_frame(V, path)
     U = frame.to_unit(V)
     check_areas(U, T, parent, path)
     notes = [f"flipped {flipped} face(s) to one front side"] if flipped else []
-    across, up = params["face_stitches"]
+    across, up = params.face_stitches
     width, height = across * stitch_size[0], up * stitch_size[1]
     diagonal = frame.scale * float(np.linalg.norm(np.ptp(U, axis=0)))
     check_face_size(width, height, diagonal, config_path)     # before anything is allocated
     width, height, unit = width / frame.scale, height / frame.scale, stitch_size[0] / frame.scale
-    refine_by = float(params["refine"])
+    refine_by = float(params.refine)
     bound = check_refined_size(U, T, min(width, height), refine_by, config_path,
                                (keys or {}).get("refine", "remesh.refine"))
     log.debug("subdividing %d triangles (at most %d)", len(T), bound)
@@ -1036,13 +1041,13 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     loops = [vs for vs, _ in boundary_loops(offs, cors, topo)]
     piece = _pieces(Tf, len(Uf))
     loop_piece = np.array([piece[lp[0]] for lp in loops], np.int64)
-    sources, seed_notes, groups = source_vertices(params["seeds"], Uf, loops, piece,
+    sources, seed_notes, groups = source_vertices(params.seeds, Uf, loops, piece,
                                                   loop_piece, len(V), config_path, frame=frame,
-                                                  corner_angle=float(params["corner_angle"]))
+                                                  corner_angle=float(params.corner_angle))
     notes += seed_notes
     interrupt.check()
     log.debug("time function: the heat method on %d vertices", len(Uf))
-    t, timed = _solved(lambda: timed_distance(Uf, Tf, groups, float(params["smoothing"]),
+    t, timed = _solved(lambda: timed_distance(Uf, Tf, groups, float(params.smoothing),
                                               height), path)
     notes += [f"seed {i}: time {frame.scale * v:.4g} ({v / height:.0f} rows)"
               for i, v in timed]
@@ -1059,7 +1064,7 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     seeded = np.zeros(len(Uf), bool)
     seeded[sources] = True
     t, holes = _solved(lambda: across_holes(Uf, Tf, t, loops, seeded, groups,
-                                            float(params["smoothing"]), height), path)
+                                            float(params.smoothing), height), path)
     if holes:
         notes.append(f"{len(holes)} hole(s) the rows pass on both sides of (an eye slot, a "
                      "button hole): the rows run across them as if closed, bound off below "
@@ -1073,7 +1078,7 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
     log.debug("cutting along %d course lines", len(levels))
     cut = level_cut.cut_levels(Uf, Tf, t, levels, EPS * height)
     builder = _Builder(cut, width, unit)
-    builder.corner_angle = float(params["corner_angle"])
+    builder.corner_angle = float(params.corner_angle)
     log.debug("bands of %d triangles", len(cut.T))
     all_bands = bands(cut)
     builder.saddles = _saddle_points(all_bands, cut)

@@ -230,6 +230,18 @@ def check_tessellation_fields(m: KnitMesh, input_mesh: KnitMesh, path: str | Non
 def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = False) -> None:
     """The yarn group (2.0): sizes, finite values, ids in range, end tangent points, weights,
     contiguous yarn loops, and (``exact``) the embedding rebuilding every control point."""
+    _check_yarn_sizes(y, path)
+    _check_yarn_values(y, mesh, path)
+    end = _check_end_points(y, path)
+    _check_yarn_weights(y, mesh, path)
+    _check_yarn_loops(y, path)
+    if exact and len(y.point_position):
+        _check_embedding(y, mesh, path, end)
+
+
+def _check_yarn_sizes(y: YarnSet, path: str | None) -> None:
+    """yarn_offsets rising from 0 to the points, one entry per yarn and per point in the
+    per-yarn and per-point arrays, and enough control points for each yarn's curve."""
     from stitchmesh.numerics.splines import MIN_OPEN_POINTS
 
     off = y.yarn_offsets
@@ -252,6 +264,12 @@ def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = Fals
         _fail(f"yarn {bad[0]} has {sizes[bad[0]]} control points; a"
               f"{' closed' if closed[bad[0]] else 'n open'} uniform Catmull-Rom yarn needs "
               f"{need[bad[0]]}", path, f"{g}/yarn_offsets[{bad[0]}]")
+
+
+def _check_yarn_values(y: YarnSet, mesh: KnitMesh, path: str | None) -> None:
+    """Finite positions, radii and offsets within their bounds; rows, kinds, roles and faces
+    in range."""
+    g = "/yarns"
     bad = np.flatnonzero(~np.isfinite(y.point_position).all(axis=1)
                          | (np.abs(y.point_position) > MAX_COORDINATE).any(axis=1))
     if bad.size:
@@ -280,10 +298,17 @@ def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = Fals
         if bad.size:
             _fail(f"{name}[{bad[0]}] is {arr[bad[0]]}, outside {lo}..{hi - 1}", path,
                   f"{g}/{name}[{bad[0]}]")
-    # end tangent points: exactly the first and last points of open yarns, without a face
+
+
+def _check_end_points(y: YarnSet, path: str | None) -> np.ndarray:
+    """(n,) bool, the end tangent points, checked to be exactly the first and last points of
+    the open yarns, and to be the points without a face."""
+    g = "/yarns"
+    off = y.yarn_offsets
+    n = len(y.point_position)
     end = y.point_role == POINT_ROLE_NAMES.index("end")
     want = np.zeros(n, bool)
-    open_y = np.flatnonzero(~closed)
+    open_y = np.flatnonzero(~np.asarray(y.yarn_closed, bool))
     want[off[:-1][open_y]] = True
     want[off[1:][open_y] - 1] = True
     bad = np.flatnonzero(end != want)
@@ -295,7 +320,13 @@ def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = Fals
     if bad.size:
         _fail(f"control point {bad[0]}: point_face is -1 exactly on end tangent points", path,
               f"{g}/point_face[{bad[0]}]")
-    # weights: one per corner of the point's face, finite, summing to 1
+    return end
+
+
+def _check_yarn_weights(y: YarnSet, mesh: KnitMesh, path: str | None) -> None:
+    """One weight per corner of each point's face, finite, summing to 1."""
+    g = "/yarns"
+    n = len(y.point_position)
     w_off = y.point_weight_offsets
     face_size = np.where(y.point_face >= 0, np.diff(mesh.face_offsets)[np.maximum(y.point_face, 0)], 0)
     if (len(w_off) != n + 1 or w_off[0] != 0 or w_off[-1] != len(y.point_weights)):
@@ -314,31 +345,39 @@ def check_yarns(y: YarnSet, mesh: KnitMesh, path: str | None, exact: bool = Fals
     if bad.size:
         _fail(f"the weights of control point {bad[0]} sum to {sums[bad[0]]:.9g}, not 1", path,
               f"{g}/point_weights")
-    # loops: ids >= 0, each one contiguous run inside one yarn (a closed yarn's may wrap)
+
+
+def _check_yarn_loops(y: YarnSet, path: str | None) -> None:
+    """Yarn-loop ids >= 0, each loop one contiguous run inside one yarn (a closed yarn's may
+    wrap round its end)."""
+    g = "/yarns"
+    off = y.yarn_offsets
+    n = len(y.point_position)
+    closed = np.asarray(y.yarn_closed, bool)
+    sizes = np.diff(off)
     loop = y.point_loop
     bad = np.flatnonzero((loop < 0) | (loop >= max(n, 1)))
     if bad.size:
         _fail(f"point_loop[{bad[0]}] is {loop[bad[0]]}; yarn-loop ids run from 0 to fewer than "
               f"the {n} control points", path, f"{g}/point_loop[{bad[0]}]")
-    if n:
-        start = np.ones(n, bool)
-        start[1:] = loop[1:] != loop[:-1]
-        start[off[:-1][sizes > 0]] = True
-        run = np.flatnonzero(start)
-        run_loop = loop[run]
-        keep = np.ones(len(run), bool)
-        yarn_of = np.searchsorted(off, run, side="right") - 1
-        for yy in np.flatnonzero(closed & (sizes > 0)):
-            runs = np.flatnonzero(yarn_of == yy)
-            if len(runs) > 1 and run_loop[runs[0]] == run_loop[runs[-1]]:
-                keep[runs[-1]] = False
-        counts = np.bincount(run_loop[keep], minlength=int(loop.max()) + 1)
-        bad = np.flatnonzero(counts > 1)
-        if bad.size:
-            _fail(f"yarn loop {bad[0]} is split into {counts[bad[0]]} runs of control points; "
-                  "each loop's points are consecutive along one yarn", path, f"{g}/point_loop")
-    if exact and n:
-        _check_embedding(y, mesh, path, end)
+    if not n:
+        return
+    start = np.ones(n, bool)
+    start[1:] = loop[1:] != loop[:-1]
+    start[off[:-1][sizes > 0]] = True
+    run = np.flatnonzero(start)
+    run_loop = loop[run]
+    keep = np.ones(len(run), bool)
+    yarn_of = np.searchsorted(off, run, side="right") - 1
+    for yy in np.flatnonzero(closed & (sizes > 0)):
+        runs = np.flatnonzero(yarn_of == yy)
+        if len(runs) > 1 and run_loop[runs[0]] == run_loop[runs[-1]]:
+            keep[runs[-1]] = False
+    counts = np.bincount(run_loop[keep], minlength=int(loop.max()) + 1)
+    bad = np.flatnonzero(counts > 1)
+    if bad.size:
+        _fail(f"yarn loop {bad[0]} is split into {counts[bad[0]]} runs of control points; "
+              "each loop's points are consecutive along one yarn", path, f"{g}/point_loop")
 
 
 def _check_embedding(y: YarnSet, mesh: KnitMesh, path, end) -> None:

@@ -26,7 +26,6 @@ MAX_LINES = 100
 # "path::qualified name" -> why it is still over MAX_LINES. Only remove entries: the count of
 # long functions may only go down.
 ALLOWED: dict[str, str] = {
-    "formats/validate.py::check_yarns": "file being edited by another session; not split yet",
     "stages/yarn_relax/cli.py::_relax": "file being edited by another session (item 3)",
     "stages/yarn_relax/kernel.py::step_once": "file being edited by another session (item 2)",
 }

@@ -25,6 +25,21 @@ GENERATED = {
 }
 
 
+def pytest_configure(config) -> None:
+    """Under pytest-xdist (make test with it installed), bring the venv's install stamp up to
+    date once, here in the controller, before the workers start: every test that runs
+    ``make -C ROOT`` has it as a prerequisite, and with a stale stamp each would otherwise
+    start ``pip install`` into the one venv at the same time. Their builds go to folders of
+    their own (tmp_path), so nothing else of make's is shared between workers."""
+    if not getattr(config.option, "numprocesses", None) or hasattr(config, "workerinput"):
+        return
+    stamp, venv = os.path.join(ROOT, ".venv", ".installed"), os.path.join(ROOT, ".venv")
+    stale = not os.path.exists(stamp) or (os.path.getmtime(stamp)
+                                          < os.path.getmtime(os.path.join(ROOT, "pyproject.toml")))
+    if os.path.isdir(venv) and stale and shutil.which("make"):
+        subprocess.run(["make", "-C", ROOT, "venv"], check=True, capture_output=True, timeout=1800)
+
+
 def label_params(**overrides) -> dict:
     params = {k: (list(v) if isinstance(v, list) else v) for k, v in stage_defaults("label").items()}
     params.update(overrides)

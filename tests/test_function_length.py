@@ -27,7 +27,6 @@ MAX_LINES = 100
 # long functions may only go down.
 ALLOWED: dict[str, str] = {
     "stages/yarn_relax/cli.py::_relax": "file being edited by another session (item 3)",
-    "stages/yarn_relax/kernel.py::step_once": "file being edited by another session (item 2)",
 }
 
 

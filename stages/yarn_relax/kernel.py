@@ -364,19 +364,11 @@ def newton_direction(grad: np.ndarray, A: sp.csr_matrix, operators: tuple,
     return (constraint.project(dx) if constraint.groups else dx), 1
 
 
-def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
-    """One step from X: (new X, the history record's quantities, with the seconds of each
-    part: contact search, assembly, solve, pull-through detection, line search)."""
-    params, topo, constraint = model.params, model.topo, model.constraint
-    clock = time.perf_counter
-    t0 = clock()
-    # every pair that can touch within the step (motion <= tau), for the line search too
-    reach = 2 * BASIS_ABS_SUM * params.tau
-    near, dist = model.neighbours.near(X, reach)
-    pairs = near[dist < ye.DIAMETER]
-    t_contacts = clock()
-    terms, grad, H_contact, D = energy_terms(X, model, pairs)
-    energy = float(sum(terms.values()))
+def _step_operators(X: np.ndarray, model: Model, near: np.ndarray, dist: np.ndarray,
+                    H_contact, D) -> list:
+    """The Hessian operators beyond the along-yarn matrix: contact, the touching stiffness of
+    pairs about to touch (Newton), the patches."""
+    params = model.params
     operators = [H_contact]
     if params.solver == "newton":
         coming = near[(dist >= ye.DIAMETER) & (dist < ye.DIAMETER + NEWTON_ONSET_MARGIN)]
@@ -387,17 +379,25 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
         patches = model.shape.patches
         operators.append(Operator(lambda V: yp.apply_hessian(patches, D, V),
                                   yp.hessian_diagonal(patches, D)))
+    return operators
+
+
+def _direction(X: np.ndarray, model: Model, grad: np.ndarray, operators: list,
+               scale: float) -> tuple[np.ndarray, int, float]:
+    """(dx (P, 3), solver iterations, seconds of assembly): the step's direction by L-BFGS,
+    Newton (free swatches with no rigid drift) or the damped implicit step, the mass term
+    scaled by the Levenberg-Marquardt factor ``scale``. Raises RelaxError on NaN or inf."""
+    params, topo, constraint = model.params, model.topo, model.constraint
+    t = time.perf_counter()
     h, alpha = params.step, params.damping
-    newton = params.solver == "newton"
-    scale = model.damping_scale if newton else 1.0
     mass_diagonal = np.repeat(topo.mass * scale * (1.0 / h ** 2 + alpha / h), 3)
     if model.memory is None:
         A = model.along.matrix(X, params.k_stretch, mass_diagonal)
-    t_assembly = clock()
+    assembly = time.perf_counter() - t
     if model.memory is not None:
         dx, iters = lbfgs_direction(grad, constraint, tuple(operators), model, X,
                                     mass_diagonal)
-    elif newton:
+    elif params.solver == "newton":
         dx, iters = newton_direction(grad, A, tuple(operators), constraint)
         if not constraint.groups and model.shape is None:      # free: no rigid drift
             dx = remove_rigid_motion(dx, X, topo.mass)
@@ -408,32 +408,95 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
     if not np.isfinite(dx).all():
         raise RelaxError("the step's linear solve gave NaN or inf",
                          fix="lower k_stretch or k_contact, or the step")
-    t_solve = clock()
+    return dx, iters, assembly
+
+
+def _rate_limited(dx: np.ndarray, tau: float) -> tuple[np.ndarray, bool, tuple[float, float]]:
+    """(dx scaled so that no point moves more than tau (section 6.3), whether it was, the
+    (max, RMS) motion proposed after the limit)."""
     motion = np.linalg.norm(dx, axis=1)
-    rate_limited = bool(motion.max() > params.tau)
-    if rate_limited:                             # the rate limit of section 6.3
-        dx *= params.tau / motion.max()
-        motion *= params.tau / motion.max()
-    proposed = (float(motion.max()), float(np.sqrt(np.mean(motion ** 2))))
+    limited = bool(motion.max() > tau)
+    if limited:
+        dx *= tau / motion.max()
+        motion *= tau / motion.max()
+    return dx, limited, (float(motion.max()), float(np.sqrt(np.mean(motion ** 2))))
+
+
+def _line_search(X: np.ndarray, dx: np.ndarray, model: Model, near: np.ndarray,
+                 grad: np.ndarray, energy: float) -> float:
+    """The fraction of dx taken: halved (at most 12 times) until the energy falls, with
+    sufficient decrease (Armijo, c1 = 1e-4) for L-BFGS and Newton; 1 without a line search."""
+    fraction = 1.0
+    if not model.params.line_search:
+        return fraction
+    # L-BFGS asks for sufficient decrease (Armijo, c1 = 1e-4); the implicit step for any
+    descent = (1e-4 * float(np.sum(grad * dx))
+               if model.memory is not None or model.params.solver == "newton" else 0.0)
+    along = None      # made only if the full step fails: it costs about one trial
+    for _ in range(12):
+        if fraction == 1.0:
+            trial = total_energy(X + dx, model, near)
+        else:
+            along = along or energy_line(X, dx, model, near)
+            trial = along(fraction)
+        if trial <= energy + fraction * min(descent, 0.0) + 1e-12 * abs(energy):
+            break
+        fraction *= 0.5
+    return fraction
+
+
+def _step_record(X_new: np.ndarray, model: Model, grad: np.ndarray, terms: dict,
+                 energy: float, dx: np.ndarray, fraction: float, proposed: tuple,
+                 iters: int, pairs: np.ndarray, dist: np.ndarray, report: GuardReport,
+                 seconds: dict, rate_limited: bool, scale: float) -> dict:
+    """The history record's quantities of one step (see step_once)."""
+    topo, constraint = model.topo, model.constraint
+    residual = constraint.project(grad) if constraint.groups else grad
+    d = dist[dist < ye.DIAMETER] / ye.DIAMETER if len(pairs) else np.ones(1)
+    seg = np.linalg.norm(X_new[topo.segments[:, 1]] - X_new[topo.segments[:, 0]], axis=1)
+    return {"residual": float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1)))),
+            "energy": energy, "energy_stretch": terms["stretch"],
+            "energy_bend": terms["bend"], "energy_contact": terms["contact"],
+            "energy_patch": terms["patch"],
+            "max_motion": float(fraction * np.linalg.norm(dx, axis=1).max()),
+            "rms_motion": float(fraction * np.sqrt(np.mean(np.sum(dx ** 2, axis=1)))),
+            "max_proposed_motion": proposed[0], "rms_proposed_motion": proposed[1],
+            "cg_iterations": iters, "contacts": int(len(pairs)),
+            "length_drift": float(np.abs(seg / topo.rest - 1).max()),
+            "deepest_penetration": float(max(0.0, 1.0 - d.min())),
+            "step_fraction": fraction * report.fraction,
+            "pullthrough_candidates": report.candidates, "pullthrough_tested": report.tested,
+            "pullthrough_skipped": report.skipped,
+            "pullthrough_sphere_tests": report.sphere_tests,
+            "pullthrough_hits": report.hits, "pullthrough_fraction": report.fraction,
+            **seconds, "rate_limited": int(rate_limited), "damping_scale": scale}
+
+
+def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
+    """One step from X: (new X, the history record's quantities, with the seconds of each
+    part: contact search, assembly, solve, pull-through detection, line search)."""
+    params = model.params
+    clock = time.perf_counter
+    t0 = clock()
+    # every pair that can touch within the step (motion <= tau), for the line search too
+    near, dist = model.neighbours.near(X, 2 * BASIS_ABS_SUM * params.tau)
+    pairs = near[dist < ye.DIAMETER]
+    t_contacts = clock()
+    terms, grad, H_contact, D = energy_terms(X, model, pairs)
+    energy = float(sum(terms.values()))
+    operators = _step_operators(X, model, near, dist, H_contact, D)
+    newton = params.solver == "newton"
+    scale = model.damping_scale if newton else 1.0
+    t_operators = clock()
+    dx, iters, assembly = _direction(X, model, grad, operators, scale)
+    t_assembly = t_operators + assembly
+    t_solve = clock()
+    dx, rate_limited, proposed = _rate_limited(dx, params.tau)
     report = GuardReport()
     if model.guard is not None:                  # pull-through detection (section 6.3)
         dx, report = model.guard.limit(X, dx)
     t_detect = clock()
-    fraction = 1.0
-    if params.line_search:
-        # L-BFGS asks for sufficient decrease (Armijo, c1 = 1e-4); the implicit step for any
-        descent = (1e-4 * float(np.sum(grad * dx)) if model.memory is not None or newton
-                   else 0.0)
-        along = None      # made only if the full step fails: it costs about one trial
-        for _ in range(12):
-            if fraction == 1.0:
-                trial = total_energy(X + dx, model, near)
-            else:
-                along = along or energy_line(X, dx, model, near)
-                trial = along(fraction)
-            if trial <= energy + fraction * min(descent, 0.0) + 1e-12 * abs(energy):
-                break
-            fraction *= 0.5
+    fraction = _line_search(X, dx, model, near, grad, energy)
     X_new = X + fraction * dx
     if model.guard is not None:
         model.guard.commit(fraction * report.fraction)
@@ -446,28 +509,11 @@ def step_once(X: np.ndarray, model: Model) -> tuple[np.ndarray, dict]:
             scale * (NEWTON_RELAX if fraction == 1.0 and not rate_limited else NEWTON_STIFFEN),
             lo, hi))
     t_search = clock()
-    residual = constraint.project(grad) if constraint.groups else grad
-    d = dist[dist < ye.DIAMETER] / ye.DIAMETER if len(pairs) else np.ones(1)
-    seg = np.linalg.norm(X_new[topo.segments[:, 1]] - X_new[topo.segments[:, 0]], axis=1)
-    record = {"residual": float(np.sqrt(np.mean(np.sum(residual ** 2, axis=1)))),
-              "energy": energy, "energy_stretch": terms["stretch"],
-              "energy_bend": terms["bend"], "energy_contact": terms["contact"],
-              "energy_patch": terms["patch"],
-              "max_motion": float(fraction * np.linalg.norm(dx, axis=1).max()),
-              "rms_motion": float(fraction * np.sqrt(np.mean(np.sum(dx ** 2, axis=1)))),
-              "max_proposed_motion": proposed[0], "rms_proposed_motion": proposed[1],
-              "cg_iterations": iters, "contacts": int(len(pairs)),
-              "length_drift": float(np.abs(seg / topo.rest - 1).max()),
-              "deepest_penetration": float(max(0.0, 1.0 - d.min())),
-              "step_fraction": fraction * report.fraction,
-              "pullthrough_candidates": report.candidates, "pullthrough_tested": report.tested,
-              "pullthrough_skipped": report.skipped,
-              "pullthrough_sphere_tests": report.sphere_tests,
-              "pullthrough_hits": report.hits, "pullthrough_fraction": report.fraction,
-              "seconds_contacts": t_contacts - t0, "seconds_assembly": t_assembly - t_contacts,
-              "seconds_solve": t_solve - t_assembly, "seconds_detection": t_detect - t_solve,
-              "seconds_line_search": t_search - t_detect, "rate_limited": int(rate_limited),
-              "damping_scale": scale}
+    seconds = {"seconds_contacts": t_contacts - t0, "seconds_assembly": t_assembly - t_contacts,
+               "seconds_solve": t_solve - t_assembly, "seconds_detection": t_detect - t_solve,
+               "seconds_line_search": t_search - t_detect}
+    record = _step_record(X_new, model, grad, terms, energy, dx, fraction, proposed, iters,
+                          pairs, dist, report, seconds, rate_limited, scale)
     return X_new, record
 
 

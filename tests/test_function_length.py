@@ -26,7 +26,6 @@ MAX_LINES = 100
 # "path::qualified name" -> why it is still over MAX_LINES. Only remove entries: the count of
 # long functions may only go down.
 ALLOWED: dict[str, str] = {
-    "stages/yarn_relax/cli.py::_relax": "file being edited by another session (item 3)",
 }
 
 

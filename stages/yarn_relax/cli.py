@@ -158,58 +158,67 @@ def _body(args) -> int:
     # failed otherwise, the output goes
     with removed_on_failure(output, unless=(interrupt.Interrupted,)), \
             removed_on_failure(checkpoint_path, partial_path(history_path), on=(StitchMeshError,)):
-        _relax(log, sf, setup, source, sha, params, args.vtk, output, history_path,
-               checkpoint_path, print_, ck)
+        _relax(_Run(log, sf, setup, source, sha, params, args.vtk, output, history_path,
+                    checkpoint_path, print_, ck))
     return 0
 
 
-def _relax(log, sf, setup, source, sha, params, vtk, output, history_path, checkpoint_path,
-           print_, ck):
-    from stitchmesh.numerics.threads import ThreadGovernor, use_free_cores
-    from stitchmesh.stages.yarn_relax.kernel import relax
+@dataclass
+class _Run:
+    """One yarn-relax run's files and settings: the input stage file, the model set up from it
+    (``setup``), where it came from (``source``, its sha256), the resolved parameters, the
+    outputs, the checkpoint's fingerprint (``print_``) and the checkpoint resumed (``ck``)."""
 
-    y, mesh, model = sf.yarns, sf.mesh, setup.model
-    X0 = ck.X if ck else setup.X_gen
-    start = ck.step if ck else 0
-    log.info("input %s: %d yarns, %d control points, radius %.4g %s; %d border loops held "
-             "(Eq. 5)%s; %d threads for compiled kernels", source, y.n_yarns, y.n_points,
-             setup.radius, sf.attrs.get("units", ""), len(setup.groups),
-             f"; resuming at step {start} from {checkpoint_path}" if ck else "",
-             threads := use_free_cores())
-    history = None
-    if params["history"]:
-        resumed = ck is not None and ck.records > 0
-        history = HistoryWriter(history_path, STAGE.history, {
-            "title": "stitchmesh yarn-relax history", "source": source,
-            "units": "yarn radii"}, resume=resumed)
-        if resumed:
-            history.truncate(ck.records)
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm
+    log: object
+    sf: object
+    setup: object
+    source: str
+    sha: str
+    params: dict
+    vtk: bool
+    output: str
+    history_path: str
+    checkpoint_path: str
+    print_: object
+    ck: object
 
-        bar = tqdm(total=int(params["max_steps"]), initial=start, desc="yarn-relax",
-                   file=sys.stderr, leave=False)
-    last_save = [time.monotonic()]
-    state = {"X": X0, "step": start, "quiet": ck.quiet if ck else 0}
 
-    def save():
-        checkpoint.write(checkpoint_path, state["X"], state["step"],
-                         len(history) if history is not None else 0, print_,
+class _Watcher:
+    """What happens between the kernel's steps: the history record, the progress bar, the
+    threads the free cores allow, checkpoints every ``checkpoint_every`` steps or
+    ``checkpoint_minutes``, and a signal (checkpoint written, then stop)."""
+
+    def __init__(self, run: _Run, history, threads: int, X0: np.ndarray, start: int):
+        from stitchmesh.numerics.threads import ThreadGovernor
+
+        self.run, self.history = run, history
+        self.governor = ThreadGovernor(threads)
+        self.bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=int(run.params["max_steps"]), initial=start,
+                            desc="yarn-relax", file=sys.stderr, leave=False)
+        self.last_save = time.monotonic()
+        self.X, self.step, self.quiet = X0, start, run.ck.quiet if run.ck else 0
+
+    def save(self) -> None:
+        model = self.run.setup.model
+        checkpoint.write(self.run.checkpoint_path, self.X, self.step,
+                         len(self.history) if self.history is not None else 0, self.run.print_,
                          model.memory.state() if model.memory is not None else None,
-                         state["quiet"], model.neighbours.state(), model.damping_scale)
-        last_save[0] = time.monotonic()
+                         self.quiet, model.neighbours.state(), model.damping_scale)
+        self.last_save = time.monotonic()
 
-    governor = ThreadGovernor(threads)
-
-    def on_step(step, record, X):
-        state["X"], state["step"], state["quiet"] = X, step, record["quiet_steps"]
-        changed = governor.update()
+    def on_step(self, step: int, record: dict, X: np.ndarray) -> None:
+        run, log, params = self.run, self.run.log, self.run.params
+        self.X, self.step, self.quiet = X, step, record["quiet_steps"]
+        changed = self.governor.update()
         if changed:
             log.info("step %d: %d thread(s) now, the cores other work leaves free", step,
                      changed)
-        if history is not None:
-            history.append(record)
+        if self.history is not None:
+            self.history.append(record)
         log.debug("step %d: RMS motion %.3g, energy %.6g, CG iterations or L-BFGS pairs %d; "
                   "pull-through: %d candidate "
                   "pairs, %d tested, %d skipped (safe bounds), %d hits, step fraction %.3g",
@@ -217,47 +226,52 @@ def _relax(log, sf, setup, source, sha, params, vtk, output, history_path, check
                   record["pullthrough_candidates"], record["pullthrough_tested"],
                   record["pullthrough_skipped"], record["pullthrough_hits"],
                   record["pullthrough_fraction"])
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(residual=f"{record['residual']:.2e}",
-                            motion=f"{record['max_motion']:.2e}")
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(residual=f"{record['residual']:.2e}",
+                                 motion=f"{record['max_motion']:.2e}")
         every = params["checkpoint_every"]
         if (every and step % every == 0) or \
-                time.monotonic() - last_save[0] > 60 * params["checkpoint_minutes"]:
-            save()
+                time.monotonic() - self.last_save > 60 * params["checkpoint_minutes"]:
+            self.save()
         if interrupt.pending() is not None:    # a signal: keep the state, then stop
-            save()
-            if history is not None:
-                history.close()
+            self.save()
+            if self.history is not None:
+                self.history.close()
             log.warning("%s at step %d: checkpoint %s written; run again with --resume (make "
-                        "does) to continue", interrupt.pending_name(), step, checkpoint_path)
+                        "does) to continue", interrupt.pending_name(), step,
+                        run.checkpoint_path)
             interrupt.check()
 
-    t0 = time.perf_counter()
-    try:
-        result = relax(X0, setup.topo, params, setup.constraint, start_step=start,
-                       on_step=on_step, shape=setup.shape, memory=model.memory,
-                       start_quiet=state["quiet"], model=model)
-    except BaseException as err:
-        if isinstance(err, RelaxError) and not err.path:
-            err.path = source
-        if history is not None:
-            history.close()
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-    _log_result(log, result, params, t0)
-    yarns = _moved(y, result.X * setup.radius)
+
+def _open_history(run: _Run):
+    """The history writer (None without history), resuming the checkpoint's records."""
+    if not run.params["history"]:
+        return None
+    ck = run.ck
+    resumed = ck is not None and ck.records > 0
+    history = HistoryWriter(run.history_path, STAGE.history, {
+        "title": "stitchmesh yarn-relax history", "source": run.source,
+        "units": "yarn radii"}, resume=resumed)
+    if resumed:
+        history.truncate(ck.records)
+    return history
+
+
+def _write_result(run: _Run, result, history) -> None:
+    """The relaxed yarns' stage file, the history's final attributes, the checkpoint gone, the
+    views."""
+    sf, setup, params, log = run.sf, run.setup, run.params, run.log
+    yarns = _moved(sf.yarns, result.X * setup.radius)
     recorded = dict(params, converged=result.converged, stop_reason=result.stop_reason,
                     steps=result.steps, border_loops=len(setup.groups))
-    attrs = provenance("yarn-relax", recorded, source, sf.attrs.get("units", "unitless"),
-                       sf.attrs.get("scene", ""), sha,
+    attrs = provenance("yarn-relax", recorded, run.source, sf.attrs.get("units", "unitless"),
+                       sf.attrs.get("scene", ""), run.sha,
                        vertices_exact=bool(sf.attrs.get("vertex_parent_exact", 1)))
     attrs["yarn_embedding_exact"] = np.int32(0)
     interrupt.check()
     try:
-        write_stage_file(output, StageFile(KIND_YARN, mesh, attrs, sf.input_mesh, yarns))
+        write_stage_file(run.output, StageFile(KIND_YARN, sf.mesh, attrs, sf.input_mesh, yarns))
     except BaseException:
         if history is not None:
             history.close()
@@ -265,11 +279,45 @@ def _relax(log, sf, setup, source, sha, params, vtk, output, history_path, check
     if history is not None:
         history.commit({"converged": bool(result.converged), "stop_reason": result.stop_reason,
                         "steps": int(result.steps)})
-        log.info("wrote %s", history_path)
-    remove_files(checkpoint_path)
-    log.info("wrote %s", output)
-    if vtk:
-        cli.write_views(output, log)
+        log.info("wrote %s", run.history_path)
+    remove_files(run.checkpoint_path)
+    log.info("wrote %s", run.output)
+    if run.vtk:
+        cli.write_views(run.output, log)
+
+
+def _relax(run: _Run) -> None:
+    """Relax the input's yarns (resuming the checkpoint ``run.ck``) and write the output."""
+    from stitchmesh.numerics.threads import use_free_cores
+    from stitchmesh.stages.yarn_relax.kernel import relax
+
+    log, sf, setup, ck = run.log, run.sf, run.setup, run.ck
+    y, model = sf.yarns, setup.model
+    X0 = ck.X if ck else setup.X_gen
+    start = ck.step if ck else 0
+    log.info("input %s: %d yarns, %d control points, radius %.4g %s; %d border loops held "
+             "(Eq. 5)%s; %d threads for compiled kernels", run.source, y.n_yarns, y.n_points,
+             setup.radius, sf.attrs.get("units", ""), len(setup.groups),
+             f"; resuming at step {start} from {run.checkpoint_path}" if ck else "",
+             threads := use_free_cores())
+    history = _open_history(run)
+    watch = _Watcher(run, history, threads, X0, start)
+    t0 = time.perf_counter()
+    try:
+        result = relax(X0, setup.topo, run.params, setup.constraint, start_step=start,
+                       on_step=watch.on_step, shape=setup.shape, memory=model.memory,
+                       start_quiet=watch.quiet, model=model)
+    except BaseException as err:
+        if isinstance(err, RelaxError) and not err.path:
+            err.path = run.source
+        if history is not None:
+            history.close()
+        raise
+    finally:
+        if watch.bar is not None:
+            watch.bar.close()
+    _log_result(log, result, run.params, t0)
+    _write_result(run, result, history)
 
 
 def _log_result(log, result, params: dict, t0: float) -> None:

@@ -39,7 +39,7 @@ IPCTK_MAX_PAIRS = 30_000       # ipctk tests every candidate pair up to this man
 def captured_step(y, mesh, steps: int, params: dict):
     """(X, dX, guard) of the step after ``steps`` steps of a relaxation: the motion the
     detector was given (solved, rate-limited)."""
-    from stitchmesh.stages.yarn_relax.cli import make_shape
+    from stitchmesh.stages.yarn_relax.setup import make_shape
 
     X0 = y.point_position / float(np.median(y.point_radius))
     topo = ye.topology(y.yarn_offsets, y.yarn_closed, X0, params["rest_scale"])
@@ -132,7 +132,7 @@ def compare_with_ipctk(y, mesh, resolution: float) -> None:
 
 def safe_bounds_speedup(y, mesh, steps: int) -> None:
     """Relax ``steps`` steps with and without safe bounds: skipped share and detector time."""
-    from stitchmesh.stages.yarn_relax.cli import make_shape
+    from stitchmesh.stages.yarn_relax.setup import make_shape
 
     X0 = y.point_position / float(np.median(y.point_radius))
     base = dict(stage_defaults("yarn-relax"), history=False, max_steps=steps, tolerance=1e-12)

@@ -67,7 +67,7 @@ def run_model(name: str, solver: str) -> dict:
     from stitchmesh.numerics.threads import use_free_cores
     from stitchmesh.registry import stage_defaults
     from stitchmesh.stages.yarn_relax import kernel
-    from stitchmesh.stages.yarn_relax.cli import make_shape
+    from stitchmesh.stages.yarn_relax.setup import make_shape
 
     generator, kw, pattern, max_steps, cap = MODELS[name]
     max_steps = SHORT.get((name, solver), max_steps)

@@ -24,7 +24,7 @@ def swatch(pattern: str | None, generator: str, **kw):
 def relax_swatch(y, mesh, on_step=None, **settings):
     """Relax a swatch's yarns with the defaults changed by ``settings``: (result,
     topology)."""
-    from stitchmesh.stages.yarn_relax.cli import make_shape
+    from stitchmesh.stages.yarn_relax.setup import make_shape
 
     X = y.point_position / float(np.median(y.point_radius))
     p = dict(stage_defaults("yarn-relax"), **settings)

@@ -272,7 +272,7 @@ def test_relaxing_a_tube_keeps_the_linking_numbers_of_its_rows():
     from stitchmesh.stages.tessellate.kernel import tessellate
     from stitchmesh.stages.yarn_gen.kernel import auto_radius
     from stitchmesh.stages.yarn_gen.kernel import face_models, generate
-    from stitchmesh.stages.yarn_relax.cli import make_shape
+    from stitchmesh.stages.yarn_relax.setup import make_shape
 
     v, o, c = generators.tube(0.015, 0.016, segments=6, rings=2)
     lm = label_mesh(v, o, c, stage_defaults("label")).mesh
@@ -300,7 +300,7 @@ def test_relaxing_a_tube_keeps_the_linking_numbers_of_its_rows():
 def test_the_line_search_energy_equals_the_energy_at_each_trial_point(swatch):
     """energy_line (gathers made once per step) gives total_energy at X + f dX for every f,
     patch forces and contact included."""
-    from stitchmesh.stages.yarn_relax.cli import make_shape
+    from stitchmesh.stages.yarn_relax.setup import make_shape
     from stitchmesh.stages.yarn_relax.kernel import Model, energy_line, total_energy
 
     sf, X, _ = load(swatch[1])

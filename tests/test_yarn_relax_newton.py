@@ -202,9 +202,9 @@ def test_free_drops_the_border_constraint_and_the_patches(source):  # noqa: F811
     sf = read_checked(source, expect=(KIND_YARN,))
     held = dict(stage_defaults("yarn-relax"))
     assert held["border_constraint"] and held["patches"]
-    kept = yr._setup(sf, held)
+    kept = yr.set_up(sf, held)
     assert kept.groups and kept.shape is not None
-    free = yr._setup(sf, {**held, "free": True})
+    free = yr.set_up(sf, {**held, "free": True})
     assert free.groups == [] and free.shape is None
     assert not free.constraint.groups
 

@@ -273,7 +273,7 @@ def loading(source):
     """(setup, params, fingerprint) of the settings the runs here use, for yr._load."""
     sf = read_stage_file(source)
     params = dict(stage_defaults("yarn-relax"), **SETTINGS)
-    return yr._setup(sf, params), params, yr.fingerprint(yr.file_sha256(source), params)
+    return yr.set_up(sf, params), params, yr.fingerprint(yr.file_sha256(source), params)
 
 
 def _load(folder: str, loading):

@@ -25,6 +25,7 @@ from stitchmesh.formats.hdf5 import (KIND_YARN, StageFile, file_sha256, provenan
                                      write_stage_file)
 from stitchmesh.formats.history import HistoryWriter, partial_path
 from stitchmesh.stages.yarn_relax import checkpoint
+from stitchmesh.stages.yarn_relax.setup import set_up
 from stitchmesh.stages.yarn_relax.spec import STAGE
 
 PROG = "stitchmesh-yarn-relax"
@@ -87,56 +88,6 @@ fingerprint = checkpoint.fingerprint
 _load = checkpoint.load
 
 
-@dataclass
-class Setup:
-    """What the relaxation of one input runs on: the yarn radius, the generated positions in
-    radii (P, 3), the topology, the Eq. 5 groups and constraint, the patch forces (None: off)
-    and the kernel's model (kernel.Model)."""
-
-    radius: float
-    X_gen: np.ndarray
-    topo: object
-    groups: list
-    constraint: object
-    shape: object
-    model: object
-
-
-def _setup(sf: StageFile, params: dict) -> Setup:
-    import logging
-
-    from stitchmesh.numerics import yarn_energy as ye
-    from stitchmesh.stages.yarn_relax import rest
-    from stitchmesh.stages.yarn_relax.kernel import Constraint, Model, border_groups
-
-    y, mesh = sf.yarns, sf.mesh
-    radius = float(np.median(y.point_radius))
-    X_gen = y.point_position / radius
-    topo = ye.topology(y.yarn_offsets, y.yarn_closed, X_gen, params["rest_scale"])
-    if params["loop_length"] > 0:           # the knitter's loop length sets the rest lengths
-        scale = rest.rest_scale_per_segment(topo.segments, X_gen, y.point_loop, radius,
-                                            params["loop_length"], params["rest_scale"])
-        topo = ye.topology(y.yarn_offsets, y.yarn_closed, X_gen, scale)
-        units = str(sf.attrs.get("units", ""))
-        generated = rest.median_loop_length(topo.segments, X_gen, y.point_loop) * radius
-        logging.getLogger("stitchmesh").info(
-            "loop_length: median loop length %s generated, %s at rest (rest lengths x %.4g)",
-            rest.length_text(generated, units), rest.length_text(generated * scale[0], units),
-            scale[0])
-    border_faces = np.unique(mesh.edge_faces[mesh.edge_faces[:, 1] < 0, 0])
-    held = params["border_constraint"] and not params["free"]
-    groups = (border_groups(y.point_loop, y.point_face, border_faces)
-              if held and len(border_faces) else [])
-    constraint = Constraint(groups)
-    shape = (make_shape(y, mesh, X_gen, params) if params["patches"] and not params["free"]
-             else None)
-    if params["free"]:
-        logging.getLogger("stitchmesh").info("free = true: relaxing freely in space (no Eq. 5, "
-                                             "no patch forces)")
-    model = Model.build(topo, params, constraint, shape)
-    return Setup(radius, X_gen, topo, groups, constraint, shape, model)
-
-
 def _body(args) -> int:
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
     run = cli.resolve_stage(args, "yarn-relax")
@@ -146,7 +97,7 @@ def _body(args) -> int:
     sf = read_checked(source, expect=(KIND_YARN,))   # stitch types against the catalog too
     sha = file_sha256(source)
     print_ = fingerprint(sha, params)
-    setup = _setup(sf, params)
+    setup = set_up(sf, params)
     remove_stale(checkpoint_path)           # the temporary file of a writer killed outright
     ck = checkpoint.resume_point(args, log, checkpoint_path, history_path, setup, params,
                                  print_)
@@ -340,25 +291,6 @@ def _log_result(log, result, params: dict, t0: float) -> None:
                      h["pullthrough_tested"].sum(), h["pullthrough_skipped"].sum(),
                      int((h["pullthrough_fraction"] < 1).sum()), h["pullthrough_hits"].sum())
     (log.info if result.converged else log.warning)(result.stop_reason)
-
-
-def make_shape(y, mesh, X_gen: np.ndarray, params: dict):
-    """The patch forces of Eq. 6 and 7 on this yarn file's loops (kernel.Shape)."""
-    import scipy.sparse as sp
-
-    from stitchmesh.numerics import yarn_patches as yp
-    from stitchmesh.numerics.face_quality import vector_areas
-    from stitchmesh.stages.yarn_relax.kernel import Shape, loop_faces
-
-    inner = mesh.edge_faces[:, 1] >= 0
-    a, b = mesh.edge_faces[inner, 0], mesh.edge_faces[inner, 1]
-    F = mesh.n_faces
-    adjacency = sp.csr_matrix((np.ones(2 * len(a)), (np.r_[a, b], np.r_[b, a])), shape=(F, F))
-    areas = vector_areas(mesh.vertices, mesh.face_offsets, mesh.face_vertices)
-    normal = areas / np.maximum(np.linalg.norm(areas, axis=1, keepdims=True), 1e-300)
-    patches = yp.build_patches(y.point_loop, y.point_face, loop_faces(y.point_loop, y.point_face),
-                               adjacency, normal, int(params["patch_ring"]))
-    return Shape(patches, X_gen)
 
 
 def _moved(y, positions):

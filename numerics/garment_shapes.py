@@ -221,12 +221,36 @@ def _polygons(faces: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
             np.concatenate(faces).astype(np.int64))
 
 
-def cap_with_slot(radius: float = 0.1, band: float = 0.1, segments: int = 48,
-                  band_rows: int = 10, crown_rows: int = 12) -> Mesh:
-    """A cap (a hood): an open cylinder band of ``radius`` from the rim (y = 0) up ``band``,
-    closed by a hemisphere (a fan of triangles at the crown), with an eye slot through the
-    band's front (+z): the quads of a sixth of the way round and of the band's middle fifth
-    of rows to half taken out. Two borders (rim and slot), genus 0."""
+def _cap_grid(radius: float, band: float, segments: int, band_rows: int, crown_rows: int
+              ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """(vertices (V, 3) with the crown last, quads (Q, 4) row by row, the crown fan's
+    triangles) of a cap: an open cylinder band of ``radius`` from the rim (y = 0) up ``band``,
+    closed by a hemisphere; theta runs from +x towards -z, so the front (+z) is at 270 deg."""
+    theta = 2 * np.pi * np.arange(segments) / segments
+    phi = 0.5 * np.pi * np.arange(1, crown_rows) / crown_rows
+    heights = np.concatenate([np.linspace(0.0, band, band_rows + 1), band + radius * np.sin(phi)])
+    ring_r = np.concatenate([np.full(band_rows + 1, radius), radius * np.cos(phi)])
+    r, th = np.meshgrid(ring_r, theta, indexing="ij")
+    y = np.repeat(heights, segments).reshape(len(heights), segments)
+    vertices = np.stack([(r * np.cos(th)).ravel(), y.ravel(), (-r * np.sin(th)).ravel()], 1)
+    rows = len(heights) - 1
+    quads = _grid(rows, segments, wrap=True)
+    crown = len(vertices)
+    vertices = np.vstack([vertices, [[0.0, band + radius, 0.0]]])
+    top = rows * segments
+    fan = [np.array([top + j, top + (j + 1) % segments, crown]) for j in range(segments)]
+    return vertices, quads, fan
+
+
+def _kept(vertices: np.ndarray, faces: list[np.ndarray]) -> Mesh:
+    """The mesh of ``faces`` over the vertices they use (the others, inside holes, go)."""
+    offsets, corners = _polygons(faces)
+    used, inverse = np.unique(corners, return_inverse=True)
+    return vertices[used], offsets, inverse.reshape(-1).astype(np.int64)
+
+
+def _check_cap(segments: int, band_rows: int, crown_rows: int, radius: float,
+               band: float) -> None:
     for name, n in (("segments", segments), ("band_rows", band_rows),
                     ("crown_rows", crown_rows)):
         if int(n) != n or n < 1:
@@ -234,29 +258,39 @@ def cap_with_slot(radius: float = 0.1, band: float = 0.1, segments: int = 48,
     if segments < 12 or band_rows < 5:
         raise ValueError("an eye slot needs 12 segments and 5 band rows or more")
     _check(1, radius=radius, band=band)
-    theta = 2 * np.pi * np.arange(segments) / segments
-    phi = 0.5 * np.pi * np.arange(1, crown_rows) / crown_rows
-    heights = np.concatenate([np.linspace(0.0, band, band_rows + 1), band + radius * np.sin(phi)])
-    ring_r = np.concatenate([np.full(band_rows + 1, radius), radius * np.cos(phi)])
-    r, th = np.meshgrid(ring_r, theta, indexing="ij")
-    y = np.repeat(heights, segments).reshape(len(heights), segments)
-    # theta measured from +x towards -z (anticlockwise seen from above): the front is -90 deg
-    vertices = np.stack([(r * np.cos(th)).ravel(), y.ravel(), (-r * np.sin(th)).ravel()], 1)
-    rows = len(heights) - 1
-    quads = _grid(rows, segments, wrap=True)
+
+
+def cap_with_slot(radius: float = 0.1, band: float = 0.1, segments: int = 48,
+                  band_rows: int = 10, crown_rows: int = 12) -> Mesh:
+    """A cap (a hood): an open cylinder band of ``radius`` from the rim (y = 0) up ``band``,
+    closed by a hemisphere (a fan of triangles at the crown), with an eye slot through the
+    band's front (+z): the quads of a sixth of the way round and of the band's middle fifth
+    of rows to half taken out. Two borders (rim and slot), genus 0."""
+    _check_cap(segments, band_rows, crown_rows, radius, band)
+    vertices, quads, fan = _cap_grid(radius, band, segments, band_rows, crown_rows)
     row, col = np.divmod(np.arange(len(quads)), segments)
     front = round(0.75 * segments)                      # theta = 270 deg: +z
     half = max(1, segments // 12)
     lo_row, hi_row = round(0.4 * band_rows), round(0.6 * band_rows)
     slot = (((col - front + segments) % segments + half) % segments < 2 * half) \
         & (row >= lo_row) & (row < max(hi_row, lo_row + 1))
-    crown = len(vertices)
-    vertices = np.vstack([vertices, [[0.0, band + radius, 0.0]]])
-    top = rows * segments
-    fan = [np.array([top + j, top + (j + 1) % segments, crown]) for j in range(segments)]
-    offsets, corners = _polygons(list(quads[~slot]) + fan)
-    used, inverse = np.unique(corners, return_inverse=True)     # the slot's inner vertices go
-    return vertices[used], offsets, inverse.reshape(-1).astype(np.int64)
+    return _kept(vertices, list(quads[~slot]) + fan)
+
+
+def cap_with_hole(angle: float, a: float, b: float, centre: float, radius: float = 0.1,
+                  band: float = 0.1, segments: int = 96, band_rows: int = 40,
+                  crown_rows: int = 20) -> tuple[Mesh, int]:
+    """(the cap of cap_with_slot with the quads whose centres lie inside an ellipse taken out
+    of its front instead: half axes ``a`` along the band and ``b`` up (m), turned by ``angle``
+    degrees, centred at height ``centre``; the number of quads taken out). A button hole, a
+    slanted slot or an eye slot, finer than cap_with_slot's grid so that small holes show."""
+    _check_cap(segments, band_rows, crown_rows, radius, band)
+    vertices, quads, fan = _cap_grid(radius, band, segments, band_rows, crown_rows)
+    cen = vertices[quads].mean(axis=1)
+    arc, up = radius * np.arctan2(cen[:, 0], cen[:, 2]), cen[:, 1] - centre
+    ca, sa = np.cos(np.radians(angle)), np.sin(np.radians(angle))
+    hole = ((ca * arc + sa * up) / a) ** 2 + ((-sa * arc + ca * up) / b) ** 2 < 1
+    return _kept(vertices, list(quads[~hole]) + fan), int(hole.sum())
 
 
 def two_flat_sheets(width: float = 0.2, height: float = 0.15, gap: float = 0.05,

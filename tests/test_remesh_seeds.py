@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from stitchmesh.errors import ConfigError
-from stitchmesh.numerics import generators
+from stitchmesh.numerics import garment_shapes, generators
 from stitchmesh.numerics.border_sides import loop_corners, split_at_corners
 from stitchmesh.numerics.topology import boundary_loops, build_edges
 from stitchmesh.registry import stage_defaults
@@ -209,38 +209,6 @@ def test_a_bad_seed_time_is_refused_naming_its_key(value):
     assert err.value.element == "key remesh.seeds[0].time"
 
 
-def cap_with_hole(angle: float, a: float, b: float, centre: float, radius=0.1, band=0.1,
-                  segments=96, band_rows=40, crown_rows=20):
-    """A cap (a cylinder band of ``radius`` up ``band`` from its rim at y = 0, closed by a
-    hemisphere) with the quads whose centres lie inside an ellipse taken out of its front:
-    half axes a (along the band, m) and b (up), turned by ``angle`` degrees, centred at height
-    ``centre``. Returns the mesh and the number of quads taken out."""
-    theta = 2 * np.pi * np.arange(segments) / segments
-    phi = 0.5 * np.pi * np.arange(1, crown_rows) / crown_rows
-    heights = np.concatenate([np.linspace(0.0, band, band_rows + 1), band + radius * np.sin(phi)])
-    ring_r = np.concatenate([np.full(band_rows + 1, radius), radius * np.cos(phi)])
-    r, th = np.meshgrid(ring_r, theta, indexing="ij")
-    y = np.repeat(heights, segments).reshape(len(heights), segments)
-    V = np.stack([(r * np.cos(th)).ravel(), y.ravel(), (-r * np.sin(th)).ravel()], 1)
-    rows = len(heights) - 1
-    i, j = np.meshgrid(np.arange(rows), np.arange(segments), indexing="ij")
-    q = np.stack([i * segments + j, i * segments + (j + 1) % segments,
-                  (i + 1) * segments + (j + 1) % segments, (i + 1) * segments + j],
-                 -1).reshape(-1, 4)
-    cen = V[q].mean(axis=1)
-    arc, up = radius * np.arctan2(cen[:, 0], cen[:, 2]), cen[:, 1] - centre
-    ca, sa = np.cos(np.radians(angle)), np.sin(np.radians(angle))
-    hole = ((ca * arc + sa * up) / a) ** 2 + ((-sa * arc + ca * up) / b) ** 2 < 1
-    crown = len(V)
-    V = np.vstack([V, [[0.0, band + radius, 0.0]]])
-    top = rows * segments
-    faces = list(q[~hole]) + [np.array([top + k, top + (k + 1) % segments, crown])
-                              for k in range(segments)]
-    offsets = np.concatenate([[0], np.cumsum([len(f) for f in faces])])
-    used, corners = np.unique(np.concatenate(faces), return_inverse=True)
-    return (V[used], offsets, corners.astype(np.int64)), int(hole.sum())
-
-
 @pytest.mark.parametrize("angle, a, b, centre", [
     (0.0, 0.008, 0.004, 0.06),      # a button hole inside one row: refused before
     (30.0, 0.02, 0.006, 0.05),      # a slanted slot whose top grazed a course line: refused
@@ -253,7 +221,7 @@ def test_the_rows_of_a_cap_pass_on_both_sides_of_a_hole(angle, a, b, centre):
     level, within a quarter row (the geodesic distance round the big slot alone bends them by
     0.18 rows, and the other three were refused); then tessellate and mesh-relax leave no
     inverted face. The hole stays a hole: the stitch mesh has two border loops."""
-    (V, o, c), taken = cap_with_hole(angle, a, b, centre)
+    (V, o, c), taken = garment_shapes.cap_with_hole(angle, a, b, centre)
     assert taken > 0
     r = remeshed(V, o, c, seeds=[{"lowest": "y"}])
     assert any(n.startswith("1 hole(s)") for n in r.notes)

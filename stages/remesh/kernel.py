@@ -1003,6 +1003,67 @@ def _open_fan(band: Band, c: list[Run], b: _Builder, row: int) -> str:
     return "fan to the border" if up else "fan from the border"
 
 
+def _time_function(Uf: np.ndarray, Tf: np.ndarray, parent_f: np.ndarray,
+                   loops: list[np.ndarray], sources: np.ndarray,
+                   groups: list[tuple[np.ndarray, float]], params, height: float, frame: Frame,
+                   path: str | None) -> tuple[np.ndarray, list[int], list[str]]:
+    """((n,) the time function on the subdivided mesh Uf (n, 3), Tf (m, 3) (parent_f: the
+    input face of each triangle), the holes (indices into loops), notes): the seeds' timed
+    geodesic distance, run across the holes, with the nearly level borders made level.
+    Refuses NaN (a degenerate mesh) and faces no seed reaches."""
+    notes = []
+    interrupt.check()
+    log.debug("time function: the heat method on %d vertices", len(Uf))
+    t, timed = _solved(lambda: timed_distance(Uf, Tf, groups, float(params.smoothing),
+                                              height), path)
+    notes += [f"seed {i}: time {frame.scale * v:.4g} ({v / height:.0f} rows)"
+              for i, v in timed]
+    if not np.isfinite(t).all():
+        missed = np.unique(parent_f[~np.isfinite(t[Tf]).any(axis=1)])
+        if np.isnan(t).any():
+            raise RemeshError("the time function came out NaN on "
+                              f"{len(missed)} face(s): the mesh is too degenerate there",
+                              faces=missed.tolist(), path=path, element=f"face {missed[0]}",
+                              fix="repair the faces (slivers, folds) there")
+        raise RemeshError(f"{len(missed)} face(s) lie on pieces that no seed reaches",
+                          faces=missed.tolist(), path=path, element=f"face {missed[0]}",
+                          fix="add a seed on every piece (lowest seeds take one per piece)")
+    seeded = np.zeros(len(Uf), bool)
+    seeded[sources] = True
+    t, holes = _solved(lambda: across_holes(Uf, Tf, t, loops, seeded, groups,
+                                            float(params.smoothing), height), path)
+    if holes:
+        notes.append(f"{len(holes)} hole(s) the rows pass on both sides of (an eye slot, a "
+                     "button hole): the rows run across them as if closed, bound off below "
+                     "each and cast on above, each made to cross whole course lines")
+    t, leveled = _solved(lambda: level_borders(Uf, Tf, t, loops, sources, height, holes),
+                         path)
+    if leveled:
+        notes.append(f"{leveled} nearly level border loop(s) made course lines (the time "
+                     "function corrected harmonically between them and the seeds)")
+    return t, holes, notes
+
+
+def _rows(cut, width: float, unit: float, corner_angle: float, parent_f: np.ndarray
+          ) -> tuple[_Builder, list[Band], dict[str, int]]:
+    """(the builder holding every row's faces, the bands, the count of each kind of row): one
+    row of faces a band, from the bottom up."""
+    builder = _Builder(cut, width, unit)
+    builder.corner_angle = corner_angle
+    log.debug("bands of %d triangles", len(cut.T))
+    all_bands = bands(cut)
+    builder.saddles = _saddle_points(all_bands, cut)
+    log.debug("rows: %d bands", len(all_bands))
+    kinds: dict[str, int] = {}
+    for band in all_bands:
+        interrupt.check()
+        _mark_upper_lines(band, builder)
+        builder.new_row()
+        kind = _mesh_band(band, builder, builder.row, parent_f)
+        kinds[kind] = kinds.get(kind, 0) + 1
+    return builder, all_bands, kinds
+
+
 def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, params,
            stitch_size: tuple[float, float], path: str | None = None,
            config_path: str | None = None, keys: dict | None = None) -> RemeshResult:
@@ -1045,51 +1106,13 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
                                                   loop_piece, len(V), config_path, frame=frame,
                                                   corner_angle=float(params.corner_angle))
     notes += seed_notes
-    interrupt.check()
-    log.debug("time function: the heat method on %d vertices", len(Uf))
-    t, timed = _solved(lambda: timed_distance(Uf, Tf, groups, float(params.smoothing),
-                                              height), path)
-    notes += [f"seed {i}: time {frame.scale * v:.4g} ({v / height:.0f} rows)"
-              for i, v in timed]
-    if not np.isfinite(t).all():
-        missed = np.unique(parent_f[~np.isfinite(t[Tf]).any(axis=1)])
-        if np.isnan(t).any():
-            raise RemeshError("the time function came out NaN on "
-                              f"{len(missed)} face(s): the mesh is too degenerate there",
-                              faces=missed.tolist(), path=path, element=f"face {missed[0]}",
-                              fix="repair the faces (slivers, folds) there")
-        raise RemeshError(f"{len(missed)} face(s) lie on pieces that no seed reaches",
-                          faces=missed.tolist(), path=path, element=f"face {missed[0]}",
-                          fix="add a seed on every piece (lowest seeds take one per piece)")
-    seeded = np.zeros(len(Uf), bool)
-    seeded[sources] = True
-    t, holes = _solved(lambda: across_holes(Uf, Tf, t, loops, seeded, groups,
-                                            float(params.smoothing), height), path)
-    if holes:
-        notes.append(f"{len(holes)} hole(s) the rows pass on both sides of (an eye slot, a "
-                     "button hole): the rows run across them as if closed, bound off below "
-                     "each and cast on above, each made to cross whole course lines")
-    t, leveled = _solved(lambda: level_borders(Uf, Tf, t, loops, sources, height, holes),
-                         path)
-    if leveled:
-        notes.append(f"{leveled} nearly level border loop(s) made course lines (the time "
-                     "function corrected harmonically between them and the seeds)")
+    t, holes, time_notes = _time_function(Uf, Tf, parent_f, loops, sources, groups, params,
+                                          height, frame, path)
+    notes += time_notes
     levels = course_levels(t, loops, sources, height, holes)
     log.debug("cutting along %d course lines", len(levels))
     cut = level_cut.cut_levels(Uf, Tf, t, levels, EPS * height)
-    builder = _Builder(cut, width, unit)
-    builder.corner_angle = float(params.corner_angle)
-    log.debug("bands of %d triangles", len(cut.T))
-    all_bands = bands(cut)
-    builder.saddles = _saddle_points(all_bands, cut)
-    log.debug("rows: %d bands", len(all_bands))
-    kinds: dict[str, int] = {}
-    for row, band in enumerate(all_bands):
-        interrupt.check()
-        _mark_upper_lines(band, builder)
-        builder.new_row()
-        kind = _mesh_band(band, builder, builder.row, parent_f)
-        kinds[kind] = kinds.get(kind, 0) + 1
+    builder, all_bands, kinds = _rows(cut, width, unit, float(params.corner_angle), parent_f)
     mesh = _assemble(builder, path, frame)
     n_mis = int(np.count_nonzero(mesh.edge_flags & FLAG_MISMATCH))
     sizes = np.diff(mesh.face_offsets)

@@ -25,12 +25,28 @@ GENERATED = {
 }
 
 
+def pytest_collection_modifyitems(config, items) -> None:
+    """The tests that share a module-scoped fixture (a scene built by the stage commands, a
+    relaxation) run on one pytest-xdist worker, in an xdist_group named after their module, so
+    that ``--dist loadgroup`` builds the fixture once rather than once per worker (it took
+    126 s twice for test_determinism's runs); their module's other tests stay free to go to
+    any worker. A test's own xdist_group mark is kept."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None or item.get_closest_marker("xdist_group") is not None:
+            continue
+        if any(defs and defs[-1].scope == "module" for defs in info.name2fixturedefs.values()):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
 def pytest_configure(config) -> None:
     """Under pytest-xdist (make test with it installed), bring the venv's install stamp up to
     date once, here in the controller, before the workers start: every test that runs
     ``make -C ROOT`` has it as a prerequisite, and with a stale stamp each would otherwise
     start ``pip install`` into the one venv at the same time. Their builds go to folders of
     their own (tmp_path), so nothing else of make's is shared between workers."""
+    config.addinivalue_line("markers", "xdist_group(name): run on one pytest-xdist worker with "
+                                       "the other tests of its group (--dist loadgroup)")
     if not getattr(config.option, "numprocesses", None) or hasattr(config, "workerinput"):
         return
     stamp, venv = os.path.join(ROOT, ".venv", ".installed"), os.path.join(ROOT, ".venv")

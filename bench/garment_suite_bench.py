@@ -198,7 +198,7 @@ def run_stages(name: str, seeds: list[dict], size: tuple[float, float], max_step
     from stitchmesh.stages.remesh.kernel import remesh
     from stitchmesh.stages.tessellate.kernel import tessellate
     from stitchmesh.stages.yarn_gen.kernel import auto_radius, face_models, generate
-    from stitchmesh.stages.yarn_relax.cli import _setup
+    from stitchmesh.stages.yarn_relax.setup import set_up
     from stitchmesh.stages.yarn_relax.kernel import relax as yarn_relax
 
     edits = SHAPES[name][1]
@@ -242,7 +242,7 @@ def run_stages(name: str, seeds: list[dict], size: tuple[float, float], max_step
 
         params = dict(stage_defaults("yarn-relax"), max_steps=int(max_steps))
         m, yarns = out["relaxed"], out["yarn-gen"]
-        setup = _setup(SimpleNamespace(yarns=yarns, mesh=m, attrs={"units": "m"}), params)
+        setup = set_up(SimpleNamespace(yarns=yarns, mesh=m, attrs={"units": "m"}), params)
         res = yarn_relax(setup.X_gen, setup.topo, params, setup.constraint, shape=setup.shape,
                          model=setup.model)
         out["relaxed_yarns"] = dataclasses.replace(yarns, point_position=res.X * setup.radius)

@@ -89,17 +89,17 @@ def stage_file(yarns, mesh, X_m: np.ndarray | None = None):
 # ---------------------------------------------------------------- relaxation and proof
 
 def relax_free(yarns, mesh, params: dict) -> dict:
-    """Relax with ``params`` (the stage's own setup: stages.yarn_relax.cli._setup), then the
+    """Relax with ``params`` (the stage's own setup: stages.yarn_relax.setup.set_up), then the
     equilibrium proof: the same Model continued for 25 % more steps (at least one) with
     tolerance 1e-12. Returns steps, seconds, converged, stop_reason, proof_steps,
     proof_seconds, proof_max_motion (radii: largest control-point displacement from the
     relaxed state to the end of the continuation), proof_max_step_motion (radii: largest
     per-step motion in it), proof_median_motion and proof_p95_motion (radii: of the points'
     displacements), proof_force (the RMS force at its end), radius (m), X (P, 3) relaxed and X_proof (P, 3) in metres."""
-    from stitchmesh.stages.yarn_relax.cli import _setup
+    from stitchmesh.stages.yarn_relax.setup import set_up
     from stitchmesh.stages.yarn_relax.kernel import relax
 
-    setup = _setup(stage_file(yarns, mesh), params)
+    setup = set_up(stage_file(yarns, mesh), params)
     t0 = time.perf_counter()
     res = relax(setup.X_gen, setup.topo, params, setup.constraint, shape=setup.shape,
                 model=setup.model)

@@ -17,7 +17,7 @@ import numpy as np
 from stitchmesh.numerics import yarn_contact as yc
 from stitchmesh.numerics import yarn_energy as ye
 from stitchmesh.registry import stage_defaults
-from stitchmesh.stages.yarn_relax.cli import make_shape
+from stitchmesh.stages.yarn_relax.setup import make_shape
 from swatches import yarn_swatch  # bench/swatches.py (a script's folder is on the path)
 from stitchmesh.stages.yarn_relax.kernel import (Constraint, RelaxResult, border_groups,
                                                   loop_faces, relax)

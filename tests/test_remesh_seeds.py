@@ -237,3 +237,19 @@ def test_the_rows_of_a_cap_pass_on_both_sides_of_a_hole(angle, a, b, centre):
     assert len(boundary_loops(sm.face_offsets, sm.face_vertices, topo)) == 2
     rr = relax(sm, res.input_mesh, dict(stage_defaults("mesh-relax"), max_steps=150))
     assert len(rr.inverted) == 0
+
+
+def test_seed_times_count_from_the_earliest_and_a_seed_after_every_row_is_refused():
+    """Only differences of time place rows: a lone seed at time 1000 m knits the sheet's 7 rows
+    as at time 0 (it asked for 83,339 course lines before); a second seed starting more than
+    the mesh's diagonal after the first would start no row, and is refused naming its key."""
+    V, o, c = generators.sheet(0.1, 0.08, 6, 5)
+    side = {"lowest": "y", "extent": "side"}
+    late = remeshed(V, o, c, seeds=[{**side, "time": 1000.0}])
+    plain = remeshed(V, o, c, seeds=[side])
+    assert late.report == plain.report
+    assert np.array_equal(late.mesh.vertices, plain.mesh.vertices)
+    with pytest.raises(ConfigError) as err:
+        remeshed(V, o, c, seeds=[side, {"point": [0.1, 0.04, 0.0], "extent": "side",
+                                        "time": 1000.0}])
+    assert err.value.element == "key remesh.seeds[1].time"

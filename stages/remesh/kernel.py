@@ -339,6 +339,24 @@ def corner_positions(seq: np.ndarray, s: np.ndarray, pos: np.ndarray, closed: bo
     return np.sort(np.asarray(out))
 
 
+def relative_times(groups: list[tuple[np.ndarray, float]], diagonal: float, scale: float,
+                   config_path: str | None) -> list[tuple[np.ndarray, float]]:
+    """The seeds' (sources, time) with times counted from the earliest seed's (only their
+    differences place the rows), refusing a seed that starts more than the mesh's ``diagonal``
+    (frame units; ``scale`` to scene units) after the earliest: every row would be made before
+    it, and the levels in between would be made for nothing (time = 1e6 asked for 8e7)."""
+    first = min(v for _, v in groups)
+    out = [(ids, v - first) for ids, v in groups]
+    for i, (_, v) in enumerate(out):
+        if v > diagonal:
+            raise ConfigError(f"seed {i} starts {scale * v:.4g} after the earliest seed, more "
+                              f"than the mesh's diagonal ({scale * diagonal:.4g}): no row "
+                              "would start from it", path=config_path,
+                              element=f"key remesh.seeds[{i}].time",
+                              fix="give seeds times a few rows apart at most (scene units)")
+    return out
+
+
 def timed_distance(V: np.ndarray, T: np.ndarray, groups: list[tuple[np.ndarray, float]],
                    smoothing: float, height: float) -> tuple[np.ndarray, list[tuple[int, float]]]:
     """((n,) the time function: the least over the seeds of its time + the geodesic distance
@@ -1106,6 +1124,8 @@ def remesh(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray, param
                                                   loop_piece, len(V), config_path, frame=frame,
                                                   corner_angle=float(params.corner_angle))
     notes += seed_notes
+    groups = relative_times(groups, float(np.linalg.norm(np.ptp(Uf, axis=0))), frame.scale,
+                            config_path)
     t, holes, time_notes = _time_function(Uf, Tf, parent_f, loops, sources, groups, params,
                                           height, frame, path)
     notes += time_notes

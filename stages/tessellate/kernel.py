@@ -27,7 +27,7 @@ from stitchmesh.numerics.topology import EdgeTopology, build_edges, corner_faces
 from stitchmesh.stages.tessellate import counts, levels
 from stitchmesh.stages.tessellate.default_types import NAMES, default_types
 from stitchmesh.stages.tessellate.layout import Balance, row_faces
-from stitchmesh.stages.tessellate.placement import check_placement
+from stitchmesh.stages.tessellate.placement import check_placement, check_small_faces, face_areas
 from stitchmesh.stages.tessellate.spec import STAGE
 
 
@@ -448,6 +448,32 @@ def _positions(lm: KnitMesh, num: _Numbering, interior: _Interior, e_rep: np.nda
     return positions
 
 
+def _wale_heights(lm: KnitMesh, tess: counts.Tessellation, height: float) -> np.ndarray:
+    """(F, 2) float64 the shortest and longest wale edge of every input face, in wale heights
+    per stitch row of its row (1 where a face's sides are as tall as its stitch rows ask)."""
+    wale = lm.edge_label[lm.face_edges] == EDGE_WALE
+    e = lm.face_edges[wale]
+    f = lm.slot_faces()[wale]
+    per_row = np.linalg.norm(lm.vertices[lm.edges[e, 1]] - lm.vertices[lm.edges[e, 0]], axis=1) / (
+        height * tess.row_n[lm.face_row[f]])
+    out = np.stack([np.full(lm.n_faces, np.inf), np.zeros(lm.n_faces)], axis=1)
+    np.minimum.at(out[:, 0], f, per_row)
+    np.maximum.at(out[:, 1], f, per_row)
+    return out
+
+
+def _check_areas(lm: KnitMesh, tess: counts.Tessellation, height: float, num: _Numbering,
+                 interior: _Interior, faces: _StitchFaces, fraction: float, key: str,
+                 path: str | None) -> np.ndarray:
+    """(Fs,) float64 stitch face areas (placement.face_areas, scene units squared); refuses
+    faces under ``fraction`` x the median of their kind (placement.check_small_faces)."""
+    e_rep, tau = _edge_points(lm, tess.edge_n, num)
+    area = face_areas(_positions(lm, num, interior, e_rep, tau), faces.offsets, faces.corners)
+    check_small_faces(area, faces.sizes, faces.parent, fraction,
+                      lambda: _wale_heights(lm, tess, height), key, path)
+    return area
+
+
 def _parent_weights(lm: KnitMesh, num: _Numbering, rings: _Rings, interior: _Interior,
                     e_rep: np.ndarray, tau: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -558,8 +584,8 @@ def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params,
     """Stitch mesh of a labelled mesh.
 
     lm: labelled mesh (schema /mesh of a labelled-mesh file); stitch_size: (course width, wale
-    height) in scene units; params: the [tessellate] parameters (overrides, seams, max_faces:
-    a Params or a mapping of them all); path: the input file, for messages; keys: parameter
+    height) in scene units; params: the [tessellate] parameters (overrides, seams,
+    min_face_area, max_faces: a Params or a mapping of them all); path: the input file, for messages; keys: parameter
     name -> the dotted key it came from, for messages.
     """
     params = STAGE.params(params)
@@ -578,6 +604,8 @@ def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params,
                     interior.pt_pos, path)
     lev_ids, lev_ids_off = _level_ids(lv, rings, num, interior)
     faces = _stitch_faces(lm, tess, lv, seam, lev_ids, lev_ids_off)
+    _check_areas(lm, tess, float(stitch_size[1]), num, interior, faces, params.min_face_area,
+                 keys.get("min_face_area", "tessellate.min_face_area"), path)
     mesh, topo, slots = _stitch_mesh(lm, edge_n, seam, num, rings, interior, faces, path)
     top_n = _set_stitch_types(mesh, topo, faces, slots)
     in_flags = lm.edge_flags.copy()

@@ -68,6 +68,11 @@ STAGE = StageSpec(
                   "whole row", check=_edge_list(True)),
         Parameter("seams", [], "wale edges that take all increases and decreases of their "
                   "faces, e.g. [{ edge = 12 }]", check=_edge_list(False)),
+        Parameter("min_face_area", 0.1, "refuse stitch faces under this fraction of the "
+                  "median area of the stitch faces with as many corners (nearly collapsed: "
+                  "mesh-relax stalls on them), naming them and their input faces; 0 lets them "
+                  "through",
+                  kind="float", low=0.0, high=1.0, high_open=True),
         Parameter("max_faces", 5_000_000, "refuse stitch meshes larger than this (checked "
                   "before any work)", kind="int", low=1),
     ),

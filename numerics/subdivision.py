@@ -186,6 +186,37 @@ def inverse_bilinear(q00, q10, q11, q01, p, iterations: int = 12) -> np.ndarray:
     return uv
 
 
+def edge_places(w: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The level-1 quad and bilinear place of points on their face's border, exactly.
+
+    w: (p, n) mean value coordinates over an n-gon's corners. A point whose weight lies on
+    two cyclically adjacent corners k, k + 1 only (all others under ``tol``) is on edge
+    (k, k + 1), a fraction a = w[k + 1] / (w[k] + w[k + 1]) of the way: its place is quad k
+    at (2 a, 0) when a <= 1/2, else quad k + 1 at (0, 2 (1 - a)), because a domain quad's
+    sides along the polygon's edges are straight whatever the polygon's shape. Found by
+    inverse_bilinear instead, such a point of a non-convex face (a reflex corner's
+    neighbouring edges lie outside every domain quad) is clipped onto a quad's side, and
+    several stitch vertices along that edge land on one point. Returns (on_edge (p,) bool,
+    quad corner (e,) int64, (e, 2) bilinear (u, v)) of the e points on an edge.
+    """
+    n = w.shape[1]
+    big = w > tol
+    k = np.argmax(w, axis=1)
+    rows = np.arange(len(w))
+    nxt, prv = (k + 1) % n, (k - 1) % n
+    # the second corner is whichever neighbour of the largest weight carries the rest
+    partner = np.where(w[rows, nxt] >= w[rows, prv], nxt, prv)
+    on_edge = big.sum(axis=1) - big[rows, k] - big[rows, partner] == 0
+    lo = np.where(partner == nxt, k, partner)            # the edge is (lo, lo + 1)
+    hi = (lo + 1) % n
+    a = w[rows, hi] / np.maximum(w[rows, lo] + w[rows, hi], 1e-300)
+    first = a <= 0.5
+    quad = np.where(first, lo, hi)
+    uv = np.where(first[:, None], np.stack([2 * a, np.zeros_like(a)], axis=1),
+                  np.stack([np.zeros_like(a), 2 * (1 - a)], axis=1))
+    return on_edge, quad[on_edge], uv[on_edge]
+
+
 def locate(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray,
            vertices: np.ndarray, face: np.ndarray, weights_offsets: np.ndarray,
            weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -219,6 +250,8 @@ def locate(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray
             out = np.maximum(np.maximum(-st, st - 1), 0).sum(axis=1)
             better = out < best - 1e-12
             best[better], best_uv[better], best_k[better] = out[better], st[better], k
+        on_edge, edge_k, edge_uv = edge_places(w)
+        best_k[on_edge], best_uv[on_edge] = edge_k, edge_uv
         st = np.clip(best_uv, 0.0, 1.0) * m
         i = np.minimum(np.floor(st[:, 0]), m - 1).astype(np.int64)
         j = np.minimum(np.floor(st[:, 1]), m - 1).astype(np.int64)
@@ -261,3 +294,36 @@ def face_places(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.nd
         p = (1 - uu) * (1 - vv) * q00 + uu * (1 - vv) * q10 + uu * vv * q11 + (1 - uu) * vv * q01
         weights[w_off[sel][:, None] + np.arange(n)[None, :]] = mean_value_coordinates_batched(uv, p)
     return face.astype(np.int64), w_off, weights
+
+
+def folded_faces(surface: SubdivisionSurface, limit_degrees: float = 120.0
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The input faces where the subdivided surface folds over: (faces (k,) int64 sorted,
+    (k,) float64 the largest turn in degrees between the normals of two neighbouring
+    triangles in or at each face, over ``limit_degrees``).
+
+    Catmull-Clark smooths a mesh of convex, round faces; a face with a reflex corner, or a
+    long thin one beside a much shorter neighbour, can make a surface whose neighbouring
+    triangles face opposite ways (a pleat). Stitch vertices placed on a pleat fold as soon as
+    they move, so a relaxation on such a surface cannot take a step. A garment's real crease
+    turns by up to about 90 degrees (our trousers' crotch: 93); the default limit, 120, is
+    past that. A triangle pair across an edge shared by two input faces counts for both.
+    """
+    V, T = surface.vertices, surface.triangles
+    n = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(len(T)), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    edges, owner = edges[order], owner[order]
+    pair = np.flatnonzero(np.all(edges[1:] == edges[:-1], axis=1))
+    a, b = owner[pair], owner[pair + 1]
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n[a], n[b]), -1.0, 1.0)))
+    bad = turn > limit_degrees
+    cells = 2 * surface.m * surface.m
+    faces = np.concatenate([surface.quad_face[a[bad] // cells], surface.quad_face[b[bad] // cells]])
+    worst = np.concatenate([turn[bad], turn[bad]])
+    out = np.unique(faces)
+    largest = np.zeros(len(out))
+    np.maximum.at(largest, np.searchsorted(out, faces), worst)
+    return out.astype(np.int64), largest

@@ -37,8 +37,8 @@ import numpy as np
 from stitchmesh.errors import RelaxError
 from stitchmesh.formats.mesh import KnitMesh
 from stitchmesh.numerics.mcg import CGResult, filtered
-from stitchmesh.numerics.subdivision import (SubdivisionSurface, face_places, locate, subdivide,
-                                             surface_area, vertex_normals)
+from stitchmesh.numerics.subdivision import (SubdivisionSurface, face_places, folded_faces, locate,
+                                             subdivide, surface_area, vertex_normals)
 from stitchmesh.numerics.surface_walk import TriangleSurface, border_edges
 from stitchmesh.numerics.face_quality import (degenerate_faces, face_normal_areas, inverted_faces,
                                               vector_areas)
@@ -205,6 +205,8 @@ def _surface_and_rest(sm: KnitMesh, im: KnitMesh,
                                           TriangleSurface]:
     """(subdivision surface, its area, r_course, r_wale, the surface in stitch sizes)."""
     S = subdivide(im.vertices, im.face_offsets, im.face_vertices, int(params.levels))
+    if params.constrained:
+        check_unfolded(S)
     area = surface_area(S.vertices, S.triangles)
     if params.rest_lengths:
         rc, rw = (float(x) for x in params.rest_lengths)
@@ -214,6 +216,23 @@ def _surface_and_rest(sm: KnitMesh, im: KnitMesh,
     surf = TriangleSurface(S.vertices / scale, S.triangles,
                            vertex_normals(S.vertices, S.triangles), border_edges(S.triangles))
     return S, area, rc, rw, surf
+
+
+def check_unfolded(S: SubdivisionSurface) -> None:
+    """Raise RelaxError naming the input faces where the subdivided surface folds over (see
+    numerics.subdivision.folded_faces): a constrained run could not take a step there."""
+    faces, turn = folded_faces(S)
+    if not len(faces):
+        return
+    shown = ", ".join(f"{f} ({t:.0f} degrees)" for f, t in zip(faces[:12], turn[:12]))
+    raise RelaxError(
+        f"the input mesh's Catmull-Clark surface folds over at {len(faces)} input face(s): "
+        f"{shown}{' ...' if len(faces) > 12 else ''} (neighbouring surface triangles turn by "
+        "more than 120 degrees: these faces have reflex corners or are long and thin beside "
+        "short neighbours); stitches on the surface there fold as soon as they move",
+        element=f"input face {faces[0]}",
+        fix="make the input mesh's faces there rounder: remesh with a smaller face_stitches "
+            "(e.g. [2, 2]) or a smaller stitch_size, or mend those faces in the labelled mesh")
 
 
 @dataclass

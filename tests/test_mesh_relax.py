@@ -240,7 +240,9 @@ def test_stiff_and_extreme_cases_stay_finite_and_say_how_they_ended(case):
         v = v.copy()
         v[np.isclose(v[:, 0], 1 / 3), 0] = 2 / 3 - 1e-3      # a column of sliver faces
         lm = label_mesh(v, o, c, label_params()).mesh
-        r = tessellate(lm, (0.05, 0.05), stage_defaults("tessellate"))
+        # tessellate now refuses these slivers (min_face_area); a stitch mesh from another
+        # tool may still bring them, so mesh-relax must stay finite on them
+        r = tessellate(lm, (0.05, 0.05), dict(stage_defaults("tessellate"), min_face_area=0.0))
         sm, im = r.mesh, r.input_mesh
     res = relax(sm, im, params(max_steps=60, **kw))
     assert np.isfinite(res.positions).all()

@@ -117,14 +117,14 @@ def test_min_face_area_is_a_fraction_below_one():
 
 
 PIPELINE = load_pipeline(os.path.join(ROOT, "pipeline.toml"))
-GENERATED_SCENES = [name for name in PIPELINE.own_scenes
-                    if "tessellate" in PIPELINE.scene(name).stages
-                    and isinstance(PIPELINE.scene(name).input, dict)]
+SCENES = [name for name in PIPELINE.own_scenes if "tessellate" in PIPELINE.scene(name).stages]
 
 
 def scene_labelled(name: str):
     """The labelled mesh a scene's label or remesh stage makes, in this process."""
     scene = PIPELINE.scene(name)
+    if isinstance(scene.input, str) and not os.path.exists(scene.input):
+        pytest.skip(f"{scene.input} is absent (../shared/data is not laid out here)")
     mesh, _ = load_source(scene.input)
     if "remesh" in scene.stages:
         params = PIPELINE.stage_parameters(scene, "remesh")
@@ -133,7 +133,7 @@ def scene_labelled(name: str):
     return label_mesh(mesh.vertices, mesh.offsets, mesh.corners, params).mesh
 
 
-@pytest.mark.parametrize("name", GENERATED_SCENES)
+@pytest.mark.parametrize("name", SCENES)
 def test_our_scenes_have_no_nearly_collapsed_stitch_face(name):
     scene = PIPELINE.scene(name)
     result = tessellate(scene_labelled(name), scene.stitch_size,

@@ -161,3 +161,67 @@ def check_face_limit(mesh: KnitMesh, tess: Tessellation, max_faces: int,
             fix="raise stitch_size (scene units), or raise [tessellate] max_faces if the mesh is "
                 "meant to be that large")
     return estimate
+
+
+def course_sides(mesh: KnitMesh, f: int) -> tuple[np.ndarray, np.ndarray]:
+    """(bottom, top) course edge ids of face f, each left to right (the top side runs right
+    to left round the face)."""
+    a, b = mesh.face_offsets[f], mesh.face_offsets[f + 1]
+    nb = int(mesh.face_bottom_count[f])
+    return mesh.face_edges[a:a + nb], mesh.face_edges[a + nb + 1:b - 1][::-1]
+
+
+def shared_out(total: int, weights: np.ndarray) -> np.ndarray:
+    """(k,) int64 whole numbers >= 1 summing to total >= k, in proportion to weights (k,) > 0
+    (one each, the rest by largest remainder)."""
+    k = len(weights)
+    share = (total - k) * weights / weights.sum()
+    out = np.floor(share).astype(np.int64)
+    rest = total - k - int(out.sum())
+    out[np.argsort(-(share - out), kind="stable")[:rest]] += 1
+    return out + 1
+
+
+def hold_counts(mesh: KnitMesh, tess: Tessellation, inside: np.ndarray, key: str,
+                path: str | None = None) -> Tessellation:
+    """The tessellation with every face whose stitch rows are all held plain (inside: (F,)
+    bool) given as many stitches on its top as on its bottom, row by row upwards: its top
+    course edges take its bottom edges' values one to one where the counts of edges match,
+    else its bottom total shared out in proportion to their own values. Refuses (naming the
+    faces) a held face that ends in an apex, a top of more edges than its bottom has stitches,
+    and an edge two held faces ask different values of."""
+    edge_n = tess.edge_n.copy()
+    set_by: dict[int, int] = {}
+    faces = np.flatnonzero(inside)
+    for f in faces[np.argsort(mesh.face_row[faces], kind="stable")]:
+        bottom, top = course_sides(mesh, int(f))
+        total = int(edge_n[bottom].sum())
+        if not len(bottom) or not len(top) or total < len(top):
+            _refuse_hold(mesh, int(f), key, path,
+                         "it ends in an apex" if not (len(bottom) and len(top)) else
+                         f"its {total} stitch(es) below cannot fill its {len(top)} top edges")
+        values = (edge_n[bottom] if len(bottom) == len(top)
+                  else shared_out(total, edge_n[top].astype(np.float64)))
+        for e, value in zip(top.tolist(), values.tolist()):
+            if e in set_by and edge_n[e] != value:
+                _refuse_hold(mesh, int(f), key, path, f"its top edge {e} is also held by face "
+                             f"{set_by[e]} with {int(edge_n[e])} stitches, here {value}")
+            edge_n[e], set_by[e] = value, int(f)
+    B, T = side_totals(mesh, edge_n)
+    broken = faces[B[faces] != T[faces]]
+    if len(broken):
+        _refuse_hold(mesh, int(broken[0]), key, path, f"its bottom was changed after its top "
+                     f"(rows out of order): {int(B[broken[0]])} below, {int(T[broken[0]])} above",
+                     broken.tolist())
+    notes = [f"{key}: {len(faces)} input face(s) held at the stitch count of their bottom, "
+             f"{int((edge_n != tess.edge_n).sum())} course edge value(s) changed"]
+    return Tessellation(edge_n, tess.row_n, tess.notes + notes)
+
+
+def _refuse_hold(mesh: KnitMesh, f: int, key: str, path: str | None, why: str,
+                 faces: list[int] | None = None) -> None:
+    raise TessellateError(
+        f"face {f} (row {int(mesh.face_row[f])}) lies wholly in the stitch rows held plain by "
+        f"{key}, but {why}", path=path, element=f"key {key}", faces=faces or [f],
+        fix=f"move {key} off this row (to rows where the faces' tops and bottoms match), or "
+            "remesh so that no face there closes to a point or splits")

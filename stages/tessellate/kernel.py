@@ -212,11 +212,37 @@ class _Slots:
     wale: np.ndarray
 
 
-def _face_levels(lm: KnitMesh, tess: counts.Tessellation, path: str | None) -> _Levels:
-    """Stitch counts of every course line of every input face; refuses too steep changes."""
+def _held_rows(lm: KnitMesh, tess: counts.Tessellation, plain_rows, key: str,
+               config_path: str | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """The stitch rows held plain: (held (sum m,) bool per stitch row of each face, face by
+    face; inside (F,) bool faces all of whose stitch rows are held), or None for none."""
+    if not plain_rows:
+        return None
+    total = int(tess.row_n.sum())
+    band = np.zeros(total, dtype=bool)
+    for i, (start, stop) in enumerate(plain_rows):
+        if stop > total:
+            raise ConfigError(f"range [{start}, {stop}) reaches past the {total} stitch rows of "
+                              "this mesh", path=config_path, element=f"key {key}[{i}]",
+                              fix=f"use stitch rows within 0..{total}")
+        band[start:stop] = True
+    row_start = np.concatenate([[0], np.cumsum(tess.row_n)[:-1]]).astype(np.int64)
+    m = tess.row_n[lm.face_row].astype(np.int64)
+    first = row_start[lm.face_row]
+    held = band[np.repeat(first, m) + _within(m)]
+    cum = np.concatenate([[0], np.cumsum(band)])
+    return held, cum[first + m] - cum[first] == m
+
+
+def _face_levels(lm: KnitMesh, tess: counts.Tessellation, path: str | None,
+                 held: np.ndarray | None = None, key: str = "tessellate.plain_rows") -> _Levels:
+    """Stitch counts of every course line of every input face; refuses too steep changes and
+    held stitch rows (held: (sum m,) bool, see _held_rows) that would change."""
     B, T = counts.side_totals(lm, tess.edge_n)
     m = tess.row_n[lm.face_row].astype(np.int64)
-    lev_off, lev_c = levels.level_counts(B, T, m)
+    lev_off, lev_c = levels.level_counts(B, T, m, held)
+    if held is not None:
+        levels.check_held(lev_off, lev_c, held, lm.face_row, key, path)
     levels.check_ratios(lev_off, lev_c, lm.face_row, path)
     lev_face = np.repeat(np.arange(lm.n_faces), m + 1)
     lev_j = np.arange(len(lev_c)) - lev_off[lev_face]
@@ -585,7 +611,7 @@ def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params,
 
     lm: labelled mesh (schema /mesh of a labelled-mesh file); stitch_size: (course width, wale
     height) in scene units; params: the [tessellate] parameters (overrides, seams,
-    min_face_area, max_faces: a Params or a mapping of them all); path: the input file, for messages; keys: parameter
+    plain_rows, min_face_area, max_faces: a Params or a mapping of them all); path: the input file, for messages; keys: parameter
     name -> the dotted key it came from, for messages.
     """
     params = STAGE.params(params)
@@ -593,10 +619,14 @@ def tessellate(lm: KnitMesh, stitch_size: tuple[float, float], params,
     tess = counts.resolve(lm, stitch_size, params.overrides, config_path,
                           keys.get("overrides", "tessellate.overrides"))
     estimate = counts.check_face_limit(lm, tess, params.max_faces, stitch_size, path)
+    plain_key = keys.get("plain_rows", "tessellate.plain_rows")
+    held = _held_rows(lm, tess, params.plain_rows, plain_key, config_path)
+    if held is not None:
+        tess = counts.hold_counts(lm, tess, held[1], plain_key, path)
     notes = list(tess.notes)
     seam = seam_edges(lm, params.seams, config_path, keys.get("seams", "tessellate.seams"))
     edge_n = tess.edge_n
-    lv = _face_levels(lm, tess, path)
+    lv = _face_levels(lm, tess, path, None if held is None else held[0], plain_key)
     num = _numbering(lm, edge_n)
     rings = _face_rings(lm, edge_n, num, path)
     interior = _interior_vertices(lm, lv, rings)

@@ -45,6 +45,32 @@ def _edge_list(needs_n: bool):
     return check
 
 
+MAX_RANGES = 1000
+MAX_ROW = 10_000_000
+
+
+def check_plain_rows(items, key: str, path: str) -> None:
+    """[[start, stop], ...]: stitch rows start..stop-1, 0 <= start < stop <= MAX_ROW, at most
+    MAX_RANGES of them, in increasing order and apart."""
+    example = "plain_rows = [[10, 16]]"
+    expect(items, list, key, path, f"a list of [start, stop] stitch rows, e.g. {example}")
+    if len(items) > MAX_RANGES:
+        raise ConfigError(f"{len(items)} ranges, more than {MAX_RANGES}", path=path,
+                          element=f"key {key}", fix="join neighbouring ranges into one")
+    stop_before = -1
+    for i, item in enumerate(items):
+        if not (isinstance(item, list) and len(item) == 2 and all(is_index(v) for v in item)
+                and item[0] < item[1] <= MAX_ROW):
+            raise ConfigError(f"{item!r} is not a range [start, stop) of stitch rows with "
+                              f"0 <= start < stop <= {MAX_ROW:,}", path=path,
+                              element=f"key {key}[{i}]", fix=f"write e.g. {example}")
+        if item[0] < stop_before:
+            raise ConfigError(f"range {item} begins before the range ahead of it ends (at "
+                              f"{stop_before})", path=path, element=f"key {key}[{i}]",
+                              fix="list the ranges from the lowest up, apart from each other")
+        stop_before = item[1]
+
+
 def _catalog_files(params: dict, base: str) -> list[str]:
     from stitchmesh.catalog import catalog_files     # the stitch-type colours come from it
 
@@ -68,6 +94,10 @@ STAGE = StageSpec(
                   "whole row", check=_edge_list(True)),
         Parameter("seams", [], "wale edges that take all increases and decreases of their "
                   "faces, e.g. [{ edge = 12 }]", check=_edge_list(False)),
+        Parameter("plain_rows", [], "stitch rows [start, stop) (numbered as the pattern "
+                  "stage's rows) that keep their stitch count, e.g. [[10, 16]]: the faces there "
+                  "take as many stitches on top as on their bottom and the shaping moves to the "
+                  "rows outside", check=check_plain_rows),
         Parameter("min_face_area", 0.1, "refuse stitch faces under this fraction of the "
                   "median area of the stitch faces with as many corners (nearly collapsed: "
                   "mesh-relax stalls on them), naming them and their input faces; 0 lets them "

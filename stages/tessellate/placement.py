@@ -112,7 +112,7 @@ def check_small_faces(areas: np.ndarray, sizes: np.ndarray, parent: np.ndarray,
         f"are {sides}{' ...' if len(inputs) > 8 else ''} (1 is even; far from 1, the face is "
         "stretched or tapers to a point along its rows)", faces=inputs.tolist(), path=path,
         element=f"stitch face {int(bad[0])} (input face {int(parent[bad[0]])})",
-        fix="make the input faces more even: remesh with a larger smoothing or refine, or a "
-            "smaller face_stitches (a remeshed face whose rows spread apart is stretched); an "
-            "input row much lower than a wale takes a smaller stitch_size or a mended input "
-            f"mesh; {key} = 0 lets such faces through (mesh-relax may then stall)")
+        fix="make the input faces more even: remesh with a larger smoothing (e.g. 3 or 10: "
+            "rounder rows, less stretched faces) or a smaller face_stitches; an input row much "
+            "lower than a wale takes a smaller stitch_size or a mended input mesh; "
+            f"{key} = 0 lets such faces through (mesh-relax may then stall)")

@@ -186,37 +186,6 @@ def inverse_bilinear(q00, q10, q11, q01, p, iterations: int = 12) -> np.ndarray:
     return uv
 
 
-def edge_places(w: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The level-1 quad and bilinear place of points on their face's border, exactly.
-
-    w: (p, n) mean value coordinates over an n-gon's corners. A point whose weight lies on
-    two cyclically adjacent corners k, k + 1 only (all others under ``tol``) is on edge
-    (k, k + 1), a fraction a = w[k + 1] / (w[k] + w[k + 1]) of the way: its place is quad k
-    at (2 a, 0) when a <= 1/2, else quad k + 1 at (0, 2 (1 - a)), because a domain quad's
-    sides along the polygon's edges are straight whatever the polygon's shape. Found by
-    inverse_bilinear instead, such a point of a non-convex face (a reflex corner's
-    neighbouring edges lie outside every domain quad) is clipped onto a quad's side, and
-    several stitch vertices along that edge land on one point. Returns (on_edge (p,) bool,
-    quad corner (e,) int64, (e, 2) bilinear (u, v)) of the e points on an edge.
-    """
-    n = w.shape[1]
-    big = w > tol
-    k = np.argmax(w, axis=1)
-    rows = np.arange(len(w))
-    nxt, prv = (k + 1) % n, (k - 1) % n
-    # the second corner is whichever neighbour of the largest weight carries the rest
-    partner = np.where(w[rows, nxt] >= w[rows, prv], nxt, prv)
-    on_edge = big.sum(axis=1) - big[rows, k] - big[rows, partner] == 0
-    lo = np.where(partner == nxt, k, partner)            # the edge is (lo, lo + 1)
-    hi = (lo + 1) % n
-    a = w[rows, hi] / np.maximum(w[rows, lo] + w[rows, hi], 1e-300)
-    first = a <= 0.5
-    quad = np.where(first, lo, hi)
-    uv = np.where(first[:, None], np.stack([2 * a, np.zeros_like(a)], axis=1),
-                  np.stack([np.zeros_like(a), 2 * (1 - a)], axis=1))
-    return on_edge, quad[on_edge], uv[on_edge]
-
-
 def locate(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray,
            vertices: np.ndarray, face: np.ndarray, weights_offsets: np.ndarray,
            weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -226,6 +195,11 @@ def locate(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray
 
     The point's place in its input face's plane picks the level-1 quad (corner, edge midpoints,
     centroid) holding it and its bilinear coordinates there, which address the refined grid.
+    In a face with a reflex corner the domain quads do not cover the polygon: a point outside
+    them all is clipped onto the nearest, so several stitch vertices may share one place (two
+    exact alternatives, edges placed exactly and such faces addressed through the regular
+    polygon, each left one face of the arcsim dress inverted after mesh-relax, so neither is
+    used; mesh-relax separates the vertices).
     """
     from stitchmesh.numerics.mvc import polygon_plane_coordinates_batched
 
@@ -250,8 +224,6 @@ def locate(surface: SubdivisionSurface, offsets: np.ndarray, corners: np.ndarray
             out = np.maximum(np.maximum(-st, st - 1), 0).sum(axis=1)
             better = out < best - 1e-12
             best[better], best_uv[better], best_k[better] = out[better], st[better], k
-        on_edge, edge_k, edge_uv = edge_places(w)
-        best_k[on_edge], best_uv[on_edge] = edge_k, edge_uv
         st = np.clip(best_uv, 0.0, 1.0) * m
         i = np.minimum(np.floor(st[:, 0]), m - 1).astype(np.int64)
         j = np.minimum(np.floor(st[:, 1]), m - 1).astype(np.int64)

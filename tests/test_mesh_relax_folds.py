@@ -4,9 +4,10 @@ A T-shirt remeshed far too coarsely (about 1,500 stitch faces, 29 x 24 mm stitch
 4 x 3 stitches) gets long thin underarm faces with reflex corners, whose Catmull-Clark
 surface pleats (neighbouring triangles turn by up to 170 degrees). tessellate refuses its
 collapsed stitch faces; with that check off (as a stitch mesh from another tool may come),
-mesh-relax used to stall at step 1 ("no fraction of the step lowered the energy"); it now
-refuses before any step, naming the faces. The same shirt at a finer stitch has no pleat and
-relaxes."""
+mesh-relax stalls at step 1 there ("no fraction of the step lowered the energy") and now says
+why: it names the faces where the surface folds over, with the fix. The same shirt at a finer
+stitch has no pleat and relaxes. (Folds are a diagnosis, not a refusal: a remeshed cap's hole
+notches fold their surface by 120 to 150 degrees and relax with no face inverted.)"""
 
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ def _reflex(lm, f: int) -> bool:
     return bool((turn * np.sign(area) < 0).any())
 
 
-def test_a_pleated_surface_is_refused_before_any_step_naming_its_faces():
+def test_a_stall_on_a_pleated_surface_names_the_folded_faces():
     sm, lm = _shirt(1500)
     assert len(lm.face_offsets) - 1 == 125 and sm.n_faces > 1000
     faces, turn = folded_faces(subdivide(lm.vertices, lm.face_offsets, lm.face_vertices, 3))
@@ -65,7 +66,8 @@ def test_a_pleated_surface_is_refused_before_any_step_naming_its_faces():
         relax(sm, lm, stage_defaults("mesh-relax"), on_step=lambda *a: steps.append(a))
     assert steps == []
     message = str(err.value)
-    assert f"input face {faces[0]}" in message and "folds over" in message
+    assert "stalled at step 1" in message and "folds over" in message
+    assert f"{faces[0]} (" in message
     assert "face_stitches" in err.value.fix
 
 

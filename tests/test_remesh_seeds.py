@@ -253,3 +253,45 @@ def test_seed_times_count_from_the_earliest_and_a_seed_after_every_row_is_refuse
         remeshed(V, o, c, seeds=[side, {"point": [0.1, 0.04, 0.0], "extent": "side",
                                         "time": 1000.0}])
     assert err.value.element == "key remesh.seeds[1].time"
+
+
+JACKET_CUFFS = [{"point": [0.48, 0.528, 0.0]}, {"point": [-0.48, 0.528, 0.0]}]
+JACKET_SIZE = (0.0147, 0.0122)           # about 6,000 stitch faces (bench/garment_suite_bench)
+
+
+@pytest.mark.parametrize("seeds, kind", [
+    ([{"lowest": "y", "extent": "side"}, *JACKET_CUFFS], "strip merging 2 ring(s)"),
+    ([{"lowest": "y", "extent": "side"}], "strip splitting off 1 ring(s)"),   # one per sleeve
+])
+def test_a_jacket_open_at_the_front_joins_its_sleeve_rings_to_its_body_strip(seeds, kind):
+    """A jacket whose one border loop runs round the hem, both front edges and the neck: the
+    body is knitted as open rows (a strip) and the sleeves as rings. Where they meet, one band
+    holds the strip's boundary (both course lines) and the sleeve rings; it used to be refused
+    ("a boundary loop holds both course lines and another loop besides"). The rings are now
+    bridged into the strip's lower line at the time function's saddles (cuffs seeded: they
+    merge into it) or its upper line (hem alone: they split off it), as rings merge into rings.
+    The labelled mesh is a valid stitch-mesh file, every face has two wale edges, and it covers
+    the input's area."""
+    from stitchmesh.formats.hdf5 import StageFile, provenance, validate_stage_file
+    from stitchmesh.formats.schema import EDGE_WALE
+
+    V, o, c = garment_shapes.GENERATORS["jacket_open_front"]()
+    res = remesh(V, o, c, dict(stage_defaults("remesh"), seeds=seeds), JACKET_SIZE)
+    m = res.mesh
+    assert any(k.startswith(kind) for k in res.report["row_kinds"]), res.report["row_kinds"]
+    attrs = provenance("labelled-mesh", {}, "test", "m", "jacket", vertices_exact=False)
+    validate_stage_file(StageFile("labelled-mesh", m, attrs, None, None))
+    wale_per_face = np.zeros(m.n_faces, np.int64)
+    for f in range(m.n_faces):
+        wale_per_face[f] = int((m.edge_label[m.face_edges[m.face_offsets[f]:m.face_offsets[f + 1]]]
+                                == EDGE_WALE).sum())
+    assert (wale_per_face == 2).all()
+    from stitchmesh.numerics.triangles import fan_triangulate
+
+    def area(X, offsets, corners):
+        T, _ = fan_triangulate(offsets, corners)
+        return 0.5 * np.linalg.norm(np.cross(X[T[:, 1]] - X[T[:, 0]], X[T[:, 2]] - X[T[:, 0]]),
+                                    axis=1).sum()
+
+    area_in, area_out = area(V, o, c), area(m.vertices, m.face_offsets, m.face_vertices)
+    assert abs(area_out / area_in - 1) < 0.05

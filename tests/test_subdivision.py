@@ -79,30 +79,6 @@ def test_points_on_a_shared_edge_map_to_one_surface_point():
     assert np.linalg.norm(s.vertices[s.grids[0, -1, -1]] - p) < 1e-9
 
 
-def _located(s, o, c, v, f, w):
-    tri, bary = locate(s, o, c, v, np.full(len(w), f), np.arange(0, w.size + 1, w.shape[1]),
-                       w.ravel())
-    return np.einsum("pk,pkd->pd", bary, s.vertices[s.triangles[tri]])
-
-
-def test_points_along_an_edge_beside_a_reflex_corner_stay_apart_and_in_order():
-    # a flat pentagon with a reflex corner at 3: no level-1 domain quad covers edge 2-3, where
-    # clipping put stitch vertices on one point (a remeshed T-shirt's underarm faces)
-    v = np.array([[-0.65, -0.35, 0], [-0.15, -0.35, 0], [0.67, -0.68, 0], [0.06, 0.37, 0],
-                  [0.07, 1.0, 0]])
-    o, c = np.array([0, 5]), np.arange(5)
-    s = subdivide(v, o, c, 3)
-    a = np.linspace(0.05, 0.95, 19)
-    w = np.zeros((len(a), 5))
-    w[:, 2], w[:, 3] = 1 - a, a
-    p = _located(s, o, c, v, 0, w)
-    gaps = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    assert gaps.min() > 0.2 * gaps.mean()                # no two land on one point
-    corner2, corner3 = _located(s, o, c, v, 0, np.eye(5)[[2, 3]])
-    along = (p - corner2) @ (corner3 - corner2)
-    assert np.all(np.diff(along) > 0)                    # in order from corner 2 to corner 3
-
-
 def test_folded_faces_finds_nothing_on_smooth_or_creased_meshes():
     v, o, c = generators.hat(1.0, 8, 3)
     assert len(folded_faces(subdivide(v, o, c, 3))[0]) == 0

@@ -205,8 +205,6 @@ def _surface_and_rest(sm: KnitMesh, im: KnitMesh,
                                           TriangleSurface]:
     """(subdivision surface, its area, r_course, r_wale, the surface in stitch sizes)."""
     S = subdivide(im.vertices, im.face_offsets, im.face_vertices, int(params.levels))
-    if params.constrained:
-        check_unfolded(S)
     area = surface_area(S.vertices, S.triangles)
     if params.rest_lengths:
         rc, rw = (float(x) for x in params.rest_lengths)
@@ -218,21 +216,23 @@ def _surface_and_rest(sm: KnitMesh, im: KnitMesh,
     return S, area, rc, rw, surf
 
 
-def check_unfolded(S: SubdivisionSurface) -> None:
-    """Raise RelaxError naming the input faces where the subdivided surface folds over (see
-    numerics.subdivision.folded_faces): a constrained run could not take a step there."""
+FOLD_FIX = ("make the input mesh's faces there rounder: remesh with a smaller face_stitches "
+            "(e.g. [2, 2]) or a smaller stitch_size, or mend those faces in the labelled mesh")
+
+
+def fold_hint(S: SubdivisionSurface) -> str:
+    """Where the subdivided surface folds over (numerics.subdivision.folded_faces), as a hint
+    for a run that stalled, or "" where it does not. Not a refusal: a remeshed hole's notch
+    faces fold their surface by 120 to 150 degrees and still relax with no face inverted; a
+    pleat of 150 to 170 degrees at a coarse T-shirt's underarms stalls the first step."""
     faces, turn = folded_faces(S)
     if not len(faces):
-        return
+        return ""
     shown = ", ".join(f"{f} ({t:.0f} degrees)" for f, t in zip(faces[:12], turn[:12]))
-    raise RelaxError(
-        f"the input mesh's Catmull-Clark surface folds over at {len(faces)} input face(s): "
-        f"{shown}{' ...' if len(faces) > 12 else ''} (neighbouring surface triangles turn by "
-        "more than 120 degrees: these faces have reflex corners or are long and thin beside "
-        "short neighbours); stitches on the surface there fold as soon as they move",
-        element=f"input face {faces[0]}",
-        fix="make the input mesh's faces there rounder: remesh with a smaller face_stitches "
-            "(e.g. [2, 2]) or a smaller stitch_size, or mend those faces in the labelled mesh")
+    return (f"the input mesh's Catmull-Clark surface folds over at {len(faces)} input face(s): "
+            f"{shown}{' ...' if len(faces) > 12 else ''} (neighbouring surface triangles turn "
+            "by more than 120 degrees: faces with reflex corners, or long and thin beside short "
+            "neighbours); stitches there fold as soon as they move")
 
 
 @dataclass
@@ -445,9 +445,10 @@ def _stop_reason(sm: KnitMesh, run: _Setup, out: _Outcome, params: Params, histo
     """Why the run stopped, with hints when it did not converge; raises RelaxError when no step
     was made."""
     reason = out.reason
+    folds = fold_hint(run.S) if out.stalled and run.constrained else ""
     if not history["step"]:
-        raise RelaxError(reason or "no step was made", element="step 1",
-                         fix=_divergence_fix(params))
+        raise RelaxError((reason or "no step was made") + (f"; {folds}" if folds else ""),
+                         element="step 1", fix=FOLD_FIX if folds else _divergence_fix(params))
     if not out.converged and (out.stalled or not reason):
         # a run that stalls is told why as one that reaches the step cap (which of the two a
         # hopeless case such as rest lengths far too long for the surface comes to turns on the
@@ -461,6 +462,7 @@ def _stop_reason(sm: KnitMesh, run: _Setup, out: _Outcome, params: Params, histo
         reason += _not_converged_hints(params, history, run.time_scale, (run.rc, run.rw),
                                        rest_lengths(run.area, sm.n_faces, float(params.alpha),
                                                     float(params.aspect)))
+        reason += f"; {folds}" if folds else ""
     return reason
 
 

@@ -760,6 +760,9 @@ def _mesh_band(band: Band, b: _Builder, row: int, parent) -> str:
     cycles = band.cycles
     if len(cycles) == 1:
         return _mesh_one_cycle(band, b, row, parent)
+    mixed = _strip_with_rings(band)
+    if mixed is not None:
+        return _mesh_open(band, mixed[0], b, row, parent, rings=mixed[1])
     lower, upper, t_mean = _cycle_roles(band, b, parent)
     lines = _cycle_lines(band, b, lower, upper)
     if len(cycles) == 2:
@@ -829,8 +832,11 @@ def level_border_runs(c: list[Run], V: np.ndarray, t: np.ndarray, lo: float, hi:
     return out
 
 
-def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
-    """A band with one boundary cycle of several runs: a strip, a ridge strip or an open fan."""
+def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent,
+               rings: tuple[list[Run], ...] = ()) -> str:
+    """A band with one boundary cycle of several runs: a strip, a ridge strip or an open fan;
+    with ``rings`` (closed course lines inside the band, see _strip_with_rings), a strip that
+    they merge into or split from."""
     cut = b.cut
     tri_t = cut.t[cut.T[band.triangles]]
     given = {id(r) for r in c}
@@ -878,8 +884,77 @@ def _mesh_open(band: Band, c: list[Run], b: _Builder, row: int, parent) -> str:
     if len(bottom) < 2 or len(top) < 2:
         raise _refuse(band, cut, parent, "a course line too short for one face")
     bottom, top = _bent_ends(b, bottom, top, right, left)
+    if rings:
+        bottom, top, kind = _spliced_rings(band, b, parent, c, rings, bottom, top)
+        b.add(rows.strip(bottom, top, b.xyz()))
+        return kind
     b.add(rows.strip(bottom, top, b.xyz()))
     return "strip" if "T" in kinds else "ridge strip (mismatched course line)"
+
+
+def _strip_with_rings(band: Band) -> tuple[list[Run], tuple[list[Run], ...]] | None:
+    """(the open cycle, the rings) of a band where closed rows merge into an open one or split
+    from it (a jacket open at the front, whose sleeves join its body strip at the underarms):
+    one boundary cycle holds both course lines and the others are each one whole closed
+    course line, all lower or all upper, at most MAX_BRANCHES; None otherwise."""
+    kinds = [{r.kind for r in c} for c in band.cycles]
+    open_ = [i for i, k in enumerate(kinds) if {"B", "T"} <= k]
+    if len(open_) != 1:
+        return None
+    rings = [c for i, c in enumerate(band.cycles) if i != open_[0]]
+    ring_kinds = {c[0].kind for c in rings}
+    if (len(rings) > MAX_BRANCHES or len(ring_kinds) != 1 or ring_kinds <= {"W"}
+            or any(len(c) != 1 or not c[0].closed for c in rings)):
+        return None
+    return band.cycles[open_[0]], tuple(rings)
+
+
+def _splice(line: list[int], ring: list[int], xyz: np.ndarray, saddle: int) -> list[int]:
+    """The open line ``line`` (band direction) with a detour round the closed line ``ring``
+    (band direction) over a bridge at the saddle vertex: line to its vertex i nearest the
+    saddle, i -> saddle -> the ring's nearest vertex j, round the ring to j, j -> saddle -> i,
+    on along line. Like _bridge, each bridge edge is passed once each way."""
+    L, R = np.asarray(line), np.asarray(ring)
+    i = int(np.argmin(((xyz[L] - xyz[saddle]) ** 2).sum(axis=1)))
+    j = int(np.argmin(((xyz[R] - xyz[saddle]) ** 2).sum(axis=1)))
+    return ([int(v) for v in L[:i + 1]] + [saddle] + [int(v) for v in np.roll(R, -j)]
+            + [int(R[j]), saddle] + [int(v) for v in L[i:]])
+
+
+def _spliced_rings(band: Band, b: _Builder, parent, c: list[Run], rings: tuple[list[Run], ...],
+                   bottom: list[int], top: list[int]) -> tuple[list[int], list[int], str]:
+    """(bottom, top, kind) of a strip whose lower (or upper) course line also runs round the
+    band's rings, bridged through the time function's saddles between them in the order the
+    level sets join (as _split_or_merge bridges rings into a ring)."""
+    cut = b.cut
+    split = rings[0][0].kind == "T"
+    side = "T" if split else "B"
+    strip_line = np.concatenate([r.vertices for r in c if r.kind == side])
+    loops = [strip_line] + [_cycle_vertices(r) for r in rings]
+    joins = saddles(cut, band, loops, split)
+    on_lines = np.concatenate([_cycle_vertices(q) for q in (c, *rings)])
+    if np.isin([v for _, _, v in joins], on_lines).any():
+        raise _refuse(band, cut, parent, "two course lines touch: no room for the faces "
+                      "between them")
+    xyz = b.xyz()
+    # the strip's line runs the band's way: the bottom as it is, the top reversed
+    joined: dict[int, list[int]] = {0: bottom if not split else top[::-1]}
+    for k, r in enumerate(rings, start=1):
+        joined[k] = b.course(_cycle_vertices(r), True)
+    for group_a, group_b, v in joins:
+        b.coarse[v] = True
+        a, z = min(group_a), min(group_b)
+        line_a, line_z = joined.pop(a), joined.pop(z)
+        if a == 0 or z == 0:                      # the group holding the strip's open line
+            line, ring = (line_a, line_z) if a == 0 else (line_z, line_a)
+            joined[0] = _splice(line, ring, xyz, v)
+        else:
+            joined[min(a, z)] = _bridge(line_a, line_z, xyz, v)
+    (line,) = joined.values()
+    n = len(rings)
+    if split:
+        return bottom, line[::-1], f"strip splitting off {n} ring(s) (bridge course edges)"
+    return line, top, f"strip merging {n} ring(s) (bridge course edges)"
 
 
 def side_positions(seq: np.ndarray, s: np.ndarray, t_seq: np.ndarray, tol: float, unit: float,

@@ -5,7 +5,8 @@ kernels as a scene would take them: remesh (seeds as README and docs/stages/reme
 suggest), tessellate, pattern (a 2x2 rib band on the garments' first rows, stockinette
 elsewhere), mesh-relax, yarn-gen, yarn-relax (at most --max-steps steps) and the independent
 yarn checks (stitchmesh.checks.check_scene on the files written here), at a stitch size
-chosen so that each mesh has about --faces stitch faces.
+chosen so that each mesh has about --faces stitch faces (the shirts at least
+FACES_AT_LEAST).
 
 Per mesh: the stage reached or the refusal (the stage's own message), stitch faces, inverted
 faces after mesh-relax (mesh-relax's own count, and one made here: a face whose normal points
@@ -57,6 +58,10 @@ SHAPES = {
     "capped_cylinder": ([[HEM]], []),
 }
 SLEEVED = ("tshirt", "jacket_open_front")
+# the shirts at --faces 1500 would have 29 mm stitches (about 35 round the body), coarser than
+# any knit: tessellate refuses their collapsed underarm faces and mesh-relax stalls on the
+# pleated surface there, so they take at least this many (15 mm stitches)
+FACES_AT_LEAST = {"tshirt": 6000, "jacket_open_front": 6000}
 
 
 # ---------------------------------------------------------------- measures
@@ -329,7 +334,7 @@ def run_shape(name: str, faces: int, max_steps: int, folder: str, log=print) -> 
 
     choices, edits = SHAPES[name]
     v, o, c = garment_shapes.GENERATORS[name]()
-    size = stitch_size(v, o, c, faces)
+    size = stitch_size(v, o, c, max(faces, FACES_AT_LEAST.get(name, 0)))
     best, attempts = None, []
     for seeds in choices:
         run = run_stages(name, seeds, size, max_steps, folder)

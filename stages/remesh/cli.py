@@ -6,6 +6,11 @@ file (formats/SCHEMA.md) that tessellate takes as it is: a coarse quad-dominant 
 course edges follow the level sets of a time function (geodesic distance from the seeds) and
 whose wale edges run across them. Where no rows can be made it exits 2, names the place and
 writes <output>-error.vtu marking the input faces (cell array "offending"); no .h5 is left.
+After the rows are made it measures how far the knitted surface strays from the input
+(stages/remesh/shape_check.py: two-sided Hausdorff distance); past 1 % of the input's
+bounding-box diagonal it logs a WARNING naming the place, the feature there that is small
+against the faces and a stitch size that would do, and records it in the file (root attribute
+remesh_shape_warning; the figures always in remesh_shape, JSON); it still exits 0.
 
 examples:
   stitchmesh-remesh --config pipeline.toml --scene branching --output build/branching/remesh.h5
@@ -14,6 +19,7 @@ examples:
 
 from __future__ import annotations
 
+import json
 import sys
 
 from stitchmesh import cli
@@ -22,7 +28,8 @@ from stitchmesh.formats.atomic import remove_files, removed_on_failure
 from stitchmesh.formats.hdf5 import KIND_LABELLED, StageFile, provenance, write_stage_file
 from stitchmesh.formats.schema import UNITS
 from stitchmesh.sources import load_source
-from stitchmesh.stages.remesh.kernel import RemeshError, remesh
+from stitchmesh.stages.remesh.kernel import RemeshError, prepare, remesh
+from stitchmesh.stages.remesh.shape_check import check_shape
 
 PROG = "stitchmesh-remesh"
 
@@ -69,12 +76,29 @@ def _remesh(args, log, run, units, size) -> int:
     for note in result.notes:
         log.info(note)
     attrs = provenance("remesh", run.params, mesh.source, units, run.scene_name, digest)
+    attrs.update(_shape_attrs(mesh, result.mesh, size, run.params, units, log))
     write_stage_file(run.output, StageFile(KIND_LABELLED, result.mesh, attrs))
     remove_files(error_vtu)
     log.info("wrote %s", run.output)
     if args.vtk:
         cli.write_views(run.output, log)
     return 0
+
+
+def _shape_attrs(mesh, labelled, size, params, units, log) -> dict:
+    """The shape check's root attributes (remesh_shape: its figures as JSON;
+    remesh_shape_warning: the warning, only past the tolerance), the warning logged."""
+    T, parent, _ = prepare(mesh.vertices, mesh.offsets, mesh.corners, mesh.source)
+    check = check_shape(mesh.vertices, T, parent, labelled.vertices, labelled.face_offsets,
+                        labelled.face_vertices, size, tuple(params["face_stitches"]))
+    attrs = {"remesh_shape": json.dumps(check.record(), sort_keys=True)}
+    if check.over:
+        attrs["remesh_shape_warning"] = "WARNING: " + check.message(units)
+        log.warning(attrs["remesh_shape_warning"])
+    else:
+        log.info("shape: the stitches lie within %.2f %% of the bounding-box diagonal of the "
+                 "input", 100 * check.ratio)
+    return attrs
 
 
 def main(argv: list[str] | None = None) -> int:

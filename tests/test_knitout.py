@@ -1,0 +1,189 @@
+"""The knitout kernel (issue 32, first slice): stitch meshes built by the stage kernels (label,
+tessellate, pattern) become knitout programs that run on knitout-interpreter's virtual machine
+with full validation, and whose knit graph equals ours: loops per course, which loop each is
+pulled through, knit or purl. The kernel is imported directly (the stage's entry point is not
+registered yet)."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+pytest.importorskip("knitout_interpreter")
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from stitchmesh.catalog import load_catalog  # noqa: E402
+from stitchmesh.numerics import generators  # noqa: E402
+from stitchmesh.registry import stage_defaults  # noqa: E402
+from stitchmesh.stages.knitout.kernel import KnitoutError, Machine, knitout  # noqa: E402
+from stitchmesh.stages.knitout.loops import KNIT, PURL  # noqa: E402
+from stitchmesh.stages.knitout.schedule import BACK, FRONT  # noqa: E402
+from stitchmesh.stages.knitout.verify import compare, run_program, verify  # noqa: E402
+
+STITCH = (0.005, 0.004)          # course, wale (m)
+
+
+def stitch_mesh(generator: str, pattern: str | None = None, **kw):
+    """A built-in mesh labelled, tessellated at STITCH and patterned (partial tiling) by the
+    stage kernels."""
+    from stitchmesh.stages.label.kernel import label_mesh
+    from stitchmesh.stages.pattern.kernel import run_edits
+    from stitchmesh.stages.pattern.library import PatternLibrary
+    from stitchmesh.stages.tessellate.kernel import tessellate
+
+    v, o, c = generators.GENERATORS[generator](**kw)
+    labelled = label_mesh(v, o, c, stage_defaults("label")).mesh
+    res = tessellate(labelled, STITCH, stage_defaults("tessellate"))
+    if pattern is None:
+        return res.mesh
+    cat = load_catalog()
+    return run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": pattern,
+                                                 "tiling": "partial"}], cat,
+                     PatternLibrary(cat)).mesh
+
+
+def sheet(columns: int, rows: int, pattern: str | None = None):
+    return stitch_mesh("sheet", pattern, width=STITCH[0] * columns, height=STITCH[1] * rows,
+                       columns=1, rows=1)
+
+
+@pytest.fixture(scope="module")
+def meshes():
+    """The test meshes: a 10x8 stockinette sheet, 2x2 and 1x1 rib sheets, a stockinette tube
+    and a 2x2 rib tube (16 stitches round, 8 rows)."""
+    tube = dict(radius=0.012, height=0.032, segments=8, rings=2)
+    return {"stockinette": sheet(10, 8), "rib-2x2": sheet(10, 8, "rib-2x2"),
+            "rib-1x1": sheet(10, 8, "rib-1x1"), "tube": stitch_mesh("tube", **tube),
+            "rib-tube": stitch_mesh("tube", "rib-2x2", **tube)}
+
+
+def knitted(mesh, machine: Machine = Machine()):
+    res = knitout(mesh, machine)
+    return res, verify(res.model, res.program, machine)
+
+
+def types(mesh) -> Counter:
+    return Counter(str(mesh.stitch_type_names[t]) for t in mesh.face_stitch_type)
+
+
+def check_equal(mesh, res, v) -> None:
+    """Zero violations, our graph equals the machine's, one loop per top course edge."""
+    assert v.violations == []
+    assert v.differences == []
+    assert v.loops == res.model.n_loops == mesh.n_faces      # every face here is 1-1
+    assert v.passes == res.program.passes
+    rows = [len(x) for x in res.model.row_loops]
+    # knit-graphs starts a course where a loop works one of the course: the bind-off chain
+    assert v.course_loops == rows[:-1] + [1] * rows[-1]
+
+
+@pytest.mark.parametrize("name", ["stockinette", "rib-2x2", "rib-1x1", "tube", "rib-tube"])
+def test_meshes_knit_on_the_virtual_machine_as_our_graph(meshes, name):
+    mesh = meshes[name]
+    res, v = knitted(mesh)
+    check_equal(mesh, res, v)
+    rows = [len(x) for x in res.model.row_loops]
+    assert rows == [16 if "tube" in name else 10] * 8
+    purls = types(mesh)["p"]
+    assert int(np.count_nonzero(res.model.loop_pull == PURL)) == purls
+    assert (purls > 0) == (name not in ("stockinette", "tube"))
+
+
+def test_purls_are_back_bed_knits_on_a_flat_piece(meshes):
+    res, _ = knitted(meshes["rib-2x2"])
+    p, m = res.program, res.model
+    knit_row = (m.loop_row > 0) & (m.loop_row < len(m.rows) - 1)
+    assert np.all(p.loop_bed[knit_row & (m.loop_pull == PURL)] == BACK)
+    assert np.all(p.loop_bed[knit_row & (m.loop_pull == KNIT)] == FRONT)
+    assert np.all(p.loop_side == 1)
+    assert p.transfers > 18                    # the rib's transfers beyond the bind-off's
+
+
+def test_a_tube_is_knitted_at_half_gauge_on_both_beds(meshes):
+    res, _ = knitted(meshes["rib-tube"])
+    p, m = res.program, res.model
+    knit_row = (m.loop_row > 0) & (m.loop_row < len(m.rows) - 1)
+    front_half = p.loop_needle % 2 == 0
+    assert np.all((p.loop_side == 1) == front_half)
+    # a knit stays on its half's bed, a purl goes to the empty needle opposite
+    home = np.where(front_half, FRONT, BACK)
+    assert np.all(p.loop_bed[knit_row & (m.loop_pull == KNIT)]
+                  == home[knit_row & (m.loop_pull == KNIT)])
+    assert np.all(p.loop_bed[knit_row & (m.loop_pull == PURL)]
+                  == 1 - home[knit_row & (m.loop_pull == PURL)])
+    assert p.max_rack == 2                       # the chain bind-off along a half-gauge bed
+
+
+def test_the_loop_map_follows_the_rows(meshes):
+    res, _ = knitted(meshes["stockinette"])
+    p, m = res.program, res.model
+    assert np.all(p.loop_pass >= 0)
+    for r in range(1, len(m.rows)):
+        assert p.loop_pass[m.row_loops[r]].min() > p.loop_pass[m.row_loops[r - 1]].max()
+    # each loop of a knit row sits on the needle of the loop it is pulled through
+    for x in np.flatnonzero((m.loop_row > 0) & (m.loop_row < len(m.rows) - 1)):
+        assert p.loop_needle[x] == p.loop_needle[m.loop_parents[x][0]]
+    assert sorted(p.loop_needle[m.row_loops[0]]) == list(range(10))
+    text = res.text
+    assert text.startswith(";!knitout-2\n")
+    assert [ln.split()[0] for ln in p.lines if ln.split()[0] in
+            ("inhook", "releasehook", "outhook")] == ["inhook", "releasehook", "outhook"]
+
+
+@settings(max_examples=8, deadline=None)
+@given(columns=st.integers(1, 14), rows=st.integers(2, 9))
+def test_flat_sizes(columns, rows):
+    mesh = sheet(columns, rows)
+    res, v = knitted(mesh)
+    check_equal(mesh, res, v)
+    assert [len(x) for x in res.model.row_loops] == [columns] * rows
+
+
+@pytest.mark.parametrize("segments,radius,around", [(5, 0.005, 5), (6, 0.006, 6),
+                                                    (7, 0.011, 14)])
+def test_tube_sizes(segments, radius, around):
+    mesh = stitch_mesh("tube", radius=radius, height=0.012, segments=segments, rings=1)
+    res, v = knitted(mesh)
+    check_equal(mesh, res, v)
+    assert res.figures()["tube"]
+    assert [len(x) for x in res.model.row_loops] == [around] * 3
+
+
+def test_a_face_type_with_no_plan_is_refused_naming_the_face(meshes):
+    mesh = meshes["stockinette"]
+    names = [str(n) for n in mesh.stitch_type_names]
+    f = int(np.flatnonzero(mesh.face_row == 3)[4])
+    broken = mesh.face_stitch_type.copy()
+    broken[f] = names.index("kyk")
+    from dataclasses import replace
+
+    with pytest.raises(KnitoutError) as err:
+        knitout(replace(mesh, face_stitch_type=broken), Machine())
+    assert f"face {f}" in str(err.value) and "'kyk'" in str(err.value)
+    assert err.value.faces == [f]
+
+
+def test_machine_limits_are_refused(meshes):
+    with pytest.raises(KnitoutError, match="needs 10 needles"):
+        knitout(meshes["stockinette"], Machine(width=9))
+    with pytest.raises(KnitoutError, match="rack limit 1"):
+        knitout(meshes["tube"], Machine(rack_limit=1))
+    knitted_narrow = knitted(meshes["stockinette"], Machine(width=10, rack_limit=1))
+    check_equal(meshes["stockinette"], *knitted_narrow)
+
+
+def test_the_verification_sees_violations_and_other_graphs(meshes):
+    res, _ = knitted(meshes["rib-tube"])
+    lines = res.program.lines
+    _, v = run_program("\n".join(lines[:6] + ["knit + f0 3"] + lines[6:]), Machine())
+    assert any("Inactive_Carrier" in x for x in v)
+    _, v = run_program("\n".join(lines + ["rack 3"]), Machine())
+    assert any("Max_Rack" in x for x in v)
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("knit - b"))
+    wrong = list(lines)
+    wrong[i] = wrong[i].replace(" b", " f", 1)        # a back-half knit on the front bed
+    ex, v = run_program("\n".join(wrong), Machine())
+    assert compare(res.model, res.program, ex.resulting_knit_graph)

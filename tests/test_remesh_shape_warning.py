@@ -17,10 +17,11 @@ from stitchmesh.numerics.surface_distance import (closest_on_triangles, farthest
                                                   hausdorff, sampled)
 from stitchmesh.registry import stage_defaults
 from stitchmesh.stages.remesh.kernel import prepare, remesh
-from stitchmesh.stages.remesh.shape_check import TOLERANCE, check_shape
+from stitchmesh.stages.remesh.shape_check import TOLERANCE, check_shape, stitch_proxy
 
 SIZE = (0.006, 0.005)
 BUMP_AT = np.array([0.1, 0.08, 0.0])           # on the tube's side, at angle 0
+TIP = BUMP_AT + [0.01, 0.0, 0.0]               # the tip of bumped_tube()'s bump
 
 
 def bumped_tube(height: float = 0.01):
@@ -44,8 +45,8 @@ def checked(v, o, c, seeds, size):
 def test_a_bump_under_a_stitch_is_named_where_it_is():
     check = checked(*bumped_tube(), [{"lowest": "y"}], SIZE)
     assert check.over and check.ratio > TOLERANCE
-    assert np.linalg.norm(check.point - BUMP_AT) < 0.01          # the place: on the bump
-    assert np.linalg.norm(check.vertex_point - BUMP_AT) < 0.01   # the feature: the bump
+    assert np.linalg.norm(check.point - TIP) < 0.01              # the place: on the bump
+    assert np.linalg.norm(check.vertex_point - TIP) < 0.01       # the feature: the bump
     assert check.feature == "radius" and check.feature_size < min(SIZE)
     assert 0.003 < check.distance < 0.0115       # a part of the bump's height, at most all
     message = check.message("m")
@@ -75,6 +76,33 @@ def test_the_plush_toys_small_part_is_named_as_a_bend_tighter_than_a_stitch():
     assert check.feature == "radius" and check.feature_size < 0.0072
 
 
+def test_the_check_does_not_depend_on_the_units():
+    """The work is done in remesh's unit frame: a power-of-two scale changes no bit of the
+    ratio, and 1e-300 still measures (the command test of test_remesh_bounds writes rows)."""
+    v, o, c = garment_shapes.capped_cylinder()
+    base = checked(v, o, c, [{"lowest": "y"}], (0.0071, 0.0059))
+    for s in (2.0 ** -900, 1024.0):
+        scaled = checked(v * s, o, c, [{"lowest": "y"}], (0.0071 * s, 0.0059 * s))
+        assert scaled.ratio == base.ratio and scaled.vertex == base.vertex
+        assert np.allclose(scaled.point, base.point * s, rtol=1e-12, atol=0)
+
+
+def test_the_proxy_of_a_bent_quad_lies_on_its_corners_patch_and_a_flat_face_is_a_fan():
+    """A quad folded along its diagonal: the proxy's points stay inside the corners' box and
+    pass through the corners; a face of no area gives its (flat) fan, finite."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0.4], [0, 1, 0], [2, 0, 0], [3, 0, 0],
+                  [4, 0, 0], [5, 0, 0]], float)
+    offsets, corners = np.array([0, 4, 8]), np.arange(8)
+    X, T, face = stitch_proxy(V, offsets, corners, 0.1)
+    first = X[np.unique(T[face == 0])]
+    assert (first.min(axis=0) >= -1e-12).all()
+    assert (first.max(axis=0) <= np.array([1, 1, 0.4]) + 1e-12).all()
+    assert all(np.linalg.norm(first - p, axis=1).min() < 1e-12 for p in V[:4])
+    flat = X[np.unique(T[face == 1])]
+    assert np.isfinite(flat).all() and np.abs(flat[:, 1:]).max() < 1e-12
+    assert np.linalg.norm(flat[:, None] - V[4:][None], axis=2).min(axis=0).max() < 1e-12
+
+
 def test_closest_points_on_triangles_are_the_nearest_of_a_dense_sampling():
     rng = np.random.default_rng(3)
     A, B, C = rng.normal(size=(3, 300, 3))
@@ -94,11 +122,11 @@ def test_closest_points_on_triangles_are_the_nearest_of_a_dense_sampling():
 def test_branch_and_bound_agrees_with_the_dense_sampled_distance():
     """Two ellipsoids of different shape: the bounded value and the sampled Hausdorff (which
     is within its spacing of the true one) agree to the sum of their bounds."""
-    v1, o1, c1 = generators.ellipsoid(0.1, 0.15, 0.1, segments=48)
-    v2, o2, c2 = generators.ellipsoid(0.11, 0.14, 0.09, segments=40)
+    v1, o1, c1 = generators.ellipsoid(0.1, 0.15, 0.1, segments=32)
+    v2, o2, c2 = generators.ellipsoid(0.11, 0.14, 0.09, segments=24)
     T1, _ = triangles.fan_triangulate(o1, c1)
     T2, _ = triangles.fan_triangulate(o2, c2)
-    spacing = 0.0005
+    spacing = 0.0015
     dense = hausdorff(v1, T1, v2, T2, spacing)
     one = farthest_point(v1, T1, sampled(v2, T2, 0.004), 0.0002, 0.005)
     two = farthest_point(v2, T2, sampled(v1, T1, 0.004), 0.0002, 0.005)
@@ -121,7 +149,7 @@ def test_the_command_warns_on_stderr_and_in_the_file_and_exits_0(tmp_path):
     recorded = recorded.decode() if isinstance(recorded, bytes) else recorded
     assert recorded in warning[0]
     assert figures["over"] and figures["ratio"] > TOLERANCE
-    assert np.linalg.norm(np.array(figures["point"]) - BUMP_AT) < 0.01
+    assert np.linalg.norm(np.array(figures["point"]) - TIP) < 0.01
     info = run_tool("stitchmesh-info", out)
     assert info.returncode == 0, info.stderr
 

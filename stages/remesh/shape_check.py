@@ -12,7 +12,7 @@ the same smooth patch as the stitch vertices. Its bias: (1) where tessellate's C
 a face fall outside the flattened outline (a non-convex face; tessellate refuses those beyond
 placement.REACH) the stitch mesh reaches farther than the proxy, so the proxy can read low
 there; a face whose proxy points leave its corners' box by more than REACH x its diagonal
-(tessellate refuses it) is measured as its flat fan instead; (2) the stitch mesh's own triangles join points of that patch a stitch apart, as the
+(tessellate refuses it), or a face with no area, is measured as its flat fan instead; (2) the stitch mesh's own triangles join points of that patch a stitch apart, as the
 proxy's do, but not the same points, which moves the reading by at most the patch's sagitta
 over a stitch (a stitch squared over 8 x the patch's radius of curvature: under 0.1 % of the
 diagonal wherever the patch bends less sharply than the input); (3) mesh-relax later moves the
@@ -36,13 +36,15 @@ width), and the stitch size that would keep the shape within TOLERANCE.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from stitchmesh.numerics.mvc import polygon_plane_coordinates_batched
-from stitchmesh.numerics.mvc import mean_value_coordinates_batched
+from stitchmesh.numerics.mvc import (DegeneratePolygonError, mean_value_coordinates_batched,
+                                     polygon_plane_coordinates_batched)
 from stitchmesh.numerics.surface_distance import Farthest, farthest_point, sampled
+from stitchmesh.stages.remesh.kernel import Frame, unit_frame
 from stitchmesh.stages.tessellate.placement import REACH
 
 TOLERANCE = 0.01          # of the input's bounding-box diagonal
@@ -99,7 +101,8 @@ class ShapeCheck:
                 "side": self.side, "vertex": self.vertex, "face": self.face,
                 "point": [float(x) for x in self.point], "far": [float(x) for x in self.far],
                 "vertex_point": [float(x) for x in self.vertex_point],
-                "feature": self.feature, "feature_size": self.feature_size,
+                "feature": self.feature,
+                "feature_size": self.feature_size if np.isfinite(self.feature_size) else None,
                 "stitch_size": list(self.stitch_size), "suggested_stitch_size":
                 list(self.suggested), "proxy": "labelled faces at stitch size, placed by mean "
                 "value coordinates as tessellate places stitches"}
@@ -123,13 +126,14 @@ class ShapeCheck:
                      "under a face, for" if self.feature_size < max(fw, fh) else "too tight for")
             why = (f"the input near vertex {self.vertex} at ({at_v}) {what} "
                    f"{self.feature_size:.3g}{u}, {under} {faces}")
-        which = ("the input lies" if self.side == "input" else "the stitches lie")
-        return (f"shape: {which} {100 * self.ratio:.2f} % of the bounding-box diagonal "
-                f"({self.distance:.3g}{u}, to {self.bound:.2g}{u}) from the other at input "
-                f"face {self.face} ({at}), over {100 * TOLERANCE:g} %: "
-                f"{why}: a smaller stitch_size (at most about {self.suggested[0]:.2g} x "
-                f"{self.suggested[1]:.2g}{u}) or smaller face_stitches keeps the shape within "
-                f"{100 * TOLERANCE:g} %")
+        which = ("the input lies {} from the stitch surface" if self.side == "input" else
+                 "the stitch surface lies {} from the input")
+        amount = (f"{100 * self.ratio:.2f} % of the bounding-box diagonal ({self.distance:.3g}"
+                  f"{u}, known to +{self.bound:.2g}{u})")
+        return (f"shape: {which.format(amount)} at input face {self.face} ({at}), over "
+                f"{100 * TOLERANCE:g} %: {why}: a smaller stitch_size (at most about "
+                f"{self.suggested[0]:.2g} x {self.suggested[1]:.2g}{u}) or smaller face_stitches "
+                f"keeps the shape within {100 * TOLERANCE:g} %")
 
 
 # ---------------------------------------------------------------- the proxy
@@ -148,6 +152,27 @@ def _grid(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return i[keep] / m, j[keep] / m, np.array(up + down, np.int64).reshape(-1, 3)
 
 
+def _plane_corners(P3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((f, n, 2) the corners of the polygons P3 (f, n, 3) in their best-fit planes, (f,) bool
+    the degenerate ones (no area, or a first edge of no length): those get a regular n-gon
+    as wide as their corners' box instead, so that their grid is defined (their proxy is the
+    flat fan)."""
+    bad = np.zeros(len(P3), bool)
+    while True:
+        good = np.flatnonzero(~bad)
+        try:
+            P2 = np.zeros(P3.shape[:2] + (2,))
+            P2[good] = polygon_plane_coordinates_batched(P3[good])
+            break
+        except DegeneratePolygonError as err:
+            bad[good[err.index]] = True
+    n = P3.shape[1]
+    a = 2 * np.pi * np.arange(n) / n
+    width = np.linalg.norm(np.ptp(P3[bad], axis=1), axis=1)                 # (b,)
+    P2[bad] = 0.5 * width[:, None, None] * np.stack([np.cos(a), np.sin(a)], axis=1)
+    return P2, bad
+
+
 def stitch_proxy(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
                  spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The proxy of the stitch surface (module docstring): ((p, 3) points, (t, 3) triangles,
@@ -159,7 +184,7 @@ def stitch_proxy(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
         faces = np.flatnonzero(sizes == n)
         idx = offsets[faces][:, None] + np.arange(n)[None, :]
         P3 = vertices[corners[idx]]                                     # (f, n, 3)
-        P2 = polygon_plane_coordinates_batched(P3)                      # (f, n, 2)
+        P2, flat = _plane_corners(P3)                                   # (f, n, 2), (f,)
         centre = P2.mean(axis=1)
         nxt = np.roll(P2, -1, axis=1)
         reach = max(float(np.linalg.norm(P2 - centre[:, None], axis=2).max()),
@@ -184,7 +209,7 @@ def stitch_proxy(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
         for Y, _ in placed:
             gap = (np.maximum(lo[:, None] - Y, 0) + np.maximum(Y - hi[:, None], 0))
             out = np.maximum(out, np.linalg.norm(gap, axis=2).max(axis=1))
-        stray = out > slack                        # tessellate refuses these: flat fan instead
+        stray = (out > slack) | flat               # tessellate refuses these: flat fan instead
         for Y, L in placed:
             Y = np.where(stray[:, None, None], L, Y).reshape(-1, 3)
             pts.append(Y)
@@ -285,7 +310,7 @@ def suggested_size(stitch: tuple[float, float], ratio: float, linear: bool
     sagitta w^2 / 8R). An estimate: remeshing moves the course lines too."""
     k = min(1.0, MARGIN * TOLERANCE / ratio)
     k = k if linear else np.sqrt(k)
-    return tuple(float(f"{s * k:.2g}") for s in stitch)
+    return tuple(float(s * k) for s in stitch)      # rounded to 2 digits in scene units
 
 
 def check_shape(V: np.ndarray, T: np.ndarray, parent: np.ndarray, lm_vertices: np.ndarray,
@@ -296,9 +321,12 @@ def check_shape(V: np.ndarray, T: np.ndarray, parent: np.ndarray, lm_vertices: n
     oriented or not), parent (m,) each one's input face; the labelled mesh (lm_vertices (L,
     3), lm_offsets (F+1,), lm_corners (C,)); stitch_size (width, height) in scene units;
     face_stitches (across, up): a labelled face's size in stitches."""
+    frame = unit_frame(V[np.unique(T)])       # the work in the unit frame: any scale works
+    scale = frame.scale
+    V, lm_vertices = frame.to_unit(V), frame.to_unit(lm_vertices)
+    size = (stitch_size[0] / scale, stitch_size[1] / scale)
     diagonal = float(np.linalg.norm(np.ptp(V[np.unique(T)], axis=0)))
-    stitch = min(stitch_size)
-    PV, PT, _ = stitch_proxy(lm_vertices, lm_offsets, lm_corners, stitch)
+    PV, PT, _ = stitch_proxy(lm_vertices, lm_offsets, lm_corners, min(size))
     start, tol, tree = diagonal / START, diagonal / PRECISION, diagonal / TREE_SAMPLES
     from_input = farthest_point(V, T, sampled(PV, PT, tree), tol, start)
     from_proxy = farthest_point(PV, PT, sampled(V, T, tree), tol, start)
@@ -308,9 +336,22 @@ def check_shape(V: np.ndarray, T: np.ndarray, parent: np.ndarray, lm_vertices: n
     else:
         side, far = "stitches", from_proxy
         point, tri, other = far.nearest, far.nearest_triangle, far.point
-    face_size = (face_stitches[0] * stitch_size[0], face_stitches[1] * stitch_size[1])
-    return _named(V, T, parent, far, side, point, tri, other, diagonal, face_size,
-                  tuple(float(s) for s in stitch_size))
+    face_size = (face_stitches[0] * size[0], face_stitches[1] * size[1])
+    unit = _named(V, T, parent, far, side, point, tri, other, diagonal, face_size, size)
+    return _to_scene(unit, frame, tuple(float(s) for s in stitch_size))
+
+
+def _to_scene(c: ShapeCheck, frame: Frame, stitch: tuple[float, float]) -> ShapeCheck:
+    """The check made in the unit ``frame`` in scene units (``stitch``: the scene's stitch
+    size, as given)."""
+    k = frame.scale
+    length = (lambda x: x) if c.feature == "sharp edge" else (lambda x: x * k)
+    return dataclasses.replace(
+        c, distance=c.distance * k, bound=c.bound * k, diagonal=c.diagonal * k,
+        point=frame.to_scene(c.point), far=frame.to_scene(c.far),
+        vertex_point=frame.to_scene(c.vertex_point), feature_size=length(c.feature_size),
+        face_size=(c.face_size[0] * k, c.face_size[1] * k), stitch_size=stitch,
+        suggested=tuple(float(f"{x * k:.2g}") for x in c.suggested))
 
 
 def _named(V: np.ndarray, T: np.ndarray, parent: np.ndarray, far: Farthest, side: str,

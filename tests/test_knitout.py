@@ -187,3 +187,73 @@ def test_the_verification_sees_violations_and_other_graphs(meshes):
     wrong[i] = wrong[i].replace(" b", " f", 1)        # a back-half knit on the front bed
     ex, v = run_program("\n".join(wrong), Machine())
     assert compare(res.model, res.program, ex.resulting_knit_graph)
+
+
+def pattern_file(tmp_path, columns: int = 6, rows: int = 5) -> str:
+    """A tessellated stockinette sheet written as a stitch-mesh file."""
+    from stitchmesh.formats.hdf5 import KIND_STITCH, StageFile, provenance, write_stage_file
+    from stitchmesh.stages.label.kernel import label_mesh
+    from stitchmesh.stages.tessellate.kernel import tessellate
+
+    v, o, c = generators.sheet(STITCH[0] * columns, STITCH[1] * rows, 1, 1)
+    res = tessellate(label_mesh(v, o, c, stage_defaults("label")).mesh, STITCH,
+                     stage_defaults("tessellate"))
+    source = str(tmp_path / "pattern.h5")
+    write_stage_file(source, StageFile(KIND_STITCH, res.mesh, provenance("test", {}, "x", "m"),
+                                       res.input_mesh))
+    return source
+
+
+def test_the_stage_writes_the_loop_map_and_the_program(tmp_path):
+    """The stage's file work (stages/knitout/cli.py, without the entry point): a pattern
+    file in, a stitch-mesh file with the /knitout loop map and <stem>.k out."""
+    import h5py
+
+    from stitchmesh.formats.hdf5 import read_stage_file
+    from stitchmesh.stages.knitout.cli import knit_file, write_outputs
+    from stitchmesh.stages.knitout.spec import STAGE
+
+    source, output = pattern_file(tmp_path), str(tmp_path / "knitout.h5")
+    params = STAGE.defaults()
+    sf, result, check = knit_file(source, params)
+    assert check.ok and check.loops == 30
+    write_outputs(output, sf, result, str(tmp_path / "knitout.k"))
+    back = read_stage_file(output)
+    assert back.mesh.n_faces == 30
+    with h5py.File(output) as fh:
+        g = fh["knitout"]
+        assert sorted(g) == sorted(["loop_bed", "loop_edge", "loop_face", "loop_needle",
+                                    "loop_pass", "loop_pull", "loop_row"])
+        assert np.array_equal(g["loop_needle"][()], result.program.loop_needle)
+        assert int(g.attrs["passes"]) == result.program.passes == check.passes
+    from knitout_interpreter.run_knitout import run_knitout
+
+    _, _, graph = run_knitout(str(tmp_path / "knitout.k"))
+    assert graph.loop_count == 30
+
+
+def test_the_stage_runs_as_a_registered_command(tmp_path):
+    """python -m stitchmesh.stages.knitout, with the entry point pyproject.toml is to carry
+    declared by a distribution of its own on PYTHONPATH."""
+    import os
+    import subprocess
+    import sys
+
+    info = tmp_path / "ep" / "knitoutstage-0.0.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: knitoutstage\nVersion: 0.0\n")
+    (info / "entry_points.txt").write_text("[stitchmesh.stages]\n"
+                                           "knitout = stitchmesh.stages.knitout.spec:STAGE\n")
+    source, output = pattern_file(tmp_path, 4, 3), str(tmp_path / "out" / "knit.h5")
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "ep"))
+    run = subprocess.run([sys.executable, "-m", "stitchmesh.stages.knitout", source, "-o", output,
+                          "--set", "rack_limit=1"], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "no violations, 12 loops" in run.stderr
+    assert os.path.exists(output) and os.path.exists(str(tmp_path / "out" / "knit.k"))
+    run = subprocess.run([sys.executable, "-m", "stitchmesh.stages.knitout", source, "-o", output,
+                          "--set", "width=3"], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 2 and "needs 4 needles" in run.stderr
+    assert not os.path.exists(output)

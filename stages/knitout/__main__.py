@@ -1,0 +1,5 @@
+import sys
+
+from stitchmesh.stages.knitout.cli import main
+
+sys.exit(main())

@@ -45,15 +45,26 @@ RIB_BAND = [{"op": "pattern", "pattern": "rib-2x2", "rows": [0, 6], "tiling": "p
 
 HEM = {"lowest": "y"}
 HEM_SIDE = {"lowest": "y", "extent": "side"}
-CUFFS = [{"point": [0.48, 0.528, 0.0]}, {"point": [-0.48, 0.528, 0.0]}]   # shirt_sleeve_axes' ends
-# name: (remesh seed choices, tried in turn as a user would from README and
-# docs/stages/remesh.md until one reaches the checks; pattern edits)
+# shirt_sleeve_axes' ends; time 0.24 m = hem-to-underarm (0.48) less cuff-to-underarm (0.24),
+# as docs/stages/remesh.md advises, so that sleeve and body rows reach the underarm together
+# (at time 0 the sleeve rows run on over the shoulders and meet the body's there: the
+# generated yarns then sink 0.91 of a diameter into each other at the shoulder tops, against
+# 0.785 with the times, measured at 6000 faces)
+CUFFS = [{"point": [0.48, 0.528, 0.0], "time": 0.24}, {"point": [-0.48, 0.528, 0.0], "time": 0.24}]
+# name: (remesh choices, tried in turn as a user would from README and docs/stages/remesh.md,
+# then the fix a refusal names (tessellate's small-face refusal: a larger smoothing), until one
+# reaches the checks; pattern edits). A choice is the seeds or {"seeds": [...], parameters}.
+SMOOTH = 10.0
 SHAPES = {
-    "tshirt": ([[HEM], [HEM, *CUFFS]], RIB_BAND),
-    "jacket_open_front": ([[HEM_SIDE], [HEM_SIDE, *CUFFS], [HEM, *CUFFS]], RIB_BAND),
-    "cap_with_slot": ([[HEM], [HEM, {"point": [0.0, 0.05, 0.1]}]], RIB_BAND),
-    "plush_toy": ([[HEM], [{"point": [0.0, 0.24, 0.0]}]], []),
-    "tunnel_part": ([[HEM], [{"point": [-0.06, 0.04, 0.0]}]], []),
+    "tshirt": ([[HEM, *CUFFS], [HEM]], RIB_BAND),
+    "jacket_open_front": ([[HEM_SIDE, *CUFFS], [HEM_SIDE], [HEM, *CUFFS],
+                           {"seeds": [HEM_SIDE, *CUFFS], "smoothing": SMOOTH}], RIB_BAND),
+    "cap_with_slot": ([[HEM], [HEM, {"point": [0.0, 0.05, 0.1]}],
+                       {"seeds": [HEM], "smoothing": SMOOTH}], RIB_BAND),
+    "plush_toy": ([[HEM], [{"point": [0.0, 0.24, 0.0]}],
+                   {"seeds": [{"point": [0.0, 0.24, 0.0]}], "smoothing": SMOOTH}], []),
+    "tunnel_part": ([[HEM], [{"point": [-0.06, 0.04, 0.0]}],
+                     {"seeds": [HEM], "smoothing": SMOOTH}], []),
     "two_flat_sheets": ([[HEM_SIDE]], []),
     "capped_cylinder": ([[HEM]], []),
 }
@@ -185,7 +196,7 @@ STAGES = ("remesh", "tessellate", "pattern", "mesh-relax", "yarn-gen", "yarn-rel
 
 
 def run_stages(name: str, seeds: list[dict], size: tuple[float, float], max_steps: int,
-               folder: str) -> dict:
+               folder: str, remesh_extra: dict | None = None) -> dict:
     """The stages for one choice of seeds: 'reached' (the last stage done), 'refused' or
     'crashed' ("stage: Error: message"), 'seconds' per stage and the stages' results under
     the names remesh, tessellate (its result), pattern (the stitch mesh), mesh_relax (the
@@ -213,7 +224,8 @@ def run_stages(name: str, seeds: list[dict], size: tuple[float, float], max_step
     where = os.path.join(folder, f"garment-{name}")
 
     def remesh_():
-        return remesh(v, o, c, dict(stage_defaults("remesh"), seeds=seeds), size)
+        return remesh(v, o, c, dict(stage_defaults("remesh"), seeds=seeds, **(remesh_extra or {})),
+                      size)
 
     def tessellate_():
         return tessellate(out["remesh"].mesh, size, stage_defaults("tessellate"))
@@ -336,18 +348,24 @@ def run_shape(name: str, faces: int, max_steps: int, folder: str, log=print) -> 
     v, o, c = garment_shapes.GENERATORS[name]()
     size = stitch_size(v, o, c, max(faces, FACES_AT_LEAST.get(name, 0)))
     best, attempts = None, []
-    for seeds in choices:
-        run = run_stages(name, seeds, size, max_steps, folder)
+    for choice in choices:
+        # a choice is the seeds, or {"seeds": [...], other remesh parameters} (a fix a refusal
+        # named, such as a larger smoothing)
+        seeds = choice if isinstance(choice, list) else choice["seeds"]
+        extra = {} if isinstance(choice, list) else {k: v for k, v in choice.items() if k != "seeds"}
+        run = run_stages(name, seeds, size, max_steps, folder, extra)
         stop = run.get("refused") or run.get("crashed")
-        attempts.append(dict(seeds=seeds, reached=run["reached"], stopped=stop,
+        attempts.append(dict(seeds=seeds, remesh=extra, reached=run["reached"], stopped=stop,
                              seconds=run["seconds"]))
-        log(f"  seeds {seeds}: reached {run['reached']}" + (f"; {stop[:300]}" if stop else ""))
+        log(f"  seeds {seeds}{f' remesh {extra}' if extra else ''}: reached {run['reached']}"
+            + (f"; {stop[:300]}" if stop else ""))
         rank = STAGES.index(run["reached"]) if run["reached"] in STAGES else -1
         if best is None or rank > best[0]:
-            best = (rank, seeds, run)
+            best = (rank, choice, run)
         if run["reached"] == "checks":
             break
-    _, seeds, run = best
+    _, choice, run = best
+    seeds = choice if isinstance(choice, list) else choice["seeds"]
     rec = dict(name=name, input_faces=int(len(o) - 1), stitch_size_mm=[1e3 * s for s in size],
                seeds=seeds, pattern=edits[0]["pattern"] if edits else "stockinette",
                reached=run["reached"], seconds=run["seconds"], attempts=attempts)
@@ -505,10 +523,12 @@ def table(results: list[dict], faces: int, max_steps: int) -> str:
                      f"{r.get('rows', '-')} | {r.get('stitch_faces', '-')} | {shape} | "
                      f"{r.get('far_vertices_tessellate', '-')} | {inv} | "
                      f"{mrel} | {sleeve} | {yr} | {checks} |")
-    lines += ["", "## Seed choices tried (in turn, until one reached the checks)", ""]
+    lines += ["", "## Seed (and remesh) choices tried (in turn, until one reached the checks)", ""]
     for r in results:
         for a in r["attempts"]:
-            lines.append(f"- {r['name']} seeds {json.dumps(a['seeds'])}: reached {a['reached']}"
+            lines.append(f"- {r['name']} seeds {json.dumps(a['seeds'])}"
+                         + (f" remesh {json.dumps(a['remesh'])}" if a.get("remesh") else "")
+                         + f": reached {a['reached']}"
                          + (f"; {a['stopped'].splitlines()[0]}" if a["stopped"] else ""))
     lines += ["", "## Refusals and failures (of the choice shown)", ""]
     for r in results:

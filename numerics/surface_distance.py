@@ -159,17 +159,22 @@ def _nearest_exact(F: np.ndarray, two: Sampled, neighbours: int, chunk: int = 65
     return out_d, out_q, out_t
 
 
-def _split(cells: np.ndarray) -> np.ndarray:
-    """(4c, 3, 3) the midpoint split of triangles cells (c, 3, 3)."""
+def _split(P: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(points P (p, 3) with the midpoints of the edges of cells (c, 3) (indices into P)
+    appended, (4c, 3) the cells' midpoint splits, indices into those points)."""
     a, b, c = cells[:, 0], cells[:, 1], cells[:, 2]
-    ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
-    return np.concatenate([np.stack(t, axis=1) for t in
-                           ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    base = len(P) + 3 * np.arange(len(cells))
+    mids = np.stack([(P[a] + P[b]) / 2, (P[b] + P[c]) / 2, (P[c] + P[a]) / 2], axis=1)
+    ab, bc, ca = base, base + 1, base + 2
+    split = np.concatenate([np.stack(t, axis=1) for t in
+                            ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    return np.concatenate([P, mids.reshape(-1, 3)]), split
 
 
-def _longest(cells: np.ndarray) -> np.ndarray:
-    """(c,) the longest edge of each triangle cells (c, 3, 3)."""
-    return np.linalg.norm(cells - np.roll(cells, -1, axis=1), axis=2).max(axis=1)
+def _longest(P: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(c,) the longest edge of each triangle cells (c, 3) over the points P (p, 3)."""
+    X = P[cells]
+    return np.linalg.norm(X - np.roll(X, -1, axis=1), axis=2).max(axis=1)
 
 
 def farthest_point(V: np.ndarray, T: np.ndarray, two: Sampled, tolerance: float,
@@ -185,31 +190,33 @@ def farthest_point(V: np.ndarray, T: np.ndarray, two: Sampled, tolerance: float,
     within its spacing). The distance being 1-Lipschitz, no point of a cell is farther than
     its farthest corner plus the farthest any point of it lies from its nearest corner (at
     most the longest edge / sqrt(3): the circumradius of an acute triangle, half the longest
-    edge of an obtuse one): that is the cell's upper bound. The cells start
-    at most ``start`` on a side; each round keeps the cells whose upper bound passes the
-    largest corner distance found (the lower bound, L) by more than ``tolerance``, at most
+    edge of an obtuse one): that is the cell's upper bound. The cells start at most
+    ``start`` on a side; each round keeps the cells whose upper bound passes the largest
+    corner distance found (the lower bound, L) by more than ``tolerance``, at most
     ``at_most`` of them (the highest), and splits them in four, until none is left or after
-    ``rounds``. ``bound`` = (the largest upper bound of any cell left, dropped ones included)
-    - L: the true largest distance lies in [L, L + bound] (where no nearest triangle was
-    missed)."""
-    cells = V[T]
-    owner = np.arange(len(T))
+    ``rounds``; every corner is measured once. ``bound`` = (the largest upper bound of any
+    cell left, dropped ones included) - L: the true largest distance lies in [L, L + bound]
+    (where no nearest triangle was missed)."""
+    P, cells, owner = np.asarray(V, float), np.asarray(T, np.int64), np.arange(len(T))
     while True:                                               # cells at most `start` long
-        big = _longest(cells) > start
+        big = _longest(P, cells) > start
         if not big.any():
             break
-        cells = np.concatenate([cells[~big], _split(cells[big])])
+        P, split = _split(P, cells[big])
+        cells = np.concatenate([cells[~big], split])
         owner = np.concatenate([owner[~big], np.tile(owner[big], 4)])
-    best, dropped = None, 0.0
+    d, Q, q_tri = np.full(len(P), np.nan), np.zeros((len(P), 3)), np.zeros(len(P), np.int64)
+    best, dropped, top = None, 0.0, 0.0
     for _ in range(rounds):
-        corners, slot = np.unique(cells.reshape(-1, 3), axis=0, return_inverse=True)
-        d, Q, q_tri = _nearest_exact(corners, two, neighbours)       # shared corners once
-        d3 = d[slot.reshape(-1)].reshape(-1, 3)
+        need = np.unique(cells)
+        need = need[np.isnan(d[need])]                        # each corner measured once
+        d[need], Q[need], q_tri[need] = _nearest_exact(P[need], two, neighbours)
+        d3 = d[cells]
         k = int(np.argmax(d3))
         if best is None or d3.flat[k] > best[0]:
-            j = int(slot.reshape(-1)[k])
-            best = (float(d[j]), corners[j], int(owner[k // 3]), Q[j], int(q_tri[j]))
-        upper = d3.max(axis=1) + _longest(cells) / np.sqrt(3.0)
+            j = int(cells.flat[k])
+            best = (float(d[j]), P[j], int(owner[k // 3]), Q[j], int(q_tri[j]))
+        upper = d3.max(axis=1) + _longest(P, cells) / np.sqrt(3.0)
         live = np.flatnonzero(upper > best[0] + tolerance)
         if len(live) > at_most:
             order = live[np.argsort(-upper[live], kind="stable")]
@@ -218,7 +225,11 @@ def farthest_point(V: np.ndarray, T: np.ndarray, two: Sampled, tolerance: float,
         top = max(dropped, float(upper[live].max()) if len(live) else best[0] + tolerance)
         if not len(live):
             break
-        cells, owner = _split(cells[live]), np.tile(owner[live], 4)
-    top = max(dropped, top)
+        P, cells = _split(P, cells[live])
+        owner = np.tile(owner[live], 4)
+        grown = len(P) - len(d)
+        d = np.concatenate([d, np.full(grown, np.nan)])
+        Q = np.concatenate([Q, np.zeros((grown, 3))])
+        q_tri = np.concatenate([q_tri, np.zeros(grown, np.int64)])
     return Farthest(best[0], best[1], best[2], best[3], best[4], max(0.0, top - best[0]),
                     dropped <= best[0] + tolerance)

@@ -198,12 +198,14 @@ def stitch_proxy(vertices: np.ndarray, offsets: np.ndarray, corners: np.ndarray,
         for k in range(n):                 # fan triangle (centre, corner k, corner k + 1)
             X = (centre[:, None, :] + a[None, :, None] * (P2[:, k] - centre)[:, None, :]
                  + b[None, :, None] * (nxt[:, k] - centre)[:, None, :])   # (f, g, 2)
-            w = mean_value_coordinates_batched(np.repeat(P2, len(a), axis=0),
-                                               X.reshape(-1, 2))            # (f g, n)
-            Y = np.einsum("qn,qnd->qd", w, np.repeat(P3, len(a), axis=0)).reshape(len(faces),
-                                                                                 len(a), 3)
             L = (C3[:, None, :] + a[None, :, None] * (P3[:, k] - C3)[:, None, :]
                  + b[None, :, None] * (P3[:, (k + 1) % n] - C3)[:, None, :])
+            Y = L.copy()                   # on the outline (a + b = 1): linear, as MVC is
+            inner = np.flatnonzero(a + b < 1 - 1e-12)
+            w = mean_value_coordinates_batched(np.repeat(P2, len(inner), axis=0),
+                                               X[:, inner].reshape(-1, 2))   # (f g', n)
+            Y[:, inner] = np.einsum("qn,qnd->qd", w, np.repeat(P3, len(inner), axis=0)
+                                    ).reshape(len(faces), len(inner), 3)
             placed.append((Y, L))
         out = np.zeros(len(faces))
         for Y, _ in placed:

@@ -65,6 +65,10 @@ def knitted(mesh, machine: Machine = Machine()):
     return res, verify(res.model, res.program, machine)
 
 
+def types_of(mesh) -> np.ndarray:
+    return np.asarray([str(mesh.stitch_type_names[t]) for t in mesh.face_stitch_type])
+
+
 def types(mesh) -> Counter:
     return Counter(str(mesh.stitch_type_names[t]) for t in mesh.face_stitch_type)
 
@@ -73,9 +77,12 @@ def check_equal(mesh, res, v) -> None:
     """Zero violations, our graph equals the machine's, one loop per top course edge."""
     assert v.violations == []
     assert v.differences == []
-    assert v.loops == res.model.n_loops == mesh.n_faces      # every face here is 1-1
+    made = mesh.face_top_count()
+    made[types_of(mesh) == "cast-on"] = np.maximum(made[types_of(mesh) == "cast-on"], 1)
+    assert v.loops == res.model.n_loops == int(made.sum())     # one loop per top edge
     assert v.passes == res.program.passes
     rows = [len(x) for x in res.model.row_loops]
+    assert v.loops == sum(rows)
     # knit-graphs starts a course where a loop works one of the course: the bind-off chain
     assert v.course_loops == rows[:-1] + [1] * rows[-1]
 
@@ -131,6 +138,50 @@ def test_the_loop_map_follows_the_rows(meshes):
     assert text.startswith(";!knitout-2\n")
     assert [ln.split()[0] for ln in p.lines if ln.split()[0] in
             ("inhook", "releasehook", "outhook")] == ["inhook", "releasehook", "outhook"]
+
+
+# the built-in library on a 12x10 sheet: knitted, or refused naming what has no plan
+LIBRARY = {"basketweave": None, "braid-cable": "cable edge", "diagonal-eyelets": None,
+           "flame-ribbing": "'kyk'", "garter": None, "moss": None, "reverse-stockinette": None,
+           "rib-1x1": None, "rib-2x2": None, "ridged-feather": None, "seed": None,
+           "stockinette": None}
+
+
+@pytest.mark.parametrize("pattern", sorted(LIBRARY))
+def test_library_patterns(pattern):
+    mesh = sheet(12, 10, pattern)
+    refusal = LIBRARY[pattern]
+    if refusal is None:
+        check_equal(mesh, *knitted(mesh))
+        return
+    with pytest.raises(KnitoutError, match=refusal) as err:
+        knitout(mesh, Machine())
+    assert err.value.faces and str(err.value).startswith(("face ", "edge "))
+
+
+def test_lace_decreases_and_yarn_overs():
+    """k2tog / ssk (d12k, d21k) stacked by transfers, yarn-overs tucked on the needle they
+    leave empty (ridged feather: d21k, yk, ky, d12k)."""
+    mesh = sheet(12, 10, "ridged-feather")
+    res, v = knitted(mesh)
+    check_equal(mesh, res, v)
+    m = res.model
+    two = [x for x in range(m.n_loops) if len(m.loop_parents[x]) == 2]
+    none = [x for x in range(m.n_loops) if m.loop_row[x] > 0 and not m.loop_parents[x]]
+    assert len(two) == types(mesh)["d21k"] + types(mesh)["d12k"] == 8
+    assert len(none) == types(mesh)["yk"] + types(mesh)["ky"] == 8
+    needle = res.program.loop_needle
+    for r in range(1, len(m.rows)):          # a row keeps its needles: no empty needle left
+        assert sorted(needle[m.row_loops[r]]) == sorted(needle[m.row_loops[r - 1]])
+    assert 1 <= res.program.max_rack <= 2
+
+
+def test_shaping_is_refused_naming_the_row():
+    mesh = stitch_mesh("tapered_tube", radius_bottom=0.02, radius_top=0.01, height=0.04,
+                       segments=8, rings=5)
+    with pytest.raises(KnitoutError, match="row 3 makes 16 loops from 24") as err:
+        knitout(mesh, Machine())
+    assert len(err.value.faces) == 16
 
 
 @settings(max_examples=8, deadline=None)

@@ -11,14 +11,17 @@ import numpy as np
 
 from stitchmesh.errors import FacesError
 from stitchmesh.formats.mesh import KnitMesh
-from stitchmesh.formats.schema import EDGE_COURSE, FLAG_MISMATCH
+from stitchmesh.formats.schema import EDGE_COURSE, FLAG_CABLE, FLAG_MISMATCH
 
 KNIT, PURL, NO_PULL = 1, -1, 0     # pull direction seen from the fabric's front side
 
-# stitch type -> plan: the pull of each top loop through the loops below ('k' knit, 'p' purl),
-# or a border plan; a type missing here has no machine plan and is refused naming the face
+# stitch type -> plan: one letter per top loop, left to right ('k' knitted through the loops
+# below, 'p' purled, 'y' a yarn-over pulled through none), or a border plan; (bottom, top)
+# course edges the plan is for. A type missing here has no machine plan: refused naming the face
 PLANS = {"k": "k", "p": "p", "cast-on": "cast-on", "bind-off": "bind-off",
-         "d12k": "k", "d21k": "k", "d12p": "p", "d21p": "p"}
+         "d12k": "k", "d21k": "k", "d12p": "p", "d21p": "p", "yk": "yk", "ky": "ky"}
+SHAPES = {"d12k": (2, 1), "d21k": (2, 1), "d12p": (2, 1), "d21p": (2, 1), "yk": (1, 2),
+          "ky": (1, 2)}
 STACKS = {"d12k": (0, 1), "d21k": (1, 0), "d12p": (0, 1), "d21p": (1, 0)}
 
 
@@ -37,7 +40,8 @@ class LoopModel:
     course edge; loop_row: (L,) int32; row_loops: R arrays of the loops each row makes, left to
     right; row_heads: R arrays of the loops each row works (its faces' bottom edges), left to
     right; loop_parents: L lists of the loops it is pulled through, bottom of the stack first;
-    loop_pull: (L,) int8 KNIT, PURL or NO_PULL (cast-on loops), seen from the fabric's front.
+    loop_pull: (L,) int8 KNIT, PURL or NO_PULL (cast-on loops, yarn-overs), seen from the
+    fabric's front.
     """
 
     rows: list[np.ndarray]
@@ -74,7 +78,7 @@ def _refuse_types(mesh: KnitMesh) -> None:
     b, t = mesh.face_bottom_count, mesh.face_top_count()
     for f in range(mesh.n_faces):
         name = names[int(mesh.face_stitch_type[f])]
-        want = (2, 1) if name in STACKS else (1, 1)
+        want = SHAPES.get(name, (1, 1))
         if name == "cast-on":
             ok = t[f] >= 1
         else:
@@ -131,12 +135,23 @@ def _refuse_mismatch(mesh: KnitMesh) -> None:
                            "no machine plan", element=f"edge {e}", faces=faces)
 
 
+def _refuse_cables(mesh: KnitMesh) -> None:
+    """KnitoutError naming the faces of the first cable edge (cables have no plan yet)."""
+    bad = np.flatnonzero(mesh.edge_flags & FLAG_CABLE)
+    if len(bad):
+        e = int(bad[0])
+        faces = [int(x) for x in mesh.edge_faces[e] if x >= 0]
+        raise KnitoutError(f"course edge {e} is a cable edge (faces {faces}): cables have no "
+                           "machine plan yet", element=f"edge {e}", faces=faces)
+
+
 def _row_plans(mesh: KnitMesh, rows: list[np.ndarray]) -> list[str]:
     """'cast-on' for row 0, 'bind-off' for the last row, 'knit' between; a border type
     elsewhere, or a first (last) row not all cast-on (bind-off), is refused naming the row."""
     plans = []
     for r, faces in enumerate(rows):
         kinds = {PLANS[face_type(mesh, f)] for f in faces}
+        kinds = {k if k in ("cast-on", "bind-off") else "knit" for k in kinds}
         want = "cast-on" if r == 0 else "bind-off" if r == len(rows) - 1 else None
         if want is not None and kinds != {want}:
             raise KnitoutError(f"row {r} mixes {sorted(kinds)}: only a first row all cast-on "
@@ -153,12 +168,13 @@ def _row_plans(mesh: KnitMesh, rows: list[np.ndarray]) -> list[str]:
 def loop_model(mesh: KnitMesh) -> LoopModel:
     """Our knit graph of ``mesh`` (a stitch mesh of a flat piece or a tube): its loops, which
     loops each is pulled through and which way. Refuses (KnitoutError) a face type or shape
-    with no plan, mismatched wale directions, a row in pieces, rows mixing flat and closed, and
+    with no plan, cable edges, mismatched wale directions, a row in pieces, rows mixing flat and closed, and
     rows that work loops of rows other than the one below them (short rows)."""
     if not mesh.is_stitch_mesh:
         raise KnitoutError("not a stitch mesh (no face_stitch_type)", element="/mesh")
     _refuse_types(mesh)
     _refuse_mismatch(mesh)
+    _refuse_cables(mesh)
     rows, closed = [], []
     for r in range(mesh.n_rows()):
         order, ring = _row_order(mesh, np.flatnonzero(mesh.face_row == r), r)
@@ -191,15 +207,17 @@ def _loops(mesh: KnitMesh, rows: list[np.ndarray], closed: np.ndarray,
                                                             loop_of_edge, rows_out)
             heads += below
             stack = STACKS.get(name, tuple(range(len(below))))
-            for e in top:
+            plan = PLANS[name]
+            for j, e in enumerate(top):
+                letter = plan[j] if plan not in ("cast-on", "bind-off") else plan
                 loop_of_edge[e] = len(faces_out)
                 made.append(len(faces_out))
                 faces_out.append(int(f))
                 edges_out.append(e)
                 rows_out.append(r)
-                parents.append([below[k] for k in stack])
-                plan = PLANS[name]
-                pulls.append(PURL if plan == "p" else NO_PULL if plan == "cast-on" else KNIT)
+                parents.append([] if letter == "y" else [below[k] for k in stack])
+                pulls.append(PURL if letter == "p" else NO_PULL if letter in ("cast-on", "y")
+                             else KNIT)
         row_loops.append(np.asarray(made, dtype=np.int64))
         row_heads.append(np.asarray(heads, dtype=np.int64))
         if r and sorted(heads) != sorted(row_loops[r - 1].tolist()):

@@ -181,24 +181,85 @@ def _pass_order(w: _Writer, heads: list[int], tube: bool, direction: str):
     return [("-", sorted(back, key=key.get, reverse=True)), ("+", sorted(front, key=key.get))]
 
 
+def _slots(w: _Writer, model: LoopModel, r: int) -> list[tuple[int, int]]:
+    """The needles of row ``r``'s loops, left to right: those of the loops it works, in the
+    same order (a row that keeps the loop count; shaping is refused naming the row)."""
+    heads, made = model.row_heads[r], model.row_loops[r]
+    if len(made) != len(heads):
+        raise KnitoutError(f"row {r} makes {len(made)} loops from {len(heads)}: shaping by "
+                           "shifting loops along the bed is not scheduled yet",
+                           element=f"row {r}", faces=[int(f) for f in model.rows[r]])
+    return [w.where[int(h)][1] for h in heads]
+
+
+def _gather(w: _Writer, model: LoopModel, made: list[int], slot: list[int],
+            tube: bool) -> None:
+    """Bring every loop a new loop works onto the new loop's needle and bed: loops that
+    change needle go to the empty needle opposite (rack 0; a loop on its stitch's bed
+    already moves too), then across at the rack of their move; the others change bed at
+    rack 0."""
+    depart, across, stay = [], {}, []
+    for c, n in zip(made, slot):
+        want = (_needed_bed(tube, n, int(model.loop_pull[c])), n)
+        for h in model.loop_parents[c]:
+            at = w.where[h]
+            if at[1] != n:
+                if at[0] == want[0]:
+                    depart.append((h, 1 - at[0], at[1]))
+                across.setdefault(h, want)
+            elif at[0] != want[0]:
+                stay.append((h, *want))
+    w.xfers(0, depart + stay)
+    by_rack: dict[int, list] = {}
+    for h, to in across.items():
+        by_rack.setdefault(_rack_between(w.where[h], to), []).append((h, *to))
+    for rack in sorted(by_rack, key=abs):
+        w.xfers(rack, by_rack[rack])
+
+
 def _knit_row(w: _Writer, model: LoopModel, r: int, tube: bool) -> None:
-    """Transfers to the beds the row's stitches need, then its knit pass(es)."""
+    """Transfers to the needles and beds the row's stitches need (decreases stacked, each
+    yarn-over's needle emptied), then its knit pass(es), yarn-overs tucked."""
     made = [int(x) for x in model.row_loops[r]]
-    child = {model.loop_parents[c][-1]: c for c in made}
-    moves = []
-    for h, c in child.items():
-        bed, n = w.where[h]
-        want = _needed_bed(tube, n, int(model.loop_pull[c]))
-        if want != bed:
-            moves.append((h, want, n))
-    w.xfers(0, moves)
+    slot = _slots(w, model, r)
+    _gather(w, model, made, slot, tube)
     direction = "-" if r % 2 else "+"
-    for d, heads in _pass_order(w, list(child), tube, direction):
-        w.stitches("knit", d, [(child[h], *w.where[h]) for h in heads])
-        for h in heads:
-            c = child[h]
-            w.p.loop_side[c] = w.p.loop_side[h]
-            del w.where[h]
+    at = {c: (_needed_bed(tube, n, int(model.loop_pull[c])), n) for c, n in zip(made, slot)}
+    for d, loops in _loop_passes(made, at, tube, direction):
+        for c in loops:
+            for h in model.loop_parents[c]:
+                del w.where[h]
+        groups = [(c, *at[c]) for c in loops]
+        _stitch_pass(w, model, d, groups)
+        for c in loops:
+            w.p.loop_side[c] = -1 if tube and _home(True, at[c][1]) == BACK else 1
+
+
+def _loop_passes(made: list[int], at: dict, tube: bool, direction: str):
+    """The row's passes: [(direction, new loops in pass order)]; a tube's ring is its back
+    half leftwards, then its front half rightwards."""
+    key = {c: at[c][1] for c in made}
+    if not tube:
+        return [(direction, sorted(made, key=key.get, reverse=direction == "-"))]
+    back = [c for c in made if _home(True, key[c]) == BACK]
+    front = [c for c in made if _home(True, key[c]) == FRONT]
+    return [("-", sorted(back, key=key.get, reverse=True)), ("+", sorted(front, key=key.get))]
+
+
+def _stitch_pass(w: _Writer, model: LoopModel, d: str, groups: list) -> None:
+    """One pass: a knit for a loop pulled through loops, a tuck on the empty needle for a
+    yarn-over."""
+    if not groups:
+        return
+    w.rack(0)
+    for loop, bed, n in groups:
+        op = "knit" if model.loop_parents[loop] else "tuck"
+        w.line(f"{op} {d} {BED_NAMES[bed]}{n} {w.m.carrier}")
+        p = w.p
+        p.loop_bed[loop], p.loop_needle[loop], p.loop_pass[loop] = bed, n, p.passes
+        p.loop_line[loop] = len(w.lines)
+        w.where[loop] = (bed, n)
+    w.p.passes += 1
 
 
 def _move(w: _Writer, loop: int, to: tuple[int, int]) -> None:

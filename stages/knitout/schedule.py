@@ -6,7 +6,10 @@ right, odd rows go leftwards); a purl is a knit on the back bed, its loop moved 
 transfer at rack 0 before the pass. A tube is knitted at half gauge: the first half of each
 ring (in the ring's left-to-right order, the larger half for an odd count) on the odd back
 needles, leftwards, the second half on the even front needles, rightwards, so every needle has an empty one opposite it for the
-transfers of purls. Cast-on: alternating tucks (two passes of tucks on every other loop,
+transfers of purls. In a row that keeps the loop count each new loop takes the needle of the
+loop below at its place in the row: the loops a decrease works are moved there and stacked
+(by the empty needle opposite, then across at the rack of the move) and a yarn-over is a tuck
+on the needle left empty. Cast-on: alternating tucks (two passes of tucks on every other loop,
 twice for a tube); bind-off: a chain, each loop knitted through its head and the bind-off
 loop before it, moved onto the head's needle by transfers (rack within the limit). The
 carrier comes in with the yarn-inserting hook (inhook, released after the cast-on) and goes

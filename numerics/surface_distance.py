@@ -49,11 +49,13 @@ def distances(V1: np.ndarray, T1: np.ndarray, V2: np.ndarray, T2: np.ndarray,
 
 # ---------------------------------------------------------------- coarse to fine, with places
 
-def sample_points(V: np.ndarray, T: np.ndarray, spacing: float
+def sample_points(V: np.ndarray, T: np.ndarray, spacing: float, inside: bool = False
                   ) -> tuple[np.ndarray, np.ndarray]:
     """((k, 3) points on the triangles T (m, 3) over V (n, 3) at most ``spacing`` apart (the
     barycentric grid of surface_samples, corners included once per triangle), (k,) int64 the
-    triangle of each)."""
+    triangle of each). inside: only the grid points inside each triangle and its centroid,
+    so that no two triangles share a sample (a k-d tree's nearest samples then name k
+    different triangles more often)."""
     P0, P1, P2 = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
     longest = np.max([np.linalg.norm(P1 - P0, axis=1), np.linalg.norm(P2 - P1, axis=1),
                       np.linalg.norm(P0 - P2, axis=1)], axis=0)
@@ -62,8 +64,10 @@ def sample_points(V: np.ndarray, T: np.ndarray, spacing: float
     for n in np.unique(steps):
         sel = np.flatnonzero(steps == n)
         i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-        keep = i + j <= n
-        a, b = i[keep] / n, j[keep] / n
+        keep = (i > 0) & (j > 0) & (i + j < n) if inside else i + j <= n
+        a, b = np.append(i[keep] / n, 1 / 3), np.append(j[keep] / n, 1 / 3)
+        if not inside:
+            a, b = a[:-1], b[:-1]
         p = (P0[sel, None, :] + a[None, :, None] * (P1[sel] - P0[sel])[:, None, :]
              + b[None, :, None] * (P2[sel] - P0[sel])[:, None, :])
         pts.append(p.reshape(-1, 3))
@@ -132,8 +136,9 @@ class Sampled:
 
 
 def sampled(V: np.ndarray, T: np.ndarray, spacing: float) -> Sampled:
-    """The surface (V (n, 3), T (m, 3)) sampled at most ``spacing`` apart, with its tree."""
-    P, tri = sample_points(V, T, spacing)
+    """The surface (V (n, 3), T (m, 3)) sampled at most ``spacing`` apart inside its
+    triangles (sample_points(inside=True)), with its tree."""
+    P, tri = sample_points(V, T, spacing, inside=True)
     return Sampled(V, T, P, tri, spacing, cKDTree(P))
 
 

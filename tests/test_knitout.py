@@ -160,8 +160,9 @@ def test_library_patterns(pattern):
 
 
 def test_lace_decreases_and_yarn_overs():
-    """k2tog / ssk (d12k, d21k) stacked by transfers, yarn-overs tucked on the needle they
-    leave empty (ridged feather: d21k, yk, ky, d12k)."""
+    """k2tog / ssk (d12k, d21k) stacked by transfers in their stacking order (the front loop
+    arrives last), yarn-overs tucked on the needle they leave empty (ridged feather: d21k,
+    yk, ky, d12k)."""
     mesh = sheet(12, 10, "ridged-feather")
     res, v = knitted(mesh)
     check_equal(mesh, res, v)
@@ -170,6 +171,15 @@ def test_lace_decreases_and_yarn_overs():
     none = [x for x in range(m.n_loops) if m.loop_row[x] > 0 and not m.loop_parents[x]]
     assert len(two) == types(mesh)["d21k"] + types(mesh)["d12k"] == 8
     assert len(none) == types(mesh)["yk"] + types(mesh)["ky"] == 8
+    # the stacking order is compared: the other order (ssk for k2tog) is seen
+    import copy
+
+    flipped = copy.deepcopy(m)
+    for x in two:
+        flipped.loop_parents[x] = flipped.loop_parents[x][::-1]
+    ex, _ = run_program(res.text, Machine())
+    found = compare(flipped, res.program, ex.resulting_knit_graph)
+    assert len(found) == 8 and all("stacked" in d for d in found)
     needle = res.program.loop_needle
     for r in range(1, len(m.rows)):          # a row keeps its needles: no empty needle left
         assert sorted(needle[m.row_loops[r]]) == sorted(needle[m.row_loops[r - 1]])

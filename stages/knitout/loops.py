@@ -39,7 +39,9 @@ class LoopModel:
     'bind-off'); loop_face: (L,) int64 the face that makes the loop; loop_edge: (L,) int64 its
     course edge; loop_row: (L,) int32; row_loops: R arrays of the loops each row makes, left to
     right; row_heads: R arrays of the loops each row works (its faces' bottom edges), left to
-    right; loop_parents: L lists of the loops it is pulled through, bottom of the stack first;
+    right; loop_parents: L lists of the loops it is pulled through, the front of the stack first
+    (the catalog's stacking order: the first lies in front, seen from the side the new loop is
+    pulled to);
     loop_pull: (L,) int8 KNIT, PURL or NO_PULL (cast-on loops, yarn-overs), seen from the
     fabric's front.
     """

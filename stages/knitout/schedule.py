@@ -86,9 +86,11 @@ class _Writer:
                          np.full(n_loops, -1, np.int32), np.zeros(n_loops, np.int64),
                          np.ones(n_loops, np.int8))
         self.where: dict[int, tuple[int, int]] = {}     # live loop -> (bed, needle)
+        self.open_xfers: set[tuple[int, int]] | None = None   # sources of the last xfer pass
 
     def line(self, text: str) -> None:
         self.lines.append(text)
+        self.open_xfers = None
 
     def rack(self, r: int) -> None:
         if r == self.rack_now:
@@ -117,17 +119,23 @@ class _Writer:
         self.p.passes += 1
 
     def xfers(self, rack: int, moves: list[tuple[int, int, int]]) -> None:
-        """One transfer pass at ``rack``: ``moves`` lists (loop, to bed, to needle); every
-        loop's source is where it is now, on the other bed."""
+        """A transfer pass at ``rack`` (counted with the one before when the machine runs them
+        as one: same rack, no source needle used twice): ``moves`` lists (loop, to bed, to
+        needle); every loop's source is where it is now, on the other bed."""
         if not moves:
             return
         self.rack(rack)
+        sources = {self.where[m[0]] for m in moves}
+        merged = self.open_xfers is not None and not (sources & self.open_xfers)
+        used = (self.open_xfers or set()) | sources if merged else sources
         for loop, bed, n in sorted(moves, key=lambda m: self.where[m[0]][1]):
             fb, fn = self.where[loop]
             self.line(f"xfer {BED_NAMES[fb]}{fn} {BED_NAMES[bed]}{n}")
             self.where[loop] = (bed, n)
             self.p.transfers += 1
-        self.p.passes += 1
+        # the machine runs transfers at one rack from needles not yet used as one pass
+        self.p.passes += 0 if merged else 1
+        self.open_xfers = used
 
 
 def _rack_between(a: tuple[int, int], b: tuple[int, int]) -> int:
@@ -197,27 +205,31 @@ def _slots(w: _Writer, model: LoopModel, r: int) -> list[tuple[int, int]]:
 
 def _gather(w: _Writer, model: LoopModel, made: list[int], slot: list[int],
             tube: bool) -> None:
-    """Bring every loop a new loop works onto the new loop's needle and bed: loops that
-    change needle go to the empty needle opposite (rack 0; a loop on its stitch's bed
-    already moves too), then across at the rack of their move; the others change bed at
-    rack 0."""
-    depart, across, stay = [], {}, []
+    """Bring every loop a new loop works onto the new loop's needle and bed, stacked so that
+    the front of its stack (the first of loop_parents) arrives last: the bottom loop stays
+    (changing bed at rack 0 if need be); the others go to the empty needle opposite (rack 0),
+    then across, one layer of the stack after the other, at the rack of each move."""
+    depart, stay, layers = [], [], []
     for c, n in zip(made, slot):
         want = (_needed_bed(tube, n, int(model.loop_pull[c])), n)
-        for h in model.loop_parents[c]:
+        for k, h in enumerate(reversed(model.loop_parents[c])):
             at = w.where[h]
-            if at[1] != n:
-                if at[0] == want[0]:
-                    depart.append((h, 1 - at[0], at[1]))
-                across.setdefault(h, want)
-            elif at[0] != want[0]:
-                stay.append((h, *want))
+            if k == 0 and at[1] == n:
+                if at[0] != want[0]:
+                    stay.append((h, *want))
+                continue
+            if at[0] == want[0]:
+                depart.append((h, 1 - at[0], at[1]))
+            while len(layers) <= k:
+                layers.append({})
+            layers[k][h] = want
     w.xfers(0, depart + stay)
-    by_rack: dict[int, list] = {}
-    for h, to in across.items():
-        by_rack.setdefault(_rack_between(w.where[h], to), []).append((h, *to))
-    for rack in sorted(by_rack, key=abs):
-        w.xfers(rack, by_rack[rack])
+    for layer in layers:
+        by_rack: dict[int, list] = {}
+        for h, to in layer.items():
+            by_rack.setdefault(_rack_between(w.where[h], to), []).append((h, *to))
+        for rack in sorted(by_rack, key=abs):
+            w.xfers(rack, by_rack[rack])
 
 
 def _knit_row(w: _Writer, model: LoopModel, r: int, tube: bool) -> None:

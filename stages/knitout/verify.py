@@ -76,7 +76,8 @@ def _expected_pull(model: LoopModel, program: Program, loop: int, parent: int) -
 
 def compare(model: LoopModel, program: Program, graph) -> list[str]:
     """Differences between the interpreter's knit graph and ours: loops without a match,
-    parents (as sets) and pull directions."""
+    parents, their stacking order (knit-graphs lists a stack bottom first, the loop that
+    arrived last on the needle on top; ours front first) and pull directions."""
     from knit_graphs.Pull_Direction import Pull_Direction
 
     ours = {int(line): loop for loop, line in enumerate(program.loop_line)}
@@ -94,10 +95,14 @@ def compare(model: LoopModel, program: Program, graph) -> list[str]:
     for x, lp in theirs.items():
         want = set(model.loop_parents[x]) | ({program.chain_parents[x]}
                                               if x in program.chain_parents else set())
-        got = {back.get(p, -1) for p in lp.parent_loop_ids}
+        order = [back.get(p, -1) for p in lp.parent_loop_ids]
+        got = set(order)
         if got != want:
             out.append(f"loop {x}: pulled through {sorted(got)}, ours {sorted(want)}")
             continue
+        if x not in program.chain_parents and order[::-1] != model.loop_parents[x]:
+            out.append(f"loop {x}: stacked {order[::-1]} front first, ours "
+                       f"{model.loop_parents[x]}")
         for parent in want:
             d = graph.get_pull_direction(theirs[parent], lp)
             got_pull = KNIT if d is Pull_Direction.BtF else -KNIT

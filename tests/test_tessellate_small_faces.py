@@ -117,7 +117,12 @@ def test_min_face_area_is_a_fraction_below_one():
 
 
 PIPELINE = load_pipeline(os.path.join(ROOT, "pipeline.toml"))
-SCENES = [name for name in PIPELINE.own_scenes if "tessellate" in PIPELINE.scene(name).stages]
+# dress and trousers (45 s of remesh between them) are left out: tests/test_remesh.py's arcsim
+# test remeshes and tessellates the same meshes with the same stitch size and remesh defaults,
+# the small-face check on, so a collapsed face there fails that test
+COVERED_ELSEWHERE = ("dress", "trousers")
+SCENES = [name for name in PIPELINE.own_scenes if "tessellate" in PIPELINE.scene(name).stages
+          and name not in COVERED_ELSEWHERE]
 
 
 def scene_labelled(name: str):

@@ -21,7 +21,8 @@ from stitchmesh.registry import stage_defaults  # noqa: E402
 from stitchmesh.stages.knitout.kernel import KnitoutError, Machine, knitout  # noqa: E402
 from stitchmesh.stages.knitout.loops import KNIT, PURL  # noqa: E402
 from stitchmesh.stages.knitout.schedule import BACK, FRONT  # noqa: E402
-from stitchmesh.stages.knitout.verify import compare, run_program, verify  # noqa: E402
+from stitchmesh.stages.knitout.verify import (compare, our_courses, run_program,  # noqa: E402
+                                              verify)
 
 STITCH = (0.005, 0.004)          # course, wale (m)
 
@@ -83,8 +84,7 @@ def check_equal(mesh, res, v) -> None:
     assert v.passes == res.program.passes
     rows = [len(x) for x in res.model.row_loops]
     assert v.loops == sum(rows)
-    # knit-graphs starts a course where a loop works one of the course: the bind-off chain
-    assert v.course_loops == rows[:-1] + [1] * rows[-1]
+    assert v.course_loops == our_courses(res.model, res.program)
 
 
 @pytest.mark.parametrize("name", ["stockinette", "rib-2x2", "rib-1x1", "tube", "rib-tube"])
@@ -94,6 +94,8 @@ def test_meshes_knit_on_the_virtual_machine_as_our_graph(meshes, name):
     check_equal(mesh, res, v)
     rows = [len(x) for x in res.model.row_loops]
     assert rows == [16 if "tube" in name else 10] * 8
+    # knit-graphs starts a course where a loop works one of the course: the bind-off chain
+    assert v.course_loops == rows[:-1] + [1] * rows[-1]
     purls = types(mesh)["p"]
     assert int(np.count_nonzero(res.model.loop_pull == PURL)) == purls
     assert (purls > 0) == (name not in ("stockinette", "tube"))
@@ -186,6 +188,22 @@ def test_lace_decreases_and_yarn_overs():
     assert 1 <= res.program.max_rack <= 2
 
 
+def test_lace_on_a_tube():
+    """Lace on a half-gauge tube: a one-stitch move is two needles (rack 2); ridged
+    feather's two-stitch moves need rack 4, refused at the default limit naming the row."""
+    tube = dict(radius=0.016, height=0.048, segments=8, rings=3)
+    mesh = stitch_mesh("tube", "diagonal-eyelets", **tube)
+    res, v = knitted(mesh)
+    check_equal(mesh, res, v)
+    assert types(mesh)["d12k"] == types(mesh)["yk"] == 12 and res.program.max_rack == 2
+    mesh = stitch_mesh("tube", "ridged-feather", **tube)
+    with pytest.raises(KnitoutError, match="row 1 needs a transfer at rack -4") as err:
+        knitout(mesh, Machine())
+    assert sorted(err.value.faces) == np.flatnonzero(mesh.face_row == 1).tolist()
+    res, v = knitted(mesh, Machine(rack_limit=4))
+    check_equal(mesh, res, v)
+
+
 def test_shaping_is_refused_naming_the_row():
     mesh = stitch_mesh("tapered_tube", radius_bottom=0.02, radius_top=0.01, height=0.04,
                        segments=8, rings=5)
@@ -230,7 +248,7 @@ def test_a_face_type_with_no_plan_is_refused_naming_the_face(meshes):
 def test_machine_limits_are_refused(meshes):
     with pytest.raises(KnitoutError, match="needs 10 needles"):
         knitout(meshes["stockinette"], Machine(width=9))
-    with pytest.raises(KnitoutError, match="rack limit 1"):
+    with pytest.raises(KnitoutError, match="beyond the rack limit 1"):
         knitout(meshes["tube"], Machine(rack_limit=1))
     knitted_narrow = knitted(meshes["stockinette"], Machine(width=10, rack_limit=1))
     check_equal(meshes["stockinette"], *knitted_narrow)

@@ -87,6 +87,7 @@ class _Writer:
                          np.ones(n_loops, np.int8))
         self.where: dict[int, tuple[int, int]] = {}     # live loop -> (bed, needle)
         self.open_xfers: set[tuple[int, int]] | None = None   # sources of the last xfer pass
+        self.row, self.row_faces = 0, []                      # the row being scheduled
 
     def line(self, text: str) -> None:
         self.lines.append(text)
@@ -96,8 +97,9 @@ class _Writer:
         if r == self.rack_now:
             return
         if abs(r) > self.m.rack_limit:
-            raise KnitoutError(f"a transfer needs rack {r}, beyond the rack limit "
-                               f"{self.m.rack_limit}", element="rack_limit",
+            raise KnitoutError(f"row {self.row} needs a transfer at rack {r}, beyond the rack "
+                               f"limit {self.m.rack_limit}", element=f"row {self.row}",
+                               faces=self.row_faces,
                                fix="raise rack_limit if the machine allows it")
         self.line(f"rack {r}")
         self.rack_now = r
@@ -331,6 +333,7 @@ def schedule(model: LoopModel, machine: Machine) -> Program:
     w = _Writer(machine, model.n_loops)
     _cast_on(w, model, tube)
     for r in range(1, len(model.rows)):
+        w.row, w.row_faces = r, [int(f) for f in model.rows[r]]
         if model.row_plan[r] == "bind-off":
             _bind_off(w, model, r, tube)
         else:

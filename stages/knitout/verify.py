@@ -111,6 +111,22 @@ def compare(model: LoopModel, program: Program, graph) -> list[str]:
     return out
 
 
+def our_courses(model: LoopModel, program: Program) -> list[int]:
+    """Loops per course of our graph, courses cut as knit-graphs cuts them (get_courses):
+    in the order the loops are made, a course ends before a loop pulled through one of it.
+    That is our rows, except that a chain bind-off is a course per loop and a yarn-over
+    that starts a row's knitting joins the course before."""
+    out, course = [], set()
+    for x in sorted(range(model.n_loops), key=lambda i: program.loop_line[i]):
+        parents = set(model.loop_parents[x]) | ({program.chain_parents[x]}
+                                                 if x in program.chain_parents else set())
+        if parents & course:
+            out.append(len(course))
+            course = set()
+        course.add(x)
+    return out + [len(course)] if course else out
+
+
 def verify(model: LoopModel, program: Program, machine: Machine) -> Verification:
     """Run ``program`` on the virtual machine and compare its knit graph with ``model``."""
     ex, violations = run_program(program.text, machine)
@@ -121,4 +137,7 @@ def verify(model: LoopModel, program: Program, machine: Machine) -> Verification
     v.loops, v.passes = graph.loop_count, len(ex.carriage_passes)
     v.course_loops = [len(c) for c in graph.get_courses()]
     v.differences = compare(model, program, graph)
+    ours = our_courses(model, program)
+    if v.course_loops != ours:
+        v.differences.append(f"loops per course {v.course_loops}, ours {ours}")
     return v

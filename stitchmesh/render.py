@@ -5,9 +5,13 @@ course-edge counts, so increases and decreases stand out), ``stitch_type``, ``ro
 ``input_face``; edges are drawn thin. Several views (front, side, top) can be rendered side by
 side. This is for looking at results and for reports; ParaView is the tool for inspecting them.
 
+``--engine mitsuba`` path-traces a yarn-model file instead (Mitsuba 3, the optional extra
+``pip install -e '.[render]'``; docs/RENDERS.md): one view, the same camera keys.
+
 examples:
   stitchmesh-render build/taper/tessellate.h5 -o taper.png
   stitchmesh-render build/hat/tessellate.h5 -o hat.png --color stitch_type --views front,top
+  stitchmesh-render build/fig16-rib/yarn-relax.h5 --engine mitsuba --views front --spp 64
 """
 
 from __future__ import annotations
@@ -180,21 +184,29 @@ def render(path: str, output: str, colour: str = "shape", views: list[str] | Non
             lines = np.column_stack([np.full(cable.size, 2), sf.mesh.edges[cable]]).ravel()
             pl.add_mesh(pv.PolyData(sf.mesh.vertices, lines=lines), color="#ff006e", line_width=4)
         pl.add_text(f"{os.path.basename(path)}  {view}", font_size=10)
-        direction, camera_up = frames[view]
-        direction = direction / np.linalg.norm(direction)
-        cable_ends = sf.mesh.vertices[sf.mesh.edges[
-            np.flatnonzero(sf.mesh.edge_flags & FLAG_CABLE)].ravel()]
-        if focus == "cable" and not len(cable_ends):
-            raise ConfigError("this mesh has no cable edges to focus on", path=path,
-                              element="--focus cable", fix="focus on top, bottom or all")
-        centre = focus_point(sf.mesh.vertices, up, focus, cable_ends)
-        pl.camera_position = [tuple(centre + direction * grid.length * 1.6), tuple(centre),
-                              tuple(camera_up)]
-        if focus == "all":
-            pl.reset_camera()
-        pl.camera.zoom(zoom)
+        place_camera(pl, sf, grid.length, frames[view], up, focus, zoom, path)
     save_screenshot(pl, output)
     return output
+
+
+def place_camera(pl, sf, length: float, frame, up: str, focus, zoom: float, path: str) -> None:
+    """Aim the plotter's camera (its active subplot): along ``frame`` (direction to the camera,
+    camera up) at the focus point from 1.6 ``length`` (the mesh's diagonal), or, for focus
+    "all", at everything drawn (VTK's ResetCamera); then zoom (render_scene.vtk_camera is the
+    same camera for --engine mitsuba)."""
+    direction, camera_up = frame
+    direction = direction / np.linalg.norm(direction)
+    cable_ends = sf.mesh.vertices[sf.mesh.edges[
+        np.flatnonzero(sf.mesh.edge_flags & FLAG_CABLE)].ravel()]
+    if focus == "cable" and not len(cable_ends):
+        raise ConfigError("this mesh has no cable edges to focus on", path=path,
+                          element="--focus cable", fix="focus on top, bottom or all")
+    centre = focus_point(sf.mesh.vertices, up, focus, cable_ends)
+    pl.camera_position = [tuple(centre + direction * length * 1.6), tuple(centre),
+                          tuple(camera_up)]
+    if focus == "all":
+        pl.reset_camera()
+    pl.camera.zoom(zoom)
 
 
 def save_screenshot(pl, output: str) -> None:
@@ -208,6 +220,49 @@ def save_screenshot(pl, output: str) -> None:
     finally:
         pl.close()
     write_bytes(output, buffer.getbuffer())
+
+
+def add_mitsuba_arguments(parser) -> None:
+    """--engine and the options only the Mitsuba engine reads."""
+    parser.add_argument("--engine", default="vtk", choices=("vtk", "mitsuba"),
+                        help="vtk: diagnostic pictures (default); mitsuba: a path-traced yarn "
+                             "render (needs pip install -e '.[render]')")
+    group = parser.add_argument_group("--engine mitsuba")
+    group.add_argument("--resolution", default="800x600",
+                       help="picture size WIDTHxHEIGHT in pixels (default 800x600)")
+    group.add_argument("--spp", type=int, default=32, help="samples per pixel (default 32)")
+    group.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
+    group.add_argument("--yarn-colour", default="yarn", choices=("yarn", "one"),
+                       help="a palette colour per yarn (default) or one colour")
+    group.add_argument("--plies", type=int, default=0, choices=(0, 2, 3, 4),
+                       help="twisted plies per yarn (default 0: one round yarn)")
+    group.add_argument("--twist", type=float, default=0.25,
+                       help="ply turns per yarn diameter (default 0.25)")
+    group.add_argument("--no-ground", action="store_true", help="no ground plane")
+    group.add_argument("--exr", help="also write the linear picture as OpenEXR here")
+
+
+def render_mitsuba(args, views: list[str], output: str) -> str:
+    """--engine mitsuba: check its options and path-trace ``args.file`` to ``output``."""
+    from stitchmesh.render_scene import Settings
+
+    try:
+        width, height = (int(v) for v in args.resolution.lower().split("x"))
+    except ValueError:
+        width = height = 0
+    if len(views) != 1 or not (8 <= width <= 8000 and 8 <= height <= 8000 and
+                               1 <= args.spp <= 65536 and 0 <= args.seed < 2 ** 31 and
+                               0 < args.twist <= 10):
+        raise ConfigError(f"views {views}, resolution {args.resolution!r}, spp {args.spp}, seed "
+                          f"{args.seed} or twist {args.twist} out of range for --engine mitsuba",
+                          element="--engine mitsuba", fix="give one view, a resolution "
+                          "WxH of 8-8000 pixels, spp 1-65536, seed 0-2^31, twist in (0, 10]")
+    from stitchmesh.render_mitsuba import render as path_trace
+
+    settings = Settings(width=width, height=height, spp=args.spp, seed=args.seed, view=views[0],
+                        up=args.up, focus=args.focus, zoom=args.zoom, colour=args.yarn_colour,
+                        plies=args.plies, twist=args.twist, ground=not args.no_ground)
+    return path_trace(args.file, output, settings, args.exr)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -225,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
                              "at its cable edges (cable), or at a point x,y,z")
     parser.add_argument("--zoom", type=float, default=1.0,
                         help="magnification, for close-ups with --focus (default 1)")
+    add_mitsuba_arguments(parser)
     args = parser.parse_args(argv)
     log = cli.setup_logging(PROG, args.quiet, args.verbose)
 
@@ -239,6 +295,9 @@ def main(argv: list[str] | None = None) -> int:
                               element="--zoom / --size", fix="use a zoom from 0.1 to 100 and a "
                               "size from 16 to 8000 pixels")
         out = args.output or os.path.splitext(args.file)[0] + ".png"
+        if args.engine == "mitsuba":
+            log.info("wrote %s", render_mitsuba(args, views, out))
+            return 0
         log.info("wrote %s", render(args.file, out, args.color, views, args.size, args.up,
                                     args.focus, args.zoom))
         return 0

@@ -151,7 +151,7 @@ def build_scene(mi, sf, settings: Settings, folder: str, orthographic_half=None,
                 mask: bool = False):
     """The loaded Mitsuba scene of yarn-model file ``sf``: curves (written to ``folder``),
     material, light, ground, camera. ``mask``: yarns only, no light, a one-bounce tracer with
-    an alpha channel (yarn coverage)."""
+    an alpha channel (yarn coverage; depth 1 leaves alpha 0)."""
     cam = camera_for(sf, settings)
     shift = cam.target.copy()              # centred on the target: float32 keeps more digits
     cam = Camera(cam.origin - shift, cam.target - shift, cam.up, cam.fov)
@@ -160,7 +160,7 @@ def build_scene(mi, sf, settings: Settings, folder: str, orthographic_half=None,
     d = {"type": "scene", "sensor": sensor(mi, cam, settings, orthographic_half,
                                            "rgba" if mask else "rgb")}
     if mask:
-        d["integrator"] = {"type": "path", "max_depth": 1, "hide_emitters": True}
+        d["integrator"] = {"type": "path", "max_depth": 2, "hide_emitters": True}
     else:
         d["integrator"] = {"type": "path", "max_depth": settings.max_depth}
         d.update(lights_and_ground(mi, bounds, cam, up / np.linalg.norm(up), settings.ground))
@@ -241,3 +241,10 @@ def render(path: str, output: str, settings: Settings, exr: str | None = None) -
     if exr:
         write_exr(mi, exr, img)
     return output
+
+
+def coverage(mi, sf, settings: Settings, folder: str, orthographic_half=None) -> np.ndarray:
+    """(height, width) fraction of each pixel the yarns cover (0-1), from a yarns-only scene
+    (build_scene's ``mask``) at settings.spp."""
+    scene = build_scene(mi, sf, settings, folder, orthographic_half, mask=True)
+    return render_image(mi, scene, settings, " coverage")[..., 3]

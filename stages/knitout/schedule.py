@@ -127,14 +127,18 @@ class _Writer:
         if not moves:
             return
         self.rack(rack)
-        sources = {self.where[m[0]] for m in moves}
+        to_of = {}
+        for loop, bed, n in moves:            # a transfer takes every loop on its needle
+            to_of.setdefault(self.where[loop], (bed, n))
+        sources = set(to_of)
         merged = self.open_xfers is not None and not (sources & self.open_xfers)
         used = (self.open_xfers or set()) | sources if merged else sources
-        for loop, bed, n in sorted(moves, key=lambda m: self.where[m[0]][1]):
-            fb, fn = self.where[loop]
+        riders = [(lp, at) for lp, at in self.where.items() if at in sources]
+        for (fb, fn), (bed, n) in sorted(to_of.items(), key=lambda kv: kv[0][1]):
             self.line(f"xfer {BED_NAMES[fb]}{fn} {BED_NAMES[bed]}{n}")
-            self.where[loop] = (bed, n)
             self.p.transfers += 1
+        for lp, at in riders:
+            self.where[lp] = to_of[at]
         # the machine runs transfers at one rack from needles not yet used as one pass
         self.p.passes += 0 if merged else 1
         self.open_xfers = used
@@ -194,7 +198,7 @@ def _pass_order(w: _Writer, heads: list[int], tube: bool, direction: str):
     return [("-", sorted(back, key=key.get, reverse=True)), ("+", sorted(front, key=key.get))]
 
 
-def _slots(w: _Writer, model: LoopModel, r: int) -> list[tuple[int, int]]:
+def _slots(w: _Writer, model: LoopModel, r: int) -> list[int]:
     """The needles of row ``r``'s loops, left to right: those of the loops it works, in the
     same order (a row that keeps the loop count; shaping is refused naming the row)."""
     heads, made = model.row_heads[r], model.row_loops[r]
@@ -214,7 +218,12 @@ def _gather(w: _Writer, model: LoopModel, made: list[int], slot: list[int],
     depart, stay, layers = [], [], []
     for c, n in zip(made, slot):
         want = (_needed_bed(tube, n, int(model.loop_pull[c])), n)
-        for k, h in enumerate(reversed(model.loop_parents[c])):
+        below = model.loop_parents[c]
+        if below and all(w.where[h] == (w.where[below[0]][0], n) for h in below):
+            if w.where[below[0]][0] != want[0]:          # stacked already (shaping)
+                stay.append((below[0], *want))
+            continue
+        for k, h in enumerate(reversed(below)):
             at = w.where[h]
             if k == 0 and at[1] == n:
                 if at[0] != want[0]:

@@ -12,26 +12,32 @@ the same smooth patch as the stitch vertices. Its bias: (1) where tessellate's C
 a face fall outside the flattened outline (a non-convex face; tessellate refuses those beyond
 placement.REACH) the stitch mesh reaches farther than the proxy, so the proxy can read low
 there; a face whose proxy points leave its corners' box by more than REACH x its diagonal
-(tessellate refuses it), or a face with no area, is measured as its flat fan instead; (2) the stitch mesh's own triangles join points of that patch a stitch apart, as the
-proxy's do, but not the same points, which moves the reading by at most the patch's sagitta
-over a stitch (a stitch squared over 8 x the patch's radius of curvature: under 0.1 % of the
-diagonal wherever the patch bends less sharply than the input); (3) mesh-relax later moves the
-stitch vertices onto the labelled mesh's Catmull-Clark surface, which is smoother again and
-shrinks convex parts (garment_suite_bench measures the relaxed mesh 1.2 to 1.5 times farther
-off): this check does not measure that.
+(tessellate refuses it), or a face with no area, is measured as its flat fan instead; (2) the
+stitch mesh's own triangles join points of that patch a stitch apart, as the proxy's do, but
+not the same points, which moves the reading by at most the patch's sagitta over a stitch (a
+stitch squared over 8 x the patch's radius of curvature: under 0.1 % of the diagonal wherever
+the patch bends less sharply than the input); (3) mesh-relax later moves the stitch vertices
+onto the labelled mesh's Catmull-Clark surface, which is smoother again and shrinks convex
+parts (garment_suite_bench measures the relaxed mesh 1.2 to 1.5 times farther off): this check
+does not measure that.
 
 The distance is the two-sided Hausdorff distance, by branch and bound
 (numerics.surface_distance.farthest_point): each surface's triangles cut into cells at most
 diagonal / START on a side, whose corners are measured exactly against the other's nearest
 triangles (found by a k-d tree of its samples diagonal / TREE_SAMPLES apart); the cells that
-may hold the farthest point split in four until it is known to diagonal / PRECISION (0.1 %)
-or 12 rounds, at most 10,000 cells a round (the cells dropped count in the bound reported). Where the distance passes TOLERANCE of
-the input's bounding-box diagonal, the place is named (input vertex, face and position) with
-the feature there that is small against the faces: a sharp edge (faces turning by more than
-SHARP_DEGREES), the radius of curvature (edge normal curvature 2 |n_i . (x_j - x_i)| /
-|x_j - x_i|^2 over the input's edges near it, vertex normals area weighted) or the distance
-across to the input's other side (along the normal, both ways: a wall's thickness or a gap's
-width), and the stitch size that would keep the shape within TOLERANCE.
+may hold the farthest point split in four until it is known to diagonal / PRECISION (0.1 %) or
+12 rounds, at most 10,000 cells a round (the cells dropped count in the bound reported: the
+true distance lies in [distance, distance + bound]). Each corner's distance is exact to the
+triangles of its 4 nearest tree samples, so it can read high, never low, where its nearest
+triangle is not among them (on the garment suite by at most 0.13 % of the diagonal, two flat
+sheets, against 8 samples; 8 cost twice the time at 50k triangles). Cost at 50k input
+triangles: 1.5-2.8 s on a 2-core machine at load 4. Where the distance passes TOLERANCE of the
+input's bounding-box diagonal, the place is named (input vertex, face and position) with the
+feature there that is small against the faces: a sharp edge (faces turning by more than
+SHARP_DEGREES), the radius of curvature (edge normal curvature 2 |n_i . (x_j - x_i)| / |x_j -
+x_i|^2 over the input's edges near it, vertex normals area weighted) or the distance across to
+the input's other side (along the normal, both ways: a wall's thickness or a gap's width), and
+the stitch size that would keep the shape within TOLERANCE.
 """
 
 from __future__ import annotations

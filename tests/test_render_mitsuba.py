@@ -154,3 +154,47 @@ def test_without_mitsuba_the_tool_refuses_with_the_install_command(swatch_file, 
     code = render.main([swatch_file, "--engine", "mitsuba", "--views", "front", "-o", str(out)])
     assert code == 2 and not out.exists()
     assert "pip install -e '.[render]'" in capsys.readouterr().err
+
+
+def test_mitsuba_hits_the_tube_about_our_catmull_rom_curve(mi, tmp_path):
+    """Rays shot down at a closed, wavy yarn hit Mitsuba's surface at distance r from our own
+    Catmull-Rom sampling of the centre line (to float32 precision): the conversion and the
+    file's control-point order are what Mitsuba reads."""
+    from stitchmesh.numerics.splines import sample
+
+    a = 2 * np.pi * np.arange(11) / 11
+    pts = np.stack([np.cos(a), np.sin(a) * 0.8, 0.2 * np.sin(3 * a)], axis=1)
+    r = 0.05
+    path = str(tmp_path / "ring.txt")
+    write_curves(path, yarn_segments(pts, np.full(11, r), closed=True))
+    scene = mi.load_dict({"type": "scene", "yarn": {"type": "bsplinecurve", "filename": path}})
+    dense, _ = sample(pts, True, 400)
+    gaps = []
+    for x in np.linspace(-1.1, 1.1, 23):
+        for y in np.linspace(-0.9, 0.9, 19):
+            si = scene.ray_intersect(mi.Ray3f([float(x), float(y), 5.0], [0.0, 0.0, -1.0]))
+            if si.is_valid():
+                p = np.array(si.p, np.float64)
+                gaps.append(np.linalg.norm(dense - p, axis=1).min() - r)
+    assert len(gaps) > 20
+    assert np.abs(gaps).max() < 5e-5        # measured 6e-6; the raw Catmull-Rom points: 0.085
+
+
+def test_plies_pack_inside_the_yarn_and_close_on_a_closed_yarn():
+    from stitchmesh.numerics.splines import sample
+    from stitchmesh.render_scene import ply_curves, ply_radius
+
+    assert np.isclose(ply_radius(1.0, 2), 0.5) and np.isclose(ply_radius(1.0, 4), 0.4142, atol=1e-4)
+    a = 2 * np.pi * np.arange(16) / 16
+    pts = np.stack([np.cos(a), np.sin(a), np.zeros(16)], axis=1)
+    r = 0.05
+    plies = ply_curves(pts, np.full(16, r), True, 3, 0.25)
+    dense, _ = sample(pts, True, 200)
+    rp = ply_radius(r, 3)
+    for q, rq in plies:
+        assert np.allclose(rq, rp)
+        d = np.array([np.linalg.norm(dense - p, axis=1).min() for p in q])
+        assert np.abs(d - (r - rp)).max() < 0.02 * r          # on the helix about the centre
+    # neighbouring plies at the same sample are 2 pi / 3 apart: 2 (r - rp) sin(pi/3) = 2 rp
+    gap = np.linalg.norm(plies[0][0] - plies[1][0], axis=1)
+    assert np.allclose(gap, 2 * rp, rtol=0.02)

@@ -204,12 +204,48 @@ def test_lace_on_a_tube():
     check_equal(mesh, res, v)
 
 
-def test_shaping_is_refused_naming_the_row():
-    mesh = stitch_mesh("tapered_tube", radius_bottom=0.02, radius_top=0.01, height=0.04,
-                       segments=8, rings=5)
-    with pytest.raises(KnitoutError, match="row 3 makes 16 loops from 24") as err:
+TAPERED = {"narrowing": dict(radius_bottom=0.02, radius_top=0.01, height=0.04, segments=8,
+                             rings=5),
+           "widening": dict(radius_bottom=0.01, radius_top=0.02, height=0.04, segments=8,
+                            rings=5),
+           "narrowing twice": dict(radius_bottom=0.025, radius_top=0.012, height=0.06,
+                                   segments=8, rings=6)}
+
+
+@pytest.mark.parametrize("name", sorted(TAPERED))
+def test_tapered_tubes_shift_their_loops(name):
+    """Shaping rows of a tube (24 -> 16 with 8 d21k, 16 -> 24 with 8 yk, 32 -> 16): the
+    loops below shifted to the new half-gauge ring two needles a round (rack 2), the
+    decreases stacked in order."""
+    mesh = stitch_mesh("tapered_tube", **TAPERED[name])
+    res, v = knitted(mesh)
+    check_equal(mesh, res, v)
+    rows = [len(x) for x in res.model.row_loops]
+    assert len(set(rows)) == (3 if name == "narrowing twice" else 2)
+    assert res.program.max_rack == 2
+    assert (rows[-1] < rows[0]) == (name != "widening")
+    assert abs(rows[-1] - rows[0]) == types(mesh)["d21k"] + types(mesh)["yk"]
+
+
+def test_shaping_keeps_the_stacking_order():
+    import copy
+
+    mesh = stitch_mesh("tapered_tube", **TAPERED["narrowing"])
+    res, _ = knitted(mesh)
+    flipped = copy.deepcopy(res.model)
+    two = [x for x in range(flipped.n_loops) if len(flipped.loop_parents[x]) == 2]
+    for x in two:
+        flipped.loop_parents[x] = flipped.loop_parents[x][::-1]
+    ex, _ = run_program(res.text, Machine())
+    found = compare(flipped, res.program, ex.resulting_knit_graph)
+    assert len(two) == 8 and len(found) == 8 and all("stacked" in d for d in found)
+
+
+def test_a_crown_of_row_end_faces_is_refused_naming_the_face():
+    mesh = stitch_mesh("hat", radius=0.02, segments=8, rings=4)
+    with pytest.raises(KnitoutError, match="'bind-off' has 1 bottom and 0 top") as err:
         knitout(mesh, Machine())
-    assert len(err.value.faces) == 16
+    assert len(err.value.faces) == 1
 
 
 @settings(max_examples=8, deadline=None)

@@ -198,15 +198,64 @@ def _pass_order(w: _Writer, heads: list[int], tube: bool, direction: str):
     return [("-", sorted(back, key=key.get, reverse=True)), ("+", sorted(front, key=key.get))]
 
 
-def _slots(w: _Writer, model: LoopModel, r: int) -> list[int]:
+def _slots(w: _Writer, model: LoopModel, r: int, tube: bool) -> list[int]:
     """The needles of row ``r``'s loops, left to right: those of the loops it works, in the
-    same order (a row that keeps the loop count; shaping is refused naming the row)."""
+    same order; for a tube's shaping row (another loop count) a new ring the loops below are
+    shifted to; a flat piece's shaping row is refused naming the row."""
     heads, made = model.row_heads[r], model.row_loops[r]
-    if len(made) != len(heads):
-        raise KnitoutError(f"row {r} makes {len(made)} loops from {len(heads)}: shaping by "
-                           "shifting loops along the bed is not scheduled yet",
-                           element=f"row {r}", faces=[int(f) for f in model.rows[r]])
-    return [w.where[int(h)][1] for h in heads]
+    if len(made) == len(heads):
+        return [w.where[int(h)][1] for h in heads]
+    if not tube:
+        raise KnitoutError(f"row {r} makes {len(made)} loops from {len(heads)}: shaping a "
+                           "flat piece is not scheduled yet", element=f"row {r}",
+                           faces=[int(f) for f in model.rows[r]])
+    return _shape_ring(w, model, [int(c) for c in made], r)
+
+
+def _shape_ring(w: _Writer, model: LoopModel, made: list[int], r: int) -> list[int]:
+    """Shift the loops below a tube's shaping row onto its new ring (shaping.py), stacked;
+    the ring's needles, in the row's order."""
+    from stitchmesh.stages.knitout import shaping
+
+    parents = [model.loop_parents[c] for c in made]
+    heads = [h for below in parents for h in below]
+    w.xfers(0, [(h, _home(True, w.where[h][1]), w.where[h][1]) for h in heads
+                if w.where[h][0] != _home(True, w.where[h][1])])
+    slots = shaping.plan({h: w.where[h] for h in heads}, parents, w.m.width, r, w.row_faces)
+    step = 2 * (w.m.rack_limit // 2)
+    if step == 0:
+        raise KnitoutError(f"row {r}: shifting loops along a half-gauge tube needs rack 2, "
+                           f"beyond the rack limit {w.m.rack_limit}", element=f"row {r}",
+                           faces=w.row_faces)
+    target = {h: slot[1] for below, slot in zip(parents, slots) for h in below}
+    home = {h: w.where[h][0] for h in heads}
+    for go in shaping.shift_rounds({h: w.where[h][1] for h in heads}, target,
+                                   shaping.stack_bottoms(parents), step, r, w.row_faces):
+        _hop_round(w, go, home)
+    return [slot[1] for slot in slots]
+
+
+def _hop_round(w: _Writer, go: dict, home: dict) -> None:
+    """The transfers of one round of shaping hops: every loop leaves for its transit needle,
+    then lands (shaping.Hop)."""
+    from stitchmesh.stages.knitout.shaping import TRANSIT
+
+    def place(h: int, kind_needle: tuple[int, int]) -> tuple[int, int]:
+        kind, n = kind_needle
+        return (1 - home[h] if kind == TRANSIT else home[h], n)
+
+    leave: dict[int, list] = {}
+    land: dict[int, list] = {}
+    for h, hop in go.items():
+        first = place(h, (TRANSIT, hop.via)) if hop.via is not None else place(h, hop.end)
+        leave.setdefault(_rack_between(w.where[h], first), []).append((h, *first))
+        if hop.via is not None:
+            land.setdefault(_rack_between(first, place(h, hop.end)), []).append(
+                (h, *place(h, hop.end)))
+    for rack in sorted(leave, key=abs):
+        w.xfers(rack, leave[rack])
+    for rack in sorted(land, key=abs):
+        w.xfers(rack, land[rack])
 
 
 def _gather(w: _Writer, model: LoopModel, made: list[int], slot: list[int],
@@ -247,7 +296,7 @@ def _knit_row(w: _Writer, model: LoopModel, r: int, tube: bool) -> None:
     """Transfers to the needles and beds the row's stitches need (decreases stacked, each
     yarn-over's needle emptied), then its knit pass(es), yarn-overs tucked."""
     made = [int(x) for x in model.row_loops[r]]
-    slot = _slots(w, model, r)
+    slot = _slots(w, model, r, tube)
     _gather(w, model, made, slot, tube)
     direction = "-" if r % 2 else "+"
     at = {c: (_needed_bed(tube, n, int(model.loop_pull[c])), n) for c, n in zip(made, slot)}

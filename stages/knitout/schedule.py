@@ -9,7 +9,8 @@ needles, leftwards, the second half on the even front needles, rightwards, so ev
 transfers of purls. In a row that keeps the loop count each new loop takes the needle of the
 loop below at its place in the row: the loops a decrease works are moved there and stacked
 (by the empty needle opposite, then across at the rack of the move) and a yarn-over is a tuck
-on the needle left empty. Cast-on: alternating tucks (two passes of tucks on every other loop,
+on the needle left empty; a tube's row of another loop count shifts the loops below onto a new
+ring (shaping.py). Cast-on: alternating tucks (two passes of tucks on every other loop,
 twice for a tube); bind-off: a chain, each loop knitted through its head and the bind-off
 loop before it, moved onto the head's needle by transfers (rack within the limit). The
 carrier comes in with the yarn-inserting hook (inhook, released after the cast-on) and goes

@@ -241,11 +241,18 @@ def test_shaping_keeps_the_stacking_order():
     assert len(two) == 8 and len(found) == 8 and all("stacked" in d for d in found)
 
 
-def test_a_crown_of_row_end_faces_is_refused_naming_the_face():
+def test_the_hat_knits_to_its_crown():
+    """The hat: a tube narrowed twice (24 -> 16 -> 8, d21k) and bound off at its crown, whose
+    triangles (bind-off faces of 1 bottom and no top edge) make their chain loops too."""
     mesh = stitch_mesh("hat", radius=0.02, segments=8, rings=4)
-    with pytest.raises(KnitoutError, match="'bind-off' has 1 bottom and 0 top") as err:
-        knitout(mesh, Machine())
-    assert len(err.value.faces) == 1
+    res, v = knitted(mesh)
+    assert v.ok
+    rows = [len(x) for x in res.model.row_loops]
+    assert rows == [24, 24, 24, 16, 16, 8, 8, 8] and v.loops == sum(rows)
+    assert v.passes == res.program.passes
+    crown = res.model.loop_row == len(rows) - 1
+    assert np.all(res.model.loop_edge[crown] == -1) and np.all(res.model.loop_edge[~crown] >= 0)
+    assert v.course_loops == our_courses(res.model, res.program)
 
 
 @settings(max_examples=8, deadline=None)

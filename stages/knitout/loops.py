@@ -37,7 +37,8 @@ class LoopModel:
     rows: R arrays of face ids, each ordered left to right (a tube's ring from any face);
     row_closed: (R,) bool, True for a ring; row_plan: R plan names ('cast-on', 'knit',
     'bind-off'); loop_face: (L,) int64 the face that makes the loop; loop_edge: (L,) int64 its
-    course edge; loop_row: (L,) int32; row_loops: R arrays of the loops each row makes, left to
+    course edge (-1: the bind-off loop of a face without top edges, a crown's triangle);
+    loop_row: (L,) int32; row_loops: R arrays of the loops each row makes, left to
     right; row_heads: R arrays of the loops each row works (its faces' bottom edges), left to
     right; loop_parents: L lists of the loops it is pulled through, the front of the stack first
     (the catalog's stacking order: the first lies in front, seen from the side the new loop is
@@ -83,6 +84,8 @@ def _refuse_types(mesh: KnitMesh) -> None:
         want = SHAPES.get(name, (1, 1))
         if name == "cast-on":
             ok = t[f] >= 1
+        elif name == "bind-off":             # a row-end triangle (a crown) binds off too
+            ok = (b[f], t[f]) in ((1, 1), (1, 0))
         else:
             ok = (b[f], t[f]) == want
         if not ok:
@@ -210,9 +213,10 @@ def _loops(mesh: KnitMesh, rows: list[np.ndarray], closed: np.ndarray,
             heads += below
             stack = STACKS.get(name, tuple(range(len(below))))
             plan = PLANS[name]
-            for j, e in enumerate(top):
+            for j, e in enumerate(top or ([-1] if plan == "bind-off" else [])):
                 letter = plan[j] if plan not in ("cast-on", "bind-off") else plan
-                loop_of_edge[e] = len(faces_out)
+                if e >= 0:
+                    loop_of_edge[e] = len(faces_out)
                 made.append(len(faces_out))
                 faces_out.append(int(f))
                 edges_out.append(e)

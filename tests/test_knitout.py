@@ -227,6 +227,19 @@ def test_tapered_tubes_shift_their_loops(name):
     assert abs(rows[-1] - rows[0]) == types(mesh)["d21k"] + types(mesh)["yk"]
 
 
+def test_knitspeak_tubes():
+    """The KnitSpeak lace tube (eyelet-rows.ks: k2tog and its yarn-over in one face, d12yk)
+    knits; the cable tube (crosses.ks) is refused naming a face it has no plan for."""
+    tube = dict(radius=0.016, height=0.048, segments=8, rings=3)
+    mesh = stitch_mesh("tube", "eyelet-rows", **tube)
+    res, v = knitted(mesh)
+    check_equal(mesh, res, v)
+    assert types(mesh)["d12yk"] == 16
+    mesh = stitch_mesh("tube", "crosses", **tube)
+    with pytest.raises(KnitoutError, match="has stitch type 's', which has no machine plan"):
+        knitout(mesh, Machine())
+
+
 def test_shaping_keeps_the_stacking_order():
     import copy
 

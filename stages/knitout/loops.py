@@ -23,6 +23,11 @@ PLANS = {"k": "k", "p": "p", "cast-on": "cast-on", "bind-off": "bind-off",
 SHAPES = {"d12k": (2, 1), "d21k": (2, 1), "d12p": (2, 1), "d21p": (2, 1), "yk": (1, 2),
           "ky": (1, 2)}
 STACKS = {"d12k": (0, 1), "d21k": (1, 0), "d12p": (0, 1), "d21p": (1, 0)}
+for _stack, _order in (("12", (0, 1)), ("21", (1, 0))):     # a decrease and a yarn-over in one
+    for _actions in ("yk", "ky", "yp", "py"):                # face (decreases-with-yo.toml)
+        PLANS[f"d{_stack}{_actions}"] = _actions
+        SHAPES[f"d{_stack}{_actions}"] = (2, 2)
+        STACKS[f"d{_stack}{_actions}"] = _order
 
 
 class KnitoutError(FacesError):

@@ -227,6 +227,33 @@ def test_tapered_tubes_shift_their_loops(name):
     assert abs(rows[-1] - rows[0]) == types(mesh)["d21k"] + types(mesh)["yk"]
 
 
+def relabelled(mesh, table: dict):
+    """``mesh`` with the stitch types renamed by ``table`` (same shapes)."""
+    from dataclasses import replace
+
+    names = [str(n) for n in mesh.stitch_type_names]
+    names += [n for n in table.values() if n not in names]
+    now = [table.get(str(mesh.stitch_type_names[t]), str(mesh.stitch_type_names[t]))
+           for t in mesh.face_stitch_type]
+    return replace(mesh, stitch_type_names=names,
+                   face_stitch_type=np.asarray([names.index(n) for n in now], np.int16))
+
+
+def test_purl_decreases():
+    """Purl decreases (d21p) shaping a reverse-stockinette tube, and d21yp lace on a tube,
+    knit as ours; a flat row where purl decreases' loops would pass knits' waiting loops is
+    refused naming the row."""
+    tube = stitch_mesh("tapered_tube", **TAPERED["narrowing"])
+    mesh = relabelled(tube, {"d21k": "d21p", "k": "p"})
+    check_equal(mesh, *knitted(mesh))
+    lace = stitch_mesh("tube", "eyelet-rows", radius=0.016, height=0.048, segments=8, rings=3)
+    mesh = relabelled(lace, {"d12yk": "d21yp"})
+    check_equal(mesh, *knitted(mesh))
+    mesh = relabelled(sheet(12, 10, "diagonal-eyelets"), {"d12k": "d12p"})
+    with pytest.raises(KnitoutError, match="knit and purl stitches moving past each other"):
+        knitout(mesh, Machine())
+
+
 def test_knitspeak_tubes():
     """The KnitSpeak lace tube (eyelet-rows.ks: k2tog and its yarn-over in one face, d12yk)
     knits; the cable tube (crosses.ks) is refused naming a face it has no plan for."""

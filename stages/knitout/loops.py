@@ -32,7 +32,13 @@ for _stack, _order in (("12", (0, 1)), ("21", (1, 0))):     # a decrease and a y
 
 class KnitoutError(FacesError):
     """A stitch mesh has faces, rows or a shape this stage has no machine plan for; ``faces``:
-    the faces at fault."""
+    the faces at fault. A message that starts by naming its element does not repeat it."""
+
+    def __str__(self) -> str:
+        element = None if self.element and self.message.startswith(self.element) else self.element
+        where = ": ".join(str(p) for p in (self.path, element) if p)
+        text = f"{where}: {self.message}" if where else self.message
+        return text + (f"\n  fix: {self.fix}" if self.fix else "")
 
 
 @dataclass

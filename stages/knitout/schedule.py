@@ -265,7 +265,7 @@ def _gather(w: _Writer, model: LoopModel, made: list[int], slot: list[int],
     the front of its stack (the first of loop_parents) arrives last: the bottom loop stays
     (changing bed at rack 0 if need be); the others go to the empty needle opposite (rack 0),
     then across, one layer of the stack after the other, at the rack of each move."""
-    depart, stay, layers = [], [], []
+    depart, stay, layers, waiting = [], [], [], set()
     for c, n in zip(made, slot):
         want = (_needed_bed(tube, n, int(model.loop_pull[c])), n)
         below = model.loop_parents[c]
@@ -281,9 +281,14 @@ def _gather(w: _Writer, model: LoopModel, made: list[int], slot: list[int],
                 continue
             if at[0] == want[0]:
                 depart.append((h, 1 - at[0], at[1]))
+            waiting.add((1 - want[0], at[1]))           # where it waits before it lands
             while len(layers) <= k:
                 layers.append({})
             layers[k][h] = want
+    if waiting & {to for layer in layers for to in layer.values()}:
+        raise KnitoutError(f"row {w.row}: a decrease's loop would land on a needle another "
+                           "loop waits on (knit and purl stitches moving past each other): "
+                           "not scheduled yet", element=f"row {w.row}", faces=w.row_faces)
     w.xfers(0, depart + stay)
     for layer in layers:
         by_rack: dict[int, list] = {}

@@ -96,10 +96,10 @@ def _across(v: np.ndarray) -> np.ndarray:
 def sensor(mi, cam: Camera, settings: Settings, orthographic_half: float | None = None,
            pixel_format: str = "rgb") -> dict:
     """Mitsuba sensor dict: perspective from ``cam`` (vertical fov), or orthographic showing
-    2 ``orthographic_half`` across the picture's width; a Gaussian pixel filter."""
+    2 ``orthographic_half`` across the picture's width; a box pixel filter (render_image)."""
     dist = float(np.linalg.norm(cam.origin - cam.target))
     film = {"type": "hdrfilm", "width": settings.width, "height": settings.height,
-            "pixel_format": pixel_format, "rfilter": {"type": "gaussian"}}
+            "pixel_format": pixel_format, "rfilter": {"type": "box"}}
     sampler = {"type": "independent", "sample_count": settings.spp}
     to_world = _look_at(mi, cam.origin, cam.target, cam.up)
     if orthographic_half is not None:
@@ -171,20 +171,27 @@ def build_scene(mi, sf, settings: Settings, folder: str, orthographic_half=None,
 
 
 def render_image(mi, scene, settings: Settings, label: str = "") -> np.ndarray:
-    """(height, width, channels) linear radiance: settings.spp samples per pixel in up to
-    PASSES passes of seeds derived from settings.seed (same seed, same picture), averaged;
-    a progress line per pass on stderr (logging)."""
-    passes = max(1, min(PASSES, settings.spp))
+    """(height, width, channels) linear radiance: settings.spp samples per pixel, rendered in
+    passes whose seeds derive from settings.seed, averaged; a progress line on stderr
+    (logging) after each of up to PASSES groups of passes. Bit-identical for the same seed:
+    the box pixel filter keeps Mitsuba's image blocks from overlapping (scalar_rgb's threads
+    would add the overlaps in varying order), and a JIT variant (llvm_ad_rgb) renders 1 spp
+    per pass, so no two samples meet in one pixel's atomic add."""
+    jit = not mi.variant().startswith("scalar")
+    passes = settings.spp if jit else max(1, min(PASSES, settings.spp))
     per = [settings.spp // passes + (1 if k < settings.spp % passes else 0) for k in range(passes)]
+    report = {int(np.ceil(g * passes / PASSES)) - 1 for g in range(1, PASSES + 1)}
     total = np.zeros(0)
     start = time.monotonic()
     for k, spp in enumerate(per):
-        img = np.array(mi.render(scene, seed=settings.seed * PASSES + k, spp=spp), np.float64)
+        seed = (settings.seed * 65537 + k) % 2 ** 32
+        img = np.array(mi.render(scene, seed=seed, spp=spp), np.float64)
         total = img * spp if k == 0 else total + img * spp
-        done = sum(per[:k + 1])
-        spent = time.monotonic() - start
-        log.info("mitsuba%s: %d/%d spp, %.1f s, %.0f s left", label, done, settings.spp, spent,
-                 spent * (settings.spp - done) / done)
+        if k in report:
+            done = sum(per[:k + 1])
+            spent = time.monotonic() - start
+            log.info("mitsuba%s: %d/%d spp, %.1f s, %.0f s left", label, done, settings.spp,
+                     spent, spent * (settings.spp - done) / done)
     return total / settings.spp
 
 

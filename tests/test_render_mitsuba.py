@@ -57,7 +57,8 @@ def test_variant_is_scalar_without_a_new_llvm(mi, monkeypatch):
 
 def test_a_straight_yarn_covers_its_diameter(mi, tmp_path):
     """A straight yarn of radius r along x, seen orthographically from +z (2 scene units across
-    200 pixels): every column's covered pixels (coverage >= 1/2) number 2 r / pixel within 1."""
+    200 pixels): every column's coverage adds up to 2 r / pixel within 1 pixel, and the median
+    column's pixels covered at least half do too."""
     r, width = 0.0437, 200
     x = np.linspace(-1.5, 1.5, 9)
     pts = np.stack([x, 0.1 * np.ones(9), np.zeros(9)], axis=1)
@@ -69,9 +70,10 @@ def test_a_straight_yarn_covers_its_diameter(mi, tmp_path):
                           "integrator": {"type": "path", "max_depth": 2, "hide_emitters": True},
                           "yarn": {"type": "bsplinecurve", "filename": path}})
     alpha = rm.render_image(mi, scene, settings)[..., 3]
-    covered = (alpha >= 0.5).sum(axis=0)
     pixel = 2.0 / width
-    assert np.abs(covered - 2 * r / pixel).max() <= 1.0
+    covered = alpha.sum(axis=0)                  # covered pixels per column, edges fractional
+    assert np.abs(covered - 2 * r / pixel).max() <= 1.0          # measured 0.49-0.51
+    assert np.abs(np.median((alpha >= 0.5).sum(axis=0)) - 2 * r / pixel) <= 1.0
     rows = np.flatnonzero(alpha.max(axis=1) >= 0.5)       # above the centre: y = +0.1 is up
     assert rows.mean() < 60
 
@@ -84,7 +86,7 @@ def test_same_seed_same_picture_other_seed_another(mi, swatch_file, tmp_path):
     b = rm.render_image(mi, scene, settings)
     settings.seed = 4
     c = rm.render_image(mi, scene, settings)
-    assert np.array_equal(a, b)
+    assert np.array_equal(a, b)          # bit for bit (box filter; 1 spp passes on llvm)
     assert not np.array_equal(a, c) and np.abs(a - c).mean() > 1e-4
 
 
@@ -113,7 +115,7 @@ def test_yarn_mask_matches_the_vtk_picture(mi, swatch_file, tmp_path, focus, zoo
     """Same file, same camera keys: the render's yarn mask and the VTK picture's overlap with
     IoU >= 0.9 in a close-up (yarn about 10 pixels wide); framing the whole swatch (yarn 2-3
     pixels wide, where half a pixel of outline is a large share) their bounding boxes agree
-    within 2 pixels and IoU >= 0.7 (measured 0.95 and 0.78)."""
+    within 2 pixels and IoU >= 0.7 (measured 0.94 and 0.76)."""
     sf = read_stage_file(swatch_file)
     settings = Settings(width=size[0], height=size[1], spp=4, view="front", focus=focus,
                         zoom=zoom)
@@ -173,8 +175,8 @@ def test_mitsuba_hits_the_tube_about_our_catmull_rom_curve(mi, tmp_path):
     for x in np.linspace(-1.1, 1.1, 23):
         for y in np.linspace(-0.9, 0.9, 19):
             si = scene.ray_intersect(mi.Ray3f([float(x), float(y), 5.0], [0.0, 0.0, -1.0]))
-            if si.is_valid():
-                p = np.array(si.p, np.float64)
+            if np.array(si.is_valid()).ravel()[0]:            # scalar bool or width-1 array
+                p = np.array(si.p, np.float64).reshape(3)
                 gaps.append(np.linalg.norm(dense - p, axis=1).min() - r)
     assert len(gaps) > 20
     assert np.abs(gaps).max() < 5e-5        # measured 6e-6; the raw Catmull-Rom points: 0.085

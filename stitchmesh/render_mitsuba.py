@@ -121,14 +121,17 @@ def yarn_bsdf(rgb) -> dict:
 
 def lights_and_ground(mi, bounds: np.ndarray, cam: Camera, up: np.ndarray,
                       ground: bool) -> dict:
-    """A soft studio light: a square area light above, in front and to one side (size the
-    yarns' extent, 3 extents away) plus a dim constant environment; and, with ``ground``, a
-    grey diffuse plane under the yarns (normal ``up``) that takes their shadows."""
+    """A soft studio light: a square area light (size the yarns' extent, 3 extents away) in
+    front of the yarns, above and to one side as the camera sees them, plus a dim constant
+    environment; and, with ``ground``, a grey diffuse plane under the yarns (normal ``up``,
+    the scene's up axis) that takes their shadows."""
     centre = 0.5 * (bounds[0] + bounds[1])
     extent = 0.5 * float(np.linalg.norm(bounds[1] - bounds[0]))
     front = (cam.origin - cam.target) / np.linalg.norm(cam.origin - cam.target)
-    side = np.cross(up, front)
-    towards = front + 1.2 * up + 0.6 * side
+    cam_up = cam.up - (cam.up @ front) * front
+    cam_up = cam_up / np.linalg.norm(cam_up)
+    side = np.cross(cam_up, front)
+    towards = front + cam_up + 0.6 * side     # 47 degrees off the view axis: out of the picture
     pos = centre + 3 * extent * towards / np.linalg.norm(towards)
     light = _look_at(mi, pos, centre, _across(centre - pos)) @ mi.ScalarTransform4f().scale(
         [extent, extent, 1.0])
@@ -156,14 +159,16 @@ def build_scene(mi, sf, settings: Settings, folder: str, orthographic_half=None,
     shift = cam.target.copy()              # centred on the target: float32 keeps more digits
     cam = Camera(cam.origin - shift, cam.target - shift, cam.up, cam.fov)
     bounds = yarn_bounds(sf) - shift
-    up = np.asarray(cam.up, np.float64)
+    from stitchmesh.render import AXES
+
+    up = np.asarray(AXES[settings.up], np.float64)   # the scene's up (top views: not cam.up)
     d = {"type": "scene", "sensor": sensor(mi, cam, settings, orthographic_half,
                                            "rgba" if mask else "rgb")}
     if mask:
         d["integrator"] = {"type": "path", "max_depth": 2, "hide_emitters": True}
     else:
         d["integrator"] = {"type": "path", "max_depth": settings.max_depth}
-        d.update(lights_and_ground(mi, bounds, cam, up / np.linalg.norm(up), settings.ground))
+        d.update(lights_and_ground(mi, bounds, cam, up, settings.ground))
     for k, (path, rgb) in enumerate(curve_files(folder, yarn_pieces(sf.yarns, settings, shift),
                                                 settings)):
         d[f"yarns{k}"] = {"type": "bsplinecurve", "filename": path, "bsdf": yarn_bsdf(rgb)}

@@ -200,3 +200,13 @@ def test_plies_pack_inside_the_yarn_and_close_on_a_closed_yarn():
     # neighbouring plies at the same sample are 2 pi / 3 apart: 2 (r - rp) sin(pi/3) = 2 rp
     gap = np.linalg.norm(plies[0][0] - plies[1][0], axis=1)
     assert np.allclose(gap, 2 * rp, rtol=0.02)
+
+
+@pytest.mark.parametrize("view", ["top", "front", "iso"])
+def test_the_light_stays_out_of_the_picture(mi, swatch_file, tmp_path, view):
+    """The area light sits 47 degrees off the view axis, so no view looks into its dark back
+    (a top view once did: a black picture); the ground and the environment fill the rest."""
+    sf = read_stage_file(swatch_file)
+    settings = Settings(width=40, height=30, spp=2, view=view)
+    img = rm.render_image(mi, rm.build_scene(mi, sf, settings, str(tmp_path)), settings)
+    assert (img.max(axis=2) < 0.02).mean() < 0.02

@@ -17,12 +17,13 @@ examples:
 
 from __future__ import annotations
 
+import importlib.util
 import time
 
 import numpy as np
 
 from stitchmesh import cli, interrupt
-from stitchmesh.errors import CheckFailed
+from stitchmesh.errors import CheckFailed, ConfigError
 from stitchmesh.formats.atomic import remove_files, removed_on_failure, write_text
 from stitchmesh.formats.hdf5 import (KIND_STITCH, KIND_YARN, StageFile, file_sha256, provenance,
                                      read_stage_file)
@@ -53,6 +54,10 @@ def knit_file(source: str, params: dict, scene: str = ""):
     check = None
     if p.verify:
         interrupt.check()
+        if importlib.util.find_spec("knitout_interpreter") is None:
+            raise ConfigError("verify = true runs the program on knitout-interpreter's virtual "
+                              "machine, which is not installed", element="key knitout.verify",
+                              fix="pip install -e '.[knitout]' (or set verify = false)")
         check = verify(res.model, res.program, machine)
         if not check.ok:
             raise CheckFailed("the virtual machine does not knit the program as planned: "

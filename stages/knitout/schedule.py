@@ -114,12 +114,17 @@ class _Writer:
             return
         self.rack(0)
         for loop, bed, n in made:
-            self.line(f"{op} {direction} {BED_NAMES[bed]}{n} {self.m.carrier}")
-            p = self.p
-            p.loop_bed[loop], p.loop_needle[loop], p.loop_pass[loop] = bed, n, p.passes
-            p.loop_line[loop] = len(self.lines)
-            self.where[loop] = (bed, n)
+            self.make(op, direction, loop, bed, n)
         self.p.passes += 1
+
+    def make(self, op: str, direction: str, loop: int, bed: int, n: int) -> None:
+        """Writes one ``op`` (knit or tuck) of ``loop`` on needle n of ``bed`` in this pass
+        and records where and when it was made."""
+        self.line(f"{op} {direction} {BED_NAMES[bed]}{n} {self.m.carrier}")
+        p = self.p
+        p.loop_bed[loop], p.loop_needle[loop], p.loop_pass[loop] = bed, n, p.passes
+        p.loop_line[loop] = len(self.lines)
+        self.where[loop] = (bed, n)
 
     def xfers(self, rack: int, moves: list[tuple[int, int, int]]) -> None:
         """A transfer pass at ``rack`` (counted with the one before when the machine runs them
@@ -334,12 +339,7 @@ def _stitch_pass(w: _Writer, model: LoopModel, d: str, groups: list) -> None:
         return
     w.rack(0)
     for loop, bed, n in groups:
-        op = "knit" if model.loop_parents[loop] else "tuck"
-        w.line(f"{op} {d} {BED_NAMES[bed]}{n} {w.m.carrier}")
-        p = w.p
-        p.loop_bed[loop], p.loop_needle[loop], p.loop_pass[loop] = bed, n, p.passes
-        p.loop_line[loop] = len(w.lines)
-        w.where[loop] = (bed, n)
+        w.make("knit" if model.loop_parents[loop] else "tuck", d, loop, bed, n)
     w.p.passes += 1
 
 

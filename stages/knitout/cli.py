@@ -1,4 +1,4 @@
-"""stitchmesh-knitout: machine knitting instructions (knitout 2) for a stitch mesh (issue 32).
+"""stitchmesh-knitout: machine knitting instructions (knitout 2) for a stitch mesh.
 
 Reads a stitch-mesh file (pattern or mesh-relax; a yarn-model file's stitch mesh too) of a flat
 piece or a tube and the [knitout] parameters; schedules every row as carriage passes (knit and
@@ -63,7 +63,7 @@ def knit_file(source: str, params: dict, scene: str = ""):
             raise CheckFailed("the virtual machine does not knit the program as planned: "
                               + "; ".join((check.violations + check.differences)[:3]),
                               path=source, element="knitout program",
-                              fix="report it (issue 32) with the input file")
+                              fix="report it as a bug, with the input file")
     recorded = dict(params, **res.figures(), violations=len(check.violations) if check else -1)
     attrs = provenance(STAGE.name, recorded, source, sf.attrs.get("units", "unitless"), scene,
                        file_sha256(source), vertices_exact=bool(sf.attrs.get("vertex_parent_exact",

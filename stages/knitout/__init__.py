@@ -1,2 +1,2 @@
 """knitout: machine knitting instructions (knitout) from a stitch mesh, verified on a virtual
-V-bed machine (knitout-interpreter); issue 32."""
+V-bed machine (knitout-interpreter)."""

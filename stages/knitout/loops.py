@@ -88,7 +88,7 @@ def _refuse_types(mesh: KnitMesh) -> None:
             raise KnitoutError(f"face {f} has stitch type '{name}', which has no machine plan "
                                f"(planned: {', '.join(sorted(PLANS))})", element=f"face {f}",
                                faces=[f], fix="change the face's stitch type in the pattern "
-                                              "stage, or wait for its plan (issue 32)")
+                                              "stage to one with a plan")
     b, t = mesh.face_bottom_count, mesh.face_top_count()
     for f in range(mesh.n_faces):
         name = names[int(mesh.face_stitch_type[f])]

@@ -250,13 +250,17 @@ def render_mitsuba(args, views: list[str], output: str) -> str:
         width, height = (int(v) for v in args.resolution.lower().split("x"))
     except ValueError:
         width = height = 0
-    if len(views) != 1 or not (8 <= width <= 8000 and 8 <= height <= 8000 and
-                               1 <= args.spp <= 65536 and 0 <= args.seed < 2 ** 31 and
-                               0 < args.twist <= 10):
-        raise ConfigError(f"views {views}, resolution {args.resolution!r}, spp {args.spp}, seed "
-                          f"{args.seed} or twist {args.twist} out of range for --engine mitsuba",
-                          element="--engine mitsuba", fix="give one view, a resolution "
-                          "WxH of 8-8000 pixels, spp 1-65536, seed 0-2^31, twist in (0, 10]")
+    checks = (("--views", len(views) == 1, f"{views}", "give one view, e.g. --views front"),
+              ("--resolution", 8 <= width <= 8000 and 8 <= height <= 8000,
+               repr(args.resolution), "give WIDTHxHEIGHT of 8 to 8000 pixels, e.g. 800x600"),
+              ("--spp", 1 <= args.spp <= 65536, str(args.spp), "give 1 to 65536 samples"),
+              ("--seed", 0 <= args.seed < 2 ** 31, str(args.seed), "give 0 to 2^31 - 1"),
+              ("--twist", 0 < args.twist <= 10, str(args.twist),
+               "give ply turns per diameter in (0, 10]"))
+    for option, ok, value, fix in checks:
+        if not ok:
+            raise ConfigError(f"{option} {value} is out of range for --engine mitsuba",
+                              element=option, fix=fix)
     from stitchmesh.render_mitsuba import render as path_trace
 
     settings = Settings(width=width, height=height, spp=args.spp, seed=args.seed, view=views[0],

@@ -210,3 +210,19 @@ def test_the_light_stays_out_of_the_picture(mi, swatch_file, tmp_path, view):
     settings = Settings(width=40, height=30, spp=2, view=view)
     img = rm.render_image(mi, rm.build_scene(mi, sf, settings, str(tmp_path)), settings)
     assert (img.max(axis=2) < 0.02).mean() < 0.02
+
+
+@pytest.mark.parametrize("option, value", [
+    ("--resolution", "100000x100000"), ("--resolution", "7x600"), ("--resolution", "axb"),
+    ("--spp", "0"), ("--spp", "100000000"), ("--seed", "-1"), ("--twist", "nan"),
+    ("--twist", "0"), ("--views", "front,iso")])
+def test_a_size_out_of_range_is_refused_naming_the_option_before_any_work(swatch_file, tmp_path,
+                                                                         capsys, option, value):
+    out = tmp_path / "bad.png"
+    args = [swatch_file, "--engine", "mitsuba", "-o", str(out), option, value]
+    if option != "--views":
+        args += ["--views", "front"]
+    assert render.main(args) == 2
+    err = capsys.readouterr().err
+    assert f"{option}: {option}" in err and "fix:" in err
+    assert not out.exists()

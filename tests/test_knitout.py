@@ -295,6 +295,49 @@ def test_the_hat_knits_to_its_crown():
     assert v.course_loops == our_courses(res.model, res.program)
 
 
+
+@pytest.fixture(scope="module")
+def moss_hat():
+    """The hat scene's stitch mesh (pipeline.toml [scenes.hat]): the hat generator (radius
+    0.09 m, 24 segments, 8 rings) labelled from its whole lowest border loop, tessellated at
+    STITCH and patterned in moss (full tiling), 2400 loops in 32 rows, 120 round narrowed to 24."""
+    from stitchmesh.stages.label.kernel import label_mesh
+    from stitchmesh.stages.pattern.kernel import run_edits
+    from stitchmesh.stages.pattern.library import PatternLibrary
+    from stitchmesh.stages.tessellate.kernel import tessellate
+
+    v, o, c = generators.GENERATORS["hat"](radius=0.09, segments=24, rings=8)
+    label = stage_defaults("label")
+    label["seeds"] = [{"lowest": "y", "extent": "loop"}]
+    res = tessellate(label_mesh(v, o, c, label).mesh, STITCH, stage_defaults("tessellate"))
+    cat = load_catalog()
+    return run_edits(res.mesh, res.input_mesh, [{"op": "pattern", "pattern": "moss"}], cat,
+                     PatternLibrary(cat)).mesh
+
+
+@pytest.mark.parametrize("rack_limit", [2, 4])
+def test_the_moss_hat_knits_its_shaping_rows(moss_hat, rack_limit):
+    """The moss hat's shaping rows (120 -> 96 -> 72 -> 48 -> 24) shift loops that moss keeps
+    on both beds; a loop leaving a transit needle must not be taken along by a transfer from
+    that needle (the virtual machine once found knits on empty needles at rack_limit 4, and at
+    rack_limit 2 stacks merged, needing rack 4 in row 26). It knits at the default rack 2."""
+    res, v = knitted(moss_hat, Machine(rack_limit=rack_limit))
+    assert v.violations == [] and v.differences == []
+    rows = [len(x) for x in res.model.row_loops]
+    assert rows == [120] * 6 + [96] * 8 + [72] * 8 + [48] * 4 + [24] * 6
+    assert v.loops == res.model.n_loops == sum(rows) and v.passes == res.program.passes
+    assert v.course_loops == our_courses(res.model, res.program)
+    crown = res.model.loop_row == len(rows) - 1          # the crown's triangles: no top edge
+    assert np.all(res.model.loop_edge[crown] == -1) and np.all(res.model.loop_edge[~crown] >= 0)
+    assert 0 < int(np.count_nonzero(res.model.loop_pull == PURL)) < res.model.n_loops
+    assert 2 <= res.program.max_rack <= rack_limit
+
+
+def test_the_moss_hat_at_rack_1_is_refused_naming_its_first_shaping_row(moss_hat):
+    """Shifting loops along a half-gauge tube takes rack 2: refused naming row 6."""
+    with pytest.raises(KnitoutError, match=r"^row 6: .*rack 2, beyond the rack limit 1"):
+        knitout(moss_hat, Machine(rack_limit=1))
+
 @settings(max_examples=8, deadline=None)
 @given(columns=st.integers(1, 14), rows=st.integers(2, 9))
 def test_flat_sizes(columns, rows):

@@ -235,15 +235,32 @@ def _shape_ring(w: _Writer, model: LoopModel, made: list[int], r: int) -> list[i
                            faces=w.row_faces)
     target = {h: slot[1] for below, slot in zip(parents, slots) for h in below}
     home = {h: w.where[h][0] for h in heads}
-    for go in shaping.shift_rounds({h: w.where[h][1] for h in heads}, target,
-                                   shaping.stack_bottoms(parents), step, r, w.row_faces):
+    for go in _shift_plan(w, {h: w.where[h][1] for h in heads}, target,
+                          shaping.stack_bottoms(parents), step, r):
         _hop_round(w, go, home)
     return [slot[1] for slot in slots]
 
 
+def _shift_plan(w: _Writer, pos: dict, target: dict, bottom: dict, step: int,
+                r: int) -> list[dict]:
+    """The rounds of shaping hops (shaping.shift_rounds) at the longest step (even needles,
+    at most ``step``) that gets every loop below to its target: a long step can find its
+    landing needles taken by loops that have arrived, where shorter ones get past."""
+    from stitchmesh.stages.knitout import shaping
+
+    for s in range(step, 0, -2):
+        try:
+            return shaping.shift_rounds(pos, target, bottom, s, r, w.row_faces)
+        except KnitoutError:
+            if s == 2:
+                raise
+    raise AssertionError("step is even and at least 2")
+
+
 def _hop_round(w: _Writer, go: dict, home: dict) -> None:
-    """The transfers of one round of shaping hops: every loop leaves for its transit needle,
-    then lands (shaping.Hop)."""
+    """The transfers of one round of shaping hops (shaping.Hop): every loop on its home needle
+    leaves (for its transit needle, or to wait on the one opposite), then every loop on a
+    transit needle lands, so no transfer takes a loop that landed on its source this round."""
     from stitchmesh.stages.knitout.shaping import TRANSIT
 
     def place(h: int, kind_needle: tuple[int, int]) -> tuple[int, int]:
@@ -253,6 +270,10 @@ def _hop_round(w: _Writer, go: dict, home: dict) -> None:
     leave: dict[int, list] = {}
     land: dict[int, list] = {}
     for h, hop in go.items():
+        if hop.start[0] == TRANSIT:              # lands after the home needles are left
+            end = place(h, hop.end)
+            land.setdefault(_rack_between(w.where[h], end), []).append((h, *end))
+            continue
         first = place(h, (TRANSIT, hop.via)) if hop.via is not None else place(h, hop.end)
         leave.setdefault(_rack_between(w.where[h], first), []).append((h, *first))
         if hop.via is not None:

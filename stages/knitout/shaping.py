@@ -106,8 +106,9 @@ class Shift:
         bad = []
         stay_home = {self.pos[h][1]: h for h in self.pos if h not in hops
                      and self.pos[h][0] == HOME}
-        stay_transit = {self.pos[h][1] for h in self.pos if h not in hops
-                        and self.pos[h][0] == TRANSIT}
+        # a loop leaving a transit needle lands after every loop leaving its home needle
+        # (schedule._hop_round), so a transit needle taken at the round's start is not free
+        taken_transit = {self.pos[h][1] for h in self.pos if self.pos[h][0] == TRANSIT}
         vias, lands = {}, {}
         for h, hop in hops.items():
             if hop.via is not None:
@@ -117,26 +118,33 @@ class Shift:
             else:
                 lands.setdefault(hop.end[1], []).append(h)
         for h, hop in hops.items():
-            if hop.via is not None and (hop.via in stay_transit or len(vias[hop.via]) > 1):
-                if not hop.forward and self._forward(h, hop, stay_transit, vias):
+            if hop.via is not None and (hop.via in taken_transit or len(vias[hop.via]) > 1):
+                if not hop.forward and self._forward(h, hop, taken_transit, vias):
                     continue
                 bad.append(h)
             elif hop.end[0] == TRANSIT:
-                if hop.end[1] in stay_transit or len(vias[hop.end[1]]) > 1:
+                if hop.end[1] in taken_transit or len(vias[hop.end[1]]) > 1:
                     bad.append(h)
             else:
                 q = stay_home.get(hop.end[1])
                 if q is not None and not (self.bottom.get(h) == q and self.arrived(q)):
                     bad.append(h)
-                elif len(lands[hop.end[1]]) > 1 and h in self.bottom:
+                elif len(lands[hop.end[1]]) > 1 and (h in self.bottom or
+                                                     self._another_bottom(h, lands[hop.end[1]])):
                     bad.append(h)
         return bad
 
-    def _forward(self, h: int, hop: Hop, stay_transit: set, vias: dict) -> bool:
+    def _another_bottom(self, h: int, landing: list[int]) -> bool:
+        """Whether a bottom loop (of another stack) before ``h`` in ``landing`` (the loops
+        landing on one needle this round) lands there too: stacks do not merge."""
+        bottoms = [q for q in landing if q not in self.bottom]
+        return bool(bottoms) and bottoms[0] != h
+
+    def _forward(self, h: int, hop: Hop, taken_transit: set, vias: dict) -> bool:
         """Use the transit needle at the landing needle instead (leaving at the rack of the
         move, landing at rack 0) where it is free."""
         n = hop.end[1]
-        if n in stay_transit or vias.get(n):
+        if n in taken_transit or vias.get(n):
             return False
         vias[hop.via].remove(h)
         vias.setdefault(n, []).append(h)

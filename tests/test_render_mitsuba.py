@@ -139,7 +139,9 @@ def test_the_cli_writes_the_picture_and_exr(swatch_file, tmp_path, capsys):
     assert Image.open(out).size == (40, 30)
     assert read_exr_size(exr) == (30, 40)
     err = capsys.readouterr().err
-    assert "scalar_rgb" in err or "llvm_ad_rgb" in err
+    from stitchmesh.render_mitsuba import pick_variant
+
+    assert pick_variant() in err                      # the log names the variant it used
     assert "2/2 spp" in err
 
 
